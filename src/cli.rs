@@ -1,0 +1,98 @@
+//! Command-line pieces shared by subcommands: how a volume is named and, for raw files, laid out.
+
+use std::path::Path;
+
+use clap::Args;
+use glam::DVec3;
+
+use crate::volume::Volume;
+use crate::volume::io::{self, Endian, LoadError, LoadOptions, RawSpec};
+
+/// A volume on the command line: a path or a phantom address, plus the layout of raw files.
+#[derive(Debug, Clone, Args)]
+pub struct VolumeArgs {
+    /// Volume file (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw) or phantom:NAME[:SIZE[:TYPE]]
+    pub volume: String,
+    /// Raw files: dimensions, e.g. 256x256x108
+    #[arg(long, value_name = "XxYxZ")]
+    pub dims: Option<String>,
+    /// Raw files: voxel type (u8 i8 u16 i16 u32 i32 f32 f64)
+    #[arg(long = "type", value_name = "TYPE")]
+    pub voxel_type: Option<String>,
+    /// Raw files: byte order
+    #[arg(long, value_name = "little|big", default_value = "little")]
+    pub endian: String,
+    /// Raw files: voxel spacing in mm, e.g. 0.957,0.957,1.5
+    #[arg(long, value_name = "X,Y,Z")]
+    pub spacing: Option<String>,
+    /// Raw files: bytes to skip before the voxels
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub header_bytes: u64,
+    /// Refuse volumes that need more memory than this many MiB
+    #[arg(long, value_name = "MiB", default_value_t = io::DEFAULT_MAX_BYTES >> 20)]
+    pub max_mib: u64,
+}
+
+impl VolumeArgs {
+    /// The load options these arguments describe; an error names the bad flag.
+    pub fn options(&self) -> Result<LoadOptions, String> {
+        let raw_flags = self.dims.is_some() || self.voxel_type.is_some() || self.spacing.is_some();
+        let raw = if raw_flags {
+            let dims = self
+                .dims
+                .as_deref()
+                .ok_or("--type and --spacing describe a raw file, which also needs --dims")?;
+            let dims: [usize; 3] = io::parse_triple(dims)
+                .ok_or_else(|| format!("--dims '{dims}' is not three integers like 256x256x108"))?;
+            let ty = self
+                .voxel_type
+                .as_deref()
+                .ok_or("a raw file needs --type (u8 i8 u16 i16 u32 i32 f32 f64)")?;
+            let ty = RawSpec::parse_type(ty).ok_or_else(|| {
+                format!("--type '{ty}' is not one of u8 i8 u16 i16 u32 i32 f32 f64")
+            })?;
+            let endian = match self.endian.as_str() {
+                "little" | "le" => Endian::Little,
+                "big" | "be" => Endian::Big,
+                e => return Err(format!("--endian '{e}' is not little or big")),
+            };
+            let spacing = match &self.spacing {
+                None => None,
+                Some(s) => {
+                    let v: [f64; 3] = io::parse_triple(s).ok_or_else(|| {
+                        format!("--spacing '{s}' is not three numbers like 0.9,0.9,1.5")
+                    })?;
+                    if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                        return Err(format!("--spacing '{s}': each value must be positive"));
+                    }
+                    Some(DVec3::from_array(v))
+                }
+            };
+            Some(RawSpec {
+                dims,
+                ty,
+                endian,
+                spacing,
+                header_bytes: self.header_bytes,
+            })
+        } else {
+            None
+        };
+        Ok(LoadOptions {
+            max_bytes: self.max_mib.saturating_mul(1 << 20),
+            raw,
+        })
+    }
+
+    /// Load the volume.
+    pub fn load(&self) -> anyhow::Result<Volume> {
+        let opts = self.options().map_err(anyhow::Error::msg)?;
+        io::load(&self.volume, &opts).map_err(|e: LoadError| anyhow::Error::new(e))
+    }
+
+    /// Whether the volume names a file (not a phantom).
+    #[must_use]
+    pub fn is_file(&self) -> bool {
+        !self.volume.starts_with("phantom:") && Path::new(&self.volume).exists()
+    }
+}

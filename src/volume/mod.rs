@@ -1,0 +1,351 @@
+//! The volume model: a regular grid of scalar samples with real units.
+//!
+//! A [`Volume`] keeps the voxel type it was stored with (u8, u16, i16, f32), the linear map from
+//! stored values to data units (NIfTI's `scl_slope`/`scl_inter`; identity elsewhere, so CT stays
+//! in Hounsfield units), the voxel spacing in millimetres, the placement of the grid in world space
+//! (`world_from_voxel`), the finite value range in data units and a histogram computed once at load.
+//!
+//! Layout: x varies fastest, then y, then z (`index = x + nx * (y + ny * z)`).
+
+pub mod histogram;
+pub mod io;
+pub mod phantom;
+
+use std::fmt;
+
+use glam::{DMat3, DMat4, DVec3};
+
+pub use histogram::{Histogram, HistogramSummary};
+
+/// The element type a volume is stored with in memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VoxelType {
+    U8,
+    U16,
+    I16,
+    F32,
+}
+
+impl VoxelType {
+    /// Bytes per voxel.
+    #[must_use]
+    pub fn size(self) -> usize {
+        match self {
+            Self::U8 => 1,
+            Self::U16 | Self::I16 => 2,
+            Self::F32 => 4,
+        }
+    }
+
+    /// The lowercase name used on the command line and in JSON (`u8`, `u16`, `i16`, `f32`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::U8 => "u8",
+            Self::U16 => "u16",
+            Self::I16 => "i16",
+            Self::F32 => "f32",
+        }
+    }
+
+    /// Parse `u8`, `u16`, `i16` or `f32` (also the common long spellings).
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "u8" | "uint8" | "uchar" => Some(Self::U8),
+            "u16" | "uint16" | "ushort" => Some(Self::U16),
+            "i16" | "int16" | "short" => Some(Self::I16),
+            "f32" | "float32" | "float" => Some(Self::F32),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for VoxelType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Voxel samples in their stored type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VoxelData {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    I16(Vec<i16>),
+    F32(Vec<f32>),
+}
+
+impl VoxelData {
+    #[must_use]
+    pub fn voxel_type(&self) -> VoxelType {
+        match self {
+            Self::U8(_) => VoxelType::U8,
+            Self::U16(_) => VoxelType::U16,
+            Self::I16(_) => VoxelType::I16,
+            Self::F32(_) => VoxelType::F32,
+        }
+    }
+
+    #[must_use]
+    pub fn len(&self) -> usize {
+        match self {
+            Self::U8(v) => v.len(),
+            Self::U16(v) => v.len(),
+            Self::I16(v) => v.len(),
+            Self::F32(v) => v.len(),
+        }
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The stored value at a linear index, as f64 (no data-unit mapping).
+    #[must_use]
+    pub fn get_f64(&self, i: usize) -> f64 {
+        match self {
+            Self::U8(v) => f64::from(v[i]),
+            Self::U16(v) => f64::from(v[i]),
+            Self::I16(v) => f64::from(v[i]),
+            Self::F32(v) => f64::from(v[i]),
+        }
+    }
+
+    /// The samples as little-endian bytes (for writers and texture upload).
+    #[must_use]
+    pub fn to_le_bytes(&self) -> Vec<u8> {
+        match self {
+            Self::U8(v) => v.clone(),
+            Self::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Self::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Self::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        }
+    }
+}
+
+/// Linear map from stored values to data units: `data = stored * slope + intercept`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ValueMap {
+    pub slope: f64,
+    pub intercept: f64,
+}
+
+impl ValueMap {
+    pub const IDENTITY: Self = Self {
+        slope: 1.0,
+        intercept: 0.0,
+    };
+
+    #[must_use]
+    pub fn apply(self, stored: f64) -> f64 {
+        stored.mul_add(self.slope, self.intercept)
+    }
+
+    #[must_use]
+    pub fn is_identity(self) -> bool {
+        self == Self::IDENTITY
+    }
+}
+
+/// Where the grid sits in world space (millimetres where the format says so).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Distance between sample centres along x, y, z (always positive).
+    pub spacing: DVec3,
+    /// World position of voxel (0, 0, 0).
+    pub origin: DVec3,
+    /// Unit direction of each grid axis in world space (columns: i, j, k).
+    pub axes: DMat3,
+    /// What the spacing is measured in.
+    pub unit: SpacingUnit,
+}
+
+/// The unit of a volume's spacing and world coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpacingUnit {
+    /// Millimetres, as stated by the file (or the command line).
+    Millimetre,
+    /// The file states no spacing; 1 × 1 × 1 is assumed.
+    Unspecified,
+    /// The analytic phantoms' cube [−1, 1]³.
+    Phantom,
+}
+
+impl SpacingUnit {
+    /// Suffix for printing a length.
+    #[must_use]
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Self::Millimetre => " mm",
+            Self::Unspecified => " (not stored; assumed)",
+            Self::Phantom => " (phantom units; the phantom spans [-1, 1])",
+        }
+    }
+}
+
+impl Default for Placement {
+    fn default() -> Self {
+        Self {
+            spacing: DVec3::ONE,
+            origin: DVec3::ZERO,
+            axes: DMat3::IDENTITY,
+            unit: SpacingUnit::Unspecified,
+        }
+    }
+}
+
+impl Placement {
+    #[must_use]
+    pub fn with_spacing(spacing: DVec3) -> Self {
+        Self {
+            spacing,
+            unit: SpacingUnit::Millimetre,
+            ..Self::default()
+        }
+    }
+}
+
+/// Grid dimensions `[nx, ny, nz]`.
+pub type Dims = [usize; 3];
+
+/// A loaded or generated volume.
+#[derive(Debug, Clone)]
+pub struct Volume {
+    /// A short display name (file name, or the phantom's address).
+    pub name: String,
+    dims: Dims,
+    data: VoxelData,
+    value_map: ValueMap,
+    placement: Placement,
+    range: [f64; 2],
+    non_finite: usize,
+    histogram: Histogram,
+}
+
+impl Volume {
+    /// Build a volume; computes the value range and the histogram.
+    ///
+    /// # Panics
+    /// If `data.len()` is not `dims[0] * dims[1] * dims[2]` (loaders check this first and
+    /// report a [`io::LoadError`]); this is a programming error, not bad input.
+    #[must_use]
+    pub fn new(
+        name: impl Into<String>,
+        dims: Dims,
+        data: VoxelData,
+        value_map: ValueMap,
+        placement: Placement,
+    ) -> Self {
+        assert_eq!(
+            dims.iter().product::<usize>(),
+            data.len(),
+            "voxel count does not match the dimensions"
+        );
+        let (histogram, non_finite) = Histogram::compute(&data, value_map);
+        let range = [histogram.min(), histogram.max()];
+        Self {
+            name: name.into(),
+            dims,
+            data,
+            value_map,
+            placement,
+            range,
+            non_finite,
+            histogram,
+        }
+    }
+
+    #[must_use]
+    pub fn dims(&self) -> Dims {
+        self.dims
+    }
+
+    #[must_use]
+    pub fn voxel_count(&self) -> usize {
+        self.data.len()
+    }
+
+    #[must_use]
+    pub fn voxel_type(&self) -> VoxelType {
+        self.data.voxel_type()
+    }
+
+    #[must_use]
+    pub fn data(&self) -> &VoxelData {
+        &self.data
+    }
+
+    #[must_use]
+    pub fn value_map(&self) -> ValueMap {
+        self.value_map
+    }
+
+    #[must_use]
+    pub fn placement(&self) -> &Placement {
+        &self.placement
+    }
+
+    #[must_use]
+    pub fn spacing(&self) -> DVec3 {
+        self.placement.spacing
+    }
+
+    /// Finite value range `[min, max]` in data units (NaN and Inf excluded). `[0, 0]` when
+    /// no voxel is finite.
+    #[must_use]
+    pub fn range(&self) -> [f64; 2] {
+        self.range
+    }
+
+    /// Number of NaN or infinite voxels (only float data can have them).
+    #[must_use]
+    pub fn non_finite_count(&self) -> usize {
+        self.non_finite
+    }
+
+    #[must_use]
+    pub fn histogram(&self) -> &Histogram {
+        &self.histogram
+    }
+
+    /// Linear index of voxel (x, y, z).
+    #[must_use]
+    pub fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        x + self.dims[0] * (y + self.dims[1] * z)
+    }
+
+    /// The value of voxel (x, y, z) in data units.
+    #[must_use]
+    pub fn value(&self, x: usize, y: usize, z: usize) -> f64 {
+        self.value_map.apply(self.data.get_f64(self.index(x, y, z)))
+    }
+
+    /// Homogeneous transform from voxel indices (x, y, z; voxel centres at integers) to world
+    /// coordinates: `origin + axes * diag(spacing) * index`.
+    #[must_use]
+    pub fn world_from_voxel(&self) -> DMat4 {
+        let p = &self.placement;
+        let linear = p.axes * DMat3::from_diagonal(p.spacing);
+        DMat4::from_cols(
+            linear.x_axis.extend(0.0),
+            linear.y_axis.extend(0.0),
+            linear.z_axis.extend(0.0),
+            p.origin.extend(1.0),
+        )
+    }
+
+    /// Physical extent of the sampled grid (centre of the first to centre of the last voxel).
+    #[must_use]
+    pub fn extent(&self) -> DVec3 {
+        let n = DVec3::new(
+            self.dims[0] as f64,
+            self.dims[1] as f64,
+            self.dims[2] as f64,
+        );
+        (n - DVec3::ONE).max(DVec3::ZERO) * self.placement.spacing
+    }
+}

@@ -1,0 +1,535 @@
+//! Analytic phantoms: closed-form value and gradient on the cube [−1, 1]³, usable unsampled (by
+//! the CPU reference renderer) or sampled onto a grid of any size.
+//!
+//! Sampling puts node i at x = −1 + 2i/(N − 1), so the grid's first and last voxel centres sit on
+//! the faces of the cube and `world_from_voxel` maps voxel indices straight into phantom space.
+//!
+//! Addresses: `phantom:NAME[:SIZE[:TYPE]]`, SIZE `N` or `NXxNYxNZ` (default 64), TYPE `f32`
+//! (default), `u16` or `u8`. Integer types store the value quantized over the phantom's range,
+//! with the value map taking it back to phantom units.
+
+use std::f64::consts::PI;
+
+use glam::{DMat3, DVec3};
+use rayon::prelude::*;
+
+use super::{Dims, Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
+
+/// A scalar field with a closed-form value and gradient.
+pub trait Field: Send + Sync {
+    /// The value at `p` (phantom space, the cube [−1, 1]³; zero outside where the phantom has
+    /// no support).
+    fn value(&self, p: DVec3) -> f64;
+    /// The gradient at `p`. Piecewise-constant phantoms return zero (their gradient is zero
+    /// almost everywhere and a Dirac measure on the boundaries).
+    fn gradient(&self, p: DVec3) -> DVec3;
+    /// Bounds `[lo, hi]` of the value over the cube.
+    fn value_range(&self) -> [f64; 2];
+}
+
+/// Marschner–Lobb test signal (Marschner & Lobb 1994).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarschnerLobb {
+    pub f_m: f64,
+    pub alpha: f64,
+}
+
+impl Default for MarschnerLobb {
+    fn default() -> Self {
+        Self {
+            f_m: 6.0,
+            alpha: 0.25,
+        }
+    }
+}
+
+impl MarschnerLobb {
+    fn rho_r(&self, r: f64) -> f64 {
+        (2.0 * PI * self.f_m * (PI * r / 2.0).cos()).cos()
+    }
+}
+
+impl Field for MarschnerLobb {
+    fn value(&self, p: DVec3) -> f64 {
+        let r = p.x.hypot(p.y);
+        (1.0 - (PI * p.z / 2.0).sin() + self.alpha * (1.0 + self.rho_r(r)))
+            / (2.0 * (1.0 + self.alpha))
+    }
+
+    fn gradient(&self, p: DVec3) -> DVec3 {
+        let k = 1.0 / (2.0 * (1.0 + self.alpha));
+        let r = p.x.hypot(p.y);
+        let dz = -k * (PI / 2.0) * (PI * p.z / 2.0).cos();
+        // ρ_r'(r) = π² f_M sin(πr/2) sin(2π f_M cos(πr/2)); ρ_r'(r)/r is finite as r → 0
+        // (sin(πr/2)/r → π/2), so use that limit on the axis.
+        let s = (PI * r / 2.0).sin();
+        let inner = (2.0 * PI * self.f_m * (PI * r / 2.0).cos()).sin();
+        let over_r = if r > 1e-12 { s / r } else { PI / 2.0 };
+        let d_over_r = PI * PI * self.f_m * over_r * inner;
+        DVec3::new(
+            k * self.alpha * d_over_r * p.x,
+            k * self.alpha * d_over_r * p.y,
+            dz,
+        )
+    }
+
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
+/// One ellipsoid of constant density.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ellipsoid {
+    pub density: f64,
+    pub centre: DVec3,
+    pub semi_axes: DVec3,
+    /// Rotation taking world offsets into the ellipsoid's frame.
+    pub frame_from_world: DMat3,
+}
+
+impl Ellipsoid {
+    #[must_use]
+    pub fn contains(&self, p: DVec3) -> bool {
+        let q = self.frame_from_world * (p - self.centre) / self.semi_axes;
+        q.length_squared() <= 1.0
+    }
+
+    /// Length of the part of the line `origin + t·dir` (t in [t0, t1]) inside the ellipsoid,
+    /// in units of t (exact; `dir` need not be normalized).
+    #[must_use]
+    pub fn chord(&self, origin: DVec3, dir: DVec3, t0: f64, t1: f64) -> f64 {
+        let o = self.frame_from_world * (origin - self.centre) / self.semi_axes;
+        let d = self.frame_from_world * dir / self.semi_axes;
+        let a = d.length_squared();
+        let b = o.dot(d);
+        let c = o.length_squared() - 1.0;
+        let disc = b * b - a * c;
+        if a <= 0.0 || disc <= 0.0 {
+            return 0.0;
+        }
+        let s = disc.sqrt();
+        let (ta, tb) = ((-b - s) / a, (-b + s) / a);
+        (tb.min(t1) - ta.max(t0)).max(0.0)
+    }
+}
+
+/// The 3D Shepp–Logan head phantom in its modified (higher-contrast) form: ten ellipsoids whose
+/// densities add, values in [0, 1].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SheppLogan {
+    pub ellipsoids: Vec<Ellipsoid>,
+}
+
+/// Euler angles (degrees) φ, θ, ψ in the z-x-z convention of the classic `phantom3d`.
+fn euler_zxz(phi: f64, theta: f64, psi: f64) -> DMat3 {
+    let (phi, theta, psi) = (phi.to_radians(), theta.to_radians(), psi.to_radians());
+    let (cf, sf) = (phi.cos(), phi.sin());
+    let (ct, st) = (theta.cos(), theta.sin());
+    let (cp, sp) = (psi.cos(), psi.sin());
+    // Rows of the rotation; DMat3::from_cols takes columns, so transpose at the end.
+    DMat3::from_cols(
+        DVec3::new(cp * cf - ct * sf * sp, cp * sf + ct * cf * sp, sp * st),
+        DVec3::new(-sp * cf - ct * sf * cp, -sp * sf + ct * cf * cp, cp * st),
+        DVec3::new(st * sf, -st * cf, ct),
+    )
+    .transpose()
+}
+
+impl Default for SheppLogan {
+    fn default() -> Self {
+        // density, a, b, c, x0, y0, z0, phi, theta, psi
+        const E: [[f64; 10]; 10] = [
+            [1.0, 0.69, 0.92, 0.81, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [-0.8, 0.6624, 0.874, 0.78, 0.0, -0.0184, 0.0, 0.0, 0.0, 0.0],
+            [-0.2, 0.11, 0.31, 0.22, 0.22, 0.0, 0.0, -18.0, 0.0, 10.0],
+            [-0.2, 0.16, 0.41, 0.28, -0.22, 0.0, 0.0, 18.0, 0.0, 10.0],
+            [0.1, 0.21, 0.25, 0.41, 0.0, 0.35, -0.15, 0.0, 0.0, 0.0],
+            [0.1, 0.046, 0.046, 0.05, 0.0, 0.1, 0.25, 0.0, 0.0, 0.0],
+            [0.1, 0.046, 0.046, 0.05, 0.0, -0.1, 0.25, 0.0, 0.0, 0.0],
+            [0.1, 0.046, 0.023, 0.05, -0.08, -0.605, 0.0, 0.0, 0.0, 0.0],
+            [0.1, 0.023, 0.023, 0.02, 0.0, -0.606, 0.0, 0.0, 0.0, 0.0],
+            [0.1, 0.023, 0.046, 0.02, 0.06, -0.605, 0.0, 0.0, 0.0, 0.0],
+        ];
+        Self {
+            ellipsoids: E
+                .iter()
+                .map(|e| Ellipsoid {
+                    density: e[0],
+                    semi_axes: DVec3::new(e[1], e[2], e[3]),
+                    centre: DVec3::new(e[4], e[5], e[6]),
+                    frame_from_world: euler_zxz(e[7], e[8], e[9]),
+                })
+                .collect(),
+        }
+    }
+}
+
+impl Field for SheppLogan {
+    fn value(&self, p: DVec3) -> f64 {
+        let sum: f64 = self
+            .ellipsoids
+            .iter()
+            .filter(|e| e.contains(p))
+            .map(|e| e.density)
+            .sum();
+        // The densities are multiples of 0.1: snap away the rounding of their sum (1 − 0.8 − 0.2
+        // would otherwise be −5.6e-17, not 0).
+        (sum * 1e12).round() / 1e12
+    }
+
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::ZERO
+    }
+
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
+/// Value 1 inside the axis-aligned cube [−h, h]³, 0 outside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HomogeneousBox {
+    pub half: f64,
+}
+
+impl Field for HomogeneousBox {
+    fn value(&self, p: DVec3) -> f64 {
+        if p.abs().max_element() <= self.half {
+            1.0
+        } else {
+            0.0
+        }
+    }
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::ZERO
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
+/// Value 1 inside the sphere of radius `radius` about the origin, 0 outside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    pub radius: f64,
+}
+
+impl Field for Sphere {
+    fn value(&self, p: DVec3) -> f64 {
+        if p.length_squared() <= self.radius * self.radius {
+            1.0
+        } else {
+            0.0
+        }
+    }
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::ZERO
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
+/// `amplitude · exp(−|p − centre|² / 2σ²)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaussianBlob {
+    pub amplitude: f64,
+    pub centre: DVec3,
+    pub sigma: f64,
+}
+
+impl Field for GaussianBlob {
+    fn value(&self, p: DVec3) -> f64 {
+        let d = p - self.centre;
+        self.amplitude * (-d.length_squared() / (2.0 * self.sigma * self.sigma)).exp()
+    }
+    fn gradient(&self, p: DVec3) -> DVec3 {
+        let d = p - self.centre;
+        -self.value(p) * d / (self.sigma * self.sigma)
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, self.amplitude]
+    }
+}
+
+/// The phantoms by name.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phantom {
+    MarschnerLobb(MarschnerLobb),
+    SheppLogan(SheppLogan),
+    Box(HomogeneousBox),
+    Sphere(Sphere),
+    Gaussian(GaussianBlob),
+}
+
+/// Names accepted in `phantom:NAME`.
+pub const NAMES: [&str; 5] = ["marschner-lobb", "shepp-logan", "box", "sphere", "gaussian"];
+
+impl Phantom {
+    /// The phantom of a name in [`NAMES`], with its standard parameters.
+    #[must_use]
+    pub fn by_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "marschner-lobb" | "ml" => Self::MarschnerLobb(MarschnerLobb::default()),
+            "shepp-logan" => Self::SheppLogan(SheppLogan::default()),
+            "box" => Self::Box(HomogeneousBox { half: 0.5 }),
+            "sphere" => Self::Sphere(Sphere { radius: 0.75 }),
+            "gaussian" => Self::Gaussian(GaussianBlob {
+                amplitude: 1.0,
+                centre: DVec3::ZERO,
+                sigma: 0.25,
+            }),
+            _ => return None,
+        })
+    }
+
+    #[must_use]
+    pub fn field(&self) -> &dyn Field {
+        match self {
+            Self::MarschnerLobb(f) => f,
+            Self::SheppLogan(f) => f,
+            Self::Box(f) => f,
+            Self::Sphere(f) => f,
+            Self::Gaussian(f) => f,
+        }
+    }
+
+    /// Sample onto a grid (see the module docs for node positions and quantization).
+    #[must_use]
+    pub fn sample(&self, name: &str, dims: Dims, ty: VoxelType) -> Volume {
+        let field = self.field();
+        let coord = |i: usize, n: usize| {
+            if n > 1 {
+                -1.0 + 2.0 * i as f64 / (n - 1) as f64
+            } else {
+                0.0
+            }
+        };
+        let [nx, ny, nz] = dims;
+        let values: Vec<f64> = (0..nx * ny * nz)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+                field.value(DVec3::new(coord(x, nx), coord(y, ny), coord(z, nz)))
+            })
+            .collect();
+        let [lo, hi] = field.value_range();
+        let quantize = |max: f64| {
+            let scale = if hi > lo { max / (hi - lo) } else { 0.0 };
+            let map = ValueMap {
+                slope: if hi > lo { (hi - lo) / max } else { 1.0 },
+                intercept: lo,
+            };
+            let q: Vec<f64> = values
+                .iter()
+                .map(|&v| ((v - lo) * scale).round().clamp(0.0, max))
+                .collect();
+            (q, map)
+        };
+        let (data, map) = match ty {
+            VoxelType::F32 => (
+                VoxelData::F32(values.iter().map(|&v| v as f32).collect()),
+                ValueMap::IDENTITY,
+            ),
+            VoxelType::U8 => {
+                let (q, m) = quantize(255.0);
+                (VoxelData::U8(q.into_iter().map(|v| v as u8).collect()), m)
+            }
+            VoxelType::U16 => {
+                let (q, m) = quantize(65535.0);
+                (VoxelData::U16(q.into_iter().map(|v| v as u16).collect()), m)
+            }
+            VoxelType::I16 => {
+                let (q, m) = quantize(32767.0);
+                (VoxelData::I16(q.into_iter().map(|v| v as i16).collect()), m)
+            }
+        };
+        let step = |n: usize| if n > 1 { 2.0 / (n - 1) as f64 } else { 2.0 };
+        let placement = Placement {
+            spacing: DVec3::new(step(nx), step(ny), step(nz)),
+            origin: DVec3::new(coord(0, nx), coord(0, ny), coord(0, nz)),
+            axes: DMat3::IDENTITY,
+            unit: SpacingUnit::Phantom,
+        };
+        Volume::new(name, dims, data, map, placement)
+    }
+}
+
+/// Largest phantom side accepted in an address.
+pub const MAX_SIDE: usize = 2048;
+
+/// Parse `NAME[:SIZE[:TYPE]]` (the part after `phantom:`) and sample it.
+pub fn from_spec(spec: &str) -> Result<Volume, String> {
+    let mut parts = spec.split(':');
+    let name = parts.next().unwrap_or_default();
+    let phantom = Phantom::by_name(name)
+        .ok_or_else(|| format!("unknown phantom '{name}' (known: {})", NAMES.join(", ")))?;
+    let dims = match parts.next() {
+        None | Some("") => [64; 3],
+        Some(s) => {
+            let nums: Vec<usize> = s
+                .split('x')
+                .map(str::parse)
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("phantom size '{s}' is not N or NXxNYxNZ"))?;
+            let dims = match nums.as_slice() {
+                [n] => [*n; 3],
+                [x, y, z] => [*x, *y, *z],
+                _ => return Err(format!("phantom size '{s}' is not N or NXxNYxNZ")),
+            };
+            if dims.iter().any(|&n| n == 0 || n > MAX_SIDE) {
+                return Err(format!(
+                    "phantom size '{s}': each side must be 1…{MAX_SIDE}"
+                ));
+            }
+            dims
+        }
+    };
+    let ty = match parts.next() {
+        None | Some("") => VoxelType::F32,
+        Some(t) => VoxelType::parse(t)
+            .ok_or_else(|| format!("phantom type '{t}' is not u8, u16, i16 or f32"))?,
+    };
+    if let Some(extra) = parts.next() {
+        return Err(format!("unexpected ':{extra}' in phantom address"));
+    }
+    let bytes = dims.iter().product::<usize>() as u128 * ty.size().max(8) as u128;
+    if bytes > u128::from(super::io::DEFAULT_MAX_BYTES) * 2 {
+        return Err(format!(
+            "phantom of {dims:?} voxels is too large to generate"
+        ));
+    }
+    Ok(phantom.sample(&format!("phantom:{spec}"), dims, ty))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Central differences of the value agree with the analytic gradient.
+    fn check_gradient(f: &dyn Field, points: &[DVec3], tol: f64) {
+        let h = 1e-5;
+        for &p in points {
+            let g = f.gradient(p);
+            let fd = DVec3::new(
+                f.value(p + DVec3::X * h) - f.value(p - DVec3::X * h),
+                f.value(p + DVec3::Y * h) - f.value(p - DVec3::Y * h),
+                f.value(p + DVec3::Z * h) - f.value(p - DVec3::Z * h),
+            ) / (2.0 * h);
+            assert!(
+                (g - fd).length() <= tol * (1.0 + fd.length()),
+                "at {p}: {g} vs {fd}"
+            );
+        }
+    }
+
+    fn points() -> Vec<DVec3> {
+        let mut v = vec![DVec3::new(0.0, 0.0, 0.3), DVec3::new(1e-9, 0.0, -0.2)];
+        let mut s = 12345u64;
+        for _ in 0..200 {
+            let mut r = || {
+                s = s
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                ((s >> 11) as f64 / (1u64 << 53) as f64).mul_add(2.0, -1.0)
+            };
+            v.push(DVec3::new(r(), r(), r()));
+        }
+        v
+    }
+
+    #[test]
+    fn marschner_lobb_gradient_matches_finite_differences() {
+        check_gradient(&MarschnerLobb::default(), &points(), 1e-6);
+    }
+
+    #[test]
+    fn gaussian_gradient_matches_finite_differences() {
+        let g = GaussianBlob {
+            amplitude: 2.0,
+            centre: DVec3::new(0.1, -0.2, 0.05),
+            sigma: 0.3,
+        };
+        check_gradient(&g, &points(), 1e-6);
+    }
+
+    #[test]
+    fn marschner_lobb_known_values() {
+        let ml = MarschnerLobb::default();
+        // At the origin: ρ_r(0) = cos(2π·6) = 1, so ρ = (1 + 2α) / (2(1+α)) = 0.6.
+        assert!((ml.value(DVec3::ZERO) - 0.6).abs() < 1e-12);
+        // At z = 1 on the axis: (1 − 1 + 2α)/(2(1+α)) = 0.2.
+        assert!((ml.value(DVec3::Z) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn shepp_logan_regions() {
+        let sl = SheppLogan::default();
+        assert!(
+            (sl.value(DVec3::new(0.0, 0.0, 0.0)) - 0.2).abs() < 1e-12,
+            "brain"
+        );
+        assert!(
+            (sl.value(DVec3::new(0.0, 0.9, 0.0)) - 1.0).abs() < 1e-12,
+            "skull"
+        );
+        assert_eq!(sl.value(DVec3::new(0.95, 0.95, 0.0)), 0.0, "outside");
+        assert!(
+            sl.value(DVec3::new(0.22, 0.0, 0.0)).abs() < 1e-12,
+            "ventricle"
+        );
+    }
+
+    #[test]
+    fn ellipsoid_chord_is_exact_for_a_sphere() {
+        let e = Ellipsoid {
+            density: 1.0,
+            centre: DVec3::ZERO,
+            semi_axes: DVec3::splat(0.5),
+            frame_from_world: DMat3::IDENTITY,
+        };
+        // Line at distance b = 0.3 from the centre: chord 2√(R² − b²) = 0.8.
+        let c = e.chord(DVec3::new(-2.0, 0.3, 0.0), DVec3::X, 0.0, 10.0);
+        assert!((c - 0.8).abs() < 1e-12);
+        assert_eq!(
+            e.chord(DVec3::new(-2.0, 0.6, 0.0), DVec3::X, 0.0, 10.0),
+            0.0
+        );
+    }
+
+    #[test]
+    fn sampling_places_nodes_on_the_cube() {
+        let v = from_spec("gaussian:5").expect("spec");
+        assert_eq!(v.dims(), [5, 5, 5]);
+        assert!((v.spacing().x - 0.5).abs() < 1e-12);
+        assert!((v.value(2, 2, 2) - 1.0).abs() < 1e-6);
+        let w = v
+            .world_from_voxel()
+            .transform_point3(DVec3::new(4.0, 0.0, 2.0));
+        assert!((w - DVec3::new(1.0, -1.0, 0.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn quantized_phantom_maps_back_to_phantom_units() {
+        let v = from_spec("marschner-lobb:17:u16").expect("spec");
+        let f = MarschnerLobb::default();
+        let exact = f.value(DVec3::new(-1.0 + 2.0 * 3.0 / 16.0, 0.25, 1.0));
+        assert!((v.value(3, 10, 16) - exact).abs() <= 0.5 / 65535.0 + 1e-12);
+    }
+
+    #[test]
+    fn bad_specs_are_errors() {
+        for s in [
+            "nope",
+            "box:0",
+            "box:3x3",
+            "box:abc",
+            "box:8:u32",
+            "box:8:f32:x",
+            "box:99999",
+        ] {
+            assert!(from_spec(s).is_err(), "{s}");
+        }
+    }
+}
