@@ -1,1 +1,184 @@
-fn main() {}
+//! Load-time benchmark: `cargo bench --bench load`.
+//!
+//! For each file: the median time of `voxview`'s loader (header, payload, endianness, value range
+//! and histogram) beside the floor it cannot beat, measured in the same run: reading the file's
+//! bytes into memory (`std::fs::read`), or for gzip files, reading and inflating them with the same
+//! flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
+//! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
+use voxview::volume::{Histogram, VoxelData};
+
+const RUNS: usize = 9;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn time(mut f: impl FnMut()) -> f64 {
+    f(); // warm-up: page cache, allocator
+    median(
+        (0..RUNS)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect(),
+    )
+}
+
+fn floor_read(path: &Path) -> f64 {
+    time(|| {
+        let b = std::fs::read(path).expect("read");
+        std::hint::black_box(b);
+    })
+}
+
+fn floor_gunzip(path: &Path) -> f64 {
+    time(|| {
+        let f = std::fs::File::open(path).expect("open");
+        let mut d =
+            flate2::read::MultiGzDecoder::new(std::io::BufReader::with_capacity(1 << 20, f));
+        let mut out = Vec::new();
+        d.read_to_end(&mut out).expect("gunzip");
+        std::hint::black_box(out);
+    })
+}
+
+struct Row {
+    name: String,
+    mib: f64,
+    floor_what: &'static str,
+    floor_ms: f64,
+    load_ms: f64,
+    hist_ms: f64,
+}
+
+fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
+    let load_ms = time(|| {
+        let v = io::load_path(path, opts).expect("load");
+        std::hint::black_box(v);
+    });
+    let v = io::load_path(path, opts).expect("load");
+    let hist_ms = time(|| {
+        std::hint::black_box(Histogram::compute(v.data(), v.value_map()));
+    });
+    let (floor_what, floor_ms) = if gz {
+        ("read + gunzip", floor_gunzip(path))
+    } else {
+        ("read", floor_read(path))
+    };
+    Row {
+        name: name.to_string(),
+        mib: (v.voxel_count() * v.voxel_type().size()) as f64 / f64::from(1 << 20),
+        floor_what,
+        floor_ms,
+        load_ms,
+        hist_ms,
+    }
+}
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("VOXVIEW_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data"),
+        PathBuf::from,
+    )
+}
+
+fn main() {
+    let mut rows = Vec::new();
+    let data = data_dir();
+    for (name, file, gz) in [
+        (
+            "CT head 256×256×108 i16 (.nhdr + raw)",
+            "cranium.nhdr",
+            false,
+        ),
+        ("MRI Colin27 181×217×181 u8 (.nii.gz)", "ch2.nii.gz", true),
+    ] {
+        let p = data.join(file);
+        if p.exists() {
+            let target = if gz {
+                p.clone()
+            } else {
+                data.join("cranium_256x256x108_i16.raw")
+            };
+            let mut r = bench(name, &p, &LoadOptions::default(), gz);
+            if !gz {
+                r.floor_ms = floor_read(&target);
+            }
+            rows.push(r);
+        } else {
+            eprintln!(
+                "skipping {name}: {} missing (scripts/fetch-datasets.sh)",
+                p.display()
+            );
+        }
+    }
+    // A generated 512³ u16 raw file (256 MiB).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let big = dir.path().join("big_512_u16.raw");
+    let n = 512usize;
+    let mut s = 1u32;
+    let voxels: Vec<u16> = (0..n * n * n)
+        .map(|i| {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((i % 4096) as u16) ^ ((s >> 20) as u16)
+        })
+        .collect();
+    let bytes = VoxelData::U16(voxels).to_le_bytes();
+    std::fs::write(&big, &bytes).expect("write");
+    drop(bytes);
+    let opts = LoadOptions {
+        raw: Some(RawSpec {
+            dims: [n; 3],
+            ty: DiskType::U16,
+            endian: Endian::Little,
+            spacing: None,
+            header_bytes: 0,
+        }),
+        ..LoadOptions::default()
+    };
+    rows.push(bench("generated 512³ u16 (.raw)", &big, &opts, false));
+    // The same data big-endian: the byte swap is the only extra work.
+    let opts_be = LoadOptions {
+        raw: opts.raw.clone().map(|r| RawSpec {
+            endian: Endian::Big,
+            ..r
+        }),
+        ..LoadOptions::default()
+    };
+    rows.push(bench(
+        "generated 512³ u16 (.raw, read as big-endian)",
+        &big,
+        &opts_be,
+        false,
+    ));
+
+    println!(
+        "threads: {} (rayon), runs: median of {RUNS} after one warm-up\n",
+        rayon::current_num_threads()
+    );
+    println!(
+        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for r in rows {
+        println!(
+            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} |",
+            r.name,
+            r.mib,
+            r.floor_what,
+            r.floor_ms,
+            r.load_ms,
+            r.hist_ms,
+            r.load_ms / r.floor_ms
+        );
+    }
+}

@@ -16,6 +16,40 @@ pub const MAX_BINS: usize = 4096;
 /// Voxels per parallel work item.
 const CHUNK: usize = 1 << 20;
 
+/// Integer voxel types whose every value has a slot in a table of `TABLE` counts.
+trait Counted: Copy + Send + Sync {
+    /// The type's smallest value.
+    const MIN: i32;
+    /// Number of distinct values.
+    const TABLE: usize;
+    /// Slot of a value: `value - MIN`.
+    fn slot(self) -> usize;
+}
+
+impl Counted for u8 {
+    const MIN: i32 = 0;
+    const TABLE: usize = 256;
+    fn slot(self) -> usize {
+        usize::from(self)
+    }
+}
+
+impl Counted for u16 {
+    const MIN: i32 = 0;
+    const TABLE: usize = 65536;
+    fn slot(self) -> usize {
+        usize::from(self)
+    }
+}
+
+impl Counted for i16 {
+    const MIN: i32 = -32768;
+    const TABLE: usize = 65536;
+    fn slot(self) -> usize {
+        usize::from(self.cast_unsigned() ^ 0x8000)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     /// Data value of the lower edge of bin 0.
@@ -56,38 +90,31 @@ impl Histogram {
         }
     }
 
-    fn from_integers<T>(v: &[T], map: ValueMap) -> Self
-    where
-        T: Copy + Into<i32> + Send + Sync,
-    {
-        let (smin, smax) = v
-            .par_chunks(CHUNK)
-            .map(|c| {
-                c.iter().fold((i32::MAX, i32::MIN), |(lo, hi), &x| {
-                    let x: i32 = x.into();
-                    (lo.min(x), hi.max(x))
-                })
-            })
-            .reduce(|| (i32::MAX, i32::MIN), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    /// One pass: count every stored value in a table covering the whole type (256 or 65536
+    /// entries), then take the range from the first and last occupied entries.
+    fn from_integers<T: Counted>(v: &[T], map: ValueMap) -> Self {
         if v.is_empty() {
             return Self::empty();
         }
-        let span = usize::try_from(smax - smin).unwrap_or(0) + 1;
-        let exact: Vec<u64> = v
+        let (type_min, table) = (T::MIN, T::TABLE);
+        let counts: Vec<u64> = v
             .par_chunks(CHUNK)
             .fold(
-                || vec![0u64; span],
+                || vec![0u64; table],
                 |mut acc, c| {
+                    // u32 counts per chunk halve the table (cache) and cannot overflow.
+                    let mut local = vec![0u32; table];
                     for &x in c {
-                        let x: i32 = x.into();
-                        // In range by construction of smin/smax.
-                        acc[(x - smin) as usize] += 1;
+                        local[x.slot()] += 1;
+                    }
+                    for (a, l) in acc.iter_mut().zip(local) {
+                        *a += u64::from(l);
                     }
                     acc
                 },
             )
             .reduce(
-                || vec![0u64; span],
+                || vec![0u64; table],
                 |mut a, b| {
                     for (x, y) in a.iter_mut().zip(b) {
                         *x += y;
@@ -95,6 +122,12 @@ impl Histogram {
                     a
                 },
             );
+        let first = counts.iter().position(|&c| c > 0).unwrap_or(0);
+        let last = counts.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let smin = type_min + first as i32;
+        let smax = type_min + last as i32;
+        let span = last - first + 1;
+        let exact = counts[first..=last].to_vec();
         // Exact statistics from the per-value counts, in stored units, then mapped.
         let n = v.len() as f64;
         let mut sum = 0.0;

@@ -149,7 +149,12 @@ impl LoadError {
             path,
             ErrorKind::Header {
                 line,
-                field: field.to_string(),
+                // A field may be a whole malformed line: keep it short and printable.
+                field: field
+                    .chars()
+                    .take(60)
+                    .flat_map(char::escape_debug)
+                    .collect(),
                 message: message.into(),
             },
         )
