@@ -7,8 +7,7 @@
 //! (-1: the data ends the file), `Offset` / `Position` / `Origin`, `TransformMatrix` /
 //! `Rotation` / `Orientation`, `ElementNumberOfChannels` 1.
 
-use std::fs::File;
-use std::io::{self, BufRead, BufReader, Read, Write};
+use std::io::{self, Write};
 use std::path::Path;
 
 use glam::{DMat3, DVec3};
@@ -69,8 +68,7 @@ fn boolean(path: &Path, line: usize, key: &str, value: &str) -> Result<bool, Loa
 
 #[allow(clippy::too_many_lines)]
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file = File::open(path).map_err(|e| LoadError::io(path, e))?;
-    let mut reader = BufReader::new(file.take(MAX_HEADER));
+    let mut lines = super::HeaderLines::open(path, MAX_HEADER)?;
     let mut ndims = None;
     let mut dim_size: Option<Vec<f64>> = None;
     let mut ty = None;
@@ -83,20 +81,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let mut origin = None;
     let mut matrix: Option<(usize, Vec<f64>)> = None;
     let mut data_file = None;
-    let mut offset = 0u64;
-    let mut buf = Vec::new();
-    let mut line_no = 0;
-    loop {
-        buf.clear();
-        let n = reader
-            .read_until(b'\n', &mut buf)
-            .map_err(|e| LoadError::io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        offset += n as u64;
-        line_no += 1;
-        let text = String::from_utf8_lossy(&buf);
+    while let Some(text) = lines.next_line()? {
+        let line_no = lines.line_no;
         let text = text.trim();
         if text.is_empty() {
             continue;
@@ -272,6 +258,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         );
     }
     let count = check_dims(path, dims, ty, opts)?;
+    let offset = lines.offset;
     let local = data_file.eq_ignore_ascii_case("LOCAL");
     if data_file.starts_with("LIST") || data_file.contains('%') {
         return Err(LoadError::new(

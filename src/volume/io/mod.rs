@@ -624,6 +624,45 @@ pub fn write_atomic(
     result
 }
 
+/// Reads a text header line by line, keeping the line number and the byte offset after the line
+/// (where attached data starts). Reads at most `limit` bytes of `path`.
+pub(crate) struct HeaderLines<'a> {
+    path: &'a Path,
+    reader: BufReader<io::Take<File>>,
+    buf: Vec<u8>,
+    /// Byte offset just after the last line returned.
+    pub offset: u64,
+    /// 1-based number of the last line returned.
+    pub line_no: usize,
+}
+
+impl<'a> HeaderLines<'a> {
+    pub fn open(path: &'a Path, limit: u64) -> Result<Self, LoadError> {
+        let file = File::open(path).map_err(|e| LoadError::io(path, e))?;
+        Ok(Self {
+            path,
+            reader: BufReader::new(file.take(limit)),
+            buf: Vec::new(),
+            offset: 0,
+            line_no: 0,
+        })
+    }
+
+    /// The next line without its line ending, or `None` at the end (or the limit).
+    pub fn next_line(&mut self) -> Result<Option<String>, LoadError> {
+        self.buf.clear();
+        let n = io::BufRead::read_until(&mut self.reader, b'\n', &mut self.buf)
+            .map_err(|e| LoadError::io(self.path, e))?;
+        if n == 0 {
+            return Ok(None);
+        }
+        self.offset += n as u64;
+        self.line_no += 1;
+        let text = String::from_utf8_lossy(&self.buf);
+        Ok(Some(text.trim_end_matches(['\n', '\r']).to_string()))
+    }
+}
+
 /// Parse three whitespace- or comma-separated numbers.
 pub(crate) fn parse_triple<T: std::str::FromStr>(s: &str) -> Option<[T; 3]> {
     let parts: Vec<T> = s

@@ -93,24 +93,10 @@ fn split_vectors(s: &str) -> Vec<&str> {
 }
 
 fn parse_header(path: &Path) -> Result<Header, LoadError> {
-    let file = File::open(path).map_err(|e| LoadError::io(path, e))?;
-    let mut reader = BufReader::new(file.take(MAX_HEADER));
+    let mut lines = super::HeaderLines::open(path, MAX_HEADER)?;
     let mut h = Header::default();
-    let mut line = Vec::new();
-    let mut offset = 0u64;
-    let mut line_no = 0usize;
-    loop {
-        line.clear();
-        let n = reader
-            .read_until(b'\n', &mut line)
-            .map_err(|e| LoadError::io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        offset += n as u64;
-        line_no += 1;
-        let text = String::from_utf8_lossy(&line);
-        let text = text.trim_end_matches(['\n', '\r']);
+    while let Some(text) = lines.next_line()? {
+        let (line_no, offset) = (lines.line_no, lines.offset);
         if line_no == 1 {
             if !text.starts_with("NRRD000") {
                 return Err(LoadError::header(
@@ -137,7 +123,7 @@ fn parse_header(path: &Path) -> Result<Header, LoadError> {
             return Err(LoadError::header(
                 path,
                 Some(line_no),
-                text,
+                &text,
                 "expected 'field: value'",
             ));
         };
@@ -262,6 +248,7 @@ fn parse_header(path: &Path) -> Result<Header, LoadError> {
             _ => {} // content, kinds, units, space, centers, ...: not needed to load
         }
     }
+    let offset = lines.offset;
     if h.data_file.is_none() {
         return Err(LoadError::header(
             path,
