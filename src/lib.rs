@@ -3,7 +3,15 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`volume`] | the volume model, histogram, loaders and writers, analytic phantoms |
+//! | [`camera`] | the orbit camera and the ray through a pixel, shared by every renderer |
+//! | [`transfer`] | classification: 1D transfer functions, the thesis's simple TFs, iso layers |
+//! | [`render`] | render settings and the sampling/compositing rules every method follows |
+//! | [`cpu`] | the f64 CPU reference renderer |
 //! | [`cli`] | command-line parsing shared by the subcommands (no rendering, no UI) |
 
+pub mod camera;
 pub mod cli;
+pub mod cpu;
+pub mod render;
+pub mod transfer;
 pub mod volume;

@@ -1,0 +1,288 @@
+//! The f64 CPU reference renderer. It follows the rules of [`crate::render`] exactly, with no
+//! GPU: the same camera, classification, iso layers, shading and compositing. It samples either a
+//! phantom's analytic field (exact values and gradients) or a volume trilinearly, at any step,
+//! in parallel over pixels.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::camera::{OrbitCamera, Ray};
+use crate::render::{
+    BlendMode, BoxGeometry, MIN_GRADIENT, RenderSettings, TERMINATION_ALPHA, jitter, ray_box,
+    segments,
+};
+use crate::volume::Volume;
+use crate::volume::phantom::Field;
+
+/// Where the reference gets values and gradients. Points are in render space.
+pub trait Sampler: Sync {
+    /// Value in data units.
+    fn value(&self, p: DVec3) -> f64;
+    /// Gradient in data units per world unit; `h` is the central-difference step in world units
+    /// per axis (samplers with an exact gradient ignore it).
+    fn gradient(&self, p: DVec3, h: DVec3) -> DVec3;
+}
+
+/// Trilinear interpolation of a volume's voxels, clamped at the edges like a texture sampler.
+pub struct Trilinear<'a> {
+    volume: &'a Volume,
+    geometry: BoxGeometry,
+}
+
+impl<'a> Trilinear<'a> {
+    #[must_use]
+    pub fn new(volume: &'a Volume) -> Self {
+        Self {
+            volume,
+            geometry: BoxGeometry::of(volume),
+        }
+    }
+
+    fn at(&self, x: usize, y: usize, z: usize) -> f64 {
+        self.volume.value(x, y, z)
+    }
+}
+
+impl Sampler for Trilinear<'_> {
+    fn value(&self, p: DVec3) -> f64 {
+        let [nx, ny, nz] = self.geometry.dims;
+        let v = self.geometry.voxel_from_render(p);
+        let max = DVec3::new((nx - 1) as f64, (ny - 1) as f64, (nz - 1) as f64);
+        let v = v.clamp(DVec3::ZERO, max);
+        let base = v.floor();
+        let f = v - base;
+        let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
+        let (x1, y1, z1) = (
+            (x0 + 1).min(nx - 1),
+            (y0 + 1).min(ny - 1),
+            (z0 + 1).min(nz - 1),
+        );
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let c00 = lerp(self.at(x0, y0, z0), self.at(x1, y0, z0), f.x);
+        let c10 = lerp(self.at(x0, y1, z0), self.at(x1, y1, z0), f.x);
+        let c01 = lerp(self.at(x0, y0, z1), self.at(x1, y0, z1), f.x);
+        let c11 = lerp(self.at(x0, y1, z1), self.at(x1, y1, z1), f.x);
+        lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+    }
+
+    fn gradient(&self, p: DVec3, h: DVec3) -> DVec3 {
+        central_difference(self, p, h)
+    }
+}
+
+/// Central differences (f(p + h) − f(p − h)) / 2h per axis.
+pub fn central_difference(s: &(impl Sampler + ?Sized), p: DVec3, h: DVec3) -> DVec3 {
+    let d = |e: DVec3| s.value(p + e) - s.value(p - e);
+    DVec3::new(
+        d(DVec3::X * h.x) / (2.0 * h.x),
+        d(DVec3::Y * h.y) / (2.0 * h.y),
+        d(DVec3::Z * h.z) / (2.0 * h.z),
+    )
+}
+
+/// A phantom's analytic field. Render space is phantom space when the phantom was sampled with
+/// its nodes on the cube's faces (see `volume::phantom`), so points pass straight through.
+pub struct Analytic<'a> {
+    pub field: &'a dyn Field,
+    /// Use the analytic gradient (true) or central differences of the exact field (false).
+    pub exact_gradient: bool,
+}
+
+impl Sampler for Analytic<'_> {
+    fn value(&self, p: DVec3) -> f64 {
+        self.field.value(p)
+    }
+
+    fn gradient(&self, p: DVec3, h: DVec3) -> DVec3 {
+        if self.exact_gradient {
+            self.field.gradient(p)
+        } else {
+            central_difference(self, p, h)
+        }
+    }
+}
+
+/// An image in linear RGBA, f64, row-major from the top-left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f64; 4]>,
+}
+
+impl Image {
+    /// 8-bit RGBA (colour clamped to [0, 1], rounded), as written to PNG.
+    #[must_use]
+    pub fn to_rgba8(&self) -> Vec<u8> {
+        self.pixels
+            .iter()
+            .flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .collect()
+    }
+}
+
+/// What the reference needs to know about the volume besides the sampler.
+#[derive(Debug, Clone, Copy)]
+pub struct Scene<'a> {
+    pub geometry: BoxGeometry,
+    /// The volume's value range (data units): the domain of normalized values.
+    pub range: [f64; 2],
+    pub settings: &'a RenderSettings,
+    pub camera: &'a OrbitCamera,
+}
+
+/// Render a `width × height` image.
+#[must_use]
+pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32) -> Image {
+    let frame = scene.camera.frame(scene.geometry.radius(), width, height);
+    let pixels = (0..width * height)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % width, i / width);
+            let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
+            let j = if scene.settings.jitter {
+                jitter(x, y)
+            } else {
+                0.0
+            };
+            trace(sampler, scene, &ray, j)
+        })
+        .collect();
+    Image {
+        width,
+        height,
+        pixels,
+    }
+}
+
+/// Integrate one ray; returns premultiplied RGB over the background, and the opacity.
+#[must_use]
+pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f64; 4] {
+    let s = scene.settings;
+    let bg = s.background;
+    let geo = &scene.geometry;
+    let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) else {
+        return [bg[0], bg[1], bg[2], 0.0];
+    };
+    let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
+    let sample_t = |i: u32| (t0 + (f64::from(i) + j) * dt).min(t1);
+    let seg_len = |i: u32| {
+        let a = t0 + f64::from(i) * dt;
+        (a + dt).min(t1) - a
+    };
+    let at = |t: f64| ray.origin + ray.dir * t;
+    let range = scene.range;
+    let span = (range[1] - range[0]).max(f64::MIN_POSITIVE);
+    match s.blend {
+        BlendMode::Composite => {}
+        mode => {
+            let mut acc = match mode {
+                BlendMode::Maximum => f64::NEG_INFINITY,
+                BlendMode::Minimum => f64::INFINITY,
+                _ => 0.0,
+            };
+            for i in 0..n {
+                let v = sampler.value(at(sample_t(i)));
+                acc = match mode {
+                    BlendMode::Maximum => acc.max(v),
+                    BlendMode::Minimum => acc.min(v),
+                    _ => acc + v * seg_len(i),
+                };
+            }
+            if mode == BlendMode::Average {
+                acc /= t1 - t0;
+            }
+            let c = s.classification.eval(acc, range);
+            let a = c[3];
+            return [
+                c[0] * a + bg[0] * (1.0 - a),
+                c[1] * a + bg[1] * (1.0 - a),
+                c[2] * a + bg[2] * (1.0 - a),
+                a,
+            ];
+        }
+    }
+    let voxel = geo.voxel();
+    let h = geo.spacing * s.shading.gradient_step;
+    let shade = |c: [f64; 3], p: DVec3| -> [f64; 3] {
+        let sh = &s.shading;
+        if !sh.enabled {
+            return c;
+        }
+        // Gradient in normalized value per voxel decides whether it can be normalized.
+        let g = sampler.gradient(p, h);
+        let g_voxel = g * geo.spacing / span;
+        let (diffuse, specular) = if g_voxel.length() < MIN_GRADIENT {
+            (1.0, 0.0)
+        } else {
+            let nrm = g.normalize();
+            let cos = nrm.dot(-ray.dir).abs();
+            (cos, cos.powf(sh.shininess))
+        };
+        c.map(|ci| ci * (sh.ambient + sh.diffuse * diffuse) + sh.specular * specular)
+    };
+    let mut col = [0.0f64; 3];
+    let mut alpha = 0.0f64;
+    let add = |rgb: [f64; 3], a: f64, col: &mut [f64; 3], alpha: &mut f64| {
+        let w = (1.0 - *alpha) * a;
+        for k in 0..3 {
+            col[k] += w * rgb[k];
+        }
+        *alpha += w;
+    };
+    let mut prev: Option<(f64, f64)> = None; // (t, value) of the previous sample
+    for i in 0..n {
+        let t = sample_t(i);
+        let p = at(t);
+        let v = sampler.value(p);
+        if let Some((tp, vp)) = prev {
+            // Iso hits between the previous sample and this one, nearest first.
+            let mut hits: Vec<(f64, usize)> = s
+                .layers
+                .iter()
+                .enumerate()
+                .filter(|(_, l)| (vp - l.value) * (v - l.value) < 0.0)
+                .map(|(k, l)| {
+                    let (mut a, mut b) = (tp, t);
+                    let below = vp < l.value;
+                    for _ in 0..12 {
+                        let m = 0.5 * (a + b);
+                        if (sampler.value(at(m)) < l.value) == below {
+                            a = m;
+                        } else {
+                            b = m;
+                        }
+                    }
+                    (0.5 * (a + b), k)
+                })
+                .collect();
+            hits.sort_by(|x, y| x.0.total_cmp(&y.0));
+            for (th, k) in hits {
+                let l = &s.layers[k];
+                let rgb = shade(l.color, at(th));
+                add(rgb, l.opacity, &mut col, &mut alpha);
+            }
+        }
+        prev = Some((t, v));
+        let c = s.classification.eval(v, range);
+        if c[3] > 0.0 {
+            let len = seg_len(i);
+            let a = if c[3] >= 1.0 {
+                1.0
+            } else {
+                1.0 - (1.0 - c[3]).powf(len / voxel)
+            };
+            let rgb = shade([c[0], c[1], c[2]], p);
+            add(rgb, a, &mut col, &mut alpha);
+        }
+        if s.early_termination && alpha >= TERMINATION_ALPHA {
+            break;
+        }
+    }
+    [
+        col[0] + (1.0 - alpha) * bg[0],
+        col[1] + (1.0 - alpha) * bg[1],
+        col[2] + (1.0 - alpha) * bg[2],
+        alpha,
+    ]
+}

@@ -1,0 +1,287 @@
+//! What a rendering is, independent of who renders it: the settings every method shares, and the
+//! geometry of the volume's box in render space. The CPU reference and every GPU method read the
+//! same [`RenderSettings`] and follow the same rules, written down here once:
+//!
+//! - Render space is the volume's box, axis-aligned and centred on the origin, in world units:
+//!   half-extents `dims × spacing / 2`. Voxel (i, j, k) has its centre at
+//!   `(i + 0.5) × spacing − half`; texture coordinate u = (p + half) / (2 half).
+//! - The ray is clipped to the box and to t ≥ 0 (the camera may be inside). The interval
+//!   [t0, t1] is cut into n = ⌈(t1 − t0)/Δ⌉ segments of length Δ (the last one shorter); if n
+//!   exceeds `max_steps`, Δ grows to (t1 − t0)/`max_steps`. Segment i is sampled at
+//!   t0 + (i + j)Δ (clamped to t1), j the jitter in [0, 1) (0 in deterministic mode), and its
+//!   opacity is corrected for its real length L: α′ = 1 − (1 − α)^(L / voxel).
+//! - Front-to-back compositing with premultiplied colour: C += (1 − A) α′ c; A += (1 − A) α′;
+//!   stop when A ≥ 1 − 0.5/255 (early termination, switchable). The background shows through:
+//!   pixel = C + (1 − A) · background.
+//! - Iso layers: between consecutive samples where `value − iso` changes sign, the hit is refined
+//!   by bisection and composited (shaded, with the layer's opacity) before the later sample.
+//! - Shading (Blinn–Phong, headlight, two-sided): c · (ka + kd |n·l|) + ks |n·h|^shininess,
+//!   with the gradient from central differences of step h voxels (or the analytic gradient in the
+//!   reference). A gradient below 1e-5 (normalized value per voxel) is not normalized: the sample is
+//!   shaded as facing the light, c · (ka + kd).
+//! - MIP / MinIP / average: the maximum, minimum or length-weighted mean of the value over the
+//!   samples, classified, and composited once over the background.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::transfer::{Classification, IsoLayer, MAX_LAYERS};
+use crate::volume::Volume;
+
+/// How samples along a ray combine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BlendMode {
+    #[default]
+    Composite,
+    Maximum,
+    Minimum,
+    Average,
+}
+
+impl BlendMode {
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "composite" => Self::Composite,
+            "mip" | "maximum" => Self::Maximum,
+            "minip" | "minimum" => Self::Minimum,
+            "average" | "mean" => Self::Average,
+            _ => return None,
+        })
+    }
+}
+
+/// Blinn–Phong parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Shading {
+    pub enabled: bool,
+    pub ambient: f64,
+    pub diffuse: f64,
+    pub specular: f64,
+    pub shininess: f64,
+    /// Central-difference step h in voxels.
+    pub gradient_step: f64,
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            ambient: 0.3,
+            diffuse: 0.7,
+            specular: 0.3,
+            shininess: 32.0,
+            gradient_step: 1.0,
+        }
+    }
+}
+
+/// Everything about a rendering except the volume and the camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RenderSettings {
+    pub classification: Classification,
+    pub layers: Vec<IsoLayer>,
+    pub shading: Shading,
+    pub blend: BlendMode,
+    /// Step between samples in voxels (of the smallest spacing).
+    pub step: f64,
+    pub jitter: bool,
+    pub early_termination: bool,
+    /// Bound on samples per ray.
+    pub max_steps: u32,
+    /// Linear RGB behind the volume.
+    pub background: [f64; 3],
+}
+
+/// Default bound on samples per ray.
+pub const DEFAULT_MAX_STEPS: u32 = 16_384;
+
+/// Opacity at which a ray stops: less than half an 8-bit step of light is left.
+pub const TERMINATION_ALPHA: f64 = 1.0 - 0.5 / 255.0;
+
+/// Gradients shorter than this (normalized value per voxel) are not normalized.
+pub const MIN_GRADIENT: f64 = 1e-5;
+
+impl RenderSettings {
+    /// Settings with a classification and the defaults for the rest.
+    #[must_use]
+    pub fn new(classification: Classification) -> Self {
+        Self {
+            classification,
+            layers: Vec::new(),
+            shading: Shading::default(),
+            blend: BlendMode::Composite,
+            step: 0.5,
+            jitter: true,
+            early_termination: true,
+            max_steps: DEFAULT_MAX_STEPS,
+            background: [0.0; 3],
+        }
+    }
+
+    /// Check every number; the message names the bad setting.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(format!(
+                "step must be a positive number of voxels, got {}",
+                self.step
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err("max steps must be at least 1".into());
+        }
+        if self.layers.len() > MAX_LAYERS {
+            return Err(format!(
+                "at most {MAX_LAYERS} iso layers, got {}",
+                self.layers.len()
+            ));
+        }
+        for (i, l) in self.layers.iter().enumerate() {
+            if !l.value.is_finite() || !(0.0..=1.0).contains(&l.opacity) {
+                return Err(format!(
+                    "iso layer {i}: value must be finite and opacity in [0, 1]"
+                ));
+            }
+        }
+        let s = &self.shading;
+        if !(s.gradient_step.is_finite() && s.gradient_step > 0.0) {
+            return Err(format!(
+                "gradient step must be positive, got {}",
+                s.gradient_step
+            ));
+        }
+        if [s.ambient, s.diffuse, s.specular, s.shininess]
+            .iter()
+            .any(|v| !v.is_finite() || *v < 0.0)
+        {
+            return Err("shading coefficients must be finite and non-negative".into());
+        }
+        Ok(())
+    }
+}
+
+/// The box of a volume in render space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxGeometry {
+    pub dims: [usize; 3],
+    pub spacing: DVec3,
+    /// Half-extents of the box.
+    pub half: DVec3,
+}
+
+impl BoxGeometry {
+    #[must_use]
+    pub fn new(dims: [usize; 3], spacing: DVec3) -> Self {
+        let n = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64);
+        Self {
+            dims,
+            spacing,
+            half: n * spacing * 0.5,
+        }
+    }
+
+    #[must_use]
+    pub fn of(volume: &Volume) -> Self {
+        Self::new(volume.dims(), volume.spacing())
+    }
+
+    /// Radius of the bounding sphere.
+    #[must_use]
+    pub fn radius(&self) -> f64 {
+        self.half.length()
+    }
+
+    /// Length of one voxel step: the smallest spacing.
+    #[must_use]
+    pub fn voxel(&self) -> f64 {
+        self.spacing.min_element()
+    }
+
+    /// Continuous voxel coordinate (voxel centres at integers) of a render-space point.
+    #[must_use]
+    pub fn voxel_from_render(&self, p: DVec3) -> DVec3 {
+        (p + self.half) / self.spacing - DVec3::splat(0.5)
+    }
+}
+
+/// Entry and exit of a ray through an axis-aligned box centred on the origin, clipped to t ≥ 0;
+/// `None` when the ray misses. Direction components near zero are replaced by a tiny value of
+/// the same sign, so no division by zero occurs (the slab test stays finite).
+#[must_use]
+pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
+    const EPS: f64 = 1e-12;
+    let safe = |d: f64| {
+        if d.abs() < EPS {
+            if d < 0.0 { -EPS } else { EPS }
+        } else {
+            d
+        }
+    };
+    let inv = DVec3::new(1.0 / safe(dir.x), 1.0 / safe(dir.y), 1.0 / safe(dir.z));
+    let ta = (-half - origin) * inv;
+    let tb = (half - origin) * inv;
+    let t0 = ta.min(tb).max_element().max(0.0);
+    let t1 = ta.max(tb).min_element();
+    (t1 > t0).then_some((t0, t1))
+}
+
+/// The segmentation of [t0, t1] described in the module docs: (number of segments, step).
+#[must_use]
+pub fn segments(t0: f64, t1: f64, step: f64, max_steps: u32) -> (u32, f64) {
+    let len = t1 - t0;
+    let n = (len / step).ceil();
+    if n > f64::from(max_steps) {
+        (max_steps, len / f64::from(max_steps))
+    } else {
+        // At least one segment for a non-empty interval.
+        ((n as u32).max(1), step)
+    }
+}
+
+/// Deterministic per-pixel jitter in [0, 1): an interleaved-gradient blue-noise-like pattern
+/// (Jimenez 2014); the GPU evaluates the same formula in f32.
+#[must_use]
+pub fn jitter(x: u32, y: u32) -> f64 {
+    let v = 52.982_918_9 * (0.067_110_56 * f64::from(x) + 0.005_837_15 * f64::from(y)).fract();
+    v.fract()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ray_box_handles_axis_aligned_inside_and_missing_rays() {
+        let h = DVec3::ONE;
+        let (t0, t1) = ray_box(DVec3::new(0.0, -5.0, 0.0), DVec3::Y, h).expect("hit");
+        assert!((t0 - 4.0).abs() < 1e-12 && (t1 - 6.0).abs() < 1e-12);
+        let (t0, t1) = ray_box(DVec3::ZERO, DVec3::X, h).expect("inside");
+        assert!(t0 == 0.0 && (t1 - 1.0).abs() < 1e-12);
+        assert!(ray_box(DVec3::new(0.0, 2.0, -5.0), DVec3::Z, h).is_none());
+        assert!(
+            ray_box(DVec3::new(0.0, 0.0, 5.0), DVec3::Z, h).is_none(),
+            "pointing away"
+        );
+    }
+
+    #[test]
+    fn segments_tile_the_interval_and_respect_the_bound() {
+        let (n, dt) = segments(0.0, 1.0, 0.3, 100);
+        assert_eq!((n, dt), (4, 0.3));
+        let (n, dt) = segments(0.0, 1.0, 1e-9, 1000);
+        assert_eq!(n, 1000);
+        assert!((dt - 1e-3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn jitter_is_in_unit_interval() {
+        for x in 0..64 {
+            for y in 0..64 {
+                let j = jitter(x, y);
+                assert!((0.0..1.0).contains(&j));
+            }
+        }
+    }
+}

@@ -1,0 +1,264 @@
+//! Classification: mapping data values to emission colour and opacity.
+//!
+//! A [`TransferFunction`] is piecewise linear between control points in data units (constant
+//! beyond the first and last point). Opacity is "per voxel": the opacity of a slab one voxel
+//! (the smallest spacing) thick; renderers correct it for their step length Δ as
+//! α′ = 1 − (1 − α)^(Δ / voxel).
+//!
+//! The thesis's three simple transfer functions are here too (on the value normalized to the
+//! volume's range, s ∈ [0, 1]): Eq. 4.7 `s × colour`, the graph of Fig. 4.6 (colour bands with a
+//! separately assigned opacity ramp), and Eq. 4.8 `(s − 0.3) × 2 × colour`. Every classification
+//! becomes a LUT for the GPU; the CPU reference evaluates it exactly.
+
+use serde::{Deserialize, Serialize};
+
+/// One control point: a data value, an emission colour (linear RGB, 0…1) and an opacity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControlPoint {
+    pub value: f64,
+    pub color: [f64; 3],
+    pub alpha: f64,
+}
+
+/// Piecewise-linear colour and opacity over data values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TransferFunction {
+    /// Sorted by value.
+    pub points: Vec<ControlPoint>,
+}
+
+impl TransferFunction {
+    /// Build from points; sorts them and checks every number.
+    pub fn new(mut points: Vec<ControlPoint>) -> Result<Self, String> {
+        for (i, p) in points.iter().enumerate() {
+            if !p.value.is_finite() {
+                return Err(format!("control point {i}: value must be finite"));
+            }
+            if !(0.0..=1.0).contains(&p.alpha) {
+                return Err(format!(
+                    "control point {i}: opacity {} is not in [0, 1]",
+                    p.alpha
+                ));
+            }
+            if p.color.iter().any(|c| !(0.0..=1.0).contains(c)) {
+                return Err(format!(
+                    "control point {i}: colour {:?} is not in [0, 1]",
+                    p.color
+                ));
+            }
+        }
+        points.sort_by(|a, b| a.value.total_cmp(&b.value));
+        Ok(Self { points })
+    }
+
+    /// A grey ramp from transparent at `lo` to `alpha` at `hi`.
+    #[must_use]
+    pub fn ramp(lo: f64, hi: f64, alpha: f64) -> Self {
+        Self {
+            points: vec![
+                ControlPoint {
+                    value: lo,
+                    color: [1.0; 3],
+                    alpha: 0.0,
+                },
+                ControlPoint {
+                    value: hi,
+                    color: [1.0; 3],
+                    alpha,
+                },
+            ],
+        }
+    }
+
+    /// Colour and opacity at a data value.
+    #[must_use]
+    pub fn eval(&self, v: f64) -> [f64; 4] {
+        let pts = &self.points;
+        let Some(first) = pts.first() else {
+            return [0.0; 4];
+        };
+        let rgba = |p: &ControlPoint| [p.color[0], p.color[1], p.color[2], p.alpha];
+        if v <= first.value {
+            return rgba(first);
+        }
+        let last = pts[pts.len() - 1];
+        if v >= last.value {
+            return rgba(&last);
+        }
+        // First point with value > v (exists since v < last.value).
+        let k = pts.partition_point(|p| p.value <= v);
+        let (a, b) = (pts[k - 1], pts[k]);
+        let w = if b.value > a.value {
+            (v - a.value) / (b.value - a.value)
+        } else {
+            1.0
+        };
+        let (ca, cb) = (rgba(&a), rgba(&b));
+        std::array::from_fn(|i| ca[i] + (cb[i] - ca[i]) * w)
+    }
+}
+
+/// How samples are classified.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Classification {
+    /// The 1D transfer function from control points (data units).
+    Lut(TransferFunction),
+    /// Thesis Eq. 4.7: RGBA = s × colour.
+    ThesisScaled { color: [f64; 4] },
+    /// Thesis Fig. 4.6: colour bands over s, with an opacity ramp assigned separately.
+    ThesisGraph,
+    /// Thesis Eq. 4.8: RGBA = clamp((s − 0.3) × 2) × colour, keeping s in 0.3…0.5 and above.
+    ThesisWindow { color: [f64; 4] },
+    /// Pure absorption and emission proportional to the value: extinction `density × s` per
+    /// voxel, so α = 1 − exp(−density × s), with one colour (an X-ray-like projection; the
+    /// classification whose integral has a closed form for smooth fields).
+    Absorption { color: [f64; 3], density: f64 },
+}
+
+impl Classification {
+    /// Colour and opacity of data value `v` for a volume whose range is `range`.
+    #[must_use]
+    pub fn eval(&self, v: f64, range: [f64; 2]) -> [f64; 4] {
+        let s = normalized(v, range);
+        match self {
+            Self::Lut(tf) => tf.eval(v),
+            Self::ThesisScaled { color } => color.map(|c| (c * s).clamp(0.0, 1.0)),
+            Self::ThesisGraph => thesis_graph(s),
+            Self::ThesisWindow { color } => {
+                let k = ((s - 0.3) * 2.0).clamp(0.0, 1.0);
+                color.map(|c| (c * k).clamp(0.0, 1.0))
+            }
+            Self::Absorption { color, density } => {
+                [color[0], color[1], color[2], 1.0 - (-density * s).exp()]
+            }
+        }
+    }
+
+    /// `n` LUT entries covering the volume's range: entry i holds the classification of
+    /// `lo + i (hi − lo) / (n − 1)`.
+    #[must_use]
+    pub fn lut(&self, range: [f64; 2], n: usize) -> Vec<[f32; 4]> {
+        let n = n.max(2);
+        (0..n)
+            .map(|i| {
+                let v = range[0] + (range[1] - range[0]) * i as f64 / (n - 1) as f64;
+                self.eval(v, range).map(|c| c as f32)
+            })
+            .collect()
+    }
+
+    /// Whether no value has any opacity (the image is the background).
+    #[must_use]
+    pub fn is_transparent(&self, range: [f64; 2]) -> bool {
+        match self {
+            Self::Lut(tf) => tf.points.iter().all(|p| p.alpha == 0.0),
+            _ => self.lut(range, 4096).iter().all(|e| e[3] == 0.0),
+        }
+    }
+}
+
+fn normalized(v: f64, [lo, hi]: [f64; 2]) -> f64 {
+    if hi > lo {
+        ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// Fig. 4.6: blue → green → yellow → red bands over s; opacity rises linearly from s = 0.1.
+fn thesis_graph(s: f64) -> [f64; 4] {
+    let stops = [
+        (0.0, [0.0, 0.0, 1.0]),
+        (0.33, [0.0, 1.0, 0.0]),
+        (0.66, [1.0, 1.0, 0.0]),
+        (1.0, [1.0, 0.0, 0.0]),
+    ];
+    let k = stops
+        .partition_point(|(x, _)| *x <= s)
+        .clamp(1, stops.len() - 1);
+    let ((x0, c0), (x1, c1)) = (stops[k - 1], stops[k]);
+    let w = ((s - x0) / (x1 - x0)).clamp(0.0, 1.0);
+    let alpha = ((s - 0.1) / 0.9).clamp(0.0, 1.0);
+    [
+        c0[0] + (c1[0] - c0[0]) * w,
+        c0[1] + (c1[1] - c0[1]) * w,
+        c0[2] + (c1[2] - c0[2]) * w,
+        alpha,
+    ]
+}
+
+/// An iso-surface layer: a data value, a colour and an opacity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IsoLayer {
+    pub value: f64,
+    pub color: [f64; 3],
+    pub opacity: f64,
+}
+
+/// Most iso layers in one render.
+pub const MAX_LAYERS: usize = 4;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn piecewise_linear_and_constant_beyond_the_ends() {
+        let tf = TransferFunction::new(vec![
+            ControlPoint {
+                value: 100.0,
+                color: [1.0, 0.0, 0.0],
+                alpha: 0.2,
+            },
+            ControlPoint {
+                value: 0.0,
+                color: [0.0, 0.0, 1.0],
+                alpha: 0.0,
+            },
+        ])
+        .expect("valid");
+        assert_eq!(tf.eval(-5.0), [0.0, 0.0, 1.0, 0.0]);
+        assert_eq!(tf.eval(500.0), [1.0, 0.0, 0.0, 0.2]);
+        let m = tf.eval(25.0);
+        assert!(
+            (m[0] - 0.25).abs() < 1e-12
+                && (m[2] - 0.75).abs() < 1e-12
+                && (m[3] - 0.05).abs() < 1e-12
+        );
+    }
+
+    #[test]
+    fn invalid_points_are_refused() {
+        let p = |alpha| ControlPoint {
+            value: 0.0,
+            color: [0.5; 3],
+            alpha,
+        };
+        assert!(TransferFunction::new(vec![p(1.5)]).is_err());
+        assert!(
+            TransferFunction::new(vec![ControlPoint {
+                value: f64::NAN,
+                ..p(0.1)
+            }])
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn lut_samples_the_range_end_to_end() {
+        let c = Classification::Lut(TransferFunction::ramp(0.0, 10.0, 1.0));
+        let lut = c.lut([0.0, 10.0], 11);
+        assert_eq!(lut.len(), 11);
+        assert!((lut[5][3] - 0.5).abs() < 1e-6);
+        assert_eq!(lut[10][3], 1.0);
+    }
+
+    #[test]
+    fn thesis_window_keeps_only_values_above_0_3() {
+        let c = Classification::ThesisWindow { color: [1.0; 4] };
+        assert_eq!(c.eval(0.2, [0.0, 1.0])[3], 0.0);
+        assert!((c.eval(0.4, [0.0, 1.0])[3] - 0.2).abs() < 1e-12);
+        assert_eq!(c.eval(0.9, [0.0, 1.0])[3], 1.0);
+    }
+}
