@@ -7,11 +7,13 @@
 //! | [`transfer`] | classification: 1D transfer functions, the thesis's simple TFs, iso layers |
 //! | [`render`] | render settings and the sampling/compositing rules every method follows |
 //! | [`cpu`] | the f64 CPU reference renderer |
+//! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting |
 //! | [`cli`] | command-line parsing shared by the subcommands (no rendering, no UI) |
 
 pub mod camera;
 pub mod cli;
 pub mod cpu;
+pub mod gpu;
 pub mod render;
 pub mod transfer;
 pub mod volume;

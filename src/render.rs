@@ -101,6 +101,9 @@ pub const DEFAULT_MAX_STEPS: u32 = 16_384;
 /// Opacity at which a ray stops: less than half an 8-bit step of light is left.
 pub const TERMINATION_ALPHA: f64 = 1.0 - 0.5 / 255.0;
 
+/// Bisection steps that refine an iso-surface hit.
+pub const ISO_BISECTIONS: u32 = 10;
+
 /// Gradients shorter than this (normalized value per voxel) are not normalized.
 pub const MIN_GRADIENT: f64 = 1e-5;
 

@@ -8,8 +8,8 @@ use rayon::prelude::*;
 
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
-    BlendMode, BoxGeometry, MIN_GRADIENT, RenderSettings, TERMINATION_ALPHA, jitter, ray_box,
-    segments,
+    BlendMode, BoxGeometry, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, TERMINATION_ALPHA,
+    jitter, ray_box, segments,
 };
 use crate::volume::Volume;
 use crate::volume::phantom::Field;
@@ -245,7 +245,7 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f6
                 .map(|(k, l)| {
                     let (mut a, mut b) = (tp, t);
                     let below = vp < l.value;
-                    for _ in 0..12 {
+                    for _ in 0..ISO_BISECTIONS {
                         let m = 0.5 * (a + b);
                         if (sampler.value(at(m)) < l.value) == below {
                             a = m;

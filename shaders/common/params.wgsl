@@ -1,0 +1,58 @@
+// Per-frame parameters shared by every method (see src/gpu/params.rs, which mirrors this layout).
+struct Params {
+    eye: vec3<f32>,
+    orthographic: u32,
+    forward: vec3<f32>,
+    width: u32,
+    right: vec3<f32>,
+    height: u32,
+    up: vec3<f32>,
+    max_steps: u32,
+    half: vec3<f32>,
+    // Step between samples in world units.
+    step: f32,
+    // 1 / box size: texcoord = (p + half) * inv_size.
+    inv_size: vec3<f32>,
+    // Length of one voxel (the smallest spacing), the reference length of TF opacities.
+    voxel: f32,
+    // Central-difference step per axis in world units.
+    grad_h: vec3<f32>,
+    jitter: u32,
+    spacing: vec3<f32>,
+    blend: u32,
+    background: vec3<f32>,
+    early_termination: u32,
+    // Texture values of the volume's range ends: the LUT's domain.
+    tex_lo: f32,
+    tex_hi: f32,
+    shading: u32,
+    layer_count: u32,
+    ambient: f32,
+    diffuse: f32,
+    specular: f32,
+    shininess: f32,
+    // Iso values in texture units, and opacities.
+    layer_value: vec4<f32>,
+    layer_opacity: vec4<f32>,
+    layer_color: array<vec4<f32>, 4>,
+    lut_size: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+};
+
+const BLEND_COMPOSITE: u32 = 0u;
+const BLEND_MAXIMUM: u32 = 1u;
+const BLEND_MINIMUM: u32 = 2u;
+const BLEND_AVERAGE: u32 = 3u;
+
+// Opacity at which a ray stops: less than half an 8-bit step of light is left.
+const TERMINATION_ALPHA: f32 = 0.998039215686;
+// Gradients shorter than this (normalized value per voxel) are not normalized.
+const MIN_GRADIENT: f32 = 1e-5;
+const ISO_BISECTIONS: u32 = 10u;
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var volume_tex: texture_3d<f32>;
+@group(0) @binding(2) var volume_sampler: sampler;
+@group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;

@@ -1,0 +1,39 @@
+// Rays: the camera ray through a pixel, entry and exit of the box, the jitter pattern.
+
+struct Ray {
+    origin: vec3<f32>,
+    dir: vec3<f32>,
+};
+
+fn camera_ray(x: f32, y: f32) -> Ray {
+    let ndc_x = 2.0 * x / f32(params.width) - 1.0;
+    let ndc_y = 1.0 - 2.0 * y / f32(params.height);
+    var r: Ray;
+    if (params.orthographic != 0u) {
+        r.origin = params.eye + params.right * ndc_x + params.up * ndc_y;
+        r.dir = params.forward;
+    } else {
+        r.origin = params.eye;
+        r.dir = normalize(params.forward + params.right * ndc_x + params.up * ndc_y);
+    }
+    return r;
+}
+
+// Slab test with direction components kept away from zero (same sign), so nothing divides by
+// zero: WGSL may assume no Inf/NaN. Returns (t0, t1) clipped to t >= 0; t1 <= t0 is a miss.
+fn ray_box(o: vec3<f32>, d: vec3<f32>, half: vec3<f32>) -> vec2<f32> {
+    let eps = 1e-12;
+    let sd = select(d, select(vec3<f32>(eps), vec3<f32>(-eps), d < vec3<f32>(0.0)), abs(d) < vec3<f32>(eps));
+    let inv = 1.0 / sd;
+    let ta = (-half - o) * inv;
+    let tb = (half - o) * inv;
+    let tmin = min(ta, tb);
+    let tmax = max(ta, tb);
+    let t0 = max(max(max(tmin.x, tmin.y), tmin.z), 0.0);
+    let t1 = min(min(tmax.x, tmax.y), tmax.z);
+    return vec2<f32>(t0, t1);
+}
+
+fn pixel_jitter(x: u32, y: u32) -> f32 {
+    return fract(52.9829189 * fract(0.06711056 * f32(x) + 0.00583715 * f32(y)));
+}

@@ -1,0 +1,157 @@
+//! The GPU renderer (wgpu). It knows nothing of egui: the workstation hands it a device and a
+//! queue; the command line and the tests make a headless one with [`GpuContext::headless`].
+//!
+//! | file | what |
+//! |---|---|
+//! | `mod.rs` | the context, shader sources with `#include` |
+//! | `texture.rs` | the one volume texture per volume and its texture-value mapping |
+//! | `raycast.rs` | single-pass ray casting (compute), parameters, readback |
+
+pub mod raycast;
+pub mod texture;
+
+use std::sync::Arc;
+
+/// A device and queue, with what the adapter can do.
+#[derive(Debug, Clone)]
+pub struct GpuContext {
+    pub device: Arc<wgpu::Device>,
+    pub queue: Arc<wgpu::Queue>,
+    pub adapter_info: wgpu::AdapterInfo,
+    pub features: wgpu::Features,
+}
+
+/// Failure to get a GPU.
+#[derive(Debug)]
+pub struct GpuError(pub String);
+
+impl std::fmt::Display for GpuError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for GpuError {}
+
+/// Features used when the adapter has them.
+fn wanted_features() -> wgpu::Features {
+    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE
+}
+
+impl GpuContext {
+    /// A headless context. The adapter is chosen through wgpu's environment variables
+    /// (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME`, `WGPU_POWER_PREF`); on a machine without a GPU that is
+    /// Mesa's lavapipe.
+    pub fn headless() -> Result<Self, GpuError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(wgpu::util::initialize_adapter_from_env_or_default(
+            &instance, None,
+        ))
+        .map_err(|e| {
+            GpuError(format!(
+                "no GPU adapter ({e}); on a machine without a GPU install Mesa's software Vulkan driver (mesa-vulkan-drivers)"
+            ))
+        })?;
+        let features = adapter.features() & wanted_features();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("voxview"),
+            required_features: features,
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError(format!("cannot open the GPU device: {e}")))?;
+        Ok(Self {
+            device: Arc::new(device),
+            queue: Arc::new(queue),
+            adapter_info: adapter.get_info(),
+            features,
+        })
+    }
+
+    /// Wrap a device made elsewhere (the workstation's eframe render state).
+    #[must_use]
+    pub fn from_device(
+        device: Arc<wgpu::Device>,
+        queue: Arc<wgpu::Queue>,
+        adapter_info: wgpu::AdapterInfo,
+    ) -> Self {
+        let features = device.features();
+        Self {
+            device,
+            queue,
+            adapter_info,
+            features,
+        }
+    }
+
+    /// Block until the GPU is idle.
+    pub fn wait(&self) {
+        let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
+    }
+}
+
+/// The WGSL sources under `shaders/`, embedded at build time.
+const SOURCES: &[(&str, &str)] = &[
+    (
+        "common/params.wgsl",
+        include_str!("../../shaders/common/params.wgsl"),
+    ),
+    (
+        "common/ray.wgsl",
+        include_str!("../../shaders/common/ray.wgsl"),
+    ),
+    (
+        "common/sampling.wgsl",
+        include_str!("../../shaders/common/sampling.wgsl"),
+    ),
+    (
+        "common/classify.wgsl",
+        include_str!("../../shaders/common/classify.wgsl"),
+    ),
+    (
+        "common/shading.wgsl",
+        include_str!("../../shaders/common/shading.wgsl"),
+    ),
+    (
+        "common/composite.wgsl",
+        include_str!("../../shaders/common/composite.wgsl"),
+    ),
+    ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
+];
+
+/// A shader's source with every `#include "file"` line replaced by that file (once each).
+///
+/// # Panics
+/// If a name or an include is not among the embedded sources (a build error in practice:
+/// the shader tests load every entry file).
+#[must_use]
+pub fn shader_source(name: &str) -> String {
+    let mut seen = Vec::new();
+    expand(name, &mut seen)
+}
+
+fn expand(name: &str, seen: &mut Vec<String>) -> String {
+    if seen.iter().any(|s| s == name) {
+        return String::new();
+    }
+    seen.push(name.to_string());
+    let src = SOURCES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| *s)
+        .unwrap_or_else(|| panic!("shader '{name}' is not embedded"));
+    let mut out = String::with_capacity(src.len());
+    for line in src.lines() {
+        if let Some(inc) = line.trim().strip_prefix("#include ") {
+            out += &expand(inc.trim().trim_matches('"'), seen);
+        } else {
+            out += line;
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// Entry files of the GPU methods (for validation tests).
+pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl"];

@@ -1,0 +1,375 @@
+//! Single-pass ray casting on the GPU: one compute invocation a pixel, writing an `Rgba32Float`
+//! image; the parameters follow `shaders/common/params.wgsl` word for word.
+
+use wgpu::util::DeviceExt;
+
+use super::GpuContext;
+use super::texture::VolumeTexture;
+use crate::camera::OrbitCamera;
+use crate::render::{BlendMode, BoxGeometry, RenderSettings};
+use crate::transfer::MAX_LAYERS;
+
+/// LUT entries (over the volume's range).
+pub const LUT_SIZE: usize = 4096;
+
+/// An image read back from the GPU: linear RGBA, f32, row-major from the top-left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GpuImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 4]>,
+}
+
+/// The ray-casting pipeline, created once.
+#[derive(Debug)]
+pub struct Raycaster {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+}
+
+/// The parameter block, built word by word in the order of `Params` in the shader.
+struct Words(Vec<u32>);
+
+impl Words {
+    fn f(&mut self, v: f64) -> &mut Self {
+        self.0.push((v as f32).to_bits());
+        self
+    }
+    fn u(&mut self, v: u32) -> &mut Self {
+        self.0.push(v);
+        self
+    }
+    fn v3(&mut self, v: glam::DVec3) -> &mut Self {
+        self.f(v.x).f(v.y).f(v.z)
+    }
+}
+
+impl Raycaster {
+    #[must_use]
+    pub fn new(ctx: &GpuContext) -> Self {
+        let device = &ctx.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("raycast"),
+            source: wgpu::ShaderSource::Wgsl(super::shader_source("raycast.wgsl").into()),
+        });
+        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty,
+            count: None,
+        };
+        let filterable = true;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("raycast"),
+            entries: &[
+                entry(
+                    0,
+                    wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                ),
+                entry(
+                    1,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable },
+                        view_dimension: wgpu::TextureViewDimension::D3,
+                        multisampled: false,
+                    },
+                ),
+                entry(
+                    2,
+                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                ),
+                entry(
+                    3,
+                    wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                ),
+                entry(
+                    4,
+                    wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format: wgpu::TextureFormat::Rgba32Float,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                    },
+                ),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("raycast"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("raycast"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("cs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("volume"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        Self {
+            pipeline,
+            layout,
+            sampler,
+        }
+    }
+
+    /// The LUT for a classification over the volume's range (upload when the TF changes).
+    #[must_use]
+    pub fn lut_buffer(
+        ctx: &GpuContext,
+        settings: &RenderSettings,
+        range: [f64; 2],
+    ) -> wgpu::Buffer {
+        let lut = settings.classification.lut(range, LUT_SIZE);
+        ctx.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("lut"),
+                contents: bytemuck::cast_slice(&lut),
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+    }
+
+    fn params(
+        volume: &VolumeTexture,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        width: u32,
+        height: u32,
+    ) -> Vec<u32> {
+        let f = camera.frame(geometry.radius(), width, height);
+        let s = settings;
+        let mut w = Words(Vec::with_capacity(72));
+        w.v3(f.eye).u(u32::from(f.orthographic));
+        w.v3(f.forward).u(width);
+        w.v3(f.right).u(height);
+        w.v3(f.up).u(s.max_steps);
+        w.v3(geometry.half).f(s.step * geometry.voxel());
+        w.v3(glam::DVec3::ONE / (2.0 * geometry.half))
+            .f(geometry.voxel());
+        w.v3(geometry.spacing * s.shading.gradient_step)
+            .u(u32::from(s.jitter));
+        w.v3(geometry.spacing).u(match s.blend {
+            BlendMode::Composite => 0,
+            BlendMode::Maximum => 1,
+            BlendMode::Minimum => 2,
+            BlendMode::Average => 3,
+        });
+        w.v3(glam::DVec3::from_array(s.background))
+            .u(u32::from(s.early_termination));
+        let layers = &s.layers[..s.layers.len().min(MAX_LAYERS)];
+        w.f(volume.texture_from_data(range[0]))
+            .f(volume.texture_from_data(range[1]))
+            .u(u32::from(s.shading.enabled))
+            .u(layers.len() as u32);
+        let sh = &s.shading;
+        w.f(sh.ambient).f(sh.diffuse).f(sh.specular).f(sh.shininess);
+        for k in 0..MAX_LAYERS {
+            w.f(layers
+                .get(k)
+                .map_or(0.0, |l| volume.texture_from_data(l.value)));
+        }
+        for k in 0..MAX_LAYERS {
+            w.f(layers.get(k).map_or(0.0, |l| l.opacity));
+        }
+        for k in 0..MAX_LAYERS {
+            let c = layers.get(k).map_or([0.0; 3], |l| l.color);
+            w.f(c[0]).f(c[1]).f(c[2]).f(1.0);
+        }
+        w.u(LUT_SIZE as u32).u(0).u(0).u(0);
+        debug_assert_eq!(w.0.len(), 72);
+        w.0
+    }
+
+    /// Render into a new `Rgba32Float` texture (for the workstation to composite).
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_to_texture(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        lut: &wgpu::Buffer,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+    ) -> wgpu::Texture {
+        let (width, height) = size;
+        let device = &ctx.device;
+        let words = Self::params(volume, geometry, range, camera, settings, width, height);
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::cast_slice(&words),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let output = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("raycast output"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let out_view = output.create_view(&wgpu::TextureViewDescriptor::default());
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raycast"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&volume.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: lut.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&out_view),
+                },
+            ],
+        });
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("raycast"),
+        });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raycast"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(width.div_ceil(8), height.div_ceil(8), 1);
+        }
+        ctx.queue.submit([enc.finish()]);
+        output
+    }
+
+    /// Render and read the image back (blocking).
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        lut: &wgpu::Buffer,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+    ) -> GpuImage {
+        let tex = self.render_to_texture(ctx, volume, lut, geometry, range, camera, settings, size);
+        read_rgba32f(ctx, &tex, size)
+    }
+}
+
+/// Copy an `Rgba32Float` texture back to the CPU (blocking).
+///
+/// # Panics
+/// If mapping the readback buffer fails (device lost).
+#[must_use]
+pub fn read_rgba32f(
+    ctx: &GpuContext,
+    tex: &wgpu::Texture,
+    (width, height): (u32, u32),
+) -> GpuImage {
+    let row = width * 16;
+    let padded =
+        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: u64::from(padded) * u64::from(height),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut enc = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
+    enc.copy_texture_to_buffer(
+        tex.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: Some(height),
+            },
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+    ctx.queue.submit([enc.finish()]);
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait();
+    rx.recv()
+        .expect("map callback")
+        .expect("map the readback buffer");
+    let data = slice.get_mapped_range().expect("mapped range");
+    let mut pixels = Vec::with_capacity((width * height) as usize);
+    for y in 0..height as usize {
+        let start = y * padded as usize;
+        let floats: &[f32] = bytemuck::cast_slice(&data[start..start + row as usize]);
+        pixels.extend(floats.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]));
+    }
+    drop(data);
+    buffer.unmap();
+    GpuImage {
+        width,
+        height,
+        pixels,
+    }
+}
+
+impl GpuImage {
+    /// 8-bit RGBA (clamped, rounded), as written to PNG.
+    #[must_use]
+    pub fn to_rgba8(&self) -> Vec<u8> {
+        self.pixels
+            .iter()
+            .flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .collect()
+    }
+}

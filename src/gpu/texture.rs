@@ -1,0 +1,190 @@
+//! The one volume texture per loaded volume, shared by every view and method.
+//!
+//! | stored type | texture format | texture value t → stored value |
+//! |---|---|---|
+//! | u8 | `R8Unorm` | 255 t |
+//! | u16 | `R16Unorm` (16 bits kept) | 65535 t |
+//! | i16 | `R16Unorm`, biased by 32768 | 65535 t − 32768 |
+//! | f32 | `R32Float` when filterable | t |
+//!
+//! Without `TEXTURE_FORMAT_16BIT_NORM`, 16-bit data goes to `R32Float` (exact: every 16-bit
+//! integer is an f32) when `FLOAT32_FILTERABLE` is there. Without either, 16-bit and float data are
+//! normalized over their range into `R16Float`, which keeps 11 significant bits: a relative error
+//! up to 2⁻¹¹ of the value (about 2 HU on 12-bit CT), reported by [`VolumeTexture::precision`].
+
+use wgpu::util::DeviceExt;
+
+use super::GpuContext;
+use crate::volume::{Volume, VoxelData};
+
+/// The uploaded volume and the linear map from texture values to stored values.
+#[derive(Debug)]
+pub struct VolumeTexture {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub format: wgpu::TextureFormat,
+    /// stored = t × scale + bias
+    pub scale: f64,
+    pub bias: f64,
+    /// Data units = stored × slope + intercept (the volume's value map).
+    pub slope: f64,
+    pub intercept: f64,
+    pub dims: [u32; 3],
+}
+
+impl VolumeTexture {
+    /// Upload a volume. Refuses volumes larger than the device's 3D texture limit.
+    pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<Self, String> {
+        let limit = ctx.device.limits().max_texture_dimension_3d;
+        let dims = volume.dims();
+        if dims.iter().any(|&n| n > limit as usize) {
+            return Err(format!(
+                "volume {dims:?} exceeds this GPU's 3D texture limit of {limit} per side"
+            ));
+        }
+        let dims = dims.map(|n| n as u32);
+        let f16 = ctx
+            .features
+            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
+        let f32_filter = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+        let [lo, hi] = volume.range();
+        let map = volume.value_map();
+        // Stored-value range (for the R16Float fallback).
+        let (s_lo, s_hi) = {
+            let a = (lo - map.intercept) / map.slope;
+            let b = (hi - map.intercept) / map.slope;
+            (a.min(b), a.max(b))
+        };
+        let norm = |x: f64| {
+            if s_hi > s_lo {
+                (x - s_lo) / (s_hi - s_lo)
+            } else {
+                0.0
+            }
+        };
+        let (format, bytes, scale, bias): (wgpu::TextureFormat, Vec<u8>, f64, f64) = match volume
+            .data()
+        {
+            VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), 255.0, 0.0),
+            VoxelData::U16(v) if f16 => (
+                wgpu::TextureFormat::R16Unorm,
+                bytemuck::cast_slice(v).to_vec(),
+                65535.0,
+                0.0,
+            ),
+            VoxelData::I16(v) if f16 => {
+                let biased: Vec<u16> = v.iter().map(|&x| (x.cast_unsigned()) ^ 0x8000).collect();
+                (
+                    wgpu::TextureFormat::R16Unorm,
+                    bytemuck::cast_slice(&biased).to_vec(),
+                    65535.0,
+                    -32768.0,
+                )
+            }
+            d if f32_filter => {
+                let f: Vec<f32> = (0..d.len()).map(|i| d.get_f64(i) as f32).collect();
+                (
+                    wgpu::TextureFormat::R32Float,
+                    bytemuck::cast_slice(&f).to_vec(),
+                    1.0,
+                    0.0,
+                )
+            }
+            d => {
+                let h: Vec<u16> = (0..d.len())
+                    .map(|i| half_bits(norm(d.get_f64(i)) as f32))
+                    .collect();
+                (
+                    wgpu::TextureFormat::R16Float,
+                    bytemuck::cast_slice(&h).to_vec(),
+                    s_hi - s_lo,
+                    s_lo,
+                )
+            }
+        };
+        let texture = ctx.device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("volume"),
+                size: wgpu::Extent3d {
+                    width: dims[0],
+                    height: dims[1],
+                    depth_or_array_layers: dims[2],
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &bytes,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        Ok(Self {
+            texture,
+            view,
+            format,
+            scale,
+            bias,
+            slope: map.slope,
+            intercept: map.intercept,
+            dims,
+        })
+    }
+
+    /// The texture value that holds data value `d`.
+    #[must_use]
+    pub fn texture_from_data(&self, d: f64) -> f64 {
+        ((d - self.intercept) / self.slope - self.bias) / self.scale
+    }
+
+    /// The largest error of a texel against its stored value, in texture units (0 for exact
+    /// formats).
+    #[must_use]
+    pub fn precision(&self) -> f64 {
+        match self.format {
+            wgpu::TextureFormat::R16Float => 2f64.powi(-11),
+            _ => 0.0,
+        }
+    }
+}
+
+/// IEEE half-precision bits of an f32 in [0, 1] (round to nearest even).
+fn half_bits(x: f32) -> u16 {
+    let x = x.clamp(0.0, 1.0);
+    if x == 0.0 {
+        return 0;
+    }
+    let bits = x.to_bits();
+    let exp = ((bits >> 23) & 0xff) as i32 - 127 + 15;
+    let mant = bits & 0x7f_ffff;
+    if exp <= 0 {
+        // Subnormal half.
+        let m = (mant | 0x80_0000) >> (1 - exp);
+        let r = (m + 0x1000 + ((m >> 13) & 1) - 1) >> 13;
+        return r as u16;
+    }
+    let r = ((exp as u32) << 10) | (mant >> 13);
+    let round = mant & 0x1fff;
+    let r = if round > 0x1000 || (round == 0x1000 && (r & 1) == 1) {
+        r + 1
+    } else {
+        r
+    };
+    r as u16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::half_bits;
+
+    #[test]
+    fn half_conversion_of_known_values() {
+        assert_eq!(half_bits(1.0), 0x3c00);
+        assert_eq!(half_bits(0.5), 0x3800);
+        assert_eq!(half_bits(0.0), 0);
+        assert_eq!(half_bits(0.333_333_34), 0x3555);
+    }
+}
