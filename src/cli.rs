@@ -1,18 +1,14 @@
 //! Command-line pieces shared by subcommands: how a volume is named and, for raw files, laid out.
 
-use std::path::Path;
-
 use clap::Args;
 use glam::DVec3;
 
 use crate::volume::Volume;
 use crate::volume::io::{self, Endian, LoadError, LoadOptions, RawSpec};
 
-/// A volume on the command line: a path or a phantom address, plus the layout of raw files.
+/// The layout of raw files and the memory limit, for any command that loads a volume.
 #[derive(Debug, Clone, Args)]
-pub struct VolumeArgs {
-    /// Volume file (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw) or phantom:NAME[:SIZE[:TYPE]]
-    pub volume: String,
+pub struct LayoutArgs {
     /// Raw files: dimensions, e.g. 256x256x108
     #[arg(long, value_name = "XxYxZ")]
     pub dims: Option<String>,
@@ -33,7 +29,7 @@ pub struct VolumeArgs {
     pub max_mib: u64,
 }
 
-impl VolumeArgs {
+impl LayoutArgs {
     /// The load options these arguments describe; an error names the bad flag.
     pub fn options(&self) -> Result<LoadOptions, String> {
         let raw_flags = self.dims.is_some() || self.voxel_type.is_some() || self.spacing.is_some();
@@ -84,15 +80,39 @@ impl VolumeArgs {
         })
     }
 
+    /// Load a volume file or phantom address with these options.
+    pub fn load(&self, source: &str) -> anyhow::Result<Volume> {
+        let opts = self.options().map_err(anyhow::Error::msg)?;
+        io::load(source, &opts).map_err(|e: LoadError| anyhow::Error::new(e))
+    }
+}
+
+/// A volume given as the positional argument.
+#[derive(Debug, Clone, Args)]
+pub struct VolumeArgs {
+    /// Volume file (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw) or phantom:NAME[:SIZE[:TYPE]]
+    pub volume: String,
+    #[command(flatten)]
+    pub layout: LayoutArgs,
+}
+
+impl VolumeArgs {
     /// Load the volume.
     pub fn load(&self) -> anyhow::Result<Volume> {
-        let opts = self.options().map_err(anyhow::Error::msg)?;
-        io::load(&self.volume, &opts).map_err(|e: LoadError| anyhow::Error::new(e))
+        self.layout.load(&self.volume)
     }
+}
 
-    /// Whether the volume names a file (not a phantom).
-    #[must_use]
-    pub fn is_file(&self) -> bool {
-        !self.volume.starts_with("phantom:") && Path::new(&self.volume).exists()
-    }
+/// Parse `WxH` (each 1…16384).
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("size '{s}' is not WxH, e.g. 512x512"))?;
+    let parse = |v: &str| {
+        v.parse::<u32>()
+            .ok()
+            .filter(|n| (1..=16384).contains(n))
+            .ok_or_else(|| format!("size '{s}': each side must be 1…16384"))
+    };
+    Ok((parse(w)?, parse(h)?))
 }

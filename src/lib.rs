@@ -8,12 +8,14 @@
 //! | [`render`] | render settings and the sampling/compositing rules every method follows |
 //! | [`cpu`] | the f64 CPU reference renderer |
 //! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting |
+//! | [`metrics`] | image metrics: RMSE, max error in 8-bit steps, PSNR, FLIP; PNG files |
 //! | [`cli`] | command-line parsing shared by the subcommands (no rendering, no UI) |
 
 pub mod camera;
 pub mod cli;
 pub mod cpu;
 pub mod gpu;
+pub mod metrics;
 pub mod render;
 pub mod transfer;
 pub mod volume;

@@ -85,3 +85,63 @@ fn bad_arguments_are_clear_errors() {
         assert!(!e.contains("panicked"), "{args:?} panicked: {e}");
     }
 }
+
+#[test]
+fn render_writes_a_png_and_refuses_impossible_values() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("ml.png");
+    let out_s = out.to_str().expect("utf-8 path");
+    let o = voxview(&[
+        "render",
+        "--volume",
+        "phantom:marschner-lobb:24",
+        "--method",
+        "reference",
+        "--size",
+        "32x24",
+        "--deterministic",
+        "--iso",
+        "0.5",
+        "--shade",
+        "--tf",
+        "none",
+        "--out",
+        out_s,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (w, h, px) = voxview::metrics::read_png(&out).expect("png");
+    assert_eq!((w, h), (32, 24));
+    assert!(
+        px.chunks(4).any(|p| p[0] > 50),
+        "the iso-surface is visible"
+    );
+    let cases: &[(&[&str], &str)] = &[
+        (&["--step", "0"], "step must be a positive"),
+        (&["--step", "-1"], "step must be a positive"),
+        (&["--size", "0x10"], "each side must be"),
+        (&["--size", "big"], "not WxH"),
+        (&["--distance", "0"], "distance must be positive"),
+        (&["--blend", "sum"], "--blend 'sum'"),
+        (&["--iso", "abc"], "--iso 'abc'"),
+        (&["--tf", "rainbow"], "--tf 'rainbow'"),
+        (&["--frobnicate"], "--frobnicate"),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec![
+            "render",
+            "--volume",
+            "phantom:box:8",
+            "--method",
+            "reference",
+            "--out",
+            out_s,
+        ];
+        args.extend_from_slice(extra);
+        let o = voxview(&args);
+        assert!(!o.status.success(), "{extra:?} succeeded");
+        let e = stderr(&o);
+        assert!(e.contains(want), "{extra:?}: expected '{want}' in: {e}");
+    }
+    let o = voxview(&["render", "--volume", "phantom:box:8", "--out", "/tmp/x.jpg"]);
+    assert!(stderr(&o).contains("must name a .png"), "{}", stderr(&o));
+}

@@ -213,11 +213,23 @@ fn shaded_iso_surfaces_agree_with_the_cpu_reference() {
     );
     let (rmse_exact, max_exact) = lsb(&exact.pixels, &img.pixels);
     eprintln!("ML iso vs analytic reference: RMSE {rmse_exact:.3} LSB, max {max_exact:.2} LSB");
+    let m =
+        voxview::metrics::compare_rgba8(w, h, &exact.to_rgba8(), &img.to_rgba8()).expect("metrics");
+    eprintln!("ML iso vs analytic reference (8-bit): {m}");
+    let mt = voxview::metrics::compare_rgba8(w, h, &reference.to_rgba8(), &img.to_rgba8())
+        .expect("metrics");
+    eprintln!("ML iso vs trilinear reference (8-bit): {mt}");
+    assert!(mt.flip_mean <= 0.005, "vs trilinear reference: {mt}");
+    // Measured: FLIP mean 0.0945, RMSE 23.8 LSB (8-bit) on lavapipe.
+    assert!(m.flip_mean <= 0.11, "vs analytic reference: {m}");
     assert!(rmse <= 0.5, "vs trilinear reference: RMSE {rmse}");
     // Against the exact field and gradient the error is that of reconstructing Marschner–Lobb
-    // from 41³ samples (trilinear values, central-difference normals): measured 24.4 LSB RMSE.
-    // A half-texel offset or a wrong gradient raises it far above this bound.
-    assert!(rmse_exact <= 27.0, "vs analytic reference: RMSE {rmse_exact}");
+    // from 41³ samples (trilinear values, central-difference normals): measured 24.4 LSB RMSE
+    // in f32. The bound sits just above it, so a sampling or gradient regression fails.
+    assert!(
+        rmse_exact <= 27.0,
+        "vs analytic reference: RMSE {rmse_exact}"
+    );
     assert!(ml.value(DVec3::ZERO) > 0.0);
 }
 
@@ -242,4 +254,257 @@ fn blend_modes_agree_with_the_cpu_reference() {
         let (rmse, max) = lsb(&reference.pixels, &img.pixels);
         assert!(rmse <= 1.0, "{blend:?}: RMSE {rmse} LSB, max {max}");
     }
+}
+
+#[test]
+fn gpu_images_converge_with_order_one() {
+    // Marschner–Lobb is smooth and non-zero on the box faces, so the first-order error of the
+    // Riemann sum (from where the samples fall against the box) dominates f32 rounding.
+    let v = phantom::from_spec("marschner-lobb:48").expect("phantom");
+    let cam = OrbitCamera {
+        azimuth_deg: 23.0,
+        elevation_deg: 17.0,
+        ..OrbitCamera::default()
+    };
+    let imgs: Vec<GpuImage> = [1.0, 0.5, 0.25, 0.125]
+        .iter()
+        .map(|&step| {
+            let s = det(
+                Classification::Absorption {
+                    color: [1.0; 3],
+                    density: 0.05,
+                },
+                step,
+            );
+            render_gpu(&v, &s, &cam, (64, 64))
+        })
+        .collect();
+    let e: Vec<f64> = imgs
+        .windows(2)
+        .map(|w| {
+            let sum: f64 = w[0]
+                .pixels
+                .iter()
+                .zip(&w[1].pixels)
+                .map(|(a, b)| f64::from(a[3] - b[3]).powi(2))
+                .sum();
+            (sum / w[0].pixels.len() as f64).sqrt()
+        })
+        .collect();
+    for k in 0..e.len() - 1 {
+        let p = (e[k] / e[k + 1]).log2();
+        eprintln!("observed order {p:.3} (errors {e:?})");
+        assert!(
+            (0.8..=1.3).contains(&p),
+            "observed order {p} from errors {e:?}"
+        );
+    }
+}
+
+/// A small deterministic generator.
+struct Rng(u64);
+impl Rng {
+    fn f(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
+    let (ctx, rc) = gpu();
+    let vol = |dims: [usize; 3], f: &dyn Fn(usize) -> u8| {
+        let n = dims.iter().product::<usize>();
+        Volume::new(
+            "stress",
+            dims,
+            VoxelData::U8((0..n).map(f).collect()),
+            ValueMap::IDENTITY,
+            Placement::default(),
+        )
+    };
+    let volumes = [
+        phantom::from_spec("marschner-lobb:24:u16").expect("phantom"),
+        phantom::from_spec("shepp-logan:20").expect("phantom"),
+        vol([8, 8, 8], &|_| 77),             // constant
+        vol([1, 1, 1], &|_| 200),            // one voxel
+        vol([1, 9, 1], &|i| (i * 25) as u8), // a line
+        vol([2, 2, 2], &|i| (i * 30) as u8), // 2×2×2
+    ];
+    let uploads: Vec<_> = volumes
+        .iter()
+        .map(|v| VolumeTexture::upload(ctx, v).expect("upload"))
+        .collect();
+    let spike = |range: [f64; 2]| {
+        let m = 0.5 * (range[0] + range[1]);
+        let d = (range[1] - range[0]).max(1e-6) * 1e-4;
+        Classification::Lut(
+            TransferFunction::new(vec![
+                ControlPoint {
+                    value: m - d,
+                    color: [1.0; 3],
+                    alpha: 0.0,
+                },
+                ControlPoint {
+                    value: m,
+                    color: [1.0, 0.5, 0.0],
+                    alpha: 1.0,
+                },
+                ControlPoint {
+                    value: m + d,
+                    color: [1.0; 3],
+                    alpha: 0.0,
+                },
+            ])
+            .expect("tf"),
+        )
+    };
+    let mut rng = Rng(2024);
+    let mut cases = 0;
+    let mut run = |k: usize, s: &RenderSettings, cam: &OrbitCamera, label: &str| {
+        let v = &volumes[k];
+        let lut = Raycaster::lut_buffer(ctx, s, v.range());
+        let img = rc.render(
+            ctx,
+            &uploads[k],
+            &lut,
+            &BoxGeometry::of(v),
+            v.range(),
+            cam,
+            s,
+            (16, 12),
+        );
+        assert!(no_bad_pixels(&img), "non-finite pixel: {label}");
+        assert!(
+            img.pixels
+                .iter()
+                .all(|p| p[3] >= -1e-6 && p[3] <= 1.0 + 1e-5),
+            "opacity out of [0, 1]: {label}"
+        );
+        cases += 1;
+    };
+    // Fixed hard cases.
+    let ramp = Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.5));
+    let base = det(ramp, 0.5);
+    for (k, volume) in volumes.iter().enumerate() {
+        let range = volume.range();
+        let tfs = vec![
+            Classification::Lut(TransferFunction::ramp(
+                range[0],
+                range[1].max(range[0] + 1.0),
+                0.5,
+            )),
+            Classification::Lut(TransferFunction::ramp(range[0], range[1], 0.0)), // all zero
+            spike(range),
+        ];
+        for (ti, tf) in tfs.into_iter().enumerate() {
+            let mut s = RenderSettings {
+                classification: tf.clone(),
+                ..base.clone()
+            };
+            s.shading.enabled = ti == 0;
+            s.layers = vec![IsoLayer {
+                value: 0.5 * (range[0] + range[1]),
+                color: [1.0; 3],
+                opacity: 0.7,
+            }];
+            let poses = [
+                (0.0, 0.0),
+                (90.0, 0.0),
+                (180.0, 0.0),
+                (-90.0, 0.0),
+                (0.0, 90.0),
+                (0.0, -90.0),
+                (45.0, 35.264),
+            ];
+            // Axis-aligned and diagonal views; camera inside (0.2), just outside a corner
+            // (1.0001, grazing), and far away (1e4), perspective and orthographic.
+            for (az, el) in poses {
+                for (dist, ortho) in [
+                    (3.0, false),
+                    (0.2, false),
+                    (1e4, false),
+                    (1e4, true),
+                    (1.0001, true),
+                ] {
+                    let cam = OrbitCamera {
+                        azimuth_deg: az,
+                        elevation_deg: el,
+                        distance: dist,
+                        orthographic: ortho,
+                        ..OrbitCamera::default()
+                    };
+                    run(
+                        k,
+                        &s,
+                        &cam,
+                        &format!("volume {k} tf {ti} az {az} el {el} d {dist} ortho {ortho}"),
+                    );
+                }
+            }
+            // Extreme steps: 1e-4 voxel (bounded by max_steps) and 10 voxels.
+            for step in [1e-4, 10.0] {
+                let s = RenderSettings { step, ..s.clone() };
+                for (az, el) in [poses[0], poses[6]] {
+                    let cam = OrbitCamera {
+                        azimuth_deg: az,
+                        elevation_deg: el,
+                        distance: 0.5,
+                        ..OrbitCamera::default()
+                    };
+                    run(
+                        k,
+                        &s,
+                        &cam,
+                        &format!("volume {k} tf {ti} step {step} az {az}"),
+                    );
+                }
+            }
+        }
+    }
+    // Random poses and settings.
+    for i in 0..240 {
+        let k = (rng.f() * volumes.len() as f64) as usize % volumes.len();
+        let range = volumes[k].range();
+        let step = 10f64.powf(rng.f() * 5.0 - 4.0); // 1e-4 … 10 voxels
+        let mut s = det(
+            Classification::Lut(TransferFunction::ramp(
+                range[0],
+                range[1].max(range[0] + 1.0),
+                rng.f(),
+            )),
+            step,
+        );
+        s.jitter = rng.f() < 0.5;
+        s.early_termination = rng.f() < 0.5;
+        s.shading.enabled = rng.f() < 0.6;
+        s.shading.gradient_step = 10f64.powf(rng.f() * 3.0 - 2.0);
+        s.blend = [
+            BlendMode::Composite,
+            BlendMode::Maximum,
+            BlendMode::Minimum,
+            BlendMode::Average,
+        ][i % 4];
+        let n_layers = (rng.f() * 5.0) as usize;
+        s.layers = (0..n_layers.min(4))
+            .map(|_| IsoLayer {
+                value: range[0] + rng.f() * (range[1] - range[0]),
+                color: [rng.f(), rng.f(), rng.f()],
+                opacity: rng.f(),
+            })
+            .collect();
+        let cam = OrbitCamera {
+            azimuth_deg: rng.f() * 360.0 - 180.0,
+            elevation_deg: rng.f() * 180.0 - 90.0,
+            distance: 10f64.powf(rng.f() * 4.0 - 1.0),
+            orthographic: rng.f() < 0.3,
+            fov_y_deg: 10.0 + rng.f() * 100.0,
+            ..OrbitCamera::default()
+        };
+        run(k, &s, &cam, &format!("random case {i}: {s:?} {cam:?}"));
+    }
+    assert!(cases >= 240 + 6 * 3 * (7 * 5 + 4));
 }

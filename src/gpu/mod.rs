@@ -6,7 +6,9 @@
 //! | `mod.rs` | the context, shader sources with `#include` |
 //! | `texture.rs` | the one volume texture per volume and its texture-value mapping |
 //! | `raycast.rs` | single-pass ray casting (compute), parameters, readback |
+//! | `probe.rs` | a bare trilinear-sampling probe: the speed ceiling for benchmarks |
 
+pub mod probe;
 pub mod raycast;
 pub mod texture;
 
@@ -118,6 +120,7 @@ const SOURCES: &[(&str, &str)] = &[
         include_str!("../../shaders/common/composite.wgsl"),
     ),
     ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
+    ("probe.wgsl", include_str!("../../shaders/probe.wgsl")),
 ];
 
 /// A shader's source with every `#include "file"` line replaced by that file (once each).
@@ -154,4 +157,4 @@ fn expand(name: &str, seen: &mut Vec<String>) -> String {
 }
 
 /// Entry files of the GPU methods (for validation tests).
-pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl"];
+pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl", "probe.wgsl"];

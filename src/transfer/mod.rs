@@ -70,6 +70,39 @@ impl TransferFunction {
         }
     }
 
+    /// A default for a volume never seen before, from its histogram: transparent up to half a
+    /// standard deviation above the mean (air, background, most soft tissue in CT), rising through
+    /// a warm colour to nearly white and 0.15 opacity per voxel at the 99.5th percentile.
+    #[must_use]
+    pub fn from_histogram(h: &crate::volume::Histogram) -> Self {
+        let s = h.summary();
+        let hi = h.quantile(0.995).max(h.min());
+        let mut lo = (s.mean + 0.5 * s.std_dev).min(hi);
+        if lo >= hi {
+            lo = h.min();
+        }
+        let mid = 0.5 * (lo + hi);
+        Self {
+            points: vec![
+                ControlPoint {
+                    value: lo,
+                    color: [0.8, 0.3, 0.2],
+                    alpha: 0.0,
+                },
+                ControlPoint {
+                    value: mid,
+                    color: [0.95, 0.7, 0.5],
+                    alpha: 0.03,
+                },
+                ControlPoint {
+                    value: hi,
+                    color: [1.0, 1.0, 0.95],
+                    alpha: 0.15,
+                },
+            ],
+        }
+    }
+
     /// Colour and opacity at a data value.
     #[must_use]
     pub fn eval(&self, v: f64) -> [f64; 4] {
