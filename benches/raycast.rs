@@ -16,7 +16,12 @@ use voxview::render::{BoxGeometry, RenderSettings, ray_box, segments};
 use voxview::transfer::{Classification, TransferFunction};
 use voxview::volume::phantom;
 
-const RUNS: usize = 7;
+fn runs() -> usize {
+    std::env::var("VOXVIEW_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(7)
+}
 const SIZE: u32 = 512;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -27,7 +32,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn time(mut f: impl FnMut()) -> f64 {
     f();
     median(
-        (0..RUNS)
+        (0..runs())
             .map(|_| {
                 let t = Instant::now();
                 f();
@@ -79,8 +84,9 @@ fn main() {
         std::env::var("LP_NUM_THREADS").unwrap_or_else(|_| "unset".into())
     );
     println!(
-        "volume: 256³ u8 ({:?}), image {SIZE}², one-voxel steps, median of {RUNS}\n",
-        tex.format
+        "volume: 256³ u8 ({:?}), image {SIZE}², one-voxel steps, median of {}\n",
+        tex.format,
+        runs()
     );
     println!("| renderer | samples | median ms | Msamples/s | of probe |");
     println!("|---|---|---|---|---|");
@@ -98,7 +104,7 @@ fn main() {
             ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.02)))
         };
         s.shading.enabled = shaded;
-        let lut = Raycaster::lut_buffer(&ctx, &s, volume.range());
+        let lut = Raycaster::lut(&ctx, &s, volume.range());
         let n = sample_count(&geo, &cam, &s);
         let secs = time(|| {
             let _tex = rc.render_to_texture(

@@ -34,7 +34,7 @@ fn iso_hits(acc: ptr<function, Accum>, r: Ray, t_prev: f32, v_prev: f32, t: f32,
     var hit_t = array<f32, 4>(0.0, 0.0, 0.0, 0.0);
     var hit_k = array<u32, 4>(0u, 0u, 0u, 0u);
     var n = 0u;
-    for (var k = 0u; k < params.layer_count; k++) {
+    for (var k = 0u; k < LAYERS; k++) {
         let iso = params.layer_value[k];
         if ((v_prev - iso) * (v - iso) < 0.0) {
             hit_t[n] = refine(r, t_prev, t, iso, v_prev < iso);
@@ -76,23 +76,23 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
     }
     let n = max(u32(n_f), 1u);
 
-    if (params.blend != BLEND_COMPOSITE) {
+    if (BLEND != BLEND_COMPOSITE) {
         var m = 0.0;
-        if (params.blend == BLEND_MAXIMUM) { m = -3.0e38; }
-        if (params.blend == BLEND_MINIMUM) { m = 3.0e38; }
+        if (BLEND == BLEND_MAXIMUM) { m = -3.0e38; }
+        if (BLEND == BLEND_MINIMUM) { m = 3.0e38; }
         for (var i = 0u; i < n; i++) {
             let t = min(t0 + (f32(i) + j) * dt, t1);
             let v = sample_volume(position(r, t));
-            if (params.blend == BLEND_MAXIMUM) {
+            if (BLEND == BLEND_MAXIMUM) {
                 m = max(m, v);
-            } else if (params.blend == BLEND_MINIMUM) {
+            } else if (BLEND == BLEND_MINIMUM) {
                 m = min(m, v);
             } else {
                 let a = t0 + f32(i) * dt;
                 m += v * (min(a + dt, t1) - a);
             }
         }
-        if (params.blend == BLEND_AVERAGE) {
+        if (BLEND == BLEND_AVERAGE) {
             m = m / len;
         }
         let c = classify(m);
@@ -105,7 +105,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         let t = min(t0 + (f32(i) + j) * dt, t1);
         let p = position(r, t);
         let v = sample_volume(p);
-        if (i > 0u && params.layer_count > 0u) {
+        if (LAYERS > 0u && i > 0u) {
             iso_hits(&acc, r, t_prev, v_prev, t, v);
         }
         t_prev = t;

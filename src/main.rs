@@ -242,7 +242,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         Method::Raycast => {
             let ctx = GpuContext::headless()?;
             let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-            let lut = Raycaster::lut_buffer(&ctx, &settings, volume.range());
+            let lut = Raycaster::lut(&ctx, &settings, volume.range());
             let rc = Raycaster::new(&ctx);
             rc.render(
                 &ctx,

@@ -30,7 +30,7 @@ fn render_gpu(
 ) -> GpuImage {
     let (ctx, rc) = gpu();
     let tex = VolumeTexture::upload(ctx, volume).expect("upload");
-    let lut = Raycaster::lut_buffer(ctx, settings, volume.range());
+    let lut = Raycaster::lut(ctx, settings, volume.range());
     rc.render(
         ctx,
         &tex,
@@ -366,7 +366,7 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
     let mut cases = 0;
     let mut run = |k: usize, s: &RenderSettings, cam: &OrbitCamera, label: &str| {
         let v = &volumes[k];
-        let lut = Raycaster::lut_buffer(ctx, s, v.range());
+        let lut = Raycaster::lut(ctx, s, v.range());
         let img = rc.render(
             ctx,
             &uploads[k],

@@ -41,6 +41,12 @@ struct Params {
     _pad2: u32,
 };
 
+// Pipeline variants: code a scene does not need is compiled out, not branched around (a software
+// rasterizer runs both sides of a branch under a mask, so a skipped branch still costs).
+override SHADING: bool = false;
+override LAYERS: u32 = 0u;
+override BLEND: u32 = 0u;
+
 const BLEND_COMPOSITE: u32 = 0u;
 const BLEND_MAXIMUM: u32 = 1u;
 const BLEND_MINIMUM: u32 = 2u;
@@ -55,4 +61,4 @@ const ISO_BISECTIONS: u32 = 10u;
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var volume_tex: texture_3d<f32>;
 @group(0) @binding(2) var volume_sampler: sampler;
-@group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;
+@group(0) @binding(3) var lut_tex: texture_1d<f32>;

@@ -2,7 +2,7 @@
 // facing the light (ambient + diffuse), never normalized into NaN.
 
 fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
-    if (params.shading == 0u) {
+    if (!SHADING) {
         return color;
     }
     let g = gradient(p);

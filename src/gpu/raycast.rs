@@ -20,10 +20,48 @@ pub struct GpuImage {
     pub pixels: Vec<[f32; 4]>,
 }
 
-/// The ray-casting pipeline, created once.
+/// The transfer-function LUT on the GPU.
+#[derive(Debug)]
+pub struct Lut {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+}
+
+/// Which code a pipeline variant contains (the shader's `override` constants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Variant {
+    pub shading: bool,
+    pub layers: u32,
+    pub blend: u32,
+}
+
+impl Variant {
+    #[must_use]
+    pub fn of(settings: &RenderSettings) -> Self {
+        Self {
+            shading: settings.shading.enabled,
+            layers: settings.layers.len().min(MAX_LAYERS) as u32,
+            blend: blend_code(settings.blend),
+        }
+    }
+}
+
+fn blend_code(b: BlendMode) -> u32 {
+    match b {
+        BlendMode::Composite => 0,
+        BlendMode::Maximum => 1,
+        BlendMode::Minimum => 2,
+        BlendMode::Average => 3,
+    }
+}
+
+/// The ray-casting pipelines: one shader module, a pipeline per variant made on first use and
+/// kept.
 #[derive(Debug)]
 pub struct Raycaster {
-    pipeline: wgpu::ComputePipeline,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipelines: std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
 }
@@ -85,10 +123,10 @@ impl Raycaster {
                 ),
                 entry(
                     3,
-                    wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable },
+                        view_dimension: wgpu::TextureViewDimension::D1,
+                        multisampled: false,
                     },
                 ),
                 entry(
@@ -106,14 +144,6 @@ impl Raycaster {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("raycast"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("cs_main"),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
-            cache: None,
-        });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("volume"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -124,26 +154,99 @@ impl Raycaster {
             ..Default::default()
         });
         Self {
-            pipeline,
+            module,
+            pipeline_layout,
+            pipelines: std::sync::Mutex::default(),
             layout,
             sampler,
         }
     }
 
-    /// The LUT for a classification over the volume's range (upload when the TF changes).
-    #[must_use]
-    pub fn lut_buffer(
-        ctx: &GpuContext,
-        settings: &RenderSettings,
-        range: [f64; 2],
-    ) -> wgpu::Buffer {
-        let lut = settings.classification.lut(range, LUT_SIZE);
-        ctx.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("lut"),
-                contents: bytemuck::cast_slice(&lut),
-                usage: wgpu::BufferUsages::STORAGE,
+    /// The pipeline for a variant, compiled on first use.
+    fn pipeline(&self, ctx: &GpuContext, v: Variant) -> wgpu::ComputePipeline {
+        let mut cache = self
+            .pipelines
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        cache
+            .entry(v)
+            .or_insert_with(|| {
+                let constants = [
+                    ("SHADING", f64::from(u8::from(v.shading))),
+                    ("LAYERS", f64::from(v.layers)),
+                    ("BLEND", f64::from(v.blend)),
+                ];
+                ctx.device
+                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some("raycast"),
+                        layout: Some(&self.pipeline_layout),
+                        module: &self.module,
+                        entry_point: Some("cs_main"),
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &constants,
+                            zero_initialize_workgroup_memory: false,
+                        },
+                        cache: None,
+                    })
             })
+            .clone()
+    }
+
+    /// The LUT for a classification over the volume's range (upload when the TF or the step
+    /// changes): `LUT_SIZE` × 1 RGBA, `Rgba32Float` where float textures filter, else
+    /// `Rgba16Float`. For compositing, opacities are pre-corrected for the nominal step
+    /// (α_Δ = 1 − (1 − α)^(Δ/voxel)), so full-length segments need no `pow` on the GPU.
+    #[must_use]
+    pub fn lut(ctx: &GpuContext, settings: &RenderSettings, range: [f64; 2]) -> Lut {
+        let mut lut = settings.classification.lut(range, LUT_SIZE);
+        if settings.blend == BlendMode::Composite {
+            for e in &mut lut {
+                let a = f64::from(e[3]);
+                e[3] = if a >= 1.0 {
+                    1.0
+                } else {
+                    (1.0 - (1.0 - a).powf(settings.step)) as f32
+                };
+            }
+        }
+        let f32_ok = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+        let (format, bytes) = if f32_ok {
+            (
+                wgpu::TextureFormat::Rgba32Float,
+                bytemuck::cast_slice(&lut).to_vec(),
+            )
+        } else {
+            let h: Vec<u16> = lut
+                .iter()
+                .flatten()
+                .map(|&c| super::texture::half_bits(c))
+                .collect();
+            (
+                wgpu::TextureFormat::Rgba16Float,
+                bytemuck::cast_slice(&h).to_vec(),
+            )
+        };
+        let texture = ctx.device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("lut"),
+                size: wgpu::Extent3d {
+                    width: LUT_SIZE as u32,
+                    height: 1,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D1,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &bytes,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        Lut { texture, view }
     }
 
     fn params(
@@ -167,12 +270,7 @@ impl Raycaster {
             .f(geometry.voxel());
         w.v3(geometry.spacing * s.shading.gradient_step)
             .u(u32::from(s.jitter));
-        w.v3(geometry.spacing).u(match s.blend {
-            BlendMode::Composite => 0,
-            BlendMode::Maximum => 1,
-            BlendMode::Minimum => 2,
-            BlendMode::Average => 3,
-        });
+        w.v3(geometry.spacing).u(blend_code(s.blend));
         w.v3(glam::DVec3::from_array(s.background))
             .u(u32::from(s.early_termination));
         let layers = &s.layers[..s.layers.len().min(MAX_LAYERS)];
@@ -205,7 +303,7 @@ impl Raycaster {
         &self,
         ctx: &GpuContext,
         volume: &VolumeTexture,
-        lut: &wgpu::Buffer,
+        lut: &Lut,
         geometry: &BoxGeometry,
         range: [f64; 2],
         camera: &OrbitCamera,
@@ -255,7 +353,7 @@ impl Raycaster {
                 },
                 wgpu::BindGroupEntry {
                     binding: 3,
-                    resource: lut.as_entire_binding(),
+                    resource: wgpu::BindingResource::TextureView(&lut.view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 4,
@@ -271,7 +369,7 @@ impl Raycaster {
                 label: Some("raycast"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(&self.pipeline(ctx, Variant::of(settings)));
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups(width.div_ceil(8), height.div_ceil(8), 1);
         }
@@ -285,7 +383,7 @@ impl Raycaster {
         &self,
         ctx: &GpuContext,
         volume: &VolumeTexture,
-        lut: &wgpu::Buffer,
+        lut: &Lut,
         geometry: &BoxGeometry,
         range: [f64; 2],
         camera: &OrbitCamera,

@@ -152,7 +152,7 @@ impl VolumeTexture {
 }
 
 /// IEEE half-precision bits of an f32 in [0, 1] (round to nearest even).
-fn half_bits(x: f32) -> u16 {
+pub(crate) fn half_bits(x: f32) -> u16 {
     let x = x.clamp(0.0, 1.0);
     if x == 0.0 {
         return 0;
