@@ -29,17 +29,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time(mut f: impl FnMut()) -> f64 {
+fn time_once(f: impl FnOnce()) -> f64 {
+    let t = Instant::now();
     f();
-    median(
-        (0..runs())
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
+    t.elapsed().as_secs_f64()
 }
 
 /// Samples the ray caster takes for this camera (no early termination): Σ over rays of the
@@ -75,8 +68,53 @@ fn main() {
     let rc = Raycaster::new(&ctx);
     let probe = Probe::new(&ctx);
     let rays = f64::from(SIZE * SIZE);
-    let probe_s = time(|| probe.run(&ctx, &tex, SIZE, SIZE, 256));
-    let probe_rate = rays * 256.0 / probe_s;
+    let variants: Vec<(bool, RenderSettings)> = [false, true]
+        .into_iter()
+        .map(|shaded| {
+            let mut s = RenderSettings {
+                step: 1.0,
+                jitter: false,
+                early_termination: false,
+                ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.02)))
+            };
+            s.shading.enabled = shaded;
+            (shaded, s)
+        })
+        .collect();
+    let luts: Vec<_> = variants
+        .iter()
+        .map(|(_, s)| Raycaster::lut(&ctx, s, volume.range()))
+        .collect();
+    let counts: Vec<u64> = variants
+        .iter()
+        .map(|(_, s)| sample_count(&geo, &cam, s))
+        .collect();
+    let run_probe = || probe.run(&ctx, &tex, SIZE, SIZE, 256);
+    let run_caster = |k: usize| {
+        let _out = rc.render_to_texture(
+            &ctx,
+            &tex,
+            &luts[k],
+            &geo,
+            volume.range(),
+            &cam,
+            &variants[k].1,
+            (SIZE, SIZE),
+        );
+        ctx.wait();
+    };
+    // Warm-up (pipelines compiled, caches warm), then interleaved runs: the machine is noisy, so
+    // each run times the probe and every variant back to back and the ratios are per run.
+    run_probe();
+    (0..variants.len()).for_each(run_caster);
+    let mut probe_t = Vec::new();
+    let mut caster_t = vec![Vec::new(); variants.len()];
+    for _ in 0..runs() {
+        probe_t.push(time_once(run_probe));
+        for (k, t) in caster_t.iter_mut().enumerate() {
+            t.push(time_once(|| run_caster(k)));
+        }
+    }
     println!(
         "adapter: {} ({:?}), LP_NUM_THREADS={}",
         ctx.adapter_info.name,
@@ -84,52 +122,40 @@ fn main() {
         std::env::var("LP_NUM_THREADS").unwrap_or_else(|_| "unset".into())
     );
     println!(
-        "volume: 256³ u8 ({:?}), image {SIZE}², one-voxel steps, median of {}\n",
+        "volume: 256³ u8 ({:?}), image {SIZE}², one-voxel steps, {} interleaved runs after a warm-up\n",
         tex.format,
         runs()
     );
-    println!("| renderer | samples | median ms | Msamples/s | of probe |");
+    println!(
+        "| renderer | samples | median ms | Msamples/s | of probe (median of per-run ratios) |"
+    );
     println!("|---|---|---|---|---|");
+    let probe_samples = rays * 256.0;
     println!(
         "| bare trilinear probe | {} | {:.1} | {:.1} | 100 % |",
-        rays as u64 * 256,
-        probe_s * 1e3,
-        probe_rate / 1e6
+        probe_samples as u64,
+        median(probe_t.clone()) * 1e3,
+        probe_samples / median(probe_t.clone()) / 1e6
     );
-    for shaded in [false, true] {
-        let mut s = RenderSettings {
-            step: 1.0,
-            jitter: false,
-            early_termination: false,
-            ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.02)))
-        };
-        s.shading.enabled = shaded;
-        let lut = Raycaster::lut(&ctx, &s, volume.range());
-        let n = sample_count(&geo, &cam, &s);
-        let secs = time(|| {
-            let _tex = rc.render_to_texture(
-                &ctx,
-                &tex,
-                &lut,
-                &geo,
-                volume.range(),
-                &cam,
-                &s,
-                (SIZE, SIZE),
-            );
-            ctx.wait();
-        });
-        let rate = n as f64 / secs;
+    for (k, (shaded, _)) in variants.iter().enumerate() {
+        let n = counts[k] as f64;
+        let ratios: Vec<f64> = probe_t
+            .iter()
+            .zip(&caster_t[k])
+            .map(|(p, c)| (n / c) / (probe_samples / p))
+            .collect();
+        let t = median(caster_t[k].clone());
         println!(
-            "| ray caster, {} | {n} | {:.1} | {:.1} | {:.0} % |",
-            if shaded {
+            "| ray caster, {} | {} | {:.1} | {:.1} | {:.0} % |",
+            if *shaded {
                 "shaded (6 more fetches a sample)"
             } else {
                 "unshaded"
             },
-            secs * 1e3,
-            rate / 1e6,
-            100.0 * rate / probe_rate
+            counts[k],
+            t * 1e3,
+            n / t / 1e6,
+            100.0 * median(ratios)
         );
     }
 }

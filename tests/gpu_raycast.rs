@@ -119,6 +119,7 @@ fn constant_box_matches_the_closed_form_within_one_lsb() {
             })
             .collect();
         let (rmse, max) = lsb(&exact, &img.pixels);
+        eprintln!("constant box vs closed form: RMSE {rmse:.4} LSB, max {max:.3} LSB");
         assert!(rmse <= 1.0, "RMSE {rmse} LSB (max {max})");
     }
 }
@@ -164,7 +165,8 @@ fn gaussian_blob_agrees_with_the_cpu_reference() {
         w,
         h,
     );
-    let (rmse, _) = lsb(&exact.pixels, &img.pixels);
+    let (rmse, max) = lsb(&exact.pixels, &img.pixels);
+    eprintln!("gaussian vs analytic field: RMSE {rmse:.3} LSB, max {max:.2} LSB");
     assert!(rmse <= 1.0, "against the analytic field: RMSE {rmse} LSB");
 }
 
@@ -252,6 +254,7 @@ fn blend_modes_agree_with_the_cpu_reference() {
         };
         let reference = cpu::render(&Trilinear::new(&v), &scene, 48, 48);
         let (rmse, max) = lsb(&reference.pixels, &img.pixels);
+        eprintln!("{blend:?} vs reference: RMSE {rmse:.3} LSB, max {max:.2} LSB");
         assert!(rmse <= 1.0, "{blend:?}: RMSE {rmse} LSB, max {max}");
     }
 }

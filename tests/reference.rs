@@ -120,6 +120,7 @@ fn homogeneous_box_matches_the_closed_form() {
             assert!(hits > 20, "the box is in view");
         }
     }
+    eprintln!("constant box: worst relative error {worst:e}");
     assert!(worst <= 1e-6, "worst relative error {worst:e}");
 }
 
@@ -179,6 +180,7 @@ fn gaussian_blob_matches_the_erf_closed_form() {
             }
         }
     }
+    eprintln!("gaussian blob: worst relative error {worst:e}");
     assert!(worst <= 1e-6, "worst relative error {worst:e}");
 }
 
@@ -241,7 +243,9 @@ fn observed_orders(offset: f64) -> Vec<f64> {
 
 #[test]
 fn riemann_compositing_converges_with_order_one() {
-    for p in observed_orders(0.0) {
+    let orders = observed_orders(0.0);
+    eprintln!("left-point orders {orders:?}");
+    for p in orders {
         assert!(
             (0.8..=1.3).contains(&p),
             "left-point samples: observed order {p}"
@@ -251,7 +255,9 @@ fn riemann_compositing_converges_with_order_one() {
 
 #[test]
 fn midpoint_samples_converge_with_order_two() {
-    for p in observed_orders(0.5) {
+    let orders = observed_orders(0.5);
+    eprintln!("midpoint orders {orders:?}");
+    for p in orders {
         assert!(
             (1.8..=2.3).contains(&p),
             "midpoint samples: observed order {p}"
