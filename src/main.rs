@@ -13,7 +13,8 @@ use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::GpuContext;
 use voxview::gpu::raycast::Raycaster;
 use voxview::gpu::texture::VolumeTexture;
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings, Shading};
+use voxview::render::{BlendMode, BoxGeometry, RenderSettings};
+use voxview::transfer::preset::{self, DatasetRef, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
 
@@ -48,6 +49,28 @@ enum Command {
     },
     /// Render a volume to a PNG, headless
     Render(Box<RenderArgs>),
+    /// List the presets made for a volume (same dimensions and voxel fingerprint)
+    Presets {
+        #[command(flatten)]
+        volume: VolumeArgs,
+        /// Folder searched recursively for .toml presets
+        #[arg(long, default_value = "presets")]
+        dir: PathBuf,
+    },
+    /// Import a 3D Slicer preset (presets.xml) or a ParaView colormap (.json) as a preset file
+    Import {
+        /// presets.xml (Slicer) or a colormap .json (ParaView)
+        file: PathBuf,
+        /// The preset or colormap to take (without it, the names are listed)
+        #[arg(long)]
+        name: Option<String>,
+        /// ParaView colormaps: the preset whose points are recoloured
+        #[arg(long)]
+        onto: Option<PathBuf>,
+        /// The preset file to write
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Compare two PNG images: RMSE and max error in 8-bit steps, PSNR, FLIP mean
     Compare {
         a: PathBuf,
@@ -65,21 +88,27 @@ struct RenderArgs {
     volume: String,
     #[command(flatten)]
     layout: LayoutArgs,
-    #[arg(long, value_enum, default_value = "raycast")]
-    method: Method,
-    /// Step between samples in voxels
-    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
-    step: f64,
+    /// A preset file; the options below override its values when given
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// raycast (default) or reference
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+    /// Step between samples in voxels (default 0.5)
+    #[arg(long, allow_negative_numbers = true)]
+    step: Option<f64>,
     /// Image size WxH
     #[arg(long, default_value = "512x512")]
     size: String,
-    #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
-    azimuth: f64,
-    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
-    elevation: f64,
-    /// Camera distance in bounding radii of the volume
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
-    distance: f64,
+    /// Degrees about +z (default −90: anterior)
+    #[arg(long, allow_negative_numbers = true)]
+    azimuth: Option<f64>,
+    /// Degrees towards +z (default 20)
+    #[arg(long, allow_negative_numbers = true)]
+    elevation: Option<f64>,
+    /// Camera distance in bounding radii of the volume (default 3)
+    #[arg(long, allow_negative_numbers = true)]
+    distance: Option<f64>,
     /// Orthographic projection
     #[arg(long)]
     ortho: bool,
@@ -87,21 +116,24 @@ struct RenderArgs {
     #[arg(long)]
     deterministic: bool,
     /// composite, mip, minip or average
-    #[arg(long, default_value = "composite")]
-    blend: String,
+    #[arg(long)]
+    blend: Option<String>,
     /// Blinn–Phong shading
     #[arg(long)]
     shade: bool,
-    /// Central-difference step in voxels
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    gradient_step: f64,
-    /// Iso-surface layer VALUE[:R,G,B[:OPACITY]] in data units (up to four)
+    /// Central-difference step in voxels (default 1)
+    #[arg(long, allow_negative_numbers = true)]
+    gradient_step: Option<f64>,
+    /// Iso-surface layer VALUE[:R,G,B[:OPACITY]] in data units (up to four; replaces the preset's)
     #[arg(long = "iso", value_name = "LAYER")]
     iso: Vec<String>,
     /// Classification: lut (from the histogram), none (iso layers only), thesis-scaled,
     /// thesis-graph, thesis-window
-    #[arg(long, default_value = "lut")]
-    tf: String,
+    #[arg(long)]
+    tf: Option<String>,
+    /// Also save the settings used as a preset file
+    #[arg(long)]
+    save_preset: Option<PathBuf>,
     /// Output PNG
     #[arg(long)]
     out: PathBuf,
@@ -113,6 +145,13 @@ fn main() -> ExitCode {
         Some(Command::Info { volume, json }) => info(&volume, json),
         Some(Command::Render(args)) => render(&args),
         Some(Command::Compare { a, b, diff }) => compare(&a, &b, diff.as_deref()),
+        Some(Command::Presets { volume, dir }) => presets(&volume, &dir),
+        Some(Command::Import {
+            file,
+            name,
+            onto,
+            out,
+        }) => import(&file, name.as_deref(), onto.as_deref(), out.as_deref()),
         None => {
             use clap::CommandFactory;
             let _ = Cli::command().print_help();
@@ -166,58 +205,90 @@ fn parse_layer(s: &str) -> anyhow::Result<IsoLayer> {
     })
 }
 
-fn settings_from(args: &RenderArgs, volume: &Volume) -> anyhow::Result<RenderSettings> {
-    let classification = match args.tf.as_str() {
-        "lut" => Classification::Lut(TransferFunction::from_histogram(volume.histogram())),
-        "none" => Classification::Lut(TransferFunction::default()),
-        "thesis-scaled" => Classification::ThesisScaled {
-            color: [1.0, 0.9, 0.8, 0.1],
-        },
-        "thesis-graph" => Classification::ThesisGraph,
-        "thesis-window" => Classification::ThesisWindow {
-            color: [1.0, 0.9, 0.8, 0.3],
-        },
-        other => {
-            bail!("--tf '{other}' is not lut, none, thesis-scaled, thesis-graph or thesis-window")
+/// The settings, camera and method of a render: the preset's (or the defaults), then the options
+/// given on the command line.
+fn settings_from(
+    args: &RenderArgs,
+    volume: &Volume,
+) -> anyhow::Result<(RenderSettings, OrbitCamera, Method)> {
+    let (mut s, mut camera, mut method) = match &args.preset {
+        Some(path) => {
+            let p = Preset::load(path)?;
+            let method = match p.render.method.as_str() {
+                "reference" => Method::Reference,
+                _ => Method::Raycast,
+            };
+            (p.settings(), p.camera(), method)
         }
+        None => (
+            RenderSettings::new(Classification::Lut(TransferFunction::from_histogram(
+                volume.histogram(),
+            ))),
+            OrbitCamera::default(),
+            Method::Raycast,
+        ),
     };
-    let blend = BlendMode::parse(&args.blend).with_context(|| {
-        format!(
-            "--blend '{}' is not composite, mip, minip or average",
-            args.blend
-        )
-    })?;
-    let layers = args
-        .iso
-        .iter()
-        .map(|s| parse_layer(s))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let s = RenderSettings {
-        layers,
-        shading: Shading {
-            enabled: args.shade,
-            gradient_step: args.gradient_step,
-            ..Shading::default()
-        },
-        blend,
-        step: args.step,
-        jitter: !args.deterministic,
-        ..RenderSettings::new(classification)
-    };
+    if let Some(tf) = &args.tf {
+        s.classification = match tf.as_str() {
+            "lut" => Classification::Lut(TransferFunction::from_histogram(volume.histogram())),
+            "none" => Classification::Lut(TransferFunction::default()),
+            "thesis-scaled" => Classification::ThesisScaled {
+                color: [1.0, 0.9, 0.8, 0.1],
+            },
+            "thesis-graph" => Classification::ThesisGraph,
+            "thesis-window" => Classification::ThesisWindow {
+                color: [1.0, 0.9, 0.8, 0.3],
+            },
+            other => bail!(
+                "--tf '{other}' is not lut, none, thesis-scaled, thesis-graph or thesis-window"
+            ),
+        };
+    }
+    if let Some(b) = &args.blend {
+        s.blend = BlendMode::parse(b)
+            .with_context(|| format!("--blend '{b}' is not composite, mip, minip or average"))?;
+    }
+    if !args.iso.is_empty() {
+        s.layers = args
+            .iso
+            .iter()
+            .map(|l| parse_layer(l))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+    }
+    if args.shade {
+        s.shading.enabled = true;
+    }
+    if let Some(h) = args.gradient_step {
+        s.shading.gradient_step = h;
+    }
+    if let Some(step) = args.step {
+        s.step = step;
+    }
+    if args.deterministic {
+        s.jitter = false;
+    }
+    if let Some(m) = args.method {
+        method = m;
+    }
+    if let Some(a) = args.azimuth {
+        camera.azimuth_deg = a;
+    }
+    if let Some(e) = args.elevation {
+        camera.elevation_deg = e;
+    }
+    if let Some(d) = args.distance {
+        camera.distance = d;
+    }
+    if args.ortho {
+        camera.orthographic = true;
+    }
     s.validate().map_err(anyhow::Error::msg)?;
-    Ok(s)
+    camera.validate().map_err(anyhow::Error::msg)?;
+    Ok((s, camera, method))
 }
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let size = parse_size(&args.size).map_err(anyhow::Error::msg)?;
-    let camera = OrbitCamera {
-        azimuth_deg: args.azimuth,
-        elevation_deg: args.elevation,
-        distance: args.distance,
-        orthographic: args.ortho,
-        ..OrbitCamera::default()
-    };
-    camera.validate().map_err(anyhow::Error::msg)?;
     if args
         .out
         .extension()
@@ -226,10 +297,10 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         bail!("--out '{}' must name a .png file", args.out.display());
     }
     let volume = args.layout.load(&args.volume)?;
-    let settings = settings_from(args, &volume)?;
+    let (settings, camera, method) = settings_from(args, &volume)?;
     let geometry = BoxGeometry::of(&volume);
     let t0 = Instant::now();
-    let rgba = match args.method {
+    let rgba = match method {
         Method::Reference => {
             let scene = Scene {
                 geometry,
@@ -268,6 +339,108 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         size.0,
         size.1
     );
+    if let Some(path) = &args.save_preset {
+        let name = path.file_stem().map_or_else(
+            || "preset".to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        let dataset = DatasetRef {
+            name: volume.name.clone(),
+            dims: volume.dims(),
+            fingerprint: Some(preset::fingerprint(&volume)),
+        };
+        let method = match method {
+            Method::Raycast => "raycast",
+            Method::Reference => "reference",
+        };
+        Preset::from_settings(&name, method, &settings, &camera, Some(dataset))
+            .save(path)
+            .with_context(|| format!("cannot save the preset {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// List the presets under `dir` (recursively), marking those made for the volume.
+fn presets(args: &VolumeArgs, dir: &std::path::Path) -> anyhow::Result<()> {
+    let volume = args.load()?;
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let entries =
+            std::fs::read_dir(&d).with_context(|| format!("cannot list {}", d.display()))?;
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    let fp = std::cell::OnceCell::new();
+    let mut matched = 0;
+    for f in &files {
+        match Preset::load(f) {
+            Ok(p) => {
+                if p.matches(&volume, || {
+                    fp.get_or_init(|| preset::fingerprint(&volume)).clone()
+                }) {
+                    matched += 1;
+                    println!("{}\t{}", f.display(), p.name);
+                }
+            }
+            Err(e) => eprintln!("skipped: {e}"),
+        }
+    }
+    eprintln!("{matched} of {} presets match {}", files.len(), volume.name);
+    Ok(())
+}
+
+fn import(
+    file: &std::path::Path,
+    name: Option<&str>,
+    onto: Option<&std::path::Path>,
+    out: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    use voxview::transfer::import;
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let in_file = |e: String| anyhow::anyhow!("{}: {e}", file.display());
+    let is_json = file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let preset = if is_json {
+        let maps = import::paraview_colormaps(&text).map_err(in_file)?;
+        let Some(name) = name else {
+            for m in &maps {
+                println!("{}", m.name);
+            }
+            return Ok(());
+        };
+        let map = maps
+            .iter()
+            .find(|m| m.name == name)
+            .ok_or_else(|| in_file(format!("no colormap named '{name}'")))?;
+        let onto =
+            onto.context("--onto PRESET: the preset whose transfer function is recoloured")?;
+        let mut p = Preset::load(onto)?;
+        map.apply(&mut p).map_err(anyhow::Error::msg)?;
+        p
+    } else {
+        let Some(name) = name else {
+            for n in import::slicer_names(&text).map_err(in_file)? {
+                println!("{n}");
+            }
+            return Ok(());
+        };
+        import::slicer_preset(&text, name).map_err(in_file)?
+    };
+    let out = out.context("--out FILE.toml: where to write the imported preset")?;
+    preset
+        .save(out)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    eprintln!("{}: written", out.display());
     Ok(())
 }
 
@@ -316,6 +489,7 @@ fn info_json(v: &Volume, load_ms: f64) -> serde_json::Value {
         "world_from_voxel": rows,
         "histogram": v.histogram().summary(),
         "load_ms": load_ms,
+        "fingerprint": preset::fingerprint(v),
     })
 }
 

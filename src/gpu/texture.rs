@@ -2,10 +2,16 @@
 //!
 //! | stored type | texture format | texture value t → stored value |
 //! |---|---|---|
-//! | u8 | `R8Unorm` | 255 t |
+//! | u8 | `R16Unorm` (stored × 257), or `R8Unorm` with [`Precision::Compact`] | 255 t |
 //! | u16 | `R16Unorm` (16 bits kept) | 65535 t |
 //! | i16 | `R16Unorm`, biased by 32768 | 65535 t − 32768 |
 //! | f32 | `R32Float` when filterable | t |
+//!
+//! Why u8 is widened by default: lavapipe filters `R8Unorm` with 8-bit fixed-point weights, and
+//! the central-difference gradients built from those values shade differently from the f64
+//! reference (measured on Colin27's shaded head: 773 of 9216 pixels off by more than 2 LSB with
+//! `R8Unorm`, none with `R16Unorm` or `R32Float`). `Precision::Compact` keeps `R8Unorm` for half
+//! the memory.
 //!
 //! Without `TEXTURE_FORMAT_16BIT_NORM`, 16-bit data goes to `R32Float` (exact: every 16-bit
 //! integer is an f32) when `FLOAT32_FILTERABLE` is there. Without either, 16-bit and float data are
@@ -16,6 +22,16 @@ use wgpu::util::DeviceExt;
 
 use super::GpuContext;
 use crate::volume::{Volume, VoxelData};
+
+/// How 8-bit volumes are stored on the GPU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// Widen u8 to `R16Unorm` where available, so filtering is exact.
+    #[default]
+    Exact,
+    /// Keep u8 as `R8Unorm` (half the memory; coarser filtering on some adapters).
+    Compact,
+}
 
 /// The uploaded volume and the linear map from texture values to stored values.
 #[derive(Debug)]
@@ -33,8 +49,18 @@ pub struct VolumeTexture {
 }
 
 impl VolumeTexture {
-    /// Upload a volume. Refuses volumes larger than the device's 3D texture limit.
+    /// Upload a volume with [`Precision::Exact`]. Refuses volumes larger than the device's 3D
+    /// texture limit.
     pub fn upload(ctx: &GpuContext, volume: &Volume) -> Result<Self, String> {
+        Self::upload_with(ctx, volume, Precision::Exact)
+    }
+
+    /// Upload a volume with the given precision for 8-bit data.
+    pub fn upload_with(
+        ctx: &GpuContext,
+        volume: &Volume,
+        precision: Precision,
+    ) -> Result<Self, String> {
         let limit = ctx.device.limits().max_texture_dimension_3d;
         let dims = volume.dims();
         if dims.iter().any(|&n| n > limit as usize) {
@@ -65,6 +91,15 @@ impl VolumeTexture {
         let (format, bytes, scale, bias): (wgpu::TextureFormat, Vec<u8>, f64, f64) = match volume
             .data()
         {
+            VoxelData::U8(v) if f16 && precision == Precision::Exact => {
+                let wide: Vec<u16> = v.iter().map(|&x| u16::from(x) * 257).collect();
+                (
+                    wgpu::TextureFormat::R16Unorm,
+                    bytemuck::cast_slice(&wide).to_vec(),
+                    255.0,
+                    0.0,
+                )
+            }
             VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), 255.0, 0.0),
             VoxelData::U16(v) if f16 => (
                 wgpu::TextureFormat::R16Unorm,

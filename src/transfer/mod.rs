@@ -10,6 +10,9 @@
 //! separately assigned opacity ramp), and Eq. 4.8 `(s − 0.3) × 2 × colour`. Every classification
 //! becomes a LUT for the GPU; the CPU reference evaluates it exactly.
 
+pub mod import;
+pub mod preset;
+
 use serde::{Deserialize, Serialize};
 
 /// One control point: a data value, an emission colour (linear RGB, 0…1) and an opacity.
