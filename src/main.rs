@@ -12,6 +12,7 @@ use voxview::cli::{LayoutArgs, VolumeArgs, parse_size};
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::GpuContext;
 use voxview::gpu::raycast::Raycaster;
+use voxview::gpu::slice::{SliceMethod, Slicer};
 use voxview::gpu::texture::VolumeTexture;
 use voxview::render::{BlendMode, BoxGeometry, RenderSettings};
 use voxview::transfer::preset::{self, DatasetRef, Preset};
@@ -35,6 +36,12 @@ enum Method {
     Raycast,
     /// The f64 CPU reference renderer (trilinear sampling)
     Reference,
+    /// Object-aligned texture slicing (slice distance = --step)
+    SliceObject,
+    /// View-aligned texture slicing (slice distance = --step)
+    SliceView,
+    /// One textured slice (--slice-axis, --slice-position)
+    SliceSingle,
 }
 
 #[derive(Debug, Subcommand)]
@@ -131,6 +138,15 @@ struct RenderArgs {
     /// thesis-graph, thesis-window
     #[arg(long)]
     tf: Option<String>,
+    /// Slicing: correct opacity for each ray's real path between slices
+    #[arg(long)]
+    correct_path: bool,
+    /// slice-single: x, y, z or diagonal
+    #[arg(long, default_value = "z")]
+    slice_axis: String,
+    /// slice-single: position along the axis, −1 … 1 across the box
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    slice_position: f64,
     /// Also save the settings used as a preset file
     #[arg(long)]
     save_preset: Option<PathBuf>,
@@ -216,6 +232,8 @@ fn settings_from(
             let p = Preset::load(path)?;
             let method = match p.render.method.as_str() {
                 "reference" => Method::Reference,
+                "slice-object" => Method::SliceObject,
+                "slice-view" => Method::SliceView,
                 _ => Method::Raycast,
             };
             (p.settings(), p.camera(), method)
@@ -327,6 +345,54 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             )
             .to_rgba8()
         }
+        Method::SliceObject | Method::SliceView | Method::SliceSingle => {
+            let slice_method = match method {
+                Method::SliceObject => SliceMethod::ObjectAligned {
+                    correct_path: args.correct_path,
+                },
+                Method::SliceView => SliceMethod::ViewAligned {
+                    correct_path: args.correct_path,
+                },
+                _ => {
+                    let normal = match args.slice_axis.as_str() {
+                        "x" => [1.0, 0.0, 0.0],
+                        "y" => [0.0, 1.0, 0.0],
+                        "z" => [0.0, 0.0, 1.0],
+                        "diagonal" => [1.0, 1.0, 1.0],
+                        a => bail!("--slice-axis '{a}' is not x, y, z or diagonal"),
+                    };
+                    if !(-1.0..=1.0).contains(&args.slice_position) {
+                        bail!("--slice-position {} is not in −1 … 1", args.slice_position);
+                    }
+                    let n = glam::DVec3::from_array(normal).normalize();
+                    let reach = geometry.half.dot(n.abs());
+                    SliceMethod::Single {
+                        normal,
+                        offset: args.slice_position * reach,
+                    }
+                }
+            };
+            if settings.blend != BlendMode::Composite {
+                bail!("slicing methods composite only (--blend composite)");
+            }
+            let ctx = GpuContext::headless()?;
+            let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
+            let lut = Raycaster::lut(&ctx, &settings, volume.range());
+            let slicer = Slicer::new(&ctx);
+            slicer
+                .render(
+                    &ctx,
+                    &tex,
+                    &lut,
+                    &geometry,
+                    volume.range(),
+                    &camera,
+                    &settings,
+                    size,
+                    slice_method,
+                )
+                .to_rgba8()
+        }
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // The image is composited over the background: write it opaque.
@@ -350,8 +416,10 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             fingerprint: Some(preset::fingerprint(&volume)),
         };
         let method = match method {
-            Method::Raycast => "raycast",
+            Method::Raycast | Method::SliceSingle => "raycast",
             Method::Reference => "reference",
+            Method::SliceObject => "slice-object",
+            Method::SliceView => "slice-view",
         };
         Preset::from_settings(&name, method, &settings, &camera, Some(dataset))
             .save(path)

@@ -12,9 +12,15 @@ fn entry_shaders_validate() {
         )
         .validate(&module)
         .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let names: Vec<&str> = module
+            .entry_points
+            .iter()
+            .map(|e| e.name.as_str())
+            .collect();
         assert!(
-            module.entry_points.iter().any(|e| e.name == "cs_main"),
-            "{name}: no cs_main"
+            names.contains(&"cs_main")
+                || (names.contains(&"vs_main") && names.contains(&"fs_main")),
+            "{name}: entry points {names:?}"
         );
     }
 }

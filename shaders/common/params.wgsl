@@ -39,6 +39,11 @@ struct Params {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
+    // Slicing: the slices' unit normal, and whether opacity is corrected for the path length
+    // along each pixel's ray between slices (1) or taken for the slice distance (0, as the
+    // classic methods do).
+    slice_normal: vec3<f32>,
+    correct_path: u32,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software

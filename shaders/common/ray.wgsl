@@ -5,6 +5,10 @@ struct Ray {
     dir: vec3<f32>,
 };
 
+fn position(r: Ray, t: f32) -> vec3<f32> {
+    return r.origin + r.dir * t;
+}
+
 fn camera_ray(x: f32, y: f32) -> Ray {
     let ndc_x = 2.0 * x / f32(params.width) - 1.0;
     let ndc_y = 1.0 - 2.0 * y / f32(params.height);

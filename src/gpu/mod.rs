@@ -6,10 +6,14 @@
 //! | `mod.rs` | the context, shader sources with `#include` |
 //! | `texture.rs` | the one volume texture per volume and its texture-value mapping |
 //! | `raycast.rs` | single-pass ray casting (compute), parameters, readback |
+//! | `params.rs` | the per-frame parameter block shared by every method |
+//! | `slice.rs` | object-aligned, view-aligned and single-slice texture slicing (render pipelines, blending) |
 //! | `probe.rs` | a bare trilinear-sampling probe: the speed ceiling for benchmarks |
 
+pub mod params;
 pub mod probe;
 pub mod raycast;
+pub mod slice;
 pub mod texture;
 
 use std::sync::Arc;
@@ -37,7 +41,9 @@ impl std::error::Error for GpuError {}
 
 /// Features used when the adapter has them.
 fn wanted_features() -> wgpu::Features {
-    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::FLOAT32_FILTERABLE
+    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
+        | wgpu::Features::FLOAT32_FILTERABLE
+        | wgpu::Features::FLOAT32_BLENDABLE
 }
 
 impl GpuContext {
@@ -121,6 +127,11 @@ const SOURCES: &[(&str, &str)] = &[
     ),
     ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
     ("probe.wgsl", include_str!("../../shaders/probe.wgsl")),
+    (
+        "common/iso.wgsl",
+        include_str!("../../shaders/common/iso.wgsl"),
+    ),
+    ("slice.wgsl", include_str!("../../shaders/slice.wgsl")),
 ];
 
 /// A shader's source with every `#include "file"` line replaced by that file (once each).
@@ -157,4 +168,4 @@ fn expand(name: &str, seen: &mut Vec<String>) -> String {
 }
 
 /// Entry files of the GPU methods (for validation tests).
-pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl", "probe.wgsl"];
+pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl", "probe.wgsl", "slice.wgsl"];

@@ -41,17 +41,8 @@ impl Variant {
         Self {
             shading: settings.shading.enabled,
             layers: settings.layers.len().min(MAX_LAYERS) as u32,
-            blend: blend_code(settings.blend),
+            blend: super::params::blend_code(settings.blend),
         }
-    }
-}
-
-fn blend_code(b: BlendMode) -> u32 {
-    match b {
-        BlendMode::Composite => 0,
-        BlendMode::Maximum => 1,
-        BlendMode::Minimum => 2,
-        BlendMode::Average => 3,
     }
 }
 
@@ -64,23 +55,6 @@ pub struct Raycaster {
     pipelines: std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
-}
-
-/// The parameter block, built word by word in the order of `Params` in the shader.
-struct Words(Vec<u32>);
-
-impl Words {
-    fn f(&mut self, v: f64) -> &mut Self {
-        self.0.push((v as f32).to_bits());
-        self
-    }
-    fn u(&mut self, v: u32) -> &mut Self {
-        self.0.push(v);
-        self
-    }
-    fn v3(&mut self, v: glam::DVec3) -> &mut Self {
-        self.f(v.x).f(v.y).f(v.z)
-    }
 }
 
 impl Raycaster {
@@ -249,54 +223,6 @@ impl Raycaster {
         Lut { texture, view }
     }
 
-    fn params(
-        volume: &VolumeTexture,
-        geometry: &BoxGeometry,
-        range: [f64; 2],
-        camera: &OrbitCamera,
-        settings: &RenderSettings,
-        width: u32,
-        height: u32,
-    ) -> Vec<u32> {
-        let f = camera.frame(geometry.radius(), width, height);
-        let s = settings;
-        let mut w = Words(Vec::with_capacity(72));
-        w.v3(f.eye).u(u32::from(f.orthographic));
-        w.v3(f.forward).u(width);
-        w.v3(f.right).u(height);
-        w.v3(f.up).u(s.max_steps);
-        w.v3(geometry.half).f(s.step * geometry.voxel());
-        w.v3(glam::DVec3::ONE / (2.0 * geometry.half))
-            .f(geometry.voxel());
-        w.v3(geometry.spacing * s.shading.gradient_step)
-            .u(u32::from(s.jitter));
-        w.v3(geometry.spacing).u(blend_code(s.blend));
-        w.v3(glam::DVec3::from_array(s.background))
-            .u(u32::from(s.early_termination));
-        let layers = &s.layers[..s.layers.len().min(MAX_LAYERS)];
-        w.f(volume.texture_from_data(range[0]))
-            .f(volume.texture_from_data(range[1]))
-            .u(u32::from(s.shading.enabled))
-            .u(layers.len() as u32);
-        let sh = &s.shading;
-        w.f(sh.ambient).f(sh.diffuse).f(sh.specular).f(sh.shininess);
-        for k in 0..MAX_LAYERS {
-            w.f(layers
-                .get(k)
-                .map_or(0.0, |l| volume.texture_from_data(l.value)));
-        }
-        for k in 0..MAX_LAYERS {
-            w.f(layers.get(k).map_or(0.0, |l| l.opacity));
-        }
-        for k in 0..MAX_LAYERS {
-            let c = layers.get(k).map_or([0.0; 3], |l| l.color);
-            w.f(c[0]).f(c[1]).f(c[2]).f(1.0);
-        }
-        w.u(LUT_SIZE as u32).u(0).u(0).u(0);
-        debug_assert_eq!(w.0.len(), 72);
-        w.0
-    }
-
     /// Render into a new `Rgba32Float` texture (for the workstation to composite).
     #[allow(clippy::too_many_arguments)]
     pub fn render_to_texture(
@@ -312,7 +238,15 @@ impl Raycaster {
     ) -> wgpu::Texture {
         let (width, height) = size;
         let device = &ctx.device;
-        let words = Self::params(volume, geometry, range, camera, settings, width, height);
+        let words = super::params::words(
+            volume,
+            geometry,
+            range,
+            camera,
+            settings,
+            (width, height),
+            None,
+        );
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::cast_slice(&words),

@@ -373,9 +373,11 @@ impl Preset {
                 self.layers.len()
             ));
         }
-        if !["raycast", "reference"].contains(&self.render.method.as_str()) {
+        if !["raycast", "reference", "slice-object", "slice-view"]
+            .contains(&self.render.method.as_str())
+        {
             return Err(format!(
-                "field 'render.method': '{}' is not raycast or reference",
+                "field 'render.method': '{}' is not raycast, reference, slice-object or slice-view",
                 self.render.method
             ));
         }

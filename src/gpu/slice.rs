@@ -1,0 +1,468 @@
+//! Texture slicing on the GPU: object-aligned stacks, view-aligned polygons, and the single
+//! textured slice, drawn with a render pipeline and hardware blending into an accumulation
+//! target of `Rgba32Float` where the adapter blends it, else `Rgba16Float` (never 8 bits, which
+//! would round thin slices to zero).
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use glam::DVec3;
+use wgpu::util::DeviceExt;
+
+use super::GpuContext;
+use super::params::{self, SliceParams};
+use super::raycast::{GpuImage, Lut, Variant, read_rgba32f};
+use super::texture::VolumeTexture;
+use crate::camera::OrbitCamera;
+use crate::render::{BoxGeometry, RenderSettings};
+use crate::slicing;
+
+/// Most slices drawn in one frame.
+pub const MAX_SLICES: usize = 16_384;
+
+/// Which slicing method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SliceMethod {
+    /// Axis-aligned stacks; `correct_path` corrects opacity for the real path through a slab.
+    ObjectAligned { correct_path: bool },
+    /// Polygons perpendicular to the view direction; `correct_path` corrects opacity for the
+    /// longer path of off-axis perspective rays.
+    ViewAligned { correct_path: bool },
+    /// One textured slice through the volume, perpendicular to `normal` (render space, need not
+    /// be unit) at signed distance `offset` (world units) from the centre.
+    Single { normal: [f64; 3], offset: f64 },
+}
+
+/// The slicing pipelines (made per variant on first use) and their shared state.
+#[derive(Debug)]
+pub struct Slicer {
+    module: wgpu::ShaderModule,
+    layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipelines: Mutex<HashMap<(Variant, bool), wgpu::RenderPipeline>>,
+    sampler: wgpu::Sampler,
+    /// The accumulation format.
+    pub format: wgpu::TextureFormat,
+}
+
+impl Slicer {
+    #[must_use]
+    pub fn new(ctx: &GpuContext) -> Self {
+        let device = &ctx.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("slice"),
+            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice.wgsl").into()),
+        });
+        let vis = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: vis,
+            ty,
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("slice"),
+            entries: &[
+                entry(
+                    0,
+                    wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                ),
+                entry(
+                    1,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D3,
+                        multisampled: false,
+                    },
+                ),
+                entry(
+                    2,
+                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                ),
+                entry(
+                    3,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D1,
+                        multisampled: false,
+                    },
+                ),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("slice"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("slice volume"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let format = if ctx.features.contains(wgpu::Features::FLOAT32_BLENDABLE) {
+            wgpu::TextureFormat::Rgba32Float
+        } else {
+            wgpu::TextureFormat::Rgba16Float
+        };
+        Self {
+            module,
+            layout,
+            pipeline_layout,
+            pipelines: Mutex::default(),
+            sampler,
+            format,
+        }
+    }
+
+    fn pipeline(&self, ctx: &GpuContext, v: Variant, single: bool) -> wgpu::RenderPipeline {
+        let mut cache = self
+            .pipelines
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        cache
+            .entry((v, single))
+            .or_insert_with(|| {
+                let constants = [
+                    ("SHADING", f64::from(u8::from(v.shading))),
+                    ("LAYERS", f64::from(v.layers)),
+                    ("BLEND", f64::from(v.blend)),
+                    ("SINGLE", f64::from(u8::from(single))),
+                ];
+                let over = wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::One,
+                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                };
+                ctx.device
+                    .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                        label: Some("slice"),
+                        layout: Some(&self.pipeline_layout),
+                        vertex: wgpu::VertexState {
+                            module: &self.module,
+                            entry_point: Some("vs_main"),
+                            compilation_options: wgpu::PipelineCompilationOptions {
+                                constants: &constants,
+                                zero_initialize_workgroup_memory: false,
+                            },
+                            buffers: &[Some(wgpu::VertexBufferLayout {
+                                array_stride: 12,
+                                step_mode: wgpu::VertexStepMode::Vertex,
+                                attributes: &wgpu::vertex_attr_array![0 => Float32x3],
+                            })],
+                        },
+                        primitive: wgpu::PrimitiveState::default(),
+                        depth_stencil: None,
+                        multisample: wgpu::MultisampleState::default(),
+                        fragment: Some(wgpu::FragmentState {
+                            module: &self.module,
+                            entry_point: Some("fs_main"),
+                            compilation_options: wgpu::PipelineCompilationOptions {
+                                constants: &constants,
+                                zero_initialize_workgroup_memory: false,
+                            },
+                            targets: &[Some(wgpu::ColorTargetState {
+                                format: self.format,
+                                blend: Some(wgpu::BlendState {
+                                    color: over,
+                                    alpha: over,
+                                }),
+                                write_mask: wgpu::ColorWrites::ALL,
+                            })],
+                        }),
+                        multiview_mask: None,
+                        cache: None,
+                    })
+            })
+            .clone()
+    }
+
+    /// Triangles (back to front) and the slice normal for a method and camera.
+    #[must_use]
+    pub fn geometry(
+        method: SliceMethod,
+        geometry: &BoxGeometry,
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+    ) -> (Vec<[f32; 3]>, DVec3) {
+        let frame = camera.frame(geometry.radius(), size.0, size.1);
+        let spacing = settings.step * geometry.voxel();
+        let mut tris = Vec::new();
+        let mut fan = |poly: &[DVec3]| {
+            for i in 1..poly.len().saturating_sub(1) {
+                for p in [poly[0], poly[i], poly[i + 1]] {
+                    tris.push(p.as_vec3().to_array());
+                }
+            }
+        };
+        let normal = match method {
+            SliceMethod::ObjectAligned { .. } => {
+                let stack =
+                    slicing::object_aligned(geometry.half, frame.forward, spacing, MAX_SLICES);
+                for q in &stack.quads {
+                    fan(q);
+                }
+                let mut n = DVec3::ZERO;
+                n[stack.axis] = 1.0;
+                n
+            }
+            SliceMethod::ViewAligned { .. } => {
+                for poly in slicing::view_aligned(geometry.half, frame.forward, spacing, MAX_SLICES)
+                {
+                    fan(&poly);
+                }
+                frame.forward
+            }
+            SliceMethod::Single { normal, offset } => {
+                let n = DVec3::from_array(normal).normalize_or(DVec3::Z);
+                fan(&slicing::plane_box_polygon(geometry.half, n, offset));
+                n
+            }
+        };
+        (tris, normal)
+    }
+
+    /// Render with a slicing method and read the image back (linear RGBA, background
+    /// composited, alpha = accumulated opacity).
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        lut: &Lut,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+        method: SliceMethod,
+    ) -> GpuImage {
+        let tex = self.render_to_texture(
+            ctx, volume, lut, geometry, range, camera, settings, size, method,
+        );
+        if self.format == wgpu::TextureFormat::Rgba32Float {
+            read_rgba32f(ctx, &tex, size)
+        } else {
+            read_rgba16f(ctx, &tex, size)
+        }
+    }
+
+    /// Render into a new texture of [`Slicer::format`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_to_texture(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        lut: &Lut,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+        method: SliceMethod,
+    ) -> wgpu::Texture {
+        let device = &ctx.device;
+        let (tris, normal) = Self::geometry(method, geometry, camera, settings, size);
+        let correct_path = matches!(
+            method,
+            SliceMethod::ObjectAligned { correct_path: true }
+                | SliceMethod::ViewAligned { correct_path: true }
+        );
+        let words = params::words(
+            volume,
+            geometry,
+            range,
+            camera,
+            settings,
+            size,
+            Some(SliceParams {
+                normal,
+                correct_path,
+            }),
+        );
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("slice params"),
+            contents: bytemuck::cast_slice(&words),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("slices"),
+            contents: if tris.is_empty() {
+                &[0u8; 12]
+            } else {
+                bytemuck::cast_slice(&tris)
+            },
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let target = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("slice accumulation"),
+            size: wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: self.format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let view = target.create_view(&wgpu::TextureViewDescriptor::default());
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("slice"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&volume.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&lut.view),
+                },
+            ],
+        });
+        let single = matches!(method, SliceMethod::Single { .. });
+        let pipeline = self.pipeline(ctx, Variant::of(settings), single);
+        let bg = settings.background;
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("slice"),
+        });
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("slice"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        // Background colour with zero opacity: "over" blending then leaves the
+                        // composite over the background in RGB and the accumulated opacity in A.
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0],
+                            g: bg[1],
+                            b: bg[2],
+                            a: 0.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if !tris.is_empty() {
+                pass.set_pipeline(&pipeline);
+                pass.set_bind_group(0, &bind, &[]);
+                pass.set_vertex_buffer(0, vertices.slice(..));
+                pass.draw(0..tris.len() as u32, 0..1);
+            }
+        }
+        ctx.queue.submit([enc.finish()]);
+        target
+    }
+}
+
+/// Read an `Rgba16Float` texture back as f32 (blocking).
+#[must_use]
+pub fn read_rgba16f(
+    ctx: &GpuContext,
+    tex: &wgpu::Texture,
+    (width, height): (u32, u32),
+) -> GpuImage {
+    let row = width * 8;
+    let padded =
+        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback16"),
+        size: u64::from(padded) * u64::from(height),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut enc = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+    enc.copy_texture_to_buffer(
+        tex.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: Some(height),
+            },
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+    ctx.queue.submit([enc.finish()]);
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait();
+    let mapped = rx.recv().map(|r| r.is_ok()).unwrap_or(false);
+    let mut pixels = Vec::with_capacity((width * height) as usize);
+    if mapped {
+        if let Ok(data) = slice.get_mapped_range() {
+            for y in 0..height as usize {
+                let start = y * padded as usize;
+                let halves: &[u16] = bytemuck::cast_slice(&data[start..start + row as usize]);
+                pixels.extend(halves.chunks_exact(4).map(|c| {
+                    [
+                        half_to_f32(c[0]),
+                        half_to_f32(c[1]),
+                        half_to_f32(c[2]),
+                        half_to_f32(c[3]),
+                    ]
+                }));
+            }
+        }
+        buffer.unmap();
+    }
+    pixels.resize((width * height) as usize, [f32::NAN; 4]);
+    GpuImage {
+        width,
+        height,
+        pixels,
+    }
+}
+
+/// IEEE half to f32.
+fn half_to_f32(h: u16) -> f32 {
+    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = i32::from((h >> 10) & 0x1f);
+    let mant = f32::from(h & 0x3ff);
+    sign * match exp {
+        0 => mant * 2f32.powi(-24),
+        31 => {
+            if mant == 0.0 {
+                f32::INFINITY
+            } else {
+                f32::NAN
+            }
+        }
+        e => (1.0 + mant / 1024.0) * 2f32.powi(e - 15),
+    }
+}
