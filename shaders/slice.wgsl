@@ -57,8 +57,16 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     // Path length along this ray from the nearer slice to this one.
     let cos_t = max(abs(dot(r.dir, params.slice_normal)), 1e-6);
     let seg = params.step / cos_t;
-    var acc = Accum(vec3<f32>(0.0), 0.0);
     let v = sample_volume(p);
+    // MIP / MinIP / average: the raw value goes to the blend unit (max, min or add; alpha marks
+    // coverage), and shaders/slice_resolve.wgsl classifies the result.
+    if (BLEND == BLEND_AVERAGE) {
+        return vec4<f32>(v * seg, seg, 0.0, 1.0);
+    }
+    if (BLEND != BLEND_COMPOSITE) {
+        return vec4<f32>(v, 0.0, 0.0, 1.0);
+    }
+    var acc = Accum(vec3<f32>(0.0), 0.0);
     if (LAYERS > 0u) {
         let t_prev = t - seg;
         let uvw = texcoord_from_render(position(r, t_prev));

@@ -372,9 +372,6 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
                     }
                 }
             };
-            if settings.blend != BlendMode::Composite {
-                bail!("slicing methods composite only (--blend composite)");
-            }
             let ctx = GpuContext::headless()?;
             let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
             let lut = Raycaster::lut(&ctx, &settings, volume.range());

@@ -362,3 +362,39 @@ fn single_slice_shows_the_values_of_its_plane() {
     let centre = grey[32 * 64 + 32];
     assert!((centre - 0.2).abs() < 0.05, "brain at the centre: {centre}");
 }
+
+#[test]
+fn slicing_blend_modes_agree_with_ray_casting() {
+    use voxview::render::BlendMode;
+    use voxview::transfer::TransferFunction;
+    let v = phantom::from_spec("marschner-lobb:40:u8").expect("phantom");
+    let cam = OrbitCamera::default();
+    let size = (48, 48);
+    for blend in [BlendMode::Maximum, BlendMode::Minimum, BlendMode::Average] {
+        let s = RenderSettings {
+            blend,
+            jitter: false,
+            step: 0.25,
+            ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 1.0)))
+        };
+        let rays = render(&v, &s, &cam, size, None);
+        for method in [
+            SliceMethod::ViewAligned {
+                correct_path: false,
+            },
+            SliceMethod::ObjectAligned {
+                correct_path: false,
+            },
+        ] {
+            let slices = render(&v, &s, &cam, size, Some(method));
+            let m = metrics(&rgba8(&rays), &rgba8(&slices), size);
+            eprintln!("{blend:?} {method:?} vs ray casting: {m}");
+            // Measured: RMSE 0.46 … 1.38 LSB, FLIP 0.005 … 0.018 (samples on planes, not at the
+            // ray's segment positions).
+            assert!(
+                m.rmse <= 2.0 && m.flip_mean <= 0.02,
+                "{blend:?} {method:?}: {m}"
+            );
+        }
+    }
+}

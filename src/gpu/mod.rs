@@ -132,6 +132,10 @@ const SOURCES: &[(&str, &str)] = &[
         include_str!("../../shaders/common/iso.wgsl"),
     ),
     ("slice.wgsl", include_str!("../../shaders/slice.wgsl")),
+    (
+        "slice_resolve.wgsl",
+        include_str!("../../shaders/slice_resolve.wgsl"),
+    ),
 ];
 
 /// A shader's source with every `#include "file"` line replaced by that file (once each).
@@ -168,4 +172,9 @@ fn expand(name: &str, seen: &mut Vec<String>) -> String {
 }
 
 /// Entry files of the GPU methods (for validation tests).
-pub const ENTRY_SHADERS: &[&str] = &["raycast.wgsl", "probe.wgsl", "slice.wgsl"];
+pub const ENTRY_SHADERS: &[&str] = &[
+    "raycast.wgsl",
+    "probe.wgsl",
+    "slice.wgsl",
+    "slice_resolve.wgsl",
+];

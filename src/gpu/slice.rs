@@ -40,6 +40,8 @@ pub struct Slicer {
     layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: Mutex<HashMap<(Variant, bool), wgpu::RenderPipeline>>,
+    resolve_module: wgpu::ShaderModule,
+    resolves: Mutex<HashMap<u32, wgpu::ComputePipeline>>,
     sampler: wgpu::Sampler,
     /// The accumulation format.
     pub format: wgpu::TextureFormat,
@@ -98,6 +100,10 @@ impl Slicer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
+        let resolve_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("slice resolve"),
+            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice_resolve.wgsl").into()),
+        });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("slice volume"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -114,9 +120,36 @@ impl Slicer {
             layout,
             pipeline_layout,
             pipelines: Mutex::default(),
+            resolve_module,
+            resolves: Mutex::default(),
             sampler,
             format,
         }
+    }
+
+    fn resolve_pipeline(&self, ctx: &GpuContext, blend: u32) -> wgpu::ComputePipeline {
+        let mut cache = self
+            .resolves
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        cache
+            .entry(blend)
+            .or_insert_with(|| {
+                let constants = [("BLEND", f64::from(blend))];
+                ctx.device
+                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some("slice resolve"),
+                        layout: None,
+                        module: &self.resolve_module,
+                        entry_point: Some("cs_main"),
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &constants,
+                            zero_initialize_workgroup_memory: false,
+                        },
+                        cache: None,
+                    })
+            })
+            .clone()
     }
 
     fn pipeline(&self, ctx: &GpuContext, v: Variant, single: bool) -> wgpu::RenderPipeline {
@@ -133,10 +166,29 @@ impl Slicer {
                     ("BLEND", f64::from(v.blend)),
                     ("SINGLE", f64::from(u8::from(single))),
                 ];
+                let (dst_factor, operation) = match v.blend {
+                    0 => (
+                        wgpu::BlendFactor::OneMinusSrcAlpha,
+                        wgpu::BlendOperation::Add,
+                    ),
+                    1 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Max),
+                    2 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Min),
+                    _ => (wgpu::BlendFactor::One, wgpu::BlendOperation::Add),
+                };
                 let over = wgpu::BlendComponent {
                     src_factor: wgpu::BlendFactor::One,
-                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                    operation: wgpu::BlendOperation::Add,
+                    dst_factor,
+                    operation,
+                };
+                // Coverage for MIP / MinIP: alpha keeps the max of the fragments' 1.
+                let alpha = if v.blend == 2 {
+                    wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::One,
+                        dst_factor: wgpu::BlendFactor::One,
+                        operation: wgpu::BlendOperation::Max,
+                    }
+                } else {
+                    over
                 };
                 ctx.device
                     .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -167,10 +219,7 @@ impl Slicer {
                             },
                             targets: &[Some(wgpu::ColorTargetState {
                                 format: self.format,
-                                blend: Some(wgpu::BlendState {
-                                    color: over,
-                                    alpha: over,
-                                }),
+                                blend: Some(wgpu::BlendState { color: over, alpha }),
                                 write_mask: wgpu::ColorWrites::ALL,
                             })],
                         }),
@@ -252,7 +301,8 @@ impl Slicer {
         }
     }
 
-    /// Render into a new texture of [`Slicer::format`].
+    /// Render into a new texture: [`Slicer::format`] for compositing, `Rgba32Float` for MIP,
+    /// MinIP and average (the resolved image).
     #[allow(clippy::too_many_arguments)]
     pub fn render_to_texture(
         &self,
@@ -339,8 +389,31 @@ impl Slicer {
             ],
         });
         let single = matches!(method, SliceMethod::Single { .. });
-        let pipeline = self.pipeline(ctx, Variant::of(settings), single);
+        let variant = Variant::of(settings);
+        let blend = if single { 0 } else { variant.blend };
+        let pipeline = self.pipeline(ctx, Variant { blend, ..variant }, single);
         let bg = settings.background;
+        let clear = match blend {
+            0 => wgpu::Color {
+                r: bg[0],
+                g: bg[1],
+                b: bg[2],
+                a: 0.0,
+            },
+            1 => wgpu::Color {
+                r: -3.0e38,
+                g: 0.0,
+                b: 0.0,
+                a: 0.0,
+            },
+            2 => wgpu::Color {
+                r: 3.0e38,
+                g: 0.0,
+                b: 0.0,
+                a: 0.0,
+            },
+            _ => wgpu::Color::TRANSPARENT,
+        };
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("slice"),
         });
@@ -354,12 +427,7 @@ impl Slicer {
                     ops: wgpu::Operations {
                         // Background colour with zero opacity: "over" blending then leaves the
                         // composite over the background in RGB and the accumulated opacity in A.
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: bg[0],
-                            g: bg[1],
-                            b: bg[2],
-                            a: 0.0,
-                        }),
+                        load: wgpu::LoadOp::Clear(clear),
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -375,8 +443,63 @@ impl Slicer {
                 pass.draw(0..tris.len() as u32, 0..1);
             }
         }
+        if blend == 0 {
+            ctx.queue.submit([enc.finish()]);
+            return target;
+        }
+        // MIP / MinIP / average: classify the blended values.
+        let out = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("slice resolve"),
+            size: wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let out_view = out.create_view(&wgpu::TextureViewDescriptor::default());
+        let resolve = self.resolve_pipeline(ctx, blend);
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("slice resolve"),
+            layout: &resolve.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&lut.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::TextureView(&out_view),
+                },
+            ],
+        });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
+            pass.set_pipeline(&resolve);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(size.0.div_ceil(8), size.1.div_ceil(8), 1);
+        }
         ctx.queue.submit([enc.finish()]);
-        target
+        out
     }
 }
 

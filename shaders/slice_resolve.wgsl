@@ -1,0 +1,28 @@
+// Resolve pass of the slicing methods' MIP / MinIP / average: classify the blended value
+// (rule 7 of src/render.rs) and composite it once over the background.
+
+#include "common/params.wgsl"
+#include "common/classify.wgsl"
+
+@group(0) @binding(4) var accumulated: texture_2d<f32>;
+@group(0) @binding(5) var output: texture_storage_2d<rgba32float, write>;
+
+@compute @workgroup_size(8, 8, 1)
+fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= params.width || id.y >= params.height) {
+        return;
+    }
+    let a = textureLoad(accumulated, vec2<i32>(id.xy), 0);
+    var out = vec4<f32>(params.background, 0.0);
+    var covered = a.a > 0.0;
+    var m = a.r;
+    if (BLEND == BLEND_AVERAGE) {
+        covered = a.g > 0.0;
+        m = a.r / max(a.g, 1e-30);
+    }
+    if (covered) {
+        let c = classify(m);
+        out = vec4<f32>(c.rgb * c.a + (1.0 - c.a) * params.background, c.a);
+    }
+    textureStore(output, vec2<i32>(id.xy), out);
+}
