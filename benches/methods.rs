@@ -79,7 +79,7 @@ fn main() {
                 s.jitter = false;
                 s.step = fraction * longest / geo.voxel();
                 let lut = Raycaster::lut(&ctx, &s, v.range());
-                let mut frame = || {
+                let frame = || {
                     match method {
                         "ray" => {
                             let _t = rc.render_to_texture(
