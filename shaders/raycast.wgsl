@@ -10,6 +10,31 @@
 #include "common/iso.wgsl"
 
 @group(0) @binding(4) var output: texture_storage_2d<rgba32float, write>;
+// Per-macrocell occupancy (src/skipping.rs): 0 = nothing visible in the cell, skip it.
+@group(0) @binding(5) var occupancy: texture_3d<u32>;
+
+// Empty-space skipping compiled in (compositing only: MIP and friends see every sample).
+override SKIP: bool = false;
+const CELL: f32 = 8.0;
+
+// The macrocell that bounds the trilinear footprint of a sample at p.
+fn cell_of(p: vec3<f32>) -> vec3<i32> {
+    let n = 2.0 * params.half / params.spacing;
+    let v = clamp((p + params.half) / params.spacing - 0.5, vec3<f32>(0.0), n - 1.0);
+    let c = vec3<i32>(floor(floor(v) / CELL));
+    return min(c, vec3<i32>(textureDimensions(occupancy)) - 1);
+}
+
+// Where the ray leaves a cell's footprint region (floor(v) in [8c, 8c + 8) per axis).
+fn cell_exit(r: Ray, c: vec3<i32>) -> f32 {
+    let lo = (vec3<f32>(c) * CELL + 0.5) * params.spacing - params.half;
+    let hi = (vec3<f32>(c + 1) * CELL + 0.5) * params.spacing - params.half;
+    let eps = 1e-12;
+    let sd = select(r.dir, select(vec3<f32>(eps), vec3<f32>(-eps), r.dir < vec3<f32>(0.0)), abs(r.dir) < vec3<f32>(eps));
+    let inv = 1.0 / sd;
+    let tmax = max((lo - r.origin) * inv, (hi - r.origin) * inv);
+    return min(min(tmax.x, tmax.y), tmax.z);
+}
 
 fn trace(r: Ray, j: f32) -> vec4<f32> {
     let range = ray_box(r.origin, r.dir, params.half);
@@ -54,9 +79,33 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
 
     var t_prev = 0.0;
     var v_prev = 0.0;
-    for (var i = 0u; i < n; i++) {
+    var i = 0u;
+    loop {
+        if (i >= n) {
+            break;
+        }
         let t = min(t0 + (f32(i) + j) * dt, t1);
         let p = position(r, t);
+        if (SKIP) {
+            let c = cell_of(p);
+            if (textureLoad(occupancy, c, 0).r == 0u) {
+                // Nothing in this cell has opacity or an iso value: leap to the first sample
+                // past it. Iso layers keep exact crossings: the first and last samples of the
+                // leap are taken, so the next crossing test brackets one step as without it.
+                let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
+                if (LAYERS > 0u) {
+                    let v = sample_volume(p);
+                    if (i > 0u) {
+                        iso_hits(&acc, r, t_prev, v_prev, t, v);
+                    }
+                    let last = min(next, n) - 1u;
+                    t_prev = min(t0 + (f32(last) + j) * dt, t1);
+                    v_prev = sample_volume(position(r, t_prev));
+                }
+                i = next;
+                continue;
+            }
+        }
         let v = sample_volume(p);
         if (LAYERS > 0u && i > 0u) {
             iso_hits(&acc, r, t_prev, v_prev, t, v);
@@ -73,6 +122,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
             break;
         }
+        i++;
     }
     return over_background(acc);
 }

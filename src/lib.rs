@@ -6,6 +6,7 @@
 //! | [`camera`] | the orbit camera and the ray through a pixel, shared by every renderer |
 //! | [`transfer`] | classification: 1D transfer functions, the thesis's simple TFs, iso layers |
 //! | [`render`] | render settings and the sampling/compositing rules every method follows |
+//! | [`skipping`] | the min–max macrocell grid and per-TF occupancy for exact empty-space skipping |
 //! | [`slicing`] | proxy geometry for object- and view-aligned texture slicing |
 //! | [`cpu`] | the f64 CPU reference renderer |
 //! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting |
@@ -18,6 +19,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod metrics;
 pub mod render;
+pub mod skipping;
 pub mod slicing;
 pub mod transfer;
 pub mod volume;

@@ -138,6 +138,12 @@ struct RenderArgs {
     /// thesis-graph, thesis-window
     #[arg(long)]
     tf: Option<String>,
+    /// Ray casting: do not leap over empty macrocells (the image is the same either way)
+    #[arg(long)]
+    no_skip: bool,
+    /// Ray casting: no early ray termination
+    #[arg(long)]
+    no_early_termination: bool,
     /// Slicing: correct opacity for each ray's real path between slices
     #[arg(long)]
     correct_path: bool,
@@ -285,6 +291,9 @@ fn settings_from(
     if args.deterministic {
         s.jitter = false;
     }
+    if args.no_early_termination {
+        s.early_termination = false;
+    }
     if let Some(m) = args.method {
         method = m;
     }
@@ -331,7 +340,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         Method::Raycast => {
             let ctx = GpuContext::headless()?;
             let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-            let lut = Raycaster::lut(&ctx, &settings, volume.range());
+            let lut = if args.no_skip {
+                Raycaster::lut(&ctx, &settings, volume.range())
+            } else {
+                let grid = voxview::skipping::MinMaxGrid::build(&volume);
+                Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
+            };
             let rc = Raycaster::new(&ctx);
             rc.render(
                 &ctx,

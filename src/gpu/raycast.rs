@@ -20,11 +20,16 @@ pub struct GpuImage {
     pub pixels: Vec<[f32; 4]>,
 }
 
-/// The transfer-function LUT on the GPU.
+/// The transfer-function LUT on the GPU, with the macrocell occupancy it implies when
+/// empty-space skipping is on.
 #[derive(Debug)]
 pub struct Lut {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
+    /// Per-cell occupancy (R8Uint, 1×1×1 "occupied" when not skipping).
+    pub occupancy: wgpu::TextureView,
+    /// Whether the ray caster leaps over empty cells with this LUT.
+    pub skip: bool,
 }
 
 /// Which code a pipeline variant contains (the shader's `override` constants).
@@ -33,6 +38,7 @@ pub struct Variant {
     pub shading: bool,
     pub layers: u32,
     pub blend: u32,
+    pub skip: bool,
 }
 
 impl Variant {
@@ -42,6 +48,7 @@ impl Variant {
             shading: settings.shading.enabled,
             layers: settings.layers.len().min(MAX_LAYERS) as u32,
             blend: super::params::blend_code(settings.blend),
+            skip: false,
         }
     }
 }
@@ -111,6 +118,14 @@ impl Raycaster {
                         view_dimension: wgpu::TextureViewDimension::D2,
                     },
                 ),
+                entry(
+                    5,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Uint,
+                        view_dimension: wgpu::TextureViewDimension::D3,
+                        multisampled: false,
+                    },
+                ),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -149,6 +164,7 @@ impl Raycaster {
                     ("SHADING", f64::from(u8::from(v.shading))),
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
+                    ("SKIP", f64::from(u8::from(v.skip))),
                 ];
                 ctx.device
                     .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -220,7 +236,59 @@ impl Raycaster {
             &bytes,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        Lut { texture, view }
+        Lut {
+            texture,
+            view,
+            occupancy: occupancy_texture(ctx, [1, 1, 1], &[1]),
+            skip: false,
+        }
+    }
+
+    /// The LUT with empty-space skipping: the occupancy of each macrocell of `grid` (the
+    /// volume's min–max grid, built once) for this classification and these iso layers.
+    /// Skipping applies to compositing; MIP, MinIP and average sample everything.
+    #[must_use]
+    pub fn lut_skipping(
+        ctx: &GpuContext,
+        settings: &RenderSettings,
+        volume: &VolumeTexture,
+        range: [f64; 2],
+        grid: &crate::skipping::MinMaxGrid,
+    ) -> Lut {
+        let mut lut = Self::lut(ctx, settings, range);
+        if settings.blend != BlendMode::Composite {
+            return lut;
+        }
+        let alphas: Vec<f32> = settings
+            .classification
+            .lut(range, LUT_SIZE)
+            .iter()
+            .map(|e| e[3])
+            .collect();
+        let (t_lo, t_hi) = (
+            volume.texture_from_data(range[0]),
+            volume.texture_from_data(range[1]),
+        );
+        let last = (LUT_SIZE - 1) as f64;
+        // Stored value → texture value → LUT coordinate.
+        let to_lut = |stored: f64| {
+            let t = (stored - volume.bias) / volume.scale;
+            if t_hi > t_lo {
+                (t - t_lo) / (t_hi - t_lo) * last
+            } else {
+                0.0
+            }
+        };
+        let iso: Vec<f64> = settings
+            .layers
+            .iter()
+            .map(|l| (l.value - volume.intercept) / volume.slope)
+            .collect();
+        let occ = grid.occupancy(&alphas, to_lut, &iso);
+        let cells = grid.cells.map(|c| c as u32);
+        lut.occupancy = occupancy_texture(ctx, cells, &occ);
+        lut.skip = true;
+        lut
     }
 
     /// Render into a new `Rgba32Float` texture (for the workstation to composite).
@@ -293,6 +361,10 @@ impl Raycaster {
                     binding: 4,
                     resource: wgpu::BindingResource::TextureView(&out_view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::TextureView(&lut.occupancy),
+                },
             ],
         });
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -303,7 +375,11 @@ impl Raycaster {
                 label: Some("raycast"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&self.pipeline(ctx, Variant::of(settings)));
+            let variant = Variant {
+                skip: lut.skip && settings.blend == BlendMode::Composite,
+                ..Variant::of(settings)
+            };
+            pass.set_pipeline(&self.pipeline(ctx, variant));
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups(width.div_ceil(8), height.div_ceil(8), 1);
         }
@@ -327,6 +403,31 @@ impl Raycaster {
         let tex = self.render_to_texture(ctx, volume, lut, geometry, range, camera, settings, size);
         read_rgba32f(ctx, &tex, size)
     }
+}
+
+/// A `R8Uint` 3D texture of per-cell occupancy.
+fn occupancy_texture(ctx: &GpuContext, cells: [u32; 3], occ: &[u8]) -> wgpu::TextureView {
+    ctx.device
+        .create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("occupancy"),
+                size: wgpu::Extent3d {
+                    width: cells[0],
+                    height: cells[1],
+                    depth_or_array_layers: cells[2],
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format: wgpu::TextureFormat::R8Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            occ,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default())
 }
 
 /// Copy an `Rgba32Float` texture back to the CPU (blocking).
