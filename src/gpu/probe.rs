@@ -56,20 +56,13 @@ impl Probe {
             contents: bytemuck::cast_slice(&[width, height, samples, 0]),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let out = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("probe output"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::STORAGE_BINDING,
-            view_formats: &[],
-        });
+        let out = super::image_target(
+            ctx,
+            "probe output",
+            (width, height),
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::STORAGE_BINDING,
+        );
         let view = out.create_view(&wgpu::TextureViewDescriptor::default());
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("probe"),

@@ -320,22 +320,13 @@ impl Raycaster {
             contents: bytemuck::cast_slice(&words),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let output = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("raycast output"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::STORAGE_BINDING
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let output = super::image_target(
+            ctx,
+            "raycast output",
+            (width, height),
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
         let out_view = output.create_view(&wgpu::TextureViewDescriptor::default());
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast"),
@@ -430,68 +421,22 @@ fn occupancy_texture(ctx: &GpuContext, cells: [u32; 3], occ: &[u8]) -> wgpu::Tex
         .create_view(&wgpu::TextureViewDescriptor::default())
 }
 
-/// Copy an `Rgba32Float` texture back to the CPU (blocking).
-///
-/// # Panics
-/// If mapping the readback buffer fails (device lost).
+/// Copy an `Rgba32Float` texture back to the CPU (blocking); NaN pixels if the device is lost.
 #[must_use]
-pub fn read_rgba32f(
-    ctx: &GpuContext,
-    tex: &wgpu::Texture,
-    (width, height): (u32, u32),
-) -> GpuImage {
-    let row = width * 16;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size: u64::from(padded) * u64::from(height),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut enc = ctx
-        .device
-        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("readback"),
-        });
-    enc.copy_texture_to_buffer(
-        tex.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(height),
-            },
-        },
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
+pub fn read_rgba32f(ctx: &GpuContext, tex: &wgpu::Texture, size: (u32, u32)) -> GpuImage {
+    let n = (size.0 * size.1) as usize;
+    let pixels = super::read_texture(ctx, tex, size, 16).map_or_else(
+        || vec![[f32::NAN; 4]; n],
+        |bytes| {
+            bytemuck::cast_slice::<u8, f32>(&bytes)
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect()
         },
     );
-    ctx.queue.submit([enc.finish()]);
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    ctx.wait();
-    rx.recv()
-        .expect("map callback")
-        .expect("map the readback buffer");
-    let data = slice.get_mapped_range().expect("mapped range");
-    let mut pixels = Vec::with_capacity((width * height) as usize);
-    for y in 0..height as usize {
-        let start = y * padded as usize;
-        let floats: &[f32] = bytemuck::cast_slice(&data[start..start + row as usize]);
-        pixels.extend(floats.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]));
-    }
-    drop(data);
-    buffer.unmap();
     GpuImage {
-        width,
-        height,
+        width: size.0,
+        height: size.1,
         pixels,
     }
 }

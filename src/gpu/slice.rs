@@ -349,22 +349,13 @@ impl Slicer {
             },
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let target = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("slice accumulation"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: self.format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let target = super::image_target(
+            ctx,
+            "slice accumulation",
+            size,
+            self.format,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
         let view = target.create_view(&wgpu::TextureViewDescriptor::default());
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
@@ -448,22 +439,13 @@ impl Slicer {
             return target;
         }
         // MIP / MinIP / average: classify the blended values.
-        let out = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("slice resolve"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::STORAGE_BINDING
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
+        let out = super::image_target(
+            ctx,
+            "slice resolve",
+            size,
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
         let out_view = out.create_view(&wgpu::TextureViewDescriptor::default());
         let resolve = self.resolve_pipeline(ctx, blend);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -503,71 +485,23 @@ impl Slicer {
     }
 }
 
-/// Read an `Rgba16Float` texture back as f32 (blocking).
+/// Read an `Rgba16Float` texture back as f32 (blocking); NaN pixels if the device is lost.
 #[must_use]
-pub fn read_rgba16f(
-    ctx: &GpuContext,
-    tex: &wgpu::Texture,
-    (width, height): (u32, u32),
-) -> GpuImage {
-    let row = width * 8;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback16"),
-        size: u64::from(padded) * u64::from(height),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut enc = ctx
-        .device
-        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
-    enc.copy_texture_to_buffer(
-        tex.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(height),
-            },
-        },
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
+pub fn read_rgba16f(ctx: &GpuContext, tex: &wgpu::Texture, size: (u32, u32)) -> GpuImage {
+    let n = (size.0 * size.1) as usize;
+    let pixels = super::read_texture(ctx, tex, size, 8).map_or_else(
+        || vec![[f32::NAN; 4]; n],
+        |bytes| {
+            bytemuck::cast_slice::<u8, u16>(&bytes)
+                .chunks_exact(4)
+                .map(|c| c.iter().map(|&h| half_to_f32(h)).collect::<Vec<_>>())
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect()
         },
     );
-    ctx.queue.submit([enc.finish()]);
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    ctx.wait();
-    let mapped = rx.recv().map(|r| r.is_ok()).unwrap_or(false);
-    let mut pixels = Vec::with_capacity((width * height) as usize);
-    if mapped {
-        if let Ok(data) = slice.get_mapped_range() {
-            for y in 0..height as usize {
-                let start = y * padded as usize;
-                let halves: &[u16] = bytemuck::cast_slice(&data[start..start + row as usize]);
-                pixels.extend(halves.chunks_exact(4).map(|c| {
-                    [
-                        half_to_f32(c[0]),
-                        half_to_f32(c[1]),
-                        half_to_f32(c[2]),
-                        half_to_f32(c[3]),
-                    ]
-                }));
-            }
-        }
-        buffer.unmap();
-    }
-    pixels.resize((width * height) as usize, [f32::NAN; 4]);
     GpuImage {
-        width,
-        height,
+        width: size.0,
+        height: size.1,
         pixels,
     }
 }
