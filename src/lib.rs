@@ -11,8 +11,10 @@
 //! | [`cpu`] | the f64 CPU reference renderer |
 //! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting |
 //! | [`metrics`] | image metrics: RMSE, max error in 8-bit steps, PSNR, FLIP; PNG files |
+//! | [`bench`] | time against error for every method and step; CSV, Markdown, PNG plot |
 //! | [`cli`] | command-line parsing shared by the subcommands (no rendering, no UI) |
 
+pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod cpu;

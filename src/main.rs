@@ -56,6 +56,8 @@ enum Command {
     },
     /// Render a volume to a PNG, headless
     Render(Box<RenderArgs>),
+    /// Time against error for every method and step (CSV, Markdown, PNG plot)
+    Bench(Box<BenchArgs>),
     /// List the presets made for a volume (same dimensions and voxel fingerprint)
     Presets {
         #[command(flatten)]
@@ -161,11 +163,43 @@ struct RenderArgs {
     out: PathBuf,
 }
 
+#[derive(Debug, clap::Args)]
+struct BenchArgs {
+    /// Volume files or phantom addresses (repeat for several)
+    #[arg(long = "volume", required = true)]
+    volumes: Vec<String>,
+    #[command(flatten)]
+    layout: LayoutArgs,
+    /// A preset for every volume (default: the shipped preset made for it, else the histogram TF)
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Comma-separated: raycast, slice-view, slice-object
+    #[arg(long, default_value = "raycast,slice-view,slice-object")]
+    methods: String,
+    /// Comma-separated steps in voxels
+    #[arg(long, default_value = "2,1,0.5,0.25")]
+    steps: String,
+    /// Instead of --steps: 0.01 and 0.001 of each volume's longest side, and table51.md in the
+    /// shape of the thesis's Table 5.1
+    #[arg(long)]
+    table_5_1: bool,
+    /// Image size WxH
+    #[arg(long, default_value = "256x256")]
+    size: String,
+    /// Timed runs per measurement (after one warm-up)
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Output folder for bench.csv, bench.md and the plots
+    #[arg(long)]
+    out: PathBuf,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Info { volume, json }) => info(&volume, json),
         Some(Command::Render(args)) => render(&args),
+        Some(Command::Bench(args)) => bench(&args),
         Some(Command::Compare { a, b, diff }) => compare(&a, &b, diff.as_deref()),
         Some(Command::Presets { volume, dir }) => presets(&volume, &dir),
         Some(Command::Import {
@@ -436,6 +470,150 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             .save(path)
             .with_context(|| format!("cannot save the preset {}", path.display()))?;
     }
+    Ok(())
+}
+
+/// The preset for a volume: the one given, else the first shipped preset made for it.
+fn preset_for(given: Option<&std::path::Path>, volume: &Volume) -> anyhow::Result<Option<Preset>> {
+    if let Some(p) = given {
+        return Ok(Some(Preset::load(p)?));
+    }
+    let mut files = Vec::new();
+    let mut stack = vec![PathBuf::from("presets")];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    let fp = std::cell::OnceCell::new();
+    Ok(files.iter().filter_map(|f| Preset::load(f).ok()).find(|p| {
+        p.matches(volume, || {
+            fp.get_or_init(|| preset::fingerprint(volume)).clone()
+        })
+    }))
+}
+
+fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    use voxview::bench::{self, Job};
+    let size = parse_size(&args.size).map_err(anyhow::Error::msg)?;
+    let methods = args
+        .methods
+        .split(',')
+        .map(|m| {
+            bench::Method::parse(m.trim()).with_context(|| {
+                format!("--methods: '{m}' is not raycast, slice-view or slice-object")
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let steps: Vec<f64> = args
+        .steps
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .with_context(|| format!("--steps: '{s}' is not a positive number"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if args.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let ctx = GpuContext::headless()?;
+    let mut all = Vec::new();
+    let mut table = String::from(
+        "| volume | view-aligned 0.01 | view-aligned 0.001 | object-aligned 0.01 | object-aligned 0.001 | ray casting 0.01 | ray casting 0.001 |\n|---|---|---|---|---|---|---|\n",
+    );
+    for source in &args.volumes {
+        let volume = args.layout.load(source)?;
+        let p = preset_for(args.preset.as_deref(), &volume)?;
+        let (settings, camera) = match &p {
+            Some(p) => (p.settings(), p.camera()),
+            None => (
+                RenderSettings::new(Classification::Lut(TransferFunction::from_histogram(
+                    volume.histogram(),
+                ))),
+                OrbitCamera::default(),
+            ),
+        };
+        let geo = BoxGeometry::of(&volume);
+        let steps = if args.table_5_1 {
+            let longest = 2.0 * geo.half.max_element();
+            vec![0.01 * longest / geo.voxel(), 0.001 * longest / geo.voxel()]
+        } else {
+            steps.clone()
+        };
+        let job = Job {
+            name: &volume.name,
+            volume: &volume,
+            settings: &settings,
+            camera: &camera,
+        };
+        let mut progress = |done: usize, total: usize, label: &str| {
+            let filled = (20 * done).checked_div(total).unwrap_or(20);
+            eprint!(
+                "\r[{}{}] {done}/{total} {label:<50}",
+                "#".repeat(filled),
+                ".".repeat(20 - filled)
+            );
+        };
+        let rows = bench::run(&ctx, &job, &methods, &steps, size, args.runs, &mut progress)
+            .map_err(anyhow::Error::msg)?;
+        eprintln!();
+        let stem: String = volume
+            .name
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        bench::plot(
+            &rows,
+            &format!("{}: time against error", volume.name),
+            &args.out.join(format!("time_vs_error_{stem}.png")),
+        )
+        .map_err(anyhow::Error::msg)?;
+        if args.table_5_1 {
+            let fps = |m: bench::Method, k: usize| {
+                rows.iter()
+                    .filter(|r| r.method == m)
+                    .nth(k)
+                    .map_or_else(|| "–".to_string(), |r| format!("{:.1}", 1e3 / r.median_ms))
+            };
+            table += &format!(
+                "| {} | {} | {} | {} | {} | {} | {} |\n",
+                volume.name,
+                fps(bench::Method::SliceView, 0),
+                fps(bench::Method::SliceView, 1),
+                fps(bench::Method::SliceObject, 0),
+                fps(bench::Method::SliceObject, 1),
+                fps(bench::Method::Raycast, 0),
+                fps(bench::Method::Raycast, 1)
+            );
+        }
+        all.extend(rows);
+    }
+    let write = |name: &str, text: &str| -> anyhow::Result<()> {
+        let path = args.out.join(name);
+        voxview::volume::io::write_atomic(&path, |w| w.write_all(text.as_bytes()))
+            .with_context(|| format!("cannot write {}", path.display()))
+    };
+    write("bench.csv", &bench::csv(&all))?;
+    write("bench.md", &bench::markdown(&all))?;
+    if args.table_5_1 {
+        write("table51.md", &table)?;
+    }
+    print!("{}", bench::markdown(&all));
+    eprintln!("written to {}", args.out.display());
     Ok(())
 }
 

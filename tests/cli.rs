@@ -145,3 +145,60 @@ fn render_writes_a_png_and_refuses_impossible_values() {
     let o = voxview(&["render", "--volume", "phantom:box:8", "--out", "/tmp/x.jpg"]);
     assert!(stderr(&o).contains("must name a .png"), "{}", stderr(&o));
 }
+
+#[test]
+fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().to_str().expect("utf-8");
+    let o = voxview(&[
+        "bench",
+        "--volume",
+        "phantom:gaussian:24",
+        "--steps",
+        "2,0.5",
+        "--size",
+        "32x32",
+        "--runs",
+        "1",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("bench.csv")).expect("csv");
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "3 methods × 2 steps:\n{csv}");
+    for method in ["raycast", "slice-view", "slice-object"] {
+        let rmse: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[1] == method)
+            .map(|r| r[6].parse().expect("rmse"))
+            .collect();
+        assert!(
+            rmse[1] <= rmse[0],
+            "{method}: error falls as the step shrinks: {rmse:?}"
+        );
+    }
+    assert!(dir.path().join("bench.md").exists());
+    let (w, h, _) =
+        voxview::metrics::read_png(&dir.path().join("time_vs_error_phantom_gaussian_24.png"))
+            .expect("plot");
+    assert_eq!((w, h), (900, 600));
+    let bad = voxview(&[
+        "bench",
+        "--volume",
+        "phantom:box:8",
+        "--methods",
+        "splat",
+        "--out",
+        out,
+    ]);
+    assert!(
+        stderr(&bad).contains("--methods: 'splat'"),
+        "{}",
+        stderr(&bad)
+    );
+}

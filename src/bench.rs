@@ -1,0 +1,378 @@
+//! `voxview bench`: run time against error for every method and step, with the f64 CPU reference
+//! as ground truth; CSV, a Markdown table, and a PNG plot of time against error per method.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::camera::OrbitCamera;
+use crate::cpu::{self, Scene, Trilinear};
+use crate::gpu::GpuContext;
+use crate::gpu::raycast::Raycaster;
+use crate::gpu::slice::{SliceMethod, Slicer};
+use crate::gpu::texture::VolumeTexture;
+use crate::metrics::{self, Metrics};
+use crate::render::{BoxGeometry, RenderSettings, ray_box, segments};
+use crate::skipping::MinMaxGrid;
+use crate::volume::Volume;
+
+/// A method the benchmark can time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    Raycast,
+    SliceView,
+    SliceObject,
+}
+
+impl Method {
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "raycast" => Self::Raycast,
+            "slice-view" => Self::SliceView,
+            "slice-object" => Self::SliceObject,
+            _ => return None,
+        })
+    }
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Raycast => "raycast",
+            Self::SliceView => "slice-view",
+            Self::SliceObject => "slice-object",
+        }
+    }
+}
+
+/// One measurement.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub volume: String,
+    pub method: Method,
+    /// Step in voxels.
+    pub step: f64,
+    pub median_ms: f64,
+    pub samples: u64,
+    pub error: Metrics,
+}
+
+impl Row {
+    #[must_use]
+    pub fn samples_per_second(&self) -> f64 {
+        self.samples as f64 / (self.median_ms * 1e-3)
+    }
+}
+
+/// What to run for one volume.
+pub struct Job<'a> {
+    pub name: &'a str,
+    pub volume: &'a Volume,
+    pub settings: &'a RenderSettings,
+    pub camera: &'a OrbitCamera,
+}
+
+/// Samples along every pixel's ray at this step (the ray caster's count; the slicing methods take
+/// about as many, one per slice a ray crosses).
+#[must_use]
+pub fn sample_count(
+    geo: &BoxGeometry,
+    cam: &OrbitCamera,
+    s: &RenderSettings,
+    (w, h): (u32, u32),
+) -> u64 {
+    let frame = cam.frame(geo.radius(), w, h);
+    let mut total = 0u64;
+    for y in 0..h {
+        for x in 0..w {
+            let r = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, w, h);
+            if let Some((t0, t1)) = ray_box(r.origin, r.dir, geo.half) {
+                total += u64::from(segments(t0, t1, s.step * geo.voxel(), s.max_steps).0);
+            }
+        }
+    }
+    total
+}
+
+fn opaque(mut px: Vec<u8>) -> Vec<u8> {
+    px.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+    px
+}
+
+/// Run every method at every step for one volume. `progress(done, total, label)` is called
+/// before each measurement.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    ctx: &GpuContext,
+    job: &Job<'_>,
+    methods: &[Method],
+    steps: &[f64],
+    size: (u32, u32),
+    runs: usize,
+    progress: &mut dyn FnMut(usize, usize, &str),
+) -> Result<Vec<Row>, String> {
+    let v = job.volume;
+    let geo = BoxGeometry::of(v);
+    let tex = VolumeTexture::upload(ctx, v)?;
+    let grid = MinMaxGrid::build(v);
+    let rc = Raycaster::new(ctx);
+    let slicer = Slicer::new(ctx);
+    // Ground truth: the CPU reference at a quarter of the finest step, no jitter.
+    let finest = steps.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut truth_settings = job.settings.clone();
+    truth_settings.jitter = false;
+    truth_settings.step = finest / 4.0;
+    progress(
+        0,
+        methods.len() * steps.len(),
+        &format!("{}: CPU reference", job.name),
+    );
+    let scene = Scene {
+        geometry: geo,
+        range: v.range(),
+        settings: &truth_settings,
+        camera: job.camera,
+    };
+    let truth = opaque(cpu::render(&Trilinear::new(v), &scene, size.0, size.1).to_rgba8());
+    let mut rows = Vec::new();
+    let total = methods.len() * steps.len();
+    for (mi, &method) in methods.iter().enumerate() {
+        for (si, &step) in steps.iter().enumerate() {
+            progress(
+                mi * steps.len() + si,
+                total,
+                &format!("{} {} step {step}", job.name, method.name()),
+            );
+            let mut s = job.settings.clone();
+            s.jitter = false;
+            s.step = step;
+            let lut = match method {
+                Method::Raycast => Raycaster::lut_skipping(ctx, &s, &tex, v.range(), &grid),
+                _ => Raycaster::lut(ctx, &s, v.range()),
+            };
+            let frame = || {
+                let t = Instant::now();
+                let _img = match method {
+                    Method::Raycast => {
+                        rc.render_to_texture(ctx, &tex, &lut, &geo, v.range(), job.camera, &s, size)
+                    }
+                    Method::SliceView | Method::SliceObject => {
+                        let m = if method == Method::SliceView {
+                            SliceMethod::ViewAligned { correct_path: true }
+                        } else {
+                            SliceMethod::ObjectAligned { correct_path: true }
+                        };
+                        slicer.render_to_texture(
+                            ctx,
+                            &tex,
+                            &lut,
+                            &geo,
+                            v.range(),
+                            job.camera,
+                            &s,
+                            size,
+                            m,
+                        )
+                    }
+                };
+                ctx.wait();
+                t.elapsed().as_secs_f64() * 1e3
+            };
+            frame();
+            let mut times: Vec<f64> = (0..runs.max(1)).map(|_| frame()).collect();
+            times.sort_by(f64::total_cmp);
+            let median_ms = times[times.len() / 2];
+            let image = match method {
+                Method::Raycast => {
+                    rc.render(ctx, &tex, &lut, &geo, v.range(), job.camera, &s, size)
+                }
+                Method::SliceView => slicer.render(
+                    ctx,
+                    &tex,
+                    &lut,
+                    &geo,
+                    v.range(),
+                    job.camera,
+                    &s,
+                    size,
+                    SliceMethod::ViewAligned { correct_path: true },
+                ),
+                Method::SliceObject => slicer.render(
+                    ctx,
+                    &tex,
+                    &lut,
+                    &geo,
+                    v.range(),
+                    job.camera,
+                    &s,
+                    size,
+                    SliceMethod::ObjectAligned { correct_path: true },
+                ),
+            };
+            let error = metrics::compare_rgba8(size.0, size.1, &truth, &opaque(image.to_rgba8()))?;
+            rows.push(Row {
+                volume: job.name.to_string(),
+                method,
+                step,
+                median_ms,
+                samples: sample_count(&geo, job.camera, &s, size),
+                error,
+            });
+        }
+    }
+    progress(total, total, &format!("{}: done", job.name));
+    Ok(rows)
+}
+
+/// The rows as CSV.
+#[must_use]
+pub fn csv(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "volume,method,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            r.volume,
+            r.method.name(),
+            r.step,
+            r.median_ms,
+            r.samples,
+            r.samples_per_second(),
+            r.error.rmse,
+            r.error.max_abs,
+            r.error.psnr,
+            r.error.flip_mean
+        );
+    }
+    out
+}
+
+/// The rows as a Markdown table.
+#[must_use]
+pub fn markdown(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| volume | method | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            r.volume,
+            r.method.name(),
+            r.step,
+            r.median_ms,
+            r.samples_per_second() / 1e6,
+            r.error.rmse,
+            r.error.max_abs,
+            r.error.psnr,
+            r.error.flip_mean
+        );
+    }
+    out
+}
+
+/// A font for the plot's labels, from the usual system places; `None` draws no text.
+fn font() -> Option<&'static [u8]> {
+    [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+        "/usr/share/fonts/truetype/noto/NotoSans-Regular.ttf",
+    ]
+    .iter()
+    .find_map(|p| std::fs::read(p).ok())
+    .map(|b| &*Box::leak(b.into_boxed_slice()))
+}
+
+/// Plot median frame time (x, log) against RMSE (y, log) per method, one volume, as a PNG.
+pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let (w, h) = (900u32, 600u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    let labels = font().is_some_and(|f| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, f).is_ok()
+    });
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let t = |r: &Row| r.median_ms.max(1e-3);
+        let e = |r: &Row| r.error.rmse.max(1e-3);
+        let (tmin, tmax) = rows
+            .iter()
+            .map(t)
+            .fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+        let (emin, emax) = rows
+            .iter()
+            .map(e)
+            .fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+        if rows.is_empty() {
+            return Err("nothing to plot".into());
+        }
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .margin(20)
+            .x_label_area_size(50)
+            .y_label_area_size(70);
+        if labels {
+            builder.caption(title, ("sans-serif", 24));
+        }
+        let mut chart = builder
+            .build_cartesian_2d(
+                (tmin * 0.8..tmax * 1.25).log_scale(),
+                (emin * 0.8..emax * 1.25).log_scale(),
+            )
+            .map_err(|e| e.to_string())?;
+        let mut mesh = chart.configure_mesh();
+        if labels {
+            mesh.x_desc("median frame time (ms)")
+                .y_desc("RMSE against the CPU reference (8-bit steps)");
+        } else {
+            mesh.disable_x_axis().disable_y_axis();
+        }
+        mesh.draw().map_err(|e| e.to_string())?;
+        let colours = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+        ];
+        for (k, method) in [Method::Raycast, Method::SliceView, Method::SliceObject]
+            .into_iter()
+            .enumerate()
+        {
+            // In step order, coarse to fine.
+            let mut by_step: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
+            if by_step.is_empty() {
+                continue;
+            }
+            by_step.sort_by(|a, b| b.step.total_cmp(&a.step));
+            let pts: Vec<(f64, f64)> = by_step.iter().map(|r| (t(r), e(r))).collect();
+            let c = colours[k];
+            let series = chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            if labels {
+                series.label(method.name()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            }
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+        if labels {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let rgba: Vec<u8> = buf
+        .chunks(3)
+        .flat_map(|c| [c[0], c[1], c[2], 255])
+        .collect();
+    metrics::write_png(path, w, h, &rgba)
+}
