@@ -1,5 +1,6 @@
 //! `voxview bench`: run time against error for every method and step, with the f64 CPU reference
 //! as ground truth; CSV, a Markdown table, and a PNG plot of time against error per method.
+//! Every method runs as it ships: empty-space skipping on, early termination as the preset says.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -146,10 +147,9 @@ pub fn run(
             let mut s = job.settings.clone();
             s.jitter = false;
             s.step = step;
-            let lut = match method {
-                Method::Raycast => Raycaster::lut_skipping(ctx, &s, &tex, v.range(), &grid),
-                _ => Raycaster::lut(ctx, &s, v.range()),
-            };
+            // Every method as it ships: with empty-space skipping (empty cells for the ray
+            // caster, empty slices for slicing).
+            let lut = Raycaster::lut_skipping(ctx, &s, &tex, v.range(), &grid);
             let frame = || {
                 let t = Instant::now();
                 let _img = match method {

@@ -140,7 +140,8 @@ struct RenderArgs {
     /// thesis-graph, thesis-window
     #[arg(long)]
     tf: Option<String>,
-    /// Ray casting: do not leap over empty macrocells (the image is the same either way)
+    /// Do not skip empty space: macrocells (ray casting) or slices (slicing); the image is the
+    /// same either way
     #[arg(long)]
     no_skip: bool,
     /// Ray casting: no early ray termination
@@ -422,7 +423,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             };
             let ctx = GpuContext::headless()?;
             let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-            let lut = Raycaster::lut(&ctx, &settings, volume.range());
+            let lut = if args.no_skip {
+                Raycaster::lut(&ctx, &settings, volume.range())
+            } else {
+                let grid = voxview::skipping::MinMaxGrid::build(&volume);
+                Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
+            };
             let slicer = Slicer::new(&ctx);
             slicer
                 .render(

@@ -151,6 +151,39 @@ pub fn object_aligned(half: DVec3, forward: DVec3, spacing: f64, max_slices: usi
     }
 }
 
+/// The depth range `[lo, hi]` along unit `dir` (relative to the box centre) of the occupied
+/// macrocells' footprints, or `None` when every cell is empty. Cells are `cell` voxels a side
+/// over a grid of `spacing`; a footprint reaches half a voxel past the cell's voxel centres.
+#[must_use]
+pub fn occupied_depths(
+    half: DVec3,
+    spacing: DVec3,
+    cells: [usize; 3],
+    occupancy: &[u8],
+    cell: usize,
+    dir: DVec3,
+) -> Option<(f64, f64)> {
+    let mut range: Option<(f64, f64)> = None;
+    let size = spacing * cell as f64;
+    for z in 0..cells[2] {
+        for y in 0..cells[1] {
+            for x in 0..cells[0] {
+                if occupancy[x + cells[0] * (y + cells[1] * z)] == 0 {
+                    continue;
+                }
+                let lo =
+                    (DVec3::new(x as f64, y as f64, z as f64) * size - half - spacing).max(-half);
+                let hi = (lo + size + 2.0 * spacing).min(half);
+                let centre = 0.5 * (lo + hi);
+                let r = (0.5 * (hi - lo)).dot(dir.abs());
+                let d = centre.dot(dir);
+                range = Some(range.map_or((d - r, d + r), |(a, b)| (a.min(d - r), b.max(d + r))));
+            }
+        }
+    }
+    range
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,6 +234,18 @@ mod tests {
         assert!(depths.windows(2).all(|w| w[0] > w[1]), "farthest first");
         let bounded = view_aligned(DVec3::ONE, f, 1e-9, 100);
         assert!(bounded.len() <= 101);
+    }
+
+    #[test]
+    fn occupied_depths_bound_the_occupied_cells() {
+        // 2 × 1 × 1 cells of 8 voxels (spacing 1): only the +x cell is occupied.
+        let half = DVec3::new(8.0, 4.0, 4.0);
+        let r = occupied_depths(half, DVec3::ONE, [2, 1, 1], &[0, 1], 8, DVec3::X).expect("range");
+        assert!(
+            (r.0 - (-1.0)).abs() < 1e-12 && (r.1 - 8.0).abs() < 1e-12,
+            "{r:?}"
+        );
+        assert!(occupied_depths(half, DVec3::ONE, [2, 1, 1], &[0, 0], 8, DVec3::X).is_none());
     }
 
     #[test]

@@ -176,3 +176,92 @@ fn skipping_takes_effect() {
         "all cells skipped: nothing drawn"
     );
 }
+
+/// Slicing drops the slices that cross only empty cells, and the image stays the same.
+#[test]
+fn slicing_drops_empty_slices_exactly() {
+    use voxview::gpu::slice::{SliceMethod, Slicer};
+    let ctx = GpuContext::headless().expect("GPU");
+    let slicer = Slicer::new(&ctx);
+    let v = phantom::from_spec("gaussian:96:u16").expect("phantom");
+    let tf = TransferFunction::new(vec![
+        ControlPoint {
+            value: 0.6,
+            color: [1.0, 0.5, 0.2],
+            alpha: 0.0,
+        },
+        ControlPoint {
+            value: 0.9,
+            color: [1.0, 0.9, 0.8],
+            alpha: 0.3,
+        },
+    ])
+    .expect("tf");
+    let mut s = RenderSettings::new(Classification::Lut(tf));
+    s.jitter = false;
+    s.shading.enabled = true;
+    let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
+    let grid = MinMaxGrid::build(&v);
+    let plain = Raycaster::lut(&ctx, &s, v.range());
+    let skip = Raycaster::lut_skipping(&ctx, &s, &tex, v.range(), &grid);
+    let geo = BoxGeometry::of(&v);
+    for method in [
+        SliceMethod::ViewAligned { correct_path: true },
+        SliceMethod::ObjectAligned {
+            correct_path: false,
+        },
+    ] {
+        for &(az, el, dist) in &POSES {
+            let cam = OrbitCamera {
+                azimuth_deg: az,
+                elevation_deg: el,
+                distance: dist,
+                ..OrbitCamera::default()
+            };
+            let all = Slicer::geometry(method, &geo, &cam, &s, (96, 96), None)
+                .0
+                .len();
+            let kept = Slicer::geometry(method, &geo, &cam, &s, (96, 96), skip.cells.as_ref())
+                .0
+                .len();
+            let a = slicer.render(
+                &ctx,
+                &tex,
+                &plain,
+                &geo,
+                v.range(),
+                &cam,
+                &s,
+                (96, 96),
+                method,
+            );
+            let b = slicer.render(
+                &ctx,
+                &tex,
+                &skip,
+                &geo,
+                v.range(),
+                &cam,
+                &s,
+                (96, 96),
+                method,
+            );
+            let worst = a
+                .pixels
+                .iter()
+                .zip(&b.pixels)
+                .flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs()))
+                .fold(0.0f32, f32::max);
+            eprintln!(
+                "{method:?} az {az}: {kept} of {all} vertices kept, max difference {:.4} LSB",
+                worst * 255.0
+            );
+            assert!(kept < all, "some slices are dropped");
+            assert!(
+                worst * 255.0 <= 0.5,
+                "{method:?} az {az}: {} LSB",
+                worst * 255.0
+            );
+        }
+    }
+}

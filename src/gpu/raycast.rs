@@ -30,6 +30,9 @@ pub struct Lut {
     pub occupancy: wgpu::TextureView,
     /// Whether the ray caster leaps over empty cells with this LUT.
     pub skip: bool,
+    /// The occupancy on the CPU (cells along x, y, z; one byte a cell), for the slicing
+    /// methods to drop slices that only cross empty cells.
+    pub cells: Option<([usize; 3], Vec<u8>)>,
 }
 
 /// Which code a pipeline variant contains (the shader's `override` constants).
@@ -241,6 +244,7 @@ impl Raycaster {
             view,
             occupancy: occupancy_texture(ctx, [1, 1, 1], &[1]),
             skip: false,
+            cells: None,
         }
     }
 
@@ -288,6 +292,7 @@ impl Raycaster {
         let cells = grid.cells.map(|c| c as u32);
         lut.occupancy = occupancy_texture(ctx, cells, &occ);
         lut.skip = true;
+        lut.cells = Some((grid.cells, occ));
         lut
     }
 

@@ -230,7 +230,10 @@ impl Slicer {
             .clone()
     }
 
-    /// Triangles (back to front) and the slice normal for a method and camera.
+    /// Triangles (back to front) and the slice normal for a method and camera. With an
+    /// occupancy (`cells`, from a skipping LUT, compositing only), slices whose plane lies
+    /// entirely outside the depth range of the occupied cells are dropped, keeping one slice
+    /// beyond each end so iso crossings at the boundary are still tested.
     #[must_use]
     pub fn geometry(
         method: SliceMethod,
@@ -238,9 +241,27 @@ impl Slicer {
         camera: &OrbitCamera,
         settings: &RenderSettings,
         size: (u32, u32),
+        cells: Option<&([usize; 3], Vec<u8>)>,
     ) -> (Vec<[f32; 3]>, DVec3) {
         let frame = camera.frame(geometry.radius(), size.0, size.1);
         let spacing = settings.step * geometry.voxel();
+        let keep = |n: DVec3, poly: &[DVec3]| -> bool {
+            let Some((dims, occ)) = cells else {
+                return true;
+            };
+            let depth = n.dot(poly[0]);
+            match slicing::occupied_depths(
+                geometry.half,
+                geometry.spacing,
+                *dims,
+                occ,
+                crate::skipping::CELL,
+                n,
+            ) {
+                None => false,
+                Some((lo, hi)) => depth >= lo - 1.01 * spacing && depth <= hi + 1.01 * spacing,
+            }
+        };
         let mut tris = Vec::new();
         let mut fan = |poly: &[DVec3]| {
             for i in 1..poly.len().saturating_sub(1) {
@@ -253,17 +274,19 @@ impl Slicer {
             SliceMethod::ObjectAligned { .. } => {
                 let stack =
                     slicing::object_aligned(geometry.half, frame.forward, spacing, MAX_SLICES);
-                for q in &stack.quads {
-                    fan(q);
-                }
                 let mut n = DVec3::ZERO;
                 n[stack.axis] = 1.0;
+                for q in stack.quads.iter().filter(|q| keep(n, &q[..])) {
+                    fan(q);
+                }
                 n
             }
             SliceMethod::ViewAligned { .. } => {
                 for poly in slicing::view_aligned(geometry.half, frame.forward, spacing, MAX_SLICES)
+                    .iter()
+                    .filter(|p| keep(frame.forward, p))
                 {
-                    fan(&poly);
+                    fan(poly);
                 }
                 frame.forward
             }
@@ -317,7 +340,11 @@ impl Slicer {
         method: SliceMethod,
     ) -> wgpu::Texture {
         let device = &ctx.device;
-        let (tris, normal) = Self::geometry(method, geometry, camera, settings, size);
+        let cells = lut
+            .cells
+            .as_ref()
+            .filter(|_| settings.blend == crate::render::BlendMode::Composite);
+        let (tris, normal) = Self::geometry(method, geometry, camera, settings, size, cells);
         let correct_path = matches!(
             method,
             SliceMethod::ObjectAligned { correct_path: true }
