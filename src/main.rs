@@ -484,22 +484,7 @@ fn preset_for(given: Option<&std::path::Path>, volume: &Volume) -> anyhow::Resul
     if let Some(p) = given {
         return Ok(Some(Preset::load(p)?));
     }
-    let mut files = Vec::new();
-    let mut stack = vec![PathBuf::from("presets")];
-    while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                files.push(p);
-            }
-        }
-    }
-    files.sort();
+    let files = preset::find_files(std::path::Path::new("presets")).unwrap_or_default();
     let fp = std::cell::OnceCell::new();
     Ok(files.iter().filter_map(|f| Preset::load(f).ok()).find(|p| {
         p.matches(volume, || {
@@ -626,21 +611,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
 /// List the presets under `dir` (recursively), marking those made for the volume.
 fn presets(args: &VolumeArgs, dir: &std::path::Path) -> anyhow::Result<()> {
     let volume = args.load()?;
-    let mut files = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let entries =
-            std::fs::read_dir(&d).with_context(|| format!("cannot list {}", d.display()))?;
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                files.push(p);
-            }
-        }
-    }
-    files.sort();
+    let files = preset::find_files(dir)?;
     let fp = std::cell::OnceCell::new();
     let mut matched = 0;
     for f in &files {

@@ -25,20 +25,7 @@ fn data_dir() -> PathBuf {
 }
 
 fn shipped() -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![root().join("presets")];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).expect("presets/") {
-            let p = e.expect("entry").path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "toml") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    out
+    preset::find_files(&root().join("presets")).expect("presets/")
 }
 
 /// The volume a preset was made for: a phantom address, or a file in the data folder.

@@ -99,6 +99,35 @@ impl GpuContext {
     }
 }
 
+/// The bindings every method shares (`shaders/common/params.wgsl`): parameters, the volume,
+/// its sampler and the LUT.
+#[must_use]
+pub fn common_entries<'a>(
+    params: &'a wgpu::Buffer,
+    volume: &'a wgpu::TextureView,
+    sampler: &'a wgpu::Sampler,
+    lut: &'a wgpu::TextureView,
+) -> [wgpu::BindGroupEntry<'a>; 4] {
+    [
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: params.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: wgpu::BindingResource::TextureView(volume),
+        },
+        wgpu::BindGroupEntry {
+            binding: 2,
+            resource: wgpu::BindingResource::Sampler(sampler),
+        },
+        wgpu::BindGroupEntry {
+            binding: 3,
+            resource: wgpu::BindingResource::TextureView(lut),
+        },
+    ]
+}
+
 /// A 2D image target of `format` and `size` with the given usages (plus copying out).
 #[must_use]
 pub fn image_target(

@@ -387,24 +387,7 @@ impl Slicer {
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
             layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&volume.view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&lut.view),
-                },
-            ],
+            entries: &super::common_entries(&params, &volume.view, &self.sampler, &lut.view),
         });
         let single = matches!(method, SliceMethod::Single { .. });
         let variant = Variant::of(settings);

@@ -648,6 +648,28 @@ impl Preset {
     }
 }
 
+/// The preset files (`*.toml`) under `dir`, recursively, sorted; an unreadable folder is an
+/// error naming it.
+pub fn find_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let entries = std::fs::read_dir(&d).map_err(|e| {
+            std::io::Error::new(e.kind(), format!("cannot list {}: {e}", d.display()))
+        })?;
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
 /// A toml error as "line L, column C: field 'F': message".
 fn describe(e: &toml::de::Error, text: &str) -> String {
     let msg = e.message().trim().to_string();
