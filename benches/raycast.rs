@@ -11,7 +11,7 @@ use voxview::camera::OrbitCamera;
 use voxview::gpu::GpuContext;
 use voxview::gpu::probe::Probe;
 use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::texture::{Precision, VolumeTexture};
 use voxview::render::{BoxGeometry, RenderSettings, ray_box, segments};
 use voxview::transfer::{Classification, TransferFunction};
 use voxview::volume::phantom;
@@ -54,7 +54,8 @@ fn sample_count(geo: &BoxGeometry, cam: &OrbitCamera, s: &RenderSettings) -> u64
 fn main() {
     let ctx = GpuContext::headless().expect("GPU adapter");
     let volume = phantom::from_spec("shepp-logan:256:u8").expect("phantom");
-    let tex = VolumeTexture::upload(&ctx, &volume).expect("upload");
+    // The probe's texture is R8Unorm by definition; the ray caster samples the same one.
+    let tex = VolumeTexture::upload_with(&ctx, &volume, Precision::Compact).expect("upload");
     let geo = BoxGeometry::of(&volume);
     // Orthographic along y, framed so the box's face fills the image exactly.
     let tan_half = (OrbitCamera::default().fov_y_deg.to_radians() * 0.5).tan();
