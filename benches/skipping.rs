@@ -87,26 +87,7 @@ fn main() {
             }
         }
         // Share of empty cells for this preset.
-        let alphas: Vec<f32> = s
-            .classification
-            .lut(v.range(), 4096)
-            .iter()
-            .map(|e| e[3])
-            .collect();
-        let (lo, hi) = (
-            tex.texture_from_data(v.range()[0]),
-            tex.texture_from_data(v.range()[1]),
-        );
-        let iso: Vec<f64> = s
-            .layers
-            .iter()
-            .map(|l| (l.value - tex.intercept) / tex.slope)
-            .collect();
-        let occ = grid.occupancy(
-            &alphas,
-            |st| ((st - tex.bias) / tex.scale - lo) / (hi - lo) * 4095.0,
-            &iso,
-        );
+        let occ = Raycaster::occupancy(&s, &tex, v.range(), &grid);
         let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
         let mut row = format!("| {label} | {:.0} % |", 100.0 * empty);
         for (k, t) in times.iter().enumerate() {

@@ -361,6 +361,18 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let volume = args.layout.load(&args.volume)?;
     let (settings, camera, method) = settings_from(args, &volume)?;
     let geometry = BoxGeometry::of(&volume);
+    // The device, the one volume texture and the LUT (with skipping unless --no-skip).
+    let gpu_setup = || -> anyhow::Result<_> {
+        let ctx = GpuContext::headless()?;
+        let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
+        let lut = if args.no_skip {
+            Raycaster::lut(&ctx, &settings, volume.range())
+        } else {
+            let grid = voxview::skipping::MinMaxGrid::build(&volume);
+            Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
+        };
+        Ok((ctx, tex, lut))
+    };
     let t0 = Instant::now();
     let rgba = match method {
         Method::Reference => {
@@ -373,14 +385,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1).to_rgba8()
         }
         Method::Raycast => {
-            let ctx = GpuContext::headless()?;
-            let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-            let lut = if args.no_skip {
-                Raycaster::lut(&ctx, &settings, volume.range())
-            } else {
-                let grid = voxview::skipping::MinMaxGrid::build(&volume);
-                Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
-            };
+            let (ctx, tex, lut) = gpu_setup()?;
             let rc = Raycaster::new(&ctx);
             rc.render(
                 &ctx,
@@ -421,14 +426,7 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
                     }
                 }
             };
-            let ctx = GpuContext::headless()?;
-            let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-            let lut = if args.no_skip {
-                Raycaster::lut(&ctx, &settings, volume.range())
-            } else {
-                let grid = voxview::skipping::MinMaxGrid::build(&volume);
-                Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
-            };
+            let (ctx, tex, lut) = gpu_setup()?;
             let slicer = Slicer::new(&ctx);
             slicer
                 .render(

@@ -134,19 +134,7 @@ fn skipping_takes_effect() {
     let rc = Raycaster::new(&ctx);
     let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
     let grid = MinMaxGrid::build(&v);
-    let alphas: Vec<f32> = s
-        .classification
-        .lut(v.range(), 4096)
-        .iter()
-        .map(|e| e[3])
-        .collect();
-    let lo = tex.texture_from_data(v.range()[0]);
-    let hi = tex.texture_from_data(v.range()[1]);
-    let occ = grid.occupancy(
-        &alphas,
-        |st| ((st - tex.bias) / tex.scale - lo) / (hi - lo) * 4095.0,
-        &[],
-    );
+    let occ = Raycaster::occupancy(&s, &tex, v.range(), &grid);
     let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
     eprintln!(
         "CT bone: {:.1} % of {} cells empty",

@@ -99,6 +99,39 @@ impl GpuContext {
     }
 }
 
+/// Layout of the bindings every method shares (`shaders/common/params.wgsl`): parameters, the
+/// volume, its sampler, the LUT.
+#[must_use]
+pub fn common_layout_entries(visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 4] {
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty,
+        count: None,
+    };
+    let texture = |view_dimension| wgpu::BindingType::Texture {
+        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+        view_dimension,
+        multisampled: false,
+    };
+    [
+        entry(
+            0,
+            wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+        ),
+        entry(1, texture(wgpu::TextureViewDimension::D3)),
+        entry(
+            2,
+            wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        ),
+        entry(3, texture(wgpu::TextureViewDimension::D1)),
+    ]
+}
+
 /// The bindings every method shares (`shaders/common/params.wgsl`): parameters, the volume,
 /// its sampler and the LUT.
 #[must_use]

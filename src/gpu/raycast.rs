@@ -81,38 +81,14 @@ impl Raycaster {
             ty,
             count: None,
         };
-        let filterable = true;
+        let [e0, e1, e2, e3] = super::common_layout_entries(wgpu::ShaderStages::COMPUTE);
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raycast"),
             entries: &[
-                entry(
-                    0,
-                    wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                ),
-                entry(
-                    1,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable },
-                        view_dimension: wgpu::TextureViewDimension::D3,
-                        multisampled: false,
-                    },
-                ),
-                entry(
-                    2,
-                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                ),
-                entry(
-                    3,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable },
-                        view_dimension: wgpu::TextureViewDimension::D1,
-                        multisampled: false,
-                    },
-                ),
+                e0,
+                e1,
+                e2,
+                e3,
                 entry(
                     4,
                     wgpu::BindingType::StorageTexture {
@@ -248,21 +224,15 @@ impl Raycaster {
         }
     }
 
-    /// The LUT with empty-space skipping: the occupancy of each macrocell of `grid` (the
-    /// volume's min–max grid, built once) for this classification and these iso layers.
-    /// Skipping applies to compositing; MIP, MinIP and average sample everything.
+    /// Per-cell occupancy of `grid` (1 = sample it) for a classification and iso layers, as the
+    /// skipping ray caster uses it; computed on the CPU.
     #[must_use]
-    pub fn lut_skipping(
-        ctx: &GpuContext,
+    pub fn occupancy(
         settings: &RenderSettings,
         volume: &VolumeTexture,
         range: [f64; 2],
         grid: &crate::skipping::MinMaxGrid,
-    ) -> Lut {
-        let mut lut = Self::lut(ctx, settings, range);
-        if settings.blend != BlendMode::Composite {
-            return lut;
-        }
+    ) -> Vec<u8> {
         let alphas: Vec<f32> = settings
             .classification
             .lut(range, LUT_SIZE)
@@ -288,7 +258,25 @@ impl Raycaster {
             .iter()
             .map(|l| (l.value - volume.intercept) / volume.slope)
             .collect();
-        let occ = grid.occupancy(&alphas, to_lut, &iso);
+        grid.occupancy(&alphas, to_lut, &iso)
+    }
+
+    /// The LUT with empty-space skipping: the occupancy of each macrocell of `grid` (the
+    /// volume's min–max grid, built once) for this classification and these iso layers.
+    /// Skipping applies to compositing; MIP, MinIP and average sample everything.
+    #[must_use]
+    pub fn lut_skipping(
+        ctx: &GpuContext,
+        settings: &RenderSettings,
+        volume: &VolumeTexture,
+        range: [f64; 2],
+        grid: &crate::skipping::MinMaxGrid,
+    ) -> Lut {
+        let mut lut = Self::lut(ctx, settings, range);
+        if settings.blend != BlendMode::Composite {
+            return lut;
+        }
+        let occ = Self::occupancy(settings, volume, range, grid);
         let cells = grid.cells.map(|c| c as u32);
         lut.occupancy = occupancy_texture(ctx, cells, &occ);
         lut.skip = true;
