@@ -138,6 +138,29 @@ impl CameraFrame {
     }
 }
 
+impl CameraFrame {
+    /// The image position (pixels from the top-left) of a render-space point: the inverse of
+    /// [`CameraFrame::ray`]. `None` for a point behind a perspective camera.
+    #[must_use]
+    pub fn project(&self, p: DVec3, width: u32, height: u32) -> Option<[f64; 2]> {
+        let d = p - self.eye;
+        let (rr, uu) = (self.right.length_squared(), self.up.length_squared());
+        let (ndc_x, ndc_y) = if self.orthographic {
+            (d.dot(self.right) / rr, d.dot(self.up) / uu)
+        } else {
+            let z = d.dot(self.forward);
+            if z <= 1e-12 {
+                return None;
+            }
+            (d.dot(self.right) / (z * rr), d.dot(self.up) / (z * uu))
+        };
+        Some([
+            (ndc_x + 1.0) * 0.5 * f64::from(width.max(1)),
+            (1.0 - ndc_y) * 0.5 * f64::from(height.max(1)),
+        ])
+    }
+}
+
 /// Named views of a volume in patient coordinates (+x left, +y posterior, +z superior, as LPS).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ViewPreset {
@@ -213,5 +236,28 @@ mod tests {
         let f = c.frame(1.0, 10, 10);
         assert!((f.forward - DVec3::Y).length() < 1e-12);
         assert!((f.up.normalize() - DVec3::Z).length() < 1e-12);
+    }
+
+    #[test]
+    fn project_inverts_the_ray_through_a_pixel() {
+        for ortho in [false, true] {
+            let c = OrbitCamera {
+                azimuth_deg: 37.0,
+                elevation_deg: -21.0,
+                orthographic: ortho,
+                ..OrbitCamera::default()
+            };
+            let f = c.frame(1.5, 320, 200);
+            for (x, y) in [(10.0, 20.0), (160.0, 100.0), (319.0, 3.5)] {
+                let r = f.ray(x, y, 320, 200);
+                let p = f
+                    .project(r.origin + r.dir * 4.2, 320, 200)
+                    .expect("in front");
+                assert!((p[0] - x).abs() < 1e-9 && (p[1] - y).abs() < 1e-9, "{p:?}");
+            }
+            if !ortho {
+                assert!(f.project(f.eye - f.forward, 320, 200).is_none());
+            }
+        }
     }
 }

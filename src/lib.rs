@@ -9,19 +9,23 @@
 //! | [`skipping`] | the min–max macrocell grid and per-TF occupancy for exact empty-space skipping |
 //! | [`slicing`] | proxy geometry for object- and view-aligned texture slicing |
 //! | [`cpu`] | the f64 CPU reference renderer |
-//! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting |
+//! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting, slicing, the workstation's blit and slice-view pipelines |
+//! | [`inspect`] | slice inspection without a UI: view axes, zoom/pan maps, window/level, voxel readout |
 //! | [`metrics`] | image metrics: RMSE, max error in 8-bit steps, PSNR, FLIP; PNG files |
 //! | [`bench`] | time against error for every method and step; CSV, Markdown, PNG plot |
 //! | [`cli`] | command-line parsing shared by the subcommands (no rendering, no UI) |
+//! | [`ui`] | the workstation: eframe window, docked views, TF editor, compare (the only module that uses egui) |
 
 pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod cpu;
 pub mod gpu;
+pub mod inspect;
 pub mod metrics;
 pub mod render;
 pub mod skipping;
 pub mod slicing;
 pub mod transfer;
+pub mod ui;
 pub mod volume;

@@ -23,11 +23,48 @@ use voxview::volume::Volume;
 #[command(
     name = "voxview",
     version,
-    about = "Direct volume rendering of medical and scientific scans"
+    about = "Direct volume rendering of medical and scientific scans",
+    long_about = "Direct volume rendering of medical and scientific scans.\n\nWithout a subcommand, \
+                  opens the workstation window on VOLUME (or on a built-in Shepp-Logan phantom).",
+    args_conflicts_with_subcommands = true
 )]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    #[command(flatten)]
+    open: OpenArgs,
+}
+
+/// The workstation's arguments.
+#[derive(Debug, clap::Args)]
+struct OpenArgs {
+    /// Volume to open (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw or phantom:NAME[:SIZE]);
+    /// the built-in Shepp-Logan phantom when absent
+    volume: Option<String>,
+    #[command(flatten)]
+    layout: LayoutArgs,
+    /// Apply this preset file after opening
+    #[arg(long, value_name = "FILE")]
+    preset: Option<PathBuf>,
+    /// Write a screenshot of the window and of every tab into DIR, then exit
+    #[arg(long, value_name = "DIR")]
+    screenshots: Option<PathBuf>,
+    /// Time N frames each while dragging, at full quality and idle, with every tab visible and
+    /// the 3D image at --bench-image; print the figures and exit
+    #[arg(long, value_name = "N")]
+    ui_bench: Option<usize>,
+    /// The 3D image size the UI benchmark sizes the window for
+    #[arg(long, value_name = "WxH", default_value = "512x512")]
+    bench_image: String,
+    /// Write the UI benchmark's frame times as CSV
+    #[arg(long, value_name = "FILE")]
+    bench_csv: Option<PathBuf>,
+    /// Window size in points, e.g. 1600x1000
+    #[arg(long, value_name = "WxH")]
+    window_size: Option<String>,
+    /// Where screenshots are saved
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    screenshot_dir: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -209,11 +246,7 @@ fn main() -> ExitCode {
             onto,
             out,
         }) => import(&file, name.as_deref(), onto.as_deref(), out.as_deref()),
-        None => {
-            use clap::CommandFactory;
-            let _ = Cli::command().print_help();
-            Ok(())
-        }
+        None => workstation(cli.open),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -264,6 +297,48 @@ fn parse_layer(s: &str) -> anyhow::Result<IsoLayer> {
 
 /// The settings, camera and method of a render: the preset's (or the defaults), then the options
 /// given on the command line.
+fn workstation(args: OpenArgs) -> anyhow::Result<()> {
+    let mut launch = voxview::ui::Launch::new(args.volume.clone());
+    launch.load = args.layout.options().map_err(anyhow::Error::msg)?;
+    if let Some(p) = &args.preset {
+        // Checked before the window opens: a bad preset is an error, not a surprise.
+        Preset::load(p)?;
+        launch.preset = Some(p.clone());
+    }
+    if let Some(s) = &args.window_size {
+        let (w, h) = parse_size(s).map_err(anyhow::Error::msg)?;
+        launch.window_size = Some([w as f32, h as f32]);
+    }
+    launch.screenshot_dir = args.screenshot_dir.clone();
+    launch.recent_file = recent_file();
+    if let Some(dir) = args.screenshots {
+        launch.automation = Some(voxview::ui::Automation::Screenshots { dir });
+        launch.recent_file = None;
+    }
+    if let Some(frames) = args.ui_bench {
+        if frames < 5 {
+            bail!("--ui-bench {frames}: at least 5 frames per phase");
+        }
+        let target = parse_size(&args.bench_image).map_err(anyhow::Error::msg)?;
+        launch.automation = Some(voxview::ui::Automation::Bench {
+            frames,
+            out: args.bench_csv.clone(),
+            target,
+        });
+        launch.recent_file = None;
+    }
+    voxview::ui::run(launch)
+}
+
+/// `$XDG_CONFIG_HOME/voxview/recent.txt`, else `~/.config/voxview/recent.txt`.
+fn recent_file() -> Option<PathBuf> {
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .filter(|p| p.is_absolute())
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some(base.join("voxview").join("recent.txt"))
+}
+
 fn settings_from(
     args: &RenderArgs,
     volume: &Volume,

@@ -13,8 +13,6 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use image::ImageEncoder;
-
 /// How far a test image is from a reference image.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Metrics {
@@ -169,12 +167,34 @@ static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// temporary file in the same directory and then renamed over `path`, so a reader never
 /// sees a half-written file.
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<(), String> {
+    write_png_with_text(path, width, height, rgba, &[])
+}
+
+/// [`write_png`] with UTF-8 text chunks (iTXt): `(keyword, text)` pairs, keywords of 1–79
+/// Latin-1 characters. The workstation's screenshots carry their render state this way.
+pub fn write_png_with_text(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgba: &[u8],
+    text: &[(&str, &str)],
+) -> Result<(), String> {
     check_len("image", width, height, rgba).map_err(|e| format!("{}: {e}", path.display()))?;
 
     let mut encoded = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut encoded)
-        .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
-        .map_err(|e| format!("cannot encode PNG {}: {e}", path.display()))?;
+    {
+        let err = |e: png::EncodingError| format!("cannot encode PNG {}: {e}", path.display());
+        let mut enc = png::Encoder::new(&mut encoded, width, height);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        for (k, t) in text {
+            enc.add_itxt_chunk((*k).to_string(), (*t).to_string())
+                .map_err(err)?;
+        }
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(rgba).map_err(err)?;
+        w.finish().map_err(err)?;
+    }
 
     let file_name = path
         .file_name()
@@ -202,6 +222,27 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
         return Err(format!("cannot write {}: {e}", path.display()));
     }
     Ok(())
+}
+
+/// The text chunks (tEXt and iTXt) of a PNG file, as `(keyword, text)` pairs in file order.
+pub fn read_png_text(path: &Path) -> Result<Vec<(String, String)>, String> {
+    let bytes = fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let reader = png::Decoder::new(std::io::Cursor::new(bytes))
+        .read_info()
+        .map_err(|e| format!("cannot decode PNG {}: {e}", path.display()))?;
+    let info = reader.info();
+    let mut out: Vec<(String, String)> = info
+        .uncompressed_latin1_text
+        .iter()
+        .map(|c| (c.keyword.clone(), c.text.clone()))
+        .collect();
+    for c in &info.utf8_text {
+        let t = c
+            .get_text()
+            .map_err(|e| format!("{}: text chunk '{}': {e}", path.display(), c.keyword))?;
+        out.push((c.keyword.clone(), t));
+    }
+    Ok(out)
 }
 
 /// Reads two PNG files and compares `b` (test) against `a` (reference).

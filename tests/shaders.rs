@@ -17,9 +17,11 @@ fn entry_shaders_validate() {
             .iter()
             .map(|e| e.name.as_str())
             .collect();
+        // Compute methods, render methods, and the workstation's full-view passes.
         assert!(
             names.contains(&"cs_main")
-                || (names.contains(&"vs_main") && names.contains(&"fs_main")),
+                || (names.contains(&"vs_main") && names.contains(&"fs_main"))
+                || (names.contains(&"vs_fullscreen") && names.len() == 2),
             "{name}: entry points {names:?}"
         );
     }
@@ -39,6 +41,8 @@ fn shared_code_is_included_not_copied() {
                 "fn shade",
                 "fn composite",
                 "fn ray_box",
+                "fn vs_fullscreen",
+                "fn for_target",
             ] {
                 assert!(
                     !text.contains(f),
@@ -77,6 +81,9 @@ fn lower_layers_do_not_use_the_gui_or_the_gpu() {
         "camera.rs",
         "render.rs",
         "metrics.rs",
+        "inspect.rs",
+        "slicing.rs",
+        "skipping.rs",
     ] {
         check(
             m,

@@ -8,12 +8,16 @@
 //! | `raycast.rs` | single-pass ray casting (compute), parameters, readback |
 //! | `params.rs` | the per-frame parameter block shared by every method |
 //! | `slice.rs` | object-aligned, view-aligned and single-slice texture slicing (render pipelines, blending) |
+//! | `blit.rs` | composites an offscreen rendering into a view of the workstation |
+//! | `slice_view.rs` | one axis-aligned slice of the volume texture, windowed, drawn into a view |
 //! | `probe.rs` | a bare trilinear-sampling probe: the speed ceiling for benchmarks |
 
+pub mod blit;
 pub mod params;
 pub mod probe;
 pub mod raycast;
 pub mod slice;
+pub mod slice_view;
 pub mod texture;
 
 use std::sync::Arc;
@@ -40,7 +44,7 @@ impl std::fmt::Display for GpuError {
 impl std::error::Error for GpuError {}
 
 /// Features used when the adapter has them.
-fn wanted_features() -> wgpu::Features {
+pub fn wanted_features() -> wgpu::Features {
     wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
         | wgpu::Features::FLOAT32_FILTERABLE
         | wgpu::Features::FLOAT32_BLENDABLE
@@ -249,6 +253,15 @@ pub fn read_texture(
 /// The WGSL sources under `shaders/`, embedded at build time.
 const SOURCES: &[(&str, &str)] = &[
     (
+        "common/fullscreen.wgsl",
+        include_str!("../../shaders/common/fullscreen.wgsl"),
+    ),
+    ("blit.wgsl", include_str!("../../shaders/blit.wgsl")),
+    (
+        "slice_view.wgsl",
+        include_str!("../../shaders/slice_view.wgsl"),
+    ),
+    (
         "common/params.wgsl",
         include_str!("../../shaders/common/params.wgsl"),
     ),
@@ -324,4 +337,6 @@ pub const ENTRY_SHADERS: &[&str] = &[
     "probe.wgsl",
     "slice.wgsl",
     "slice_resolve.wgsl",
+    "blit.wgsl",
+    "slice_view.wgsl",
 ];

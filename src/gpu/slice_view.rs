@@ -1,0 +1,168 @@
+//! One axis-aligned slice of the shared volume texture, windowed to grey and drawn straight
+//! into a view (`shaders/slice_view.wgsl`). The view-to-slice map, the axes and the window come
+//! from [`crate::inspect`], so what is drawn is what the readout reports.
+
+use super::GpuContext;
+use super::texture::VolumeTexture;
+use crate::inspect::{Axis, ViewMap, WindowLevel};
+
+/// Words in the uniform block (`SliceView` in the shader).
+const WORDS: usize = 20;
+
+/// What one slice view shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SliceViewParams {
+    pub axis: Axis,
+    /// Slice index along the axis's normal.
+    pub index: usize,
+    /// The map from view pixels to slice fractions, and the view's size in pixels.
+    pub map: ViewMap,
+    pub view_px: [f64; 2],
+    pub window: WindowLevel,
+    pub nearest: bool,
+    /// Display RGB outside the slice.
+    pub background: [f32; 3],
+}
+
+/// The slice-view pipeline for one target format.
+#[derive(Debug)]
+pub struct SliceViewRenderer {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    srgb_target: bool,
+}
+
+/// A view's uniform buffer and bindings (made once per view and volume).
+#[derive(Debug)]
+pub struct SliceViewBinding {
+    buffer: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+impl SliceViewRenderer {
+    #[must_use]
+    pub fn new(ctx: &GpuContext, target: wgpu::TextureFormat) -> Self {
+        let device = &ctx.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("slice view"),
+            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice_view.wgsl").into()),
+        });
+        let [uniform, volume, sampler, _] =
+            super::common_layout_entries(wgpu::ShaderStages::FRAGMENT);
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("slice view"),
+            entries: &[uniform, volume, sampler],
+        });
+        let pipeline = super::blit::fullscreen_pipeline(
+            ctx,
+            "slice view",
+            &module,
+            "fs_slice",
+            &layout,
+            target,
+        );
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("slice view"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        Self {
+            pipeline,
+            layout,
+            sampler,
+            srgb_target: target.is_srgb(),
+        }
+    }
+
+    /// Bindings for one view of `volume`.
+    #[must_use]
+    pub fn binding(&self, ctx: &GpuContext, volume: &VolumeTexture) -> SliceViewBinding {
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("slice view"),
+            size: (WORDS * 4) as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("slice view"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&volume.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        });
+        SliceViewBinding { buffer, bind }
+    }
+
+    /// Write a view's parameters (before the pass that draws it).
+    pub fn update(
+        &self,
+        queue: &wgpu::Queue,
+        binding: &SliceViewBinding,
+        volume: &VolumeTexture,
+        p: &SliceViewParams,
+    ) {
+        queue.write_buffer(
+            &binding.buffer,
+            0,
+            bytemuck::cast_slice(&words(volume, p, self.srgb_target)),
+        );
+    }
+
+    /// Draw into the pass's current viewport.
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, binding: &SliceViewBinding) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &binding.bind, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
+
+/// The uniform block for a view.
+fn words(volume: &VolumeTexture, p: &SliceViewParams, srgb_target: bool) -> [u32; WORDS] {
+    let (a, b, flip) = p.axis.plane_axes();
+    let n = p.axis.normal();
+    let dims = volume.dims.map(f64::from);
+    let index = (p.index as f64).min(dims[n] - 1.0);
+    let [lo_d, hi_d] = p.window.bounds();
+    let (lo, hi) = (
+        volume.texture_from_data(lo_d),
+        volume.texture_from_data(hi_d),
+    );
+    let inv_width = if hi != lo { 1.0 / (hi - lo) } else { 0.0 };
+    let f = |x: f64| (x as f32).to_bits();
+    // uv spans the view: fraction = uv × (view px × scale) + offset.
+    [
+        f(p.view_px[0] * p.map.scale[0]),
+        f(p.view_px[1] * p.map.scale[1]),
+        f(p.map.offset[0]),
+        f(p.map.offset[1]),
+        a as u32,
+        b as u32,
+        n as u32,
+        u32::from(flip),
+        f((index + 0.5) / dims[n]),
+        f(lo),
+        f(inv_width),
+        u32::from(p.nearest),
+        p.background[0].to_bits(),
+        p.background[1].to_bits(),
+        p.background[2].to_bits(),
+        1f32.to_bits(),
+        u32::from(srgb_target),
+        0,
+        0,
+        0,
+    ]
+}

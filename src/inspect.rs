@@ -1,0 +1,397 @@
+//! Slice inspection, independent of any UI: which voxel axes an axial, coronal or sagittal view
+//! shows, how a view's zoom and pan map its pixels to the slice and back, window/level (with the
+//! usual CT presets) and the readout of one voxel. The workstation's slice views, their shader
+//! parameters and the tests all use these functions, so a click, a hover readout and the image
+//! under the cursor agree by construction.
+
+use glam::{DVec3, DVec4};
+
+use crate::volume::{Histogram, Volume};
+
+/// The three axis-aligned slice orientations, named as for a patient scanned head first
+/// (voxel x left–right, y front–back, z foot–head).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Axis {
+    /// Plane of constant z (voxel x across, y down).
+    Axial,
+    /// Plane of constant y (voxel x across, z up).
+    Coronal,
+    /// Plane of constant x (voxel y across, z up).
+    Sagittal,
+}
+
+impl Axis {
+    pub const ALL: [Self; 3] = [Self::Axial, Self::Coronal, Self::Sagittal];
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Axial => "Axial",
+            Self::Coronal => "Coronal",
+            Self::Sagittal => "Sagittal",
+        }
+    }
+
+    /// The voxel axis perpendicular to the plane.
+    #[must_use]
+    pub fn normal(self) -> usize {
+        match self {
+            Self::Axial => 2,
+            Self::Coronal => 1,
+            Self::Sagittal => 0,
+        }
+    }
+
+    /// The voxel axes shown across and down the view, and whether "down" runs against the
+    /// axis (z is shown increasing upwards).
+    #[must_use]
+    pub fn plane_axes(self) -> (usize, usize, bool) {
+        match self {
+            Self::Axial => (0, 1, false),
+            Self::Coronal => (0, 2, true),
+            Self::Sagittal => (1, 2, true),
+        }
+    }
+}
+
+/// How a slice view frames its slice: the slice fitted into the view keeping its physical
+/// aspect, magnified by `zoom` about the view centre and moved by `pan` (in mm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Framing {
+    pub zoom: f64,
+    pub pan_mm: [f64; 2],
+}
+
+impl Default for Framing {
+    fn default() -> Self {
+        Self {
+            zoom: 1.0,
+            pan_mm: [0.0; 2],
+        }
+    }
+}
+
+/// Zoom limits of a slice view.
+pub const MIN_ZOOM: f64 = 0.25;
+pub const MAX_ZOOM: f64 = 64.0;
+
+/// The affine map from view pixels to slice fractions: `fraction = pixel × scale + offset`,
+/// per axis; fractions 0…1 cover the slice across and down the view (before any flip).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewMap {
+    pub scale: [f64; 2],
+    pub offset: [f64; 2],
+}
+
+impl ViewMap {
+    #[must_use]
+    pub fn to_fraction(&self, px: [f64; 2]) -> [f64; 2] {
+        [
+            px[0] * self.scale[0] + self.offset[0],
+            px[1] * self.scale[1] + self.offset[1],
+        ]
+    }
+
+    #[must_use]
+    pub fn to_pixel(&self, f: [f64; 2]) -> [f64; 2] {
+        [
+            (f[0] - self.offset[0]) / self.scale[0],
+            (f[1] - self.offset[1]) / self.scale[1],
+        ]
+    }
+}
+
+/// Physical width and height (mm) of a slice of `axis`.
+#[must_use]
+pub fn slice_size_mm(axis: Axis, dims: [usize; 3], spacing: DVec3) -> [f64; 2] {
+    let (a, b, _) = axis.plane_axes();
+    [dims[a] as f64 * spacing[a], dims[b] as f64 * spacing[b]]
+}
+
+impl Framing {
+    /// The map for a view of `view_px` pixels (width, height).
+    #[must_use]
+    pub fn view_map(
+        &self,
+        axis: Axis,
+        dims: [usize; 3],
+        spacing: DVec3,
+        view_px: [f64; 2],
+    ) -> ViewMap {
+        let [w_mm, h_mm] = slice_size_mm(axis, dims, spacing);
+        let fit = (view_px[0] / w_mm).min(view_px[1] / h_mm).max(1e-9);
+        let px_per_mm = fit * self.zoom;
+        // pixel → mm from the slice centre: (p − c) / px_per_mm − pan; → fraction: mm / size + ½.
+        let scale = [1.0 / (px_per_mm * w_mm), 1.0 / (px_per_mm * h_mm)];
+        let offset = [
+            0.5 - (0.5 * view_px[0] / px_per_mm + self.pan_mm[0]) / w_mm,
+            0.5 - (0.5 * view_px[1] / px_per_mm + self.pan_mm[1]) / h_mm,
+        ];
+        ViewMap { scale, offset }
+    }
+
+    /// Zoom by `factor` keeping the slice point under `anchor_px` where it is.
+    pub fn zoom_about(
+        &mut self,
+        factor: f64,
+        anchor_px: [f64; 2],
+        axis: Axis,
+        dims: [usize; 3],
+        spacing: DVec3,
+        view_px: [f64; 2],
+    ) {
+        let before = self
+            .view_map(axis, dims, spacing, view_px)
+            .to_fraction(anchor_px);
+        self.zoom = (self.zoom * factor).clamp(MIN_ZOOM, MAX_ZOOM);
+        let after = self
+            .view_map(axis, dims, spacing, view_px)
+            .to_fraction(anchor_px);
+        let [w_mm, h_mm] = slice_size_mm(axis, dims, spacing);
+        // A pan of +1 mm moves the fraction under a fixed pixel by −1/size.
+        self.pan_mm[0] += (after[0] - before[0]) * w_mm;
+        self.pan_mm[1] += (after[1] - before[1]) * h_mm;
+    }
+}
+
+/// The voxel (i, j, k) of a slice fraction on the slice `index` of `axis`, or `None` outside
+/// the slice.
+#[must_use]
+pub fn voxel_at(axis: Axis, dims: [usize; 3], index: usize, f: [f64; 2]) -> Option<[usize; 3]> {
+    if !(0.0..1.0).contains(&f[0]) || !(0.0..1.0).contains(&f[1]) {
+        return None;
+    }
+    let (a, b, flip) = axis.plane_axes();
+    let fb = if flip { 1.0 - f[1] } else { f[1] };
+    let mut v = [0usize; 3];
+    v[axis.normal()] = index.min(dims[axis.normal()] - 1);
+    v[a] = ((f[0] * dims[a] as f64) as usize).min(dims[a] - 1);
+    v[b] = ((fb * dims[b] as f64) as usize).min(dims[b] - 1);
+    Some(v)
+}
+
+/// The slice fraction of a voxel's centre in a view of `axis` (the inverse of [`voxel_at`]).
+#[must_use]
+pub fn fraction_of(axis: Axis, dims: [usize; 3], voxel: [usize; 3]) -> [f64; 2] {
+    let (a, b, flip) = axis.plane_axes();
+    let fa = (voxel[a] as f64 + 0.5) / dims[a] as f64;
+    let fb = (voxel[b] as f64 + 0.5) / dims[b] as f64;
+    [fa, if flip { 1.0 - fb } else { fb }]
+}
+
+/// Window and level in data units: values from `level − window/2` (black) to
+/// `level + window/2` (white).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowLevel {
+    pub window: f64,
+    pub level: f64,
+}
+
+/// The usual CT windows (Hounsfield units): name, window, level.
+pub const CT_WINDOWS: [(&str, f64, f64); 4] = [
+    ("Bone", 1800.0, 400.0),
+    ("Soft tissue", 400.0, 40.0),
+    ("Lung", 1500.0, -600.0),
+    ("Brain", 80.0, 40.0),
+];
+
+impl WindowLevel {
+    /// The whole value range.
+    #[must_use]
+    pub fn full(range: [f64; 2]) -> Self {
+        let w = (range[1] - range[0]).max(f64::MIN_POSITIVE);
+        Self {
+            window: w,
+            level: 0.5 * (range[0] + range[1]),
+        }
+    }
+
+    /// From the 1st to the 99th percentile of the histogram (the whole range when flat).
+    #[must_use]
+    pub fn auto(h: &Histogram) -> Self {
+        let (lo, hi) = (h.quantile(0.01), h.quantile(0.99));
+        if hi > lo {
+            Self {
+                window: hi - lo,
+                level: 0.5 * (lo + hi),
+            }
+        } else {
+            Self::full([h.min(), h.max()])
+        }
+    }
+
+    /// The lowest and highest values of the window.
+    #[must_use]
+    pub fn bounds(&self) -> [f64; 2] {
+        [
+            self.level - 0.5 * self.window,
+            self.level + 0.5 * self.window,
+        ]
+    }
+
+    /// Grey level 0…1 of a value.
+    #[must_use]
+    pub fn grey(&self, v: f64) -> f64 {
+        let [lo, _] = self.bounds();
+        ((v - lo) / self.window).clamp(0.0, 1.0)
+    }
+
+    /// Change by a mouse drag of (`dx`, `dy`) pixels: right widens the window (×e per 200 px),
+    /// up raises the level (by the window per 500 px). The window stays positive and finite.
+    pub fn drag(&mut self, dx: f64, dy: f64) {
+        let w = self.window * (dx / 200.0).exp();
+        if w.is_finite() && w > 1e-12 {
+            self.window = w;
+        }
+        let l = self.level - dy * self.window / 500.0;
+        if l.is_finite() {
+            self.level = l;
+        }
+    }
+}
+
+/// Whether a volume looks like CT in Hounsfield units (air near −1000, bone above +300), so
+/// the CT window presets apply.
+#[must_use]
+pub fn looks_like_ct(volume: &Volume) -> bool {
+    let [lo, hi] = volume.range();
+    (-3100.0..=-900.0).contains(&lo) && hi >= 300.0
+}
+
+/// What the hover readout shows for one voxel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Readout {
+    pub voxel: [usize; 3],
+    /// Position of the voxel centre in the scan's world coordinates (mm for scans).
+    pub world: [f64; 3],
+    /// The value in data units.
+    pub value: f64,
+}
+
+/// The readout of a voxel (clamped into the volume).
+#[must_use]
+pub fn readout(volume: &Volume, voxel: [usize; 3]) -> Readout {
+    let d = volume.dims();
+    let v = [
+        voxel[0].min(d[0] - 1),
+        voxel[1].min(d[1] - 1),
+        voxel[2].min(d[2] - 1),
+    ];
+    let w = volume.world_from_voxel() * DVec4::new(v[0] as f64, v[1] as f64, v[2] as f64, 1.0);
+    Readout {
+        voxel: v,
+        world: [w.x, w.y, w.z],
+        value: volume.value(v[0], v[1], v[2]),
+    }
+}
+
+/// The outline of the plane through a voxel's centre perpendicular to `axis`, in render space
+/// (the box centred on the origin), for drawing the crosshair planes in the 3D view.
+#[must_use]
+pub fn plane_outline(
+    axis: Axis,
+    dims: [usize; 3],
+    spacing: DVec3,
+    voxel: [usize; 3],
+) -> Vec<DVec3> {
+    let n = axis.normal();
+    let half = DVec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) * spacing * 0.5;
+    let mut normal = DVec3::ZERO;
+    normal[n] = 1.0;
+    let d = (voxel[n] as f64 + 0.5) * spacing[n] - half[n];
+    crate::slicing::plane_box_polygon(half, normal, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DIMS: [usize; 3] = [64, 48, 20];
+
+    fn spacing() -> DVec3 {
+        DVec3::new(0.5, 0.5, 2.0)
+    }
+
+    #[test]
+    fn view_map_round_trips_and_keeps_the_aspect() {
+        let f = Framing {
+            zoom: 1.7,
+            pan_mm: [3.0, -2.0],
+        };
+        for axis in Axis::ALL {
+            let m = f.view_map(axis, DIMS, spacing(), [300.0, 200.0]);
+            let p = [123.4, 56.7];
+            let back = m.to_pixel(m.to_fraction(p));
+            assert!((back[0] - p[0]).abs() < 1e-9 && (back[1] - p[1]).abs() < 1e-9);
+            // One pixel spans the same number of mm across and down.
+            let [w, h] = slice_size_mm(axis, DIMS, spacing());
+            assert!((m.scale[0] * w - m.scale[1] * h).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn unzoomed_slice_is_centred_and_fits() {
+        let m = Framing::default().view_map(Axis::Axial, DIMS, spacing(), [400.0, 400.0]);
+        // 32 × 24 mm in a 400² view: fitted across, centred down.
+        let c = m.to_fraction([200.0, 200.0]);
+        assert!((c[0] - 0.5).abs() < 1e-12 && (c[1] - 0.5).abs() < 1e-12);
+        assert!(m.to_fraction([0.0, 200.0])[0].abs() < 1e-12);
+        assert!((m.to_fraction([400.0, 200.0])[0] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn zoom_about_keeps_the_anchor() {
+        let mut f = Framing::default();
+        let anchor = [90.0, 40.0];
+        let before = f
+            .view_map(Axis::Coronal, DIMS, spacing(), [320.0, 240.0])
+            .to_fraction(anchor);
+        f.zoom_about(2.5, anchor, Axis::Coronal, DIMS, spacing(), [320.0, 240.0]);
+        let after = f
+            .view_map(Axis::Coronal, DIMS, spacing(), [320.0, 240.0])
+            .to_fraction(anchor);
+        assert!((before[0] - after[0]).abs() < 1e-12 && (before[1] - after[1]).abs() < 1e-12);
+        assert!((f.zoom - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn voxel_and_fraction_are_inverse() {
+        for axis in Axis::ALL {
+            for v in [[0, 0, 0], [63, 47, 19], [10, 20, 5]] {
+                let f = fraction_of(axis, DIMS, v);
+                let got = voxel_at(axis, DIMS, v[axis.normal()], f).expect("inside");
+                assert_eq!(got, v, "{axis:?}");
+            }
+            assert_eq!(voxel_at(axis, DIMS, 0, [1.0, 0.5]), None);
+            assert_eq!(voxel_at(axis, DIMS, 0, [0.5, -0.01]), None);
+        }
+        // Coronal and sagittal show z upwards: the top row is the last slice.
+        assert_eq!(
+            voxel_at(Axis::Coronal, DIMS, 3, [0.0, 0.0]),
+            Some([0, 3, 19])
+        );
+    }
+
+    #[test]
+    fn window_level_maps_and_drags_safely() {
+        let mut wl = WindowLevel {
+            window: 400.0,
+            level: 40.0,
+        };
+        assert_eq!(wl.grey(-160.0), 0.0);
+        assert_eq!(wl.grey(240.0), 1.0);
+        assert!((wl.grey(40.0) - 0.5).abs() < 1e-12);
+        wl.drag(200.0, 0.0);
+        assert!((wl.window - 400.0 * std::f64::consts::E).abs() < 1e-9);
+        wl.drag(-1e6, 1e9);
+        assert!(wl.window > 0.0 && wl.window.is_finite() && wl.level.is_finite());
+    }
+
+    #[test]
+    fn plane_outline_lies_in_the_plane() {
+        let poly = plane_outline(Axis::Sagittal, DIMS, spacing(), [10, 0, 0]);
+        assert_eq!(poly.len(), 4);
+        let x = 10.5 * 0.5 - 16.0;
+        assert!(poly.iter().all(|p| (p.x - x).abs() < 1e-9));
+    }
+}

@@ -1,0 +1,966 @@
+//! The workstation app: the document (volume and view state), the dock layout, menus, the
+//! status bar, presets and the frame loop.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use eframe::egui;
+use egui_dock::{DockArea, DockState, NodeIndex, TabViewer};
+
+use super::files::Files;
+use super::scene::{self, Gpu, Method3d, RenderStats, SharedGpu};
+use super::{automation, compare, screenshot, tf_editor};
+use crate::camera::OrbitCamera;
+use crate::gpu::GpuContext;
+use crate::inspect::{self, Axis, Framing, WindowLevel};
+use crate::render::RenderSettings;
+use crate::transfer::preset::{self, DatasetRef, Finite, Positive, Preset, SliceSpec};
+use crate::transfer::{Classification, TransferFunction};
+use crate::volume::Volume;
+use crate::volume::io::LoadOptions;
+
+/// How the workstation starts.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    /// A volume file or phantom address; the built-in phantom when `None`.
+    pub source: Option<String>,
+    /// Options for loading `source` (raw layout, memory limit).
+    pub load: LoadOptions,
+    /// Where shipped and saved presets are looked for.
+    pub presets_dir: PathBuf,
+    /// The recent-files list; `None` keeps no list.
+    pub recent_file: Option<PathBuf>,
+    /// Where screenshots go.
+    pub screenshot_dir: PathBuf,
+    /// A scripted run instead of an interactive one.
+    pub automation: Option<automation::Automation>,
+    /// Window size in points.
+    pub window_size: Option<[f32; 2]>,
+    /// A preset to apply after opening.
+    pub preset: Option<PathBuf>,
+}
+
+/// The built-in volume: the 3D Shepp–Logan head phantom, generated at start.
+pub const BUILT_IN: &str = "phantom:shepp-logan:128";
+
+impl Launch {
+    /// Start on `source` (or the built-in volume) with the defaults for everything else.
+    #[must_use]
+    pub fn new(source: Option<String>) -> Self {
+        Self {
+            source,
+            load: LoadOptions::default(),
+            presets_dir: default_presets_dir(),
+            recent_file: None,
+            screenshot_dir: PathBuf::from("."),
+            automation: None,
+            window_size: None,
+            preset: None,
+        }
+    }
+}
+
+/// `presets/` in the working directory if there is one, else the one in the source tree this
+/// program was built from.
+#[must_use]
+pub fn default_presets_dir() -> PathBuf {
+    let here = PathBuf::from("presets");
+    if here.is_dir() {
+        here
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("presets")
+    }
+}
+
+/// The dock tabs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Tab {
+    View3d,
+    Slice(Axis),
+    Transfer,
+    Compare,
+}
+
+impl Tab {
+    pub const ALL: [Self; 6] = [
+        Self::View3d,
+        Self::Slice(Axis::Axial),
+        Self::Slice(Axis::Coronal),
+        Self::Slice(Axis::Sagittal),
+        Self::Transfer,
+        Self::Compare,
+    ];
+
+    #[must_use]
+    pub fn title(self) -> &'static str {
+        match self {
+            Self::View3d => "3D view",
+            Self::Slice(a) => a.name(),
+            Self::Transfer => "Transfer function",
+            Self::Compare => "Compare",
+        }
+    }
+
+    /// A file-name form of the title.
+    #[must_use]
+    pub fn slug(self) -> &'static str {
+        match self {
+            Self::View3d => "3d-view",
+            Self::Slice(Axis::Axial) => "axial",
+            Self::Slice(Axis::Coronal) => "coronal",
+            Self::Slice(Axis::Sagittal) => "sagittal",
+            Self::Transfer => "transfer-function",
+            Self::Compare => "compare",
+        }
+    }
+}
+
+/// Index of a slice axis among the three views.
+#[must_use]
+pub fn slot(axis: Axis) -> usize {
+    match axis {
+        Axis::Axial => 0,
+        Axis::Coronal => 1,
+        Axis::Sagittal => 2,
+    }
+}
+
+/// The open volume and everything about how it is viewed.
+#[derive(Debug, Clone)]
+pub struct Document {
+    pub volume: Arc<Volume>,
+    /// Distinguishes volumes on the GPU.
+    pub id: u64,
+    /// Where it came from (a path or a phantom address).
+    pub source: String,
+    pub settings: RenderSettings,
+    pub camera: OrbitCamera,
+    pub method: Method3d,
+    /// The voxel the three slice views go through.
+    pub crosshair: [usize; 3],
+    pub framing: [Framing; 3],
+    pub nearest: [bool; 3],
+    pub window: WindowLevel,
+    /// Show the crosshair planes in the 3D view.
+    pub show_planes: bool,
+    /// The preset last applied or saved.
+    pub preset_name: Option<String>,
+}
+
+impl Document {
+    /// A document for a new volume: the first preset made for it when there is one, else a
+    /// transfer function from its histogram.
+    #[must_use]
+    pub fn new(
+        volume: Arc<Volume>,
+        id: u64,
+        source: String,
+        presets: &[(PathBuf, Preset)],
+    ) -> Self {
+        let d = volume.dims();
+        let mut doc = Self {
+            settings: RenderSettings::new(Classification::Lut(TransferFunction::from_histogram(
+                volume.histogram(),
+            ))),
+            camera: OrbitCamera::default(),
+            method: Method3d::Raycast,
+            crosshair: [d[0] / 2, d[1] / 2, d[2] / 2],
+            framing: [Framing::default(); 3],
+            nearest: [false; 3],
+            window: if inspect::looks_like_ct(&volume) {
+                WindowLevel {
+                    window: inspect::CT_WINDOWS[1].1,
+                    level: inspect::CT_WINDOWS[1].2,
+                }
+            } else {
+                WindowLevel::auto(volume.histogram())
+            },
+            show_planes: true,
+            preset_name: None,
+            volume,
+            id,
+            source,
+        };
+        doc.settings.shading.enabled = true;
+        let mut fp = None;
+        if let Some((_, p)) = presets.iter().find(|(_, p)| {
+            p.matches(&doc.volume, || {
+                fp.get_or_insert_with(|| preset::fingerprint(&doc.volume))
+                    .clone()
+            })
+        }) {
+            doc.apply_preset(p);
+        }
+        doc
+    }
+
+    /// Take the view state a preset describes (it was checked when parsed).
+    pub fn apply_preset(&mut self, p: &Preset) {
+        self.settings = p.settings();
+        self.camera = p.camera();
+        self.method = Method3d::from_preset_name(&p.render.method).unwrap_or(Method3d::Raycast);
+        if let Some(s) = p.slices {
+            self.window = WindowLevel {
+                window: s.window.0,
+                level: s.level.0,
+            };
+        }
+        self.preset_name = Some(p.name.clone());
+    }
+
+    /// The whole view state as a preset named `name`, made for this volume.
+    #[must_use]
+    pub fn to_preset(&self, name: &str) -> Preset {
+        let dataset = DatasetRef {
+            name: self.volume.name.clone(),
+            dims: self.volume.dims(),
+            fingerprint: Some(preset::fingerprint(&self.volume)),
+        };
+        let mut p = Preset::from_settings(
+            name,
+            self.method.preset_name(),
+            &self.settings,
+            &self.camera,
+            Some(dataset),
+        );
+        p.slices = Some(SliceSpec {
+            window: Positive(self.window.window),
+            level: Finite(self.window.level),
+        });
+        p
+    }
+
+    /// The slice index a view of `axis` shows.
+    #[must_use]
+    pub fn slice_index(&self, axis: Axis) -> usize {
+        self.crosshair[axis.normal()]
+    }
+}
+
+/// A message in the status bar.
+#[derive(Debug, Clone, Default)]
+pub struct Status {
+    pub text: String,
+    pub error: bool,
+}
+
+/// The workstation.
+pub struct App {
+    pub(super) gpu: Option<SharedGpu>,
+    pub(super) doc: Document,
+    pub(super) dock: DockState<Tab>,
+    pub(super) next_id: u64,
+    pub(super) presets_dir: PathBuf,
+    pub(super) presets: Vec<(PathBuf, Preset)>,
+    pub(super) files: Files,
+    pub(super) status: Status,
+    /// Errors shown in a window until dismissed.
+    pub(super) errors: Vec<String>,
+    pub(super) tf: tf_editor::TfEditor,
+    pub(super) compare: compare::Compare,
+    pub(super) shots: screenshot::Shots,
+    pub(super) automation: Option<automation::Runner>,
+    /// The user is dragging something that changes the 3D image (coarse rendering).
+    pub(super) interacting: bool,
+    pub(super) interacting_last_frame: bool,
+    /// What the 3D view asked for this frame.
+    pub(super) last_request: Option<scene::Request3d>,
+    /// Where each visible tab was drawn this frame (points).
+    pub(super) tab_rects: Vec<(Tab, egui::Rect)>,
+    pub(super) show_help: bool,
+    pub(super) preset_name_edit: String,
+    /// The 3D image's area in the last frame (points).
+    pub(super) view3d_rect: Option<egui::Rect>,
+    pub(super) ctx: egui::Context,
+    /// The slice images' areas in the last frame (points), by slot.
+    pub(super) slice_rects: [Option<egui::Rect>; 3],
+}
+
+impl App {
+    /// Make the app in eframe's creation context (its wgpu render state gives the device).
+    pub fn new(cc: &eframe::CreationContext<'_>, launch: Launch) -> Self {
+        let gpu = cc.wgpu_render_state.as_ref().map(|rs| {
+            let ctx = GpuContext::from_device(
+                Arc::new(rs.device.clone()),
+                Arc::new(rs.queue.clone()),
+                rs.adapter.get_info(),
+            );
+            Arc::new(std::sync::Mutex::new(Gpu::new(ctx, rs.target_format)))
+        });
+        let (presets, preset_errors) = load_presets(&launch.presets_dir);
+        let mut errors = preset_errors;
+        if gpu.is_none() {
+            errors
+                .push("no wgpu render state: the workstation needs eframe's wgpu renderer".into());
+        }
+        // The volume to start on; the built-in one when the given file fails (its error shown).
+        let source = launch
+            .source
+            .clone()
+            .unwrap_or_else(|| BUILT_IN.to_string());
+        let volume = match crate::volume::io::load(&source, &launch.load) {
+            Ok(v) => Ok((v, source.clone())),
+            Err(e) => {
+                errors.push(format!("{e}"));
+                crate::volume::io::load(BUILT_IN, &LoadOptions::default())
+                    .map(|v| (v, BUILT_IN.to_string()))
+            }
+        };
+        let (volume, source) = volume.unwrap_or_else(|e| {
+            // The built-in phantom does not fail to generate; an empty voxel if it ever did.
+            errors.push(format!("{e}"));
+            (
+                Volume::new(
+                    "empty",
+                    [1, 1, 1],
+                    crate::volume::VoxelData::F32(vec![0.0]),
+                    crate::volume::ValueMap::IDENTITY,
+                    crate::volume::Placement::default(),
+                ),
+                "empty".into(),
+            )
+        });
+        let doc = Document::new(Arc::new(volume), 1, source.clone(), &presets);
+        if let Some(g) = &gpu
+            && let Err(e) = scene::lock(g).set_volume(doc.id, &doc.volume)
+        {
+            errors.push(format!("cannot upload the volume to the GPU: {e}"));
+        }
+        let mut files = Files::new(launch.recent_file.clone());
+        if launch.source.is_some() && !source.starts_with("phantom:") {
+            files.remember(&source);
+        }
+        let automation = launch.automation.clone().map(automation::Runner::new);
+        let dock = if automation
+            .as_ref()
+            .is_some_and(automation::Runner::all_visible)
+        {
+            all_visible_layout()
+        } else {
+            default_layout()
+        };
+        let tf = tf_editor::TfEditor::new(&doc);
+        let launch_preset = launch.preset.clone();
+        let mut app = Self {
+            gpu,
+            preset_name_edit: doc
+                .preset_name
+                .clone()
+                .unwrap_or_else(|| "my preset".into()),
+            tf,
+            doc,
+            dock,
+            next_id: 2,
+            presets_dir: launch.presets_dir,
+            presets,
+            files,
+            status: Status::default(),
+            errors,
+            compare: compare::Compare::default(),
+            shots: screenshot::Shots::new(launch.screenshot_dir),
+            automation,
+            interacting: false,
+            interacting_last_frame: false,
+            last_request: None,
+            tab_rects: Vec::new(),
+            show_help: false,
+            view3d_rect: None,
+            ctx: cc.egui_ctx.clone(),
+            slice_rects: [None; 3],
+        };
+        if let Some(p) = &launch_preset {
+            app.load_preset(p);
+        }
+        app
+    }
+
+    /// The open document.
+    #[must_use]
+    pub fn document(&self) -> &Document {
+        &self.doc
+    }
+
+    /// The open document, to change (the next frame shows the change).
+    pub fn document_mut(&mut self) -> &mut Document {
+        &mut self.doc
+    }
+
+    /// Rendering counters.
+    #[must_use]
+    pub fn render_stats(&self) -> RenderStats {
+        self.gpu
+            .as_ref()
+            .map(|g| scene::lock(g).stats)
+            .unwrap_or_default()
+    }
+
+    /// The LUT the GPU holds now (entries over the volume's range), from the settings it was
+    /// uploaded for; `None` before the first 3D rendering.
+    #[must_use]
+    pub fn gpu_lut(&self) -> Option<Vec<[f32; 4]>> {
+        let g = scene::lock(self.gpu.as_ref()?);
+        let s = g.lut_settings()?;
+        Some(
+            s.classification
+                .lut(self.doc.volume.range(), crate::gpu::raycast::LUT_SIZE),
+        )
+    }
+
+    /// Where a tab was drawn in the last frame (points), if visible.
+    #[must_use]
+    pub fn tab_rect(&self, tab: Tab) -> Option<egui::Rect> {
+        self.tab_rects
+            .iter()
+            .find(|(t, _)| *t == tab)
+            .map(|(_, r)| *r)
+    }
+
+    /// Where the 3D image was drawn in the last frame (points).
+    #[must_use]
+    pub fn view3d_rect(&self) -> Option<egui::Rect> {
+        self.view3d_rect
+    }
+
+    /// Where the slice image of `axis` was drawn in the last frame (points).
+    #[must_use]
+    pub fn slice_rect(&self, axis: Axis) -> Option<egui::Rect> {
+        self.slice_rects[slot(axis)]
+    }
+
+    /// Where the editor drew transfer-function control point `i` in the last frame.
+    #[must_use]
+    pub fn tf_point_pos(&self, i: usize) -> Option<egui::Pos2> {
+        self.tf.point_pos(&self.doc, i)
+    }
+
+    /// Start opening a file or phantom address (raw files ask for their layout first); the
+    /// volume changes when the load succeeds.
+    pub fn open(&mut self, source: &str) {
+        self.files.open_guess(source.to_string());
+    }
+
+    /// Whether a volume is being loaded.
+    #[must_use]
+    pub fn loading(&self) -> bool {
+        self.files.loading.is_some()
+    }
+
+    /// Take a screenshot of a tab (the whole window for `None`) into the screenshot folder;
+    /// written when the frame after next arrives.
+    pub fn screenshot(&mut self, tab: Option<Tab>) {
+        let rect = tab.and_then(|t| self.tab_rect(t));
+        self.shots.request(&self.ctx, tab, rect);
+    }
+
+    /// The screenshots written so far.
+    #[must_use]
+    pub fn screenshots_written(&self) -> &[PathBuf] {
+        &self.shots.written
+    }
+
+    /// The messages of the error window.
+    #[must_use]
+    pub fn errors(&self) -> &[String] {
+        &self.errors
+    }
+
+    /// Show a tab, making it the active one of its node.
+    pub fn focus_tab(&mut self, tab: Tab) {
+        if let Some(found) = self.dock.find_tab(&tab) {
+            let _ = self.dock.set_active_tab(found);
+        } else {
+            self.dock.main_surface_mut().push_to_focused_leaf(tab);
+        }
+    }
+
+    /// Replace the volume (from the loader): all or nothing.
+    pub(super) fn open_volume(&mut self, volume: Volume, source: String) {
+        let id = self.next_id;
+        let volume = Arc::new(volume);
+        if let Some(g) = &self.gpu
+            && let Err(e) = scene::lock(g).set_volume(id, &volume)
+        {
+            self.errors.push(format!(
+                "{source}: cannot upload to the GPU: {e}; the open volume stays"
+            ));
+            return;
+        }
+        self.next_id += 1;
+        if !source.starts_with("phantom:") {
+            self.files.remember(&source);
+        }
+        self.doc = Document::new(volume, id, source.clone(), &self.presets);
+        self.tf = tf_editor::TfEditor::new(&self.doc);
+        self.compare = compare::Compare::default();
+        self.status = Status {
+            text: format!("opened {source}"),
+            error: false,
+        };
+        if let Some(p) = &self.doc.preset_name {
+            self.status.text += &format!(" with preset '{p}'");
+            self.preset_name_edit = p.clone();
+        }
+    }
+
+    /// Apply a preset file: parsed completely before anything changes.
+    pub fn load_preset(&mut self, path: &Path) {
+        match Preset::load(path) {
+            Ok(p) => {
+                let note = if p.matches(&self.doc.volume, || preset::fingerprint(&self.doc.volume))
+                {
+                    String::new()
+                } else {
+                    " (made for another dataset)".into()
+                };
+                self.doc.apply_preset(&p);
+                self.preset_name_edit = p.name.clone();
+                self.tf.selected = None;
+                self.status = Status {
+                    text: format!("preset '{}' applied{note}", p.name),
+                    error: false,
+                };
+            }
+            Err(e) => self.errors.push(e.to_string()),
+        }
+    }
+
+    /// Save the whole view state as a preset file (atomically).
+    pub fn save_preset(&mut self, path: &Path) {
+        let name = self.preset_name_edit.trim();
+        let name = if name.is_empty() {
+            path.file_stem()
+                .map_or_else(|| "preset".into(), |s| s.to_string_lossy().into_owned())
+        } else {
+            name.to_string()
+        };
+        let p = self.doc.to_preset(&name);
+        match p.save(path) {
+            Ok(()) => {
+                self.doc.preset_name = Some(name.clone());
+                self.status = Status {
+                    text: format!("preset '{name}' saved to {}", path.display()),
+                    error: false,
+                };
+                let (presets, _) = load_presets(&self.presets_dir);
+                self.presets = presets;
+            }
+            Err(e) => self
+                .errors
+                .push(format!("cannot save the preset {}: {e}", path.display())),
+        }
+    }
+
+    /// Presets made for the open volume.
+    pub(super) fn matching_presets(&self) -> Vec<(PathBuf, String)> {
+        let mut fp = None;
+        self.presets
+            .iter()
+            .filter(|(_, p)| {
+                p.matches(&self.doc.volume, || {
+                    fp.get_or_insert_with(|| preset::fingerprint(&self.doc.volume))
+                        .clone()
+                })
+            })
+            .map(|(f, p)| (f.clone(), p.name.clone()))
+            .collect()
+    }
+
+    fn menu_bar(&mut self, ui: &mut egui::Ui) {
+        egui::MenuBar::new().ui(ui, |ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("Open…").clicked() {
+                    self.files.pick_and_open();
+                }
+                if ui.button("Open path or phantom…").clicked() {
+                    self.files.show_path_dialog = true;
+                }
+                ui.menu_button("Open phantom", |ui| {
+                    for (name, addr) in [
+                        ("Shepp–Logan head 128³", "phantom:shepp-logan:128"),
+                        ("Marschner–Lobb 41³", "phantom:marschner-lobb:41"),
+                        ("Gaussian blob 64³", "phantom:gaussian:64"),
+                        ("Sphere 64³", "phantom:sphere:64"),
+                    ] {
+                        if ui.button(name).clicked() {
+                            self.files.open(addr.to_string(), LoadOptions::default());
+                        }
+                    }
+                });
+                ui.menu_button("Open recent", |ui| {
+                    if self.files.recent.is_empty() {
+                        ui.label("(none)");
+                    }
+                    for r in self.files.recent.clone() {
+                        if ui.button(&r).clicked() {
+                            self.files.open_guess(r);
+                        }
+                    }
+                });
+                ui.separator();
+                if ui.button("Load preset…").clicked()
+                    && let Some(p) = rfd::FileDialog::new()
+                        .add_filter("voxview preset", &["toml"])
+                        .set_directory(&self.presets_dir)
+                        .pick_file()
+                {
+                    self.load_preset(&p);
+                }
+                ui.menu_button("Presets for this dataset", |ui| {
+                    let list = self.matching_presets();
+                    if list.is_empty() {
+                        ui.label("(none for this dataset)");
+                    }
+                    for (file, name) in list {
+                        if ui.button(name).clicked() {
+                            self.load_preset(&file);
+                        }
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("Preset name");
+                    ui.text_edit_singleline(&mut self.preset_name_edit);
+                });
+                if ui.button("Save preset…").clicked()
+                    && let Some(p) = rfd::FileDialog::new()
+                        .add_filter("voxview preset", &["toml"])
+                        .set_directory(&self.presets_dir)
+                        .set_file_name(format!("{}.toml", slugify(&self.preset_name_edit)))
+                        .save_file()
+                {
+                    self.save_preset(&p);
+                }
+                ui.separator();
+                ui.menu_button("Screenshot", |ui| {
+                    if ui.button("Whole window").clicked() {
+                        self.shots.request(ui.ctx(), None, None);
+                    }
+                    for (tab, rect) in self.tab_rects.clone() {
+                        if ui.button(tab.title()).clicked() {
+                            self.shots.request(ui.ctx(), Some(tab), Some(rect));
+                        }
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("Screenshot folder");
+                    let mut s = self.shots.dir.display().to_string();
+                    if ui.text_edit_singleline(&mut s).changed() {
+                        self.shots.dir = PathBuf::from(s);
+                    }
+                });
+                ui.separator();
+                if ui.button("Quit").clicked() {
+                    ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            });
+            ui.menu_button("View", |ui| {
+                for tab in Tab::ALL {
+                    if ui.button(format!("Show {}", tab.title())).clicked() {
+                        self.focus_tab(tab);
+                    }
+                }
+                ui.separator();
+                if ui.button("Reset layout").clicked() {
+                    self.dock = default_layout();
+                }
+                if ui.button("Layout with every tab visible").clicked() {
+                    self.dock = all_visible_layout();
+                }
+                ui.checkbox(&mut self.doc.show_planes, "Crosshair planes in the 3D view");
+            });
+            ui.menu_button("Help", |ui| {
+                if ui.button("Mouse and keys").clicked() {
+                    self.show_help = true;
+                }
+            });
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        let stats = self.render_stats();
+        ui.horizontal(|ui| {
+            let v = &self.doc.volume;
+            let d = v.dims();
+            let s = v.spacing();
+            let [lo, hi] = v.range();
+            ui.label(format!(
+                "{}  {}×{}×{} {}  spacing {:.3}×{:.3}×{:.3} {}  range {} … {}",
+                v.name,
+                d[0],
+                d[1],
+                d[2],
+                v.voxel_type().name(),
+                s.x,
+                s.y,
+                s.z,
+                v.placement().unit.suffix(),
+                fmt_value(lo),
+                fmt_value(hi)
+            ));
+            ui.separator();
+            ui.label(format!(
+                "{}: {}×{} in {:.1} ms ({} renders)",
+                self.doc.method.name(),
+                stats.last_size.0,
+                stats.last_size.1,
+                stats.last_ms,
+                stats.renders
+            ));
+            if self.files.loading.is_some() {
+                ui.separator();
+                ui.spinner();
+                ui.label("loading…");
+            }
+            if !self.status.text.is_empty() {
+                ui.separator();
+                let t = egui::RichText::new(&self.status.text);
+                ui.label(if self.status.error {
+                    t.color(ui.visuals().error_fg_color)
+                } else {
+                    t
+                });
+            }
+        });
+    }
+
+    fn windows(&mut self, ctx: &egui::Context) {
+        if !self.errors.is_empty() {
+            let mut open = true;
+            egui::Window::new("Errors")
+                .open(&mut open)
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    for e in &self.errors {
+                        ui.colored_label(ui.visuals().error_fg_color, e);
+                    }
+                    if ui.button("Dismiss").clicked() {
+                        self.errors.clear();
+                    }
+                });
+            if !open {
+                self.errors.clear();
+            }
+        }
+        if self.show_help {
+            egui::Window::new("Mouse and keys")
+                .open(&mut self.show_help)
+                .show(ctx, |ui| {
+                    egui::Grid::new("help").striped(true).show(ui, |ui| {
+                        for (what, how) in HELP {
+                            ui.label(*what);
+                            ui.label(*how);
+                            ui.end_row();
+                        }
+                    });
+                });
+        }
+        if let Some(err) = self.files.dialogs(ctx) {
+            self.errors.push(err);
+        }
+    }
+}
+
+const HELP: &[(&str, &str)] = &[
+    ("3D: orbit", "drag"),
+    ("3D: pan", "right-drag, middle-drag or shift+drag"),
+    ("3D: zoom", "wheel"),
+    ("3D: reset camera", "double-click"),
+    ("Slice: move crosshair", "click or drag"),
+    (
+        "Slice: next / previous slice",
+        "wheel, ↑ ↓, Page Up / Page Down (±10), Home / End",
+    ),
+    (
+        "Slice: window / level",
+        "right-drag (across: window, up/down: level)",
+    ),
+    (
+        "Slice: zoom / pan",
+        "ctrl+wheel / middle-drag or shift+drag",
+    ),
+    ("Slice: add a TF point at a voxel's value", "right-click"),
+    (
+        "TF: add / move / delete a point",
+        "double-click / drag / right-click or Delete",
+    ),
+    (
+        "TF: move an iso layer",
+        "drag its marker above the histogram",
+    ),
+    ("Open a file", "drop it on the window"),
+];
+
+/// Value with a sensible number of digits.
+#[must_use]
+pub fn fmt_value(v: f64) -> String {
+    if v == v.trunc() && v.abs() < 1e9 {
+        format!("{v:.0}")
+    } else if v.abs() >= 100.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+fn slugify(s: &str) -> String {
+    let out: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    let t = out.trim_matches('-');
+    if t.is_empty() {
+        "preset".into()
+    } else {
+        t.to_string()
+    }
+}
+
+/// Every preset under `dir` that parses, and a message for each that does not.
+fn load_presets(dir: &Path) -> (Vec<(PathBuf, Preset)>, Vec<String>) {
+    let Ok(files) = preset::find_files(dir) else {
+        return (Vec::new(), Vec::new());
+    };
+    let mut ok = Vec::new();
+    let mut bad = Vec::new();
+    for f in files {
+        match Preset::load(&f) {
+            Ok(p) => ok.push((f, p)),
+            Err(e) => bad.push(e.to_string()),
+        }
+    }
+    (ok, bad)
+}
+
+/// 3D view (with Compare behind it) on the left above the TF editor; the three slice views
+/// stacked on the right.
+#[must_use]
+pub fn default_layout() -> DockState<Tab> {
+    let mut dock = DockState::new(vec![Tab::View3d, Tab::Compare]);
+    let tree = dock.main_surface_mut();
+    let [left, right] = tree.split_right(NodeIndex::root(), 0.66, vec![Tab::Slice(Axis::Axial)]);
+    let [_, _] = tree.split_below(left, 0.68, vec![Tab::Transfer]);
+    let [_, rest] = tree.split_below(right, 0.333, vec![Tab::Slice(Axis::Coronal)]);
+    let [_, _] = tree.split_below(rest, 0.5, vec![Tab::Slice(Axis::Sagittal)]);
+    dock
+}
+
+/// Like the default, with Compare beside the TF editor so every tab is visible at once.
+#[must_use]
+pub fn all_visible_layout() -> DockState<Tab> {
+    let mut dock = DockState::new(vec![Tab::View3d]);
+    let tree = dock.main_surface_mut();
+    let [left, right] = tree.split_right(NodeIndex::root(), 0.66, vec![Tab::Slice(Axis::Axial)]);
+    let [_, bottom] = tree.split_below(left, 0.68, vec![Tab::Transfer]);
+    let [_, _] = tree.split_right(bottom, 0.6, vec![Tab::Compare]);
+    let [_, rest] = tree.split_below(right, 0.333, vec![Tab::Slice(Axis::Coronal)]);
+    let [_, _] = tree.split_below(rest, 0.5, vec![Tab::Slice(Axis::Sagittal)]);
+    dock
+}
+
+/// Draws the tabs with the app's state.
+struct Viewer<'a> {
+    app: &'a mut App,
+}
+
+impl TabViewer for Viewer<'_> {
+    type Tab = Tab;
+
+    fn id(&mut self, tab: &mut Tab) -> egui::Id {
+        egui::Id::unique(("voxview-tab", *tab))
+    }
+
+    fn title(&mut self, tab: &mut Tab) -> egui::WidgetText {
+        match tab {
+            Tab::Slice(a) => format!(
+                "{} {}/{}",
+                a.name(),
+                self.app.doc.slice_index(*a) + 1,
+                self.app.doc.volume.dims()[a.normal()]
+            )
+            .into(),
+            t => t.title().into(),
+        }
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, tab: &mut Tab) {
+        self.app.tab_rects.push((*tab, ui.max_rect()));
+        match *tab {
+            Tab::View3d => self.app.view3d_ui(ui),
+            Tab::Slice(axis) => self.app.slice_ui(ui, axis),
+            Tab::Transfer => self.app.tf_ui(ui),
+            Tab::Compare => self.app.compare_ui(ui),
+        }
+    }
+
+    fn scroll_bars(&self, tab: &Tab) -> [bool; 2] {
+        match tab {
+            Tab::Transfer | Tab::Compare => [false, true],
+            _ => [false, false],
+        }
+    }
+
+    fn is_closeable(&self, _tab: &Tab) -> bool {
+        true
+    }
+}
+
+impl eframe::App for App {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.interacting = false;
+        self.tab_rects.clear();
+        self.slice_rects = [None; 3];
+        self.view3d_rect = None;
+        if let Some((volume, source)) = self.files.poll(&ctx, &mut self.errors) {
+            self.open_volume(volume, source);
+        }
+        self.files.take_dropped(&ctx);
+        if let Some(msg) = self.shots.poll(&ctx, &self.doc) {
+            self.status = msg;
+        }
+        self.compare.poll(&ctx);
+        if let Some(mut runner) = self.automation.take() {
+            runner.before_frame(self, &ctx);
+            self.automation = Some(runner);
+        }
+
+        egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        egui::CentralPanel::default()
+            .frame(egui::Frame::NONE)
+            .show(ui, |ui| {
+                let mut dock = std::mem::replace(&mut self.dock, DockState::new(Vec::new()));
+                DockArea::new(&mut dock)
+                    .style(egui_dock::Style::from_egui(ui.style().as_ref()))
+                    .show_leaf_collapse_buttons(false)
+                    .show_inside(ui, &mut Viewer { app: self });
+                self.dock = dock;
+            });
+        self.windows(&ctx);
+        self.files.drop_overlay(&ctx);
+
+        // Edits made after the 3D view was drawn this frame show in the next one.
+        if let Some(req) = &self.last_request
+            && (req.settings != self.doc.settings
+                || req.camera != self.doc.camera
+                || req.method != self.doc.method
+                || req.volume_id != self.doc.id)
+        {
+            ctx.request_repaint();
+        }
+        // A coarse image is replaced by a full one once the interaction stops.
+        if self.interacting || self.interacting_last_frame {
+            ctx.request_repaint_after(std::time::Duration::from_millis(150));
+        }
+        self.interacting_last_frame = self.interacting;
+        if let Some(mut runner) = self.automation.take() {
+            runner.after_frame(self, &ctx);
+            self.automation = Some(runner);
+        }
+    }
+}

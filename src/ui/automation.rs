@@ -1,0 +1,317 @@
+//! Scripted runs of the real window: screenshots of the whole window and of every tab (for the
+//! documentation, under Xvfb), and the UI frame-time benchmark (every tab visible, the 3D image
+//! sized to 512², while dragging and at full quality).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use eframe::egui;
+
+use super::app::{App, Tab};
+
+/// What a scripted run does.
+#[derive(Debug, Clone)]
+pub enum Automation {
+    /// Write `workstation.png` and one PNG per tab into `dir`, then close.
+    Screenshots { dir: PathBuf },
+    /// Time `frames` frames in each phase, print a summary, write CSV to `out`, then close.
+    Bench {
+        frames: usize,
+        out: Option<PathBuf>,
+        /// The 3D image size the window is adjusted to (pixels).
+        target: (u32, u32),
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Settle,
+    Drag,
+    Full,
+    Idle,
+    Done,
+}
+
+impl Phase {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Settle => "settle",
+            Self::Drag => "dragging (coarse)",
+            Self::Full => "full quality",
+            Self::Idle => "idle (nothing changed)",
+            Self::Done => "done",
+        }
+    }
+}
+
+/// One timed frame.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    phase: Phase,
+    frame_ms: f64,
+    render_ms: Option<f64>,
+    size: (u32, u32),
+}
+
+/// The state of a scripted run.
+pub struct Runner {
+    kind: Automation,
+    frame: u64,
+    step: u32,
+    expected: usize,
+    wait_until: u64,
+    // Benchmark.
+    phase: Phase,
+    in_phase: usize,
+    last_start: Option<Instant>,
+    last_phase: Phase,
+    renders_before: u64,
+    samples: Vec<Sample>,
+}
+
+impl Runner {
+    #[must_use]
+    pub fn new(kind: Automation) -> Self {
+        Self {
+            kind,
+            frame: 0,
+            step: 0,
+            expected: 0,
+            wait_until: 0,
+            phase: Phase::Settle,
+            in_phase: 0,
+            last_start: None,
+            last_phase: Phase::Settle,
+            renders_before: 0,
+            samples: Vec::new(),
+        }
+    }
+
+    /// The benchmark wants every tab on screen.
+    #[must_use]
+    pub fn all_visible(&self) -> bool {
+        matches!(self.kind, Automation::Bench { .. })
+    }
+
+    pub(super) fn before_frame(&mut self, app: &mut App, ctx: &egui::Context) {
+        self.frame += 1;
+        if let Automation::Bench { .. } = self.kind {
+            let now = Instant::now();
+            let stats = app.render_stats();
+            if let Some(t) = self.last_start
+                && self.last_phase != Phase::Settle
+            {
+                let rendered = stats.renders > self.renders_before;
+                self.samples.push(Sample {
+                    phase: self.last_phase,
+                    frame_ms: (now - t).as_secs_f64() * 1e3,
+                    render_ms: rendered.then_some(stats.last_ms),
+                    size: stats.last_size,
+                });
+            }
+            self.renders_before = stats.renders;
+            self.last_start = Some(now);
+            self.last_phase = self.phase;
+            match self.phase {
+                Phase::Drag => {
+                    app.doc.camera.azimuth_deg += 1.5;
+                    // As if the pointer were dragging the 3D view.
+                    app.interacting_last_frame = true;
+                }
+                Phase::Full => {
+                    app.doc.camera.azimuth_deg += 1.5;
+                    app.interacting_last_frame = false;
+                }
+                _ => app.interacting_last_frame = false,
+            }
+            ctx.request_repaint();
+        }
+    }
+
+    pub(super) fn after_frame(&mut self, app: &mut App, ctx: &egui::Context) {
+        match self.kind.clone() {
+            Automation::Screenshots { dir } => self.screenshots(app, ctx, &dir),
+            Automation::Bench {
+                frames,
+                out,
+                target,
+            } => self.bench(app, ctx, frames, out.as_ref(), target),
+        }
+    }
+
+    fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &std::path::Path) {
+        ctx.request_repaint();
+        if self.frame < 12 || app.files.loading.is_some() || self.frame < self.wait_until {
+            return;
+        }
+        match self.step {
+            0 => {
+                if let Err(e) = std::fs::create_dir_all(dir) {
+                    eprintln!("cannot create {}: {e}", dir.display());
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                    self.step = 99;
+                    return;
+                }
+                app.shots.dir = dir.to_path_buf();
+                app.shots.request_named(ctx, None, None, "workstation.png");
+                for (tab, rect) in app.tab_rects.clone() {
+                    app.shots.request_named(
+                        ctx,
+                        Some(tab),
+                        Some(rect),
+                        &format!("{}.png", tab.slug()),
+                    );
+                }
+                self.expected = app.shots.done + 1 + app.tab_rects.len();
+                self.step = 1;
+            }
+            1 if app.shots.done >= self.expected => {
+                app.focus_tab(Tab::Compare);
+                app.run_compare();
+                self.step = 2;
+            }
+            2 if !app.compare.busy() => {
+                // Let the results show for a few frames.
+                self.wait_until = self.frame + 6;
+                self.step = 3;
+            }
+            3 => {
+                if let Some(r) = app.tab_rect(Tab::Compare) {
+                    app.shots
+                        .request_named(ctx, Some(Tab::Compare), Some(r), "compare.png");
+                    self.expected = app.shots.done + 1;
+                }
+                self.step = 4;
+            }
+            4 if app.shots.done >= self.expected => {
+                for p in &app.shots.written {
+                    eprintln!("wrote {}", p.display());
+                }
+                if !app.errors().is_empty() {
+                    eprintln!("errors shown: {:?}", app.errors());
+                }
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                self.step = 99;
+            }
+            _ => {}
+        }
+    }
+
+    fn bench(
+        &mut self,
+        app: &mut App,
+        ctx: &egui::Context,
+        frames: usize,
+        out: Option<&PathBuf>,
+        target: (u32, u32),
+    ) {
+        self.in_phase += 1;
+        match self.phase {
+            Phase::Settle => {
+                // Size the window so the 3D image is the target size.
+                if let Some(r) = app.view3d_rect {
+                    let ppp = ctx.pixels_per_point();
+                    let dw = target.0 as f32 / ppp - r.width();
+                    let dh = target.1 as f32 / ppp - r.height();
+                    if dw.abs() >= 1.0 || dh.abs() >= 1.0 {
+                        if self.in_phase.is_multiple_of(4) {
+                            let inner = ctx.content_rect().size();
+                            ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(
+                                inner + egui::vec2(dw / 0.66, dh / 0.68),
+                            ));
+                        }
+                        if self.in_phase < 400 {
+                            return;
+                        }
+                    }
+                }
+                if self.in_phase >= 30 {
+                    self.next_phase(Phase::Drag);
+                }
+            }
+            Phase::Drag if self.in_phase >= frames => self.next_phase(Phase::Full),
+            Phase::Full if self.in_phase >= frames => self.next_phase(Phase::Idle),
+            Phase::Idle if self.in_phase >= frames => {
+                self.phase = Phase::Done;
+                self.report(app, out);
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            _ => {}
+        }
+    }
+
+    fn next_phase(&mut self, p: Phase) {
+        self.phase = p;
+        self.in_phase = 0;
+    }
+
+    fn report(&self, app: &App, out: Option<&PathBuf>) {
+        let median = |mut v: Vec<f64>| -> f64 {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let p90 = |mut v: Vec<f64>| -> f64 {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            v.sort_by(f64::total_cmp);
+            v[(v.len() * 9 / 10).min(v.len() - 1)]
+        };
+        let rect = app.view3d_rect.unwrap_or(egui::Rect::NOTHING);
+        println!(
+            "3D view {:.0}×{:.0} points; volume {}; method {}",
+            rect.width(),
+            rect.height(),
+            app.doc.volume.name,
+            app.doc.method.name()
+        );
+        println!(
+            "| phase | frames | median frame ms | p90 frame ms | 3D renders | median 3D render ms | 3D image |"
+        );
+        println!("|---|---|---|---|---|---|---|");
+        for phase in [Phase::Drag, Phase::Full, Phase::Idle] {
+            // The first two frames of a phase still carry the previous one.
+            let s: Vec<&Sample> = self
+                .samples
+                .iter()
+                .filter(|s| s.phase == phase)
+                .skip(2)
+                .collect();
+            let frame: Vec<f64> = s.iter().map(|x| x.frame_ms).collect();
+            let render: Vec<f64> = s.iter().filter_map(|x| x.render_ms).collect();
+            let size = s
+                .iter()
+                .rev()
+                .find(|x| x.render_ms.is_some())
+                .map_or_else(|| "—".to_string(), |x| format!("{}×{}", x.size.0, x.size.1));
+            println!(
+                "| {} | {} | {:.1} | {:.1} | {} | {:.1} | {size} |",
+                phase.name(),
+                frame.len(),
+                median(frame.clone()),
+                p90(frame),
+                render.len(),
+                median(render),
+            );
+        }
+        if let Some(path) = out {
+            let mut csv = String::from("phase,frame_ms,render_ms,width,height\n");
+            for s in &self.samples {
+                csv += &format!(
+                    "{},{:.3},{},{},{}\n",
+                    s.phase.name(),
+                    s.frame_ms,
+                    s.render_ms.map_or_else(String::new, |r| format!("{r:.3}")),
+                    s.size.0,
+                    s.size.1
+                );
+            }
+            if let Err(e) = crate::volume::io::write_atomic(path, |w| w.write_all(csv.as_bytes())) {
+                eprintln!("cannot write {}: {e}", path.display());
+            }
+        }
+    }
+}

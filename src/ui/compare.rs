@@ -1,0 +1,299 @@
+//! Compare: the 3D view's camera and settings rendered by each chosen method at one size, side
+//! by side, with each method's median frame time, its error against the f64 CPU reference (on
+//! request; computed in the background) and an absolute-difference image.
+
+use std::sync::mpsc::{Receiver, channel};
+
+use eframe::egui;
+
+use super::app::App;
+use super::scene::{self, Method3d, Request3d};
+use crate::cpu::{self, Scene, Trilinear};
+use crate::metrics::{Metrics, abs_diff_rgba8, compare_rgba8};
+use crate::render::BoxGeometry;
+
+/// Timed renders per method (after one warm-up); the median is reported.
+pub const TIMED_RUNS: usize = 5;
+
+/// One method's result.
+pub struct Shot {
+    pub name: String,
+    pub rgba: Vec<u8>,
+    /// Median wall time of a render with readback (ms).
+    pub ms: f64,
+    /// Against the reference (or, without one, against the first method).
+    pub metrics: Option<Metrics>,
+    texture: Option<egui::TextureHandle>,
+    /// The difference image and the gain it was made with.
+    diff: Option<(f32, egui::TextureHandle)>,
+}
+
+/// The compare tab's state.
+pub struct Compare {
+    pub methods: [bool; 3],
+    pub with_reference: bool,
+    pub size: u32,
+    /// The size the shots were rendered at.
+    shot_size: u32,
+    pub gain: f32,
+    pub shots: Vec<Shot>,
+    /// The CPU reference, once computed.
+    pub reference: Option<Shot>,
+    job: Option<Receiver<(Vec<u8>, f64)>>,
+    /// The request the shots were made for.
+    made_for: Option<Request3d>,
+}
+
+impl Default for Compare {
+    fn default() -> Self {
+        Self {
+            methods: [true, true, true],
+            with_reference: true,
+            size: 256,
+            shot_size: 256,
+            gain: 4.0,
+            shots: Vec::new(),
+            reference: None,
+            job: None,
+            made_for: None,
+        }
+    }
+}
+
+impl Compare {
+    /// Whether the reference is still being computed.
+    #[must_use]
+    pub fn busy(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Collect a finished reference.
+    pub fn poll(&mut self, ctx: &egui::Context) {
+        let Some(rx) = &self.job else {
+            return;
+        };
+        match rx.try_recv() {
+            Ok((rgba, ms)) => {
+                self.job = None;
+                self.reference = Some(Shot {
+                    name: "CPU reference (f64)".into(),
+                    rgba,
+                    ms,
+                    metrics: None,
+                    texture: None,
+                    diff: None,
+                });
+                self.score();
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+            }
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => self.job = None,
+        }
+    }
+
+    /// Metrics and difference images against the reference, or against the first method.
+    fn score(&mut self) {
+        let n = self.shot_size;
+        let base = match &self.reference {
+            Some(r) => Some(r.rgba.clone()),
+            None => self.shots.first().map(|s| s.rgba.clone()),
+        };
+        let Some(base) = base else {
+            return;
+        };
+        for s in &mut self.shots {
+            s.metrics = compare_rgba8(n, n, &base, &s.rgba).ok();
+            s.diff = None;
+        }
+    }
+}
+
+impl App {
+    /// Render every chosen method now (and start the reference when asked).
+    pub fn run_compare(&mut self) {
+        let Some(gpu) = &self.gpu else {
+            return;
+        };
+        let n = self.compare.size;
+        let base = Request3d {
+            volume_id: self.doc.id,
+            method: Method3d::Raycast,
+            settings: self.doc.settings.clone(),
+            camera: self.doc.camera,
+            size: (n, n),
+        };
+        let mut shots = Vec::new();
+        {
+            let mut g = scene::lock(gpu);
+            for (m, on) in Method3d::ALL.into_iter().zip(self.compare.methods) {
+                if !on {
+                    continue;
+                }
+                let req = Request3d {
+                    method: m,
+                    ..base.clone()
+                };
+                let Some((rgba, _)) = g.render_rgba8(&req) else {
+                    continue;
+                };
+                let mut times: Vec<f64> = (0..TIMED_RUNS)
+                    .filter_map(|_| g.render_rgba8(&req).map(|(_, ms)| ms))
+                    .collect();
+                times.sort_by(f64::total_cmp);
+                shots.push(Shot {
+                    name: m.name().into(),
+                    rgba,
+                    ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
+                    metrics: None,
+                    texture: None,
+                    diff: None,
+                });
+            }
+        }
+        self.compare.shots = shots;
+        self.compare.shot_size = n;
+        self.compare.reference = None;
+        self.compare.job = None;
+        if self.compare.with_reference {
+            let (tx, rx) = channel();
+            let volume = self.doc.volume.clone();
+            let settings = self.doc.settings.clone();
+            let camera = self.doc.camera;
+            std::thread::spawn(move || {
+                let t0 = std::time::Instant::now();
+                let scene = Scene {
+                    geometry: BoxGeometry::of(&volume),
+                    range: volume.range(),
+                    settings: &settings,
+                    camera: &camera,
+                };
+                let mut rgba = cpu::render(&Trilinear::new(&volume), &scene, n, n).to_rgba8();
+                rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+                let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
+            });
+            self.compare.job = Some(rx);
+        }
+        self.compare.score();
+        self.compare.made_for = Some(base);
+    }
+
+    pub(super) fn compare_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            for (i, m) in Method3d::ALL.into_iter().enumerate() {
+                ui.checkbox(&mut self.compare.methods[i], m.name());
+            }
+            ui.checkbox(&mut self.compare.with_reference, "CPU reference");
+            egui::ComboBox::from_id_salt("compare-size")
+                .selected_text(format!("{0}×{0}", self.compare.size))
+                .show_ui(ui, |ui| {
+                    for s in [128, 256, 384, 512] {
+                        ui.selectable_value(&mut self.compare.size, s, format!("{s}×{s}"));
+                    }
+                });
+            if ui
+                .add_enabled(!self.compare.busy(), egui::Button::new("Render"))
+                .clicked()
+            {
+                self.run_compare();
+            }
+            ui.add(egui::Slider::new(&mut self.compare.gain, 1.0..=32.0).text("difference gain"));
+            if self.compare.busy() {
+                ui.spinner();
+                ui.label("computing the CPU reference…");
+            }
+            if ui
+                .small_button("PNG")
+                .on_hover_text("screenshot of this view")
+                .clicked()
+                && let Some(r) = self.tab_rect(super::app::Tab::Compare)
+            {
+                self.shots
+                    .request(ui.ctx(), Some(super::app::Tab::Compare), Some(r));
+            }
+        });
+        let stale = self.compare.made_for.as_ref().is_some_and(|r| {
+            r.settings != self.doc.settings
+                || r.camera != self.doc.camera
+                || r.volume_id != self.doc.id
+        });
+        if stale {
+            ui.colored_label(
+                ui.visuals().warn_fg_color,
+                "the view changed since these images were made: Render again to compare it",
+            );
+        }
+        if self.compare.shots.is_empty() && self.compare.reference.is_none() {
+            ui.label("Render shows the 3D view's camera and settings by each method chosen.");
+            return;
+        }
+        let n = self.compare.shot_size as usize;
+        let against = if self.compare.reference.is_some() {
+            "the reference".to_string()
+        } else {
+            self.compare
+                .shots
+                .first()
+                .map_or_else(String::new, |s| s.name.clone())
+        };
+        let gain = self.compare.gain;
+        let base = self
+            .compare
+            .reference
+            .as_ref()
+            .map(|r| r.rgba.clone())
+            .or_else(|| self.compare.shots.first().map(|s| s.rgba.clone()));
+        let side = ((ui.available_width() - 16.0) / (self.compare.shots.len() + 1) as f32)
+            .clamp(64.0, n as f32);
+        let ctx = ui.ctx().clone();
+        let load = |name: &str, rgba: &[u8]| {
+            ctx.load_texture(
+                name,
+                egui::ColorImage::from_rgba_unmultiplied([n, n], rgba),
+                egui::TextureOptions::NEAREST,
+            )
+        };
+        ui.horizontal_top(|ui| {
+            if let Some(r) = &mut self.compare.reference {
+                let t = r
+                    .texture
+                    .get_or_insert_with(|| load("compare-reference", &r.rgba));
+                ui.allocate_ui(egui::vec2(side, f32::INFINITY), |ui| {
+                    ui.vertical(|ui| {
+                        ui.image((t.id(), egui::vec2(side, side)));
+                        ui.strong(&r.name);
+                        ui.label(format!("{:.0} ms (one render, all cores)", r.ms));
+                    });
+                });
+            }
+            for (i, s) in self.compare.shots.iter_mut().enumerate() {
+                let t = s
+                    .texture
+                    .get_or_insert_with(|| load(&format!("compare-{i}"), &s.rgba));
+                if let Some(base) = &base
+                    && s.diff.as_ref().is_none_or(|(g, _)| *g != gain)
+                {
+                    let d = abs_diff_rgba8(n as u32, n as u32, base, &s.rgba, gain);
+                    s.diff = Some((gain, load(&format!("compare-diff-{i}"), &d)));
+                }
+                ui.allocate_ui(egui::vec2(side, f32::INFINITY), |ui| {
+                    ui.vertical(|ui| {
+                        ui.image((t.id(), egui::vec2(side, side)));
+                        ui.strong(&s.name);
+                        ui.label(format!("{:.1} ms, median of {TIMED_RUNS}", s.ms));
+                        if let Some(m) = &s.metrics {
+                            ui.label(format!(
+                                "vs {against}: RMSE {:.2}, max {:.0} (8-bit steps), FLIP {:.4}",
+                                m.rmse, m.max_abs, m.flip_mean
+                            ));
+                        }
+                        if let Some((_, d)) = &s.diff {
+                            ui.label(format!("|difference| × {gain}"));
+                            ui.image((d.id(), egui::vec2(side, side)));
+                        }
+                    });
+                });
+            }
+        });
+    }
+}

@@ -1,0 +1,364 @@
+//! Opening volumes: the file dialog (rfd), a path dialog (which also takes phantom addresses),
+//! the layout dialog for headerless raw files, recent files, drag and drop, and loading in the
+//! background so the window stays responsive. A load that fails leaves the open volume alone.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, channel};
+
+use eframe::egui;
+use glam::DVec3;
+
+use crate::volume::Volume;
+use crate::volume::io::{self, Endian, LoadOptions, RawSpec};
+
+/// Most files kept in the recent list.
+const MAX_RECENT: usize = 10;
+
+/// A load in progress.
+pub struct Loading {
+    pub source: String,
+    rx: Receiver<Result<Volume, String>>,
+}
+
+/// The raw-layout dialog's fields, as typed.
+#[derive(Debug, Clone)]
+pub struct RawDialog {
+    pub path: String,
+    pub dims: String,
+    pub voxel_type: String,
+    pub big_endian: bool,
+    pub spacing: String,
+    pub header_bytes: String,
+    pub error: Option<String>,
+}
+
+impl RawDialog {
+    fn new(path: String) -> Self {
+        // A name like cranium_256x256x108_i16.raw tells the layout.
+        let stem = Path::new(&path)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let mut dims = String::new();
+        let mut voxel_type = "u8".to_string();
+        for part in stem.split(['_', '-', '.']) {
+            if part.split('x').count() == 3 && part.split('x').all(|n| n.parse::<usize>().is_ok()) {
+                dims = part.to_string();
+            }
+            if RawSpec::parse_type(part).is_some() {
+                voxel_type = part.to_string();
+            }
+        }
+        Self {
+            path,
+            dims,
+            voxel_type,
+            big_endian: false,
+            spacing: "1,1,1".into(),
+            header_bytes: "0".into(),
+            error: None,
+        }
+    }
+
+    /// The load options the fields describe; the message names the bad field.
+    pub fn options(&self) -> Result<LoadOptions, String> {
+        let dims: [usize; 3] = io::parse_triple(&self.dims).ok_or_else(|| {
+            format!(
+                "dimensions '{}' are not three integers like 256x256x108",
+                self.dims
+            )
+        })?;
+        let ty = RawSpec::parse_type(self.voxel_type.trim()).ok_or_else(|| {
+            format!(
+                "voxel type '{}' is not one of u8 i8 u16 i16 u32 i32 f32 f64",
+                self.voxel_type
+            )
+        })?;
+        let spacing: [f64; 3] = io::parse_triple(&self.spacing).ok_or_else(|| {
+            format!(
+                "spacing '{}' is not three numbers like 0.9,0.9,1.5",
+                self.spacing
+            )
+        })?;
+        if !spacing.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return Err(format!(
+                "spacing '{}': each value must be positive",
+                self.spacing
+            ));
+        }
+        let header_bytes: u64 =
+            self.header_bytes.trim().parse().map_err(|_| {
+                format!("header bytes '{}' is not a whole number", self.header_bytes)
+            })?;
+        Ok(LoadOptions {
+            raw: Some(RawSpec {
+                dims,
+                ty,
+                endian: if self.big_endian {
+                    Endian::Big
+                } else {
+                    Endian::Little
+                },
+                spacing: Some(DVec3::from_array(spacing)),
+                header_bytes,
+            }),
+            ..LoadOptions::default()
+        })
+    }
+}
+
+/// Files, dialogs and the background loader.
+pub struct Files {
+    pub recent: Vec<String>,
+    recent_file: Option<PathBuf>,
+    pub loading: Option<Loading>,
+    pub show_path_dialog: bool,
+    pub path_edit: String,
+    pub raw: Option<RawDialog>,
+}
+
+impl Files {
+    #[must_use]
+    pub fn new(recent_file: Option<PathBuf>) -> Self {
+        let recent = recent_file
+            .as_ref()
+            .and_then(|f| std::fs::read_to_string(f).ok())
+            .map(|t| {
+                t.lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .take(MAX_RECENT)
+                    .map(String::from)
+                    .collect()
+            })
+            .unwrap_or_default();
+        Self {
+            recent,
+            recent_file,
+            loading: None,
+            show_path_dialog: false,
+            path_edit: String::new(),
+            raw: None,
+        }
+    }
+
+    /// Put a file at the top of the recent list (saved atomically; a failure to save is not
+    /// worth interrupting the user for).
+    pub fn remember(&mut self, source: &str) {
+        self.recent.retain(|r| r != source);
+        self.recent.insert(0, source.to_string());
+        self.recent.truncate(MAX_RECENT);
+        if let Some(f) = &self.recent_file {
+            if let Some(dir) = f.parent() {
+                let _ = std::fs::create_dir_all(dir);
+            }
+            let text = self.recent.join("\n") + "\n";
+            let _ = io::write_atomic(f, |w| w.write_all(text.as_bytes()));
+        }
+    }
+
+    /// The system file dialog; raw files then ask for their layout.
+    pub fn pick_and_open(&mut self) {
+        if let Some(p) = rfd::FileDialog::new()
+            .add_filter(
+                "Volumes",
+                &[
+                    "nrrd", "nhdr", "mhd", "mha", "nii", "gz", "dat", "den", "raw",
+                ],
+            )
+            .add_filter("All files", &["*"])
+            .pick_file()
+        {
+            self.open_guess(p.display().to_string());
+        } else {
+            // No dialog (no desktop portal) or cancelled: the path dialog always works.
+            self.show_path_dialog = true;
+        }
+    }
+
+    /// Open a path, asking for the layout first when it is a raw file.
+    pub fn open_guess(&mut self, source: String) {
+        if source.to_ascii_lowercase().ends_with(".raw") {
+            self.raw = Some(RawDialog::new(source));
+        } else {
+            self.open(source, LoadOptions::default());
+        }
+    }
+
+    /// Start loading in the background.
+    pub fn open(&mut self, source: String, opts: LoadOptions) {
+        let (tx, rx) = channel();
+        let s = source.clone();
+        std::thread::spawn(move || {
+            let _ = tx.send(io::load(&s, &opts).map_err(|e| e.to_string()));
+        });
+        self.loading = Some(Loading { source, rx });
+    }
+
+    /// A finished load: the volume, or its error pushed to `errors`.
+    pub fn poll(
+        &mut self,
+        ctx: &egui::Context,
+        errors: &mut Vec<String>,
+    ) -> Option<(Volume, String)> {
+        let loading = self.loading.as_ref()?;
+        match loading.rx.try_recv() {
+            Ok(Ok(v)) => {
+                let source = loading.source.clone();
+                self.loading = None;
+                Some((v, source))
+            }
+            Ok(Err(e)) => {
+                errors.push(format!("{e}; the open volume stays"));
+                self.loading = None;
+                None
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                ctx.request_repaint_after(std::time::Duration::from_millis(50));
+                None
+            }
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                errors.push(format!("{}: the loader stopped", loading.source));
+                self.loading = None;
+                None
+            }
+        }
+    }
+
+    /// Files dropped on the window: the first one is opened.
+    pub fn take_dropped(&mut self, ctx: &egui::Context) {
+        let dropped = ctx.input(|i| i.raw.dropped_files.clone());
+        if let Some(path) = dropped.first().map(|f| f.path().to_path_buf()) {
+            self.open_guess(path.display().to_string());
+        }
+    }
+
+    /// A hint while files hover over the window.
+    pub fn drop_overlay(&self, ctx: &egui::Context) {
+        if ctx.input(|i| i.raw.hovered_files.is_empty()) {
+            return;
+        }
+        let painter = ctx.layer_painter(egui::LayerId::new(
+            egui::Order::Foreground,
+            egui::Id::unique("drop"),
+        ));
+        let rect = ctx.content_rect();
+        painter.rect_filled(rect, 0.0, egui::Color32::from_black_alpha(160));
+        painter.text(
+            rect.center(),
+            egui::Align2::CENTER_CENTER,
+            "Drop a volume file to open it",
+            egui::FontId::proportional(24.0),
+            egui::Color32::WHITE,
+        );
+    }
+
+    /// The path and raw-layout dialogs; an error to show when one is returned.
+    pub fn dialogs(&mut self, ctx: &egui::Context) -> Option<String> {
+        if self.show_path_dialog {
+            let mut open = true;
+            let mut go = false;
+            egui::Window::new("Open path")
+                .open(&mut open)
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    ui.label("A volume file, or phantom:NAME[:SIZE] (shepp-logan, marschner-lobb, gaussian, sphere, box)");
+                    let r = ui.add(
+                        egui::TextEdit::singleline(&mut self.path_edit)
+                            .desired_width(420.0)
+                            .hint_text("data/cranium.nhdr"),
+                    );
+                    if r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)) {
+                        go = true;
+                    }
+                    if ui.button("Open").clicked() {
+                        go = true;
+                    }
+                });
+            if go && !self.path_edit.trim().is_empty() {
+                let p = self.path_edit.trim().to_string();
+                self.show_path_dialog = false;
+                self.open_guess(p);
+            } else if !open {
+                self.show_path_dialog = false;
+            }
+        }
+        let mut close = false;
+        let mut start = None;
+        if let Some(raw) = &mut self.raw {
+            egui::Window::new("Raw file layout")
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    ui.label(&raw.path);
+                    egui::Grid::new("raw").num_columns(2).show(ui, |ui| {
+                        ui.label("Dimensions");
+                        ui.text_edit_singleline(&mut raw.dims);
+                        ui.end_row();
+                        ui.label("Voxel type");
+                        egui::ComboBox::from_id_salt("raw-type")
+                            .selected_text(raw.voxel_type.clone())
+                            .show_ui(ui, |ui| {
+                                for t in ["u8", "i8", "u16", "i16", "u32", "i32", "f32", "f64"] {
+                                    ui.selectable_value(&mut raw.voxel_type, t.to_string(), t);
+                                }
+                            });
+                        ui.end_row();
+                        ui.label("Byte order");
+                        ui.checkbox(&mut raw.big_endian, "big-endian");
+                        ui.end_row();
+                        ui.label("Spacing (mm)");
+                        ui.text_edit_singleline(&mut raw.spacing);
+                        ui.end_row();
+                        ui.label("Header bytes");
+                        ui.text_edit_singleline(&mut raw.header_bytes);
+                        ui.end_row();
+                    });
+                    if let Some(e) = &raw.error {
+                        ui.colored_label(ui.visuals().error_fg_color, e);
+                    }
+                    ui.horizontal(|ui| {
+                        if ui.button("Load").clicked() {
+                            match raw.options() {
+                                Ok(o) => start = Some((raw.path.clone(), o)),
+                                Err(e) => raw.error = Some(e),
+                            }
+                        }
+                        if ui.button("Cancel").clicked() {
+                            close = true;
+                        }
+                    });
+                });
+        }
+        if let Some((p, o)) = start {
+            self.raw = None;
+            self.open(p, o);
+        } else if close {
+            self.raw = None;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn raw_dialog_guesses_the_layout_from_the_name_and_names_bad_fields() {
+        let d = RawDialog::new("data/cranium_256x256x108_i16.raw".into());
+        assert_eq!(d.dims, "256x256x108");
+        assert_eq!(d.voxel_type, "i16");
+        let o = d.options().expect("valid");
+        let raw = o.raw.expect("raw layout");
+        assert_eq!(raw.dims, [256, 256, 108]);
+        let mut bad = d.clone();
+        bad.dims = "256x256".into();
+        assert!(bad.options().unwrap_err().contains("dimensions"));
+        let mut bad = d.clone();
+        bad.spacing = "1,0,1".into();
+        assert!(bad.options().unwrap_err().contains("spacing"));
+        let mut bad = d;
+        bad.header_bytes = "-3".into();
+        assert!(bad.options().unwrap_err().contains("header bytes"));
+    }
+}

@@ -1,0 +1,82 @@
+//! The workstation: an eframe window (wgpu renderer) with an egui_dock layout of a 3D view,
+//! axial, coronal and sagittal slice views, the transfer-function editor and a compare tab, all
+//! drawing from one volume texture. This is the only module that uses egui.
+//!
+//! | file | what |
+//! |---|---|
+//! | `app.rs` | the app: document state, menus, dock layout, status bar, presets, loading |
+//! | `scene.rs` | the shared GPU state and the `egui_wgpu` paint callbacks |
+//! | `view3d.rs` | the 3D view: orbit/zoom/pan, camera presets, render controls, crosshair planes |
+//! | `slices.rs` | the slice views: scrolling, window/level, zoom/pan, readout, crosshair |
+//! | `tf_editor.rs` | the histogram-backed TF and iso-layer editor |
+//! | `compare.rs` | methods side by side with frame times, RMSE and difference images |
+//! | `files.rs` | opening files: dialogs, the raw-layout dialog, recent files, background loading |
+//! | `screenshot.rs` | PNG screenshots of any view with the render state in a text chunk |
+//! | `automation.rs` | scripted runs: screenshots of every tab, the UI frame-time benchmark |
+
+mod app;
+mod automation;
+mod compare;
+mod files;
+mod scene;
+mod screenshot;
+mod slices;
+mod tf_editor;
+mod view3d;
+
+use std::sync::Arc;
+
+pub use app::{App, BUILT_IN, Document, Launch, Tab};
+pub use automation::Automation;
+pub use scene::{Method3d, RenderStats};
+pub use screenshot::STATE_KEY;
+
+use eframe::egui_wgpu;
+
+/// The wgpu setup of the workstation: the adapter wgpu's environment picks, with the features
+/// and limits the renderer uses when the adapter has them (16-bit normalized and filterable
+/// float textures, the adapter's own 3D texture limit).
+#[must_use]
+pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
+    let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
+    setup.device_descriptor = Arc::new(|adapter: &wgpu::Adapter| wgpu::DeviceDescriptor {
+        label: Some("voxview"),
+        required_features: adapter.features() & crate::gpu::wanted_features(),
+        required_limits: adapter.limits(),
+        ..Default::default()
+    });
+    egui_wgpu::WgpuSetup::CreateNew(setup)
+}
+
+/// Open the workstation window and run until it is closed.
+pub fn run(launch: Launch) -> anyhow::Result<()> {
+    let bench = matches!(launch.automation, Some(Automation::Bench { .. }));
+    let size = launch.window_size.unwrap_or([1600.0, 1000.0]);
+    let options = eframe::NativeOptions {
+        viewport: eframe::egui::ViewportBuilder::default()
+            .with_title("voxview")
+            .with_inner_size(size)
+            .with_drag_and_drop(true),
+        renderer: eframe::Renderer::Wgpu,
+        wgpu_options: egui_wgpu::WgpuConfiguration {
+            wgpu_setup: wgpu_setup(),
+            // The benchmark measures frames, not the display's refresh.
+            surface: egui_wgpu::SurfaceConfig {
+                present_mode: if bench {
+                    wgpu::PresentMode::AutoNoVsync
+                } else {
+                    wgpu::PresentMode::AutoVsync
+                },
+                ..egui_wgpu::SurfaceConfig::LOW_LATENCY
+            },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    eframe::run_native(
+        "voxview",
+        options,
+        Box::new(move |cc| Ok(Box::new(App::new(cc, launch)))),
+    )
+    .map_err(|e| anyhow::anyhow!("cannot open the workstation window: {e}"))
+}

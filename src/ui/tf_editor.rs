@@ -1,0 +1,604 @@
+//! The transfer-function editor: the volume's histogram (log counts) in data units under the
+//! piecewise-linear opacity curve and its control points, a colour bar, colormap presets, and
+//! up to four iso-surface layers whose markers drag along the histogram. Every edit changes the
+//! document's settings, so the 3D view shows it in the next frame.
+
+use eframe::egui;
+
+use super::app::{App, Document, fmt_value};
+use crate::transfer::preset::{COLORMAPS, colormap};
+use crate::transfer::{Classification, ControlPoint, MAX_LAYERS, TransferFunction};
+
+/// Pixels within which a point or marker is grabbed.
+const GRAB: f32 = 8.0;
+/// Height of the strip above the plot holding the iso-layer markers.
+const ISO_STRIP: f32 = 16.0;
+/// Height of the colour bar under the plot.
+const COLOUR_BAR: f32 = 14.0;
+
+/// What is being dragged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Drag {
+    Point(usize),
+    Layer(usize),
+}
+
+/// The editor's own state.
+#[derive(Debug, Clone)]
+pub struct TfEditor {
+    pub selected: Option<usize>,
+    /// Top of the opacity axis.
+    pub y_max: f64,
+    drag: Option<Drag>,
+    /// The plot area in the last frame (points).
+    plot: Option<egui::Rect>,
+    /// Log-count bars per plot column, and the width they were made for.
+    bars: Option<(u32, Vec<f32>)>,
+}
+
+impl TfEditor {
+    #[must_use]
+    pub fn new(doc: &Document) -> Self {
+        let max_alpha = match &doc.settings.classification {
+            Classification::Lut(tf) => tf.points.iter().map(|p| p.alpha).fold(0.0, f64::max),
+            _ => 1.0,
+        };
+        let y_max = [0.05, 0.1, 0.2, 0.5, 1.0]
+            .into_iter()
+            .find(|&m| m >= max_alpha * 1.2)
+            .unwrap_or(1.0);
+        Self {
+            selected: None,
+            y_max,
+            drag: None,
+            plot: None,
+            bars: None,
+        }
+    }
+
+    /// Where point `i` was drawn in the last frame.
+    #[must_use]
+    pub fn point_pos(&self, doc: &Document, i: usize) -> Option<egui::Pos2> {
+        let Classification::Lut(tf) = &doc.settings.classification else {
+            return None;
+        };
+        let p = tf.points.get(i)?;
+        let plot = self.plot?;
+        Some(Axes::new(plot, doc.volume.range(), self.y_max).pos(p.value, p.alpha))
+    }
+}
+
+/// The map between data (value, opacity) and the plot.
+#[derive(Debug, Clone, Copy)]
+struct Axes {
+    rect: egui::Rect,
+    lo: f64,
+    hi: f64,
+    y_max: f64,
+}
+
+impl Axes {
+    fn new(rect: egui::Rect, range: [f64; 2], y_max: f64) -> Self {
+        let (lo, hi) = if range[1] > range[0] {
+            (range[0], range[1])
+        } else {
+            (range[0] - 0.5, range[0] + 0.5)
+        };
+        Self {
+            rect,
+            lo,
+            hi,
+            y_max,
+        }
+    }
+
+    fn x(&self, v: f64) -> f32 {
+        self.rect.left() + ((v - self.lo) / (self.hi - self.lo)) as f32 * self.rect.width()
+    }
+
+    fn y(&self, a: f64) -> f32 {
+        self.rect.bottom() - (a / self.y_max).clamp(0.0, 1.0) as f32 * self.rect.height()
+    }
+
+    fn pos(&self, v: f64, a: f64) -> egui::Pos2 {
+        egui::pos2(self.x(v), self.y(a))
+    }
+
+    fn value(&self, x: f32) -> f64 {
+        self.lo
+            + f64::from((x - self.rect.left()) / self.rect.width()).clamp(0.0, 1.0)
+                * (self.hi - self.lo)
+    }
+
+    fn alpha(&self, y: f32) -> f64 {
+        f64::from((self.rect.bottom() - y) / self.rect.height()).clamp(0.0, 1.0) * self.y_max
+    }
+}
+
+fn colour32(c: [f64; 3]) -> egui::Color32 {
+    let b = |x: f64| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    egui::Color32::from_rgb(b(c[0]), b(c[1]), b(c[2]))
+}
+
+impl App {
+    pub(super) fn tf_ui(&mut self, ui: &mut egui::Ui) {
+        egui::Panel::right("tf-side")
+            .resizable(true)
+            .default_size(300.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.tf_side(ui));
+            });
+        egui::CentralPanel::default().show(ui, |ui| self.tf_plot(ui));
+    }
+
+    fn tf_plot(&mut self, ui: &mut egui::Ui) {
+        let avail = ui.available_rect_before_wrap();
+        if avail.width() < 20.0 || avail.height() < ISO_STRIP + COLOUR_BAR + 20.0 {
+            return;
+        }
+        let strip = egui::Rect::from_min_size(avail.min, egui::vec2(avail.width(), ISO_STRIP));
+        let plot = egui::Rect::from_min_max(
+            egui::pos2(avail.left(), strip.bottom() + 2.0),
+            egui::pos2(avail.right(), avail.bottom() - COLOUR_BAR - 18.0),
+        );
+        let bar = egui::Rect::from_min_size(
+            egui::pos2(plot.left(), plot.bottom() + 2.0),
+            egui::vec2(plot.width(), COLOUR_BAR),
+        );
+        ui.allocate_rect(avail, egui::Sense::hover());
+        let response = ui.interact(
+            strip.union(plot),
+            ui.make_persistent_id("tf-plot"),
+            egui::Sense::click_and_drag(),
+        );
+        let range = self.doc.volume.range();
+        let axes = Axes::new(plot, range, self.tf.y_max);
+        self.tf.plot = Some(plot);
+
+        // Interaction.
+        let pointer = response.interact_pointer_pos().or(response.hover_pos());
+        if response.drag_started()
+            && let Some(p) = ui.input(|i| i.pointer.press_origin())
+        {
+            self.tf.drag = self.grab(&axes, strip, p);
+            if let Some(Drag::Point(i)) = self.tf.drag {
+                self.tf.selected = Some(i);
+            }
+        }
+        if response.dragged()
+            && let (Some(d), Some(p)) = (self.tf.drag, pointer)
+        {
+            match d {
+                Drag::Point(i) => {
+                    if let Classification::Lut(tf) = &mut self.doc.settings.classification
+                        && i < tf.points.len()
+                    {
+                        // A point stays between its neighbours.
+                        let lo = if i > 0 {
+                            tf.points[i - 1].value
+                        } else {
+                            f64::MIN
+                        };
+                        let hi = tf.points.get(i + 1).map_or(f64::MAX, |q| q.value);
+                        tf.points[i].value = axes.value(p.x).clamp(lo, hi);
+                        tf.points[i].alpha = axes.alpha(p.y);
+                    }
+                }
+                Drag::Layer(i) => {
+                    if let Some(l) = self.doc.settings.layers.get_mut(i) {
+                        l.value = axes.value(p.x);
+                    }
+                }
+            }
+            self.interacting = true;
+        }
+        if response.drag_stopped() {
+            self.tf.drag = None;
+        }
+        if response.clicked()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            self.tf.selected = match self.grab(&axes, strip, p) {
+                Some(Drag::Point(i)) => Some(i),
+                _ => None,
+            };
+        }
+        if response.double_clicked()
+            && let Some(p) = response.interact_pointer_pos()
+            && plot.contains(p)
+            && self.grab(&axes, strip, p).is_none()
+            && let Classification::Lut(tf) = &mut self.doc.settings.classification
+        {
+            let v = axes.value(p.x);
+            let [r, g, b, _] = tf.eval(v);
+            let i = tf.points.partition_point(|q| q.value <= v);
+            tf.points.insert(
+                i,
+                ControlPoint {
+                    value: v,
+                    color: [r, g, b],
+                    alpha: axes.alpha(p.y),
+                },
+            );
+            self.tf.selected = Some(i);
+        }
+        if response.secondary_clicked()
+            && let Some(p) = response.interact_pointer_pos()
+            && let Some(Drag::Point(i)) = self.grab(&axes, strip, p)
+        {
+            self.delete_point(i);
+        }
+        if response.hovered()
+            && ui.input(|i| i.key_pressed(egui::Key::Delete))
+            && let Some(i) = self.tf.selected
+        {
+            self.delete_point(i);
+        }
+
+        // Drawing.
+        let painter = ui.painter_at(avail);
+        painter.rect_filled(plot, 2.0, ui.visuals().extreme_bg_color);
+        self.draw_histogram(&painter, plot);
+        if let Classification::Lut(tf) = &self.doc.settings.classification {
+            let mut line = vec![egui::pos2(
+                plot.left(),
+                axes.y(tf.points.first().map_or(0.0, |p| p.alpha)),
+            )];
+            line.extend(tf.points.iter().map(|p| axes.pos(p.value, p.alpha)));
+            line.push(egui::pos2(
+                plot.right(),
+                axes.y(tf.points.last().map_or(0.0, |p| p.alpha)),
+            ));
+            painter.add(egui::Shape::line(
+                line,
+                egui::Stroke::new(1.5, ui.visuals().strong_text_color()),
+            ));
+            for (i, p) in tf.points.iter().enumerate() {
+                let selected = self.tf.selected == Some(i);
+                painter.circle(
+                    axes.pos(p.value, p.alpha),
+                    if selected { 6.5 } else { 5.0 },
+                    colour32(p.color),
+                    egui::Stroke::new(
+                        if selected { 2.5 } else { 1.0 },
+                        if selected {
+                            egui::Color32::YELLOW
+                        } else {
+                            egui::Color32::WHITE
+                        },
+                    ),
+                );
+            }
+        } else {
+            painter.text(
+                plot.center(),
+                egui::Align2::CENTER_CENTER,
+                "a thesis transfer function: convert it to control points to edit",
+                egui::FontId::proportional(14.0),
+                ui.visuals().text_color(),
+            );
+        }
+        // Colour bar: the TF's colour, darkened where it is transparent.
+        let classification = &self.doc.settings.classification;
+        let columns = (bar.width() as usize).clamp(2, 1024);
+        let mut mesh = egui::Mesh::default();
+        for c in 0..columns {
+            let x0 = bar.left() + bar.width() * c as f32 / columns as f32;
+            let x1 = bar.left() + bar.width() * (c + 1) as f32 / columns as f32;
+            let v = axes.value(0.5 * (x0 + x1));
+            let [r, g, b, a] = classification.eval(v, range);
+            let k = (a / self.tf.y_max).clamp(0.0, 1.0).sqrt().max(0.15);
+            mesh.add_colored_rect(
+                egui::Rect::from_x_y_ranges(x0..=x1, bar.y_range()),
+                colour32([r * k, g * k, b * k]),
+            );
+        }
+        painter.add(mesh);
+        // Iso-layer markers.
+        for (i, l) in self.doc.settings.layers.iter().enumerate() {
+            let x = axes.x(l.value);
+            let c = colour32(l.color);
+            painter.line_segment(
+                [egui::pos2(x, plot.top()), egui::pos2(x, plot.bottom())],
+                egui::Stroke::new(1.0, c),
+            );
+            painter.add(egui::Shape::convex_polygon(
+                vec![
+                    egui::pos2(x - 6.0, strip.top()),
+                    egui::pos2(x + 6.0, strip.top()),
+                    egui::pos2(x, strip.bottom()),
+                ],
+                c,
+                egui::Stroke::new(1.0, egui::Color32::WHITE),
+            ));
+            painter.text(
+                egui::pos2(x + 8.0, strip.top()),
+                egui::Align2::LEFT_TOP,
+                format!("iso {}", i + 1),
+                egui::FontId::proportional(11.0),
+                c,
+            );
+        }
+        // Axis labels.
+        let small = egui::FontId::proportional(11.0);
+        let text = ui.visuals().text_color();
+        painter.text(
+            egui::pos2(plot.left(), bar.bottom() + 2.0),
+            egui::Align2::LEFT_TOP,
+            fmt_value(axes.lo),
+            small.clone(),
+            text,
+        );
+        painter.text(
+            egui::pos2(plot.right(), bar.bottom() + 2.0),
+            egui::Align2::RIGHT_TOP,
+            fmt_value(axes.hi),
+            small.clone(),
+            text,
+        );
+        painter.text(
+            plot.left_top() + egui::vec2(4.0, 2.0),
+            egui::Align2::LEFT_TOP,
+            format!("opacity {}", self.tf.y_max),
+            small.clone(),
+            text,
+        );
+        if let Some(p) = response.hover_pos()
+            && plot.contains(p)
+        {
+            let v = axes.value(p.x);
+            let h = self.doc.volume.histogram();
+            let count = h.counts().get(h.bin_of(v)).copied().unwrap_or(0);
+            painter.text(
+                plot.right_top() + egui::vec2(-4.0, 2.0),
+                egui::Align2::RIGHT_TOP,
+                format!(
+                    "value {}  opacity {:.3}  count {count}",
+                    fmt_value(v),
+                    axes.alpha(p.y)
+                ),
+                small,
+                text,
+            );
+        }
+    }
+
+    /// The point or iso marker under `p`, if any (points first).
+    fn grab(&self, axes: &Axes, strip: egui::Rect, p: egui::Pos2) -> Option<Drag> {
+        if let Classification::Lut(tf) = &self.doc.settings.classification {
+            let best = tf
+                .points
+                .iter()
+                .enumerate()
+                .map(|(i, q)| (i, axes.pos(q.value, q.alpha).distance(p)))
+                .filter(|(_, d)| *d <= GRAB)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((i, _)) = best {
+                return Some(Drag::Point(i));
+            }
+        }
+        if p.y <= strip.bottom() + 2.0 {
+            return self
+                .doc
+                .settings
+                .layers
+                .iter()
+                .enumerate()
+                .map(|(i, l)| (i, (axes.x(l.value) - p.x).abs()))
+                .filter(|(_, d)| *d <= GRAB)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| Drag::Layer(i));
+        }
+        None
+    }
+
+    fn delete_point(&mut self, i: usize) {
+        if let Classification::Lut(tf) = &mut self.doc.settings.classification
+            && i < tf.points.len()
+        {
+            tf.points.remove(i);
+            self.tf.selected = None;
+        }
+    }
+
+    fn draw_histogram(&mut self, painter: &egui::Painter, plot: egui::Rect) {
+        let columns = (plot.width() as u32).clamp(2, 2048);
+        let h = self.doc.volume.histogram();
+        if self.tf.bars.as_ref().is_none_or(|(w, _)| *w != columns) {
+            let counts = h.counts();
+            let mut bars = vec![0u64; columns as usize];
+            for (i, &c) in counts.iter().enumerate() {
+                let col = (i * columns as usize / counts.len().max(1)).min(columns as usize - 1);
+                bars[col] += c;
+            }
+            let max = bars.iter().copied().max().unwrap_or(0).max(1) as f64;
+            let heights = bars
+                .iter()
+                .map(|&c| ((1.0 + c as f64).ln() / (1.0 + max).ln()) as f32)
+                .collect();
+            self.tf.bars = Some((columns, heights));
+        }
+        let Some((_, heights)) = &self.tf.bars else {
+            return;
+        };
+        let mut mesh = egui::Mesh::default();
+        let colour = egui::Color32::from_gray(90);
+        for (c, &hgt) in heights.iter().enumerate() {
+            if hgt <= 0.0 {
+                continue;
+            }
+            let x0 = plot.left() + plot.width() * c as f32 / columns as f32;
+            let x1 = plot.left() + plot.width() * (c + 1) as f32 / columns as f32;
+            mesh.add_colored_rect(
+                egui::Rect::from_x_y_ranges(
+                    x0..=x1,
+                    (plot.bottom() - hgt * plot.height())..=plot.bottom(),
+                ),
+                colour,
+            );
+        }
+        painter.add(mesh);
+    }
+
+    fn tf_side(&mut self, ui: &mut egui::Ui) {
+        let range = self.doc.volume.range();
+        let speed = ((range[1] - range[0]) / 1000.0).max(1e-6);
+        ui.heading("Transfer function");
+        if !matches!(self.doc.settings.classification, Classification::Lut(_)) {
+            ui.label("A thesis transfer function is in use.");
+            if ui.button("Convert to control points").clicked() {
+                let c = self.doc.settings.classification.clone();
+                let points = (0..=16)
+                    .map(|i| {
+                        let v = range[0] + (range[1] - range[0]) * f64::from(i) / 16.0;
+                        let [r, g, b, a] = c.eval(v, range);
+                        ControlPoint {
+                            value: v,
+                            color: [r, g, b],
+                            alpha: a,
+                        }
+                    })
+                    .collect();
+                self.doc.settings.classification = Classification::Lut(TransferFunction { points });
+            }
+        }
+        if let Classification::Lut(tf) = &mut self.doc.settings.classification {
+            ui.label(format!("{} control points", tf.points.len()));
+            if let Some(i) = self.tf.selected.filter(|&i| i < tf.points.len()) {
+                let lo = if i > 0 {
+                    tf.points[i - 1].value
+                } else {
+                    f64::MIN
+                };
+                let hi = tf.points.get(i + 1).map_or(f64::MAX, |q| q.value);
+                let p = &mut tf.points[i];
+                egui::Grid::new("point").num_columns(2).show(ui, |ui| {
+                    ui.label("value");
+                    ui.add(
+                        egui::DragValue::new(&mut p.value)
+                            .speed(speed)
+                            .range(lo..=hi),
+                    );
+                    ui.end_row();
+                    ui.label("opacity");
+                    ui.add(
+                        egui::DragValue::new(&mut p.alpha)
+                            .speed(0.001)
+                            .range(0.0..=1.0),
+                    );
+                    ui.end_row();
+                    ui.label("colour");
+                    let mut c = p.color.map(|x| x as f32);
+                    if egui::color_picker::color_edit_button_rgb(ui, &mut c).changed() {
+                        p.color = c.map(f64::from);
+                    }
+                    ui.end_row();
+                });
+                if ui.button("Delete point").clicked() {
+                    tf.points.remove(i);
+                    self.tf.selected = None;
+                }
+            } else {
+                ui.label("click a point to edit it; double-click the plot to add one");
+            }
+            ui.horizontal(|ui| {
+                ui.label("colormap");
+                egui::ComboBox::from_id_salt("colormap")
+                    .selected_text("apply…")
+                    .show_ui(ui, |ui| {
+                        for name in COLORMAPS {
+                            if ui.button(name).clicked() {
+                                let (a, b) = (
+                                    tf.points.first().map_or(0.0, |p| p.value),
+                                    tf.points.last().map_or(1.0, |p| p.value),
+                                );
+                                for p in &mut tf.points {
+                                    let t = if b > a { (p.value - a) / (b - a) } else { 0.5 };
+                                    if let Some(c) = colormap(name, t) {
+                                        p.color = c;
+                                    }
+                                }
+                            }
+                        }
+                    });
+            });
+        }
+        ui.horizontal(|ui| {
+            if ui
+                .button("From histogram")
+                .on_hover_text("replace with the default for this volume")
+                .clicked()
+            {
+                self.doc.settings.classification = Classification::Lut(
+                    TransferFunction::from_histogram(self.doc.volume.histogram()),
+                );
+                self.tf.selected = None;
+            }
+            egui::ComboBox::from_id_salt("ymax")
+                .selected_text(format!("opacity axis {}", self.tf.y_max))
+                .show_ui(ui, |ui| {
+                    for m in [1.0, 0.5, 0.2, 0.1, 0.05] {
+                        ui.selectable_value(&mut self.tf.y_max, m, format!("{m}"));
+                    }
+                });
+        });
+        ui.separator();
+        ui.heading(format!(
+            "Iso-surface layers ({}/{MAX_LAYERS})",
+            self.doc.settings.layers.len()
+        ));
+        let mut remove = None;
+        for (i, l) in self.doc.settings.layers.iter_mut().enumerate() {
+            ui.horizontal(|ui| {
+                ui.label(format!("{}", i + 1));
+                ui.add(egui::DragValue::new(&mut l.value).speed(speed));
+                let mut c = l.color.map(|x| x as f32);
+                if egui::color_picker::color_edit_button_rgb(ui, &mut c).changed() {
+                    l.color = c.map(f64::from);
+                }
+                ui.add(
+                    egui::DragValue::new(&mut l.opacity)
+                        .speed(0.005)
+                        .range(0.0..=1.0)
+                        .prefix("α "),
+                );
+                if ui
+                    .small_button("✖")
+                    .on_hover_text("remove this layer")
+                    .clicked()
+                {
+                    remove = Some(i);
+                }
+            });
+        }
+        if let Some(i) = remove {
+            self.doc.settings.layers.remove(i);
+        }
+        if ui
+            .add_enabled(
+                self.doc.settings.layers.len() < MAX_LAYERS,
+                egui::Button::new("Add iso layer"),
+            )
+            .clicked()
+        {
+            let v = self.doc.volume.histogram().quantile(0.9);
+            self.add_iso_layer(v);
+        }
+        ui.separator();
+        ui.heading("Shading");
+        let sh = &mut self.doc.settings.shading;
+        ui.checkbox(&mut sh.enabled, "Blinn–Phong");
+        egui::Grid::new("shading").num_columns(2).show(ui, |ui| {
+            for (name, v, lo, hi) in [
+                ("ambient", &mut sh.ambient, 0.0, 1.0),
+                ("diffuse", &mut sh.diffuse, 0.0, 1.0),
+                ("specular", &mut sh.specular, 0.0, 1.0),
+                ("shininess", &mut sh.shininess, 1.0, 256.0),
+            ] {
+                ui.label(name);
+                ui.add(egui::DragValue::new(v).speed(0.01).range(lo..=hi));
+                ui.end_row();
+            }
+        });
+    }
+}

@@ -1,0 +1,237 @@
+//! The 3D view: the rendering (through the shared GPU state), orbit / zoom / pan, camera
+//! presets, the render controls, and the crosshair planes drawn over the image.
+
+use eframe::{egui, egui_wgpu};
+
+use super::app::App;
+use super::scene::{Method3d, Request3d, View3dCallback};
+use crate::camera::{OrbitCamera, ViewPreset};
+use crate::inspect::{self, Axis};
+use crate::render::BlendMode;
+
+/// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
+/// in the slice views.
+pub const PLANE_COLOURS: [egui::Color32; 3] = [
+    egui::Color32::from_rgb(80, 160, 255),
+    egui::Color32::from_rgb(90, 220, 110),
+    egui::Color32::from_rgb(255, 120, 90),
+];
+
+/// Degrees of orbit per point dragged.
+const ORBIT_DEG_PER_POINT: f64 = 0.4;
+
+impl App {
+    pub(super) fn view3d_ui(&mut self, ui: &mut egui::Ui) {
+        self.view3d_toolbar(ui);
+        let (rect, response) =
+            ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+        self.view3d_rect = Some(rect);
+        if rect.width() < 2.0 || rect.height() < 2.0 {
+            return;
+        }
+        // Camera interaction.
+        let cam = &mut self.doc.camera;
+        let pan = response.dragged_by(egui::PointerButton::Secondary)
+            || response.dragged_by(egui::PointerButton::Middle)
+            || (response.dragged_by(egui::PointerButton::Primary)
+                && ui.input(|i| i.modifiers.shift));
+        let d = response.drag_delta();
+        if response.dragged() && d != egui::Vec2::ZERO {
+            if pan {
+                let radius = crate::render::BoxGeometry::of(&self.doc.volume).radius();
+                let f = cam.frame(radius, 1, 1);
+                let per_point =
+                    2.0 * cam.distance * radius * (cam.fov_y_deg.to_radians() * 0.5).tan()
+                        / f64::from(rect.height());
+                let (r, u) = (f.right.normalize(), f.up.normalize());
+                let mut t = glam::DVec3::from_array(cam.target);
+                t -= r * f64::from(d.x) * per_point;
+                t += u * f64::from(d.y) * per_point;
+                cam.target = t.to_array();
+            } else {
+                cam.azimuth_deg -= f64::from(d.x) * ORBIT_DEG_PER_POINT;
+                cam.azimuth_deg = (cam.azimuth_deg + 180.0).rem_euclid(360.0) - 180.0;
+                cam.elevation_deg =
+                    (cam.elevation_deg + f64::from(d.y) * ORBIT_DEG_PER_POINT).clamp(-89.9, 89.9);
+            }
+            self.interacting = true;
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                cam.distance = (cam.distance * (-f64::from(scroll) * 0.002).exp()).clamp(0.2, 50.0);
+                self.interacting = true;
+            }
+        }
+        if response.double_clicked() {
+            *cam = OrbitCamera {
+                azimuth_deg: cam.azimuth_deg,
+                elevation_deg: cam.elevation_deg,
+                ..OrbitCamera::default()
+            };
+        }
+
+        // Render: coarse (half resolution, twice the step) while something is being dragged.
+        let ppp = ui.ctx().pixels_per_point();
+        let full = (
+            ((rect.width() * ppp).round() as u32).max(1),
+            ((rect.height() * ppp).round() as u32).max(1),
+        );
+        let coarse = self.interacting || self.interacting_last_frame;
+        let mut settings = self.doc.settings.clone();
+        let size = if coarse {
+            settings.step *= 2.0;
+            ((full.0 / 2).max(1), (full.1 / 2).max(1))
+        } else {
+            full
+        };
+        let request = Request3d {
+            volume_id: self.doc.id,
+            method: self.doc.method,
+            settings,
+            camera: self.doc.camera,
+            size,
+        };
+        if let Some(gpu) = &self.gpu {
+            ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+                rect,
+                View3dCallback {
+                    gpu: gpu.clone(),
+                    request: request.clone(),
+                },
+            ));
+        }
+        self.last_request = Some(Request3d {
+            settings: self.doc.settings.clone(),
+            ..request
+        });
+        if self.doc.show_planes {
+            self.draw_planes(ui.painter_at(rect), rect);
+        }
+        let stats = self.render_stats();
+        ui.painter_at(rect).text(
+            rect.left_bottom() + egui::vec2(6.0, -6.0),
+            egui::Align2::LEFT_BOTTOM,
+            format!(
+                "{}{}  {}×{}  {:.1} ms",
+                self.doc.method.name(),
+                if coarse { " (coarse)" } else { "" },
+                stats.last_size.0,
+                stats.last_size.1,
+                stats.last_ms
+            ),
+            egui::FontId::monospace(12.0),
+            egui::Color32::from_gray(200),
+        );
+    }
+
+    /// The outlines of the three crosshair planes, projected with the view's camera.
+    fn draw_planes(&self, painter: egui::Painter, rect: egui::Rect) {
+        let v = &self.doc.volume;
+        let radius = crate::render::BoxGeometry::of(v).radius();
+        let (w, h) = (rect.width() as u32, rect.height() as u32);
+        let frame = self.doc.camera.frame(radius, w.max(1), h.max(1));
+        for axis in Axis::ALL {
+            let poly = inspect::plane_outline(axis, v.dims(), v.spacing(), self.doc.crosshair);
+            let pts: Option<Vec<egui::Pos2>> = poly
+                .iter()
+                .map(|p| {
+                    frame
+                        .project(*p, w.max(1), h.max(1))
+                        .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
+                })
+                .collect();
+            if let Some(mut pts) = pts
+                && pts.len() >= 3
+            {
+                pts.push(pts[0]);
+                painter.add(egui::Shape::line(
+                    pts,
+                    egui::Stroke::new(1.5, PLANE_COLOURS[super::app::slot(axis)]),
+                ));
+            }
+        }
+    }
+
+    fn view3d_toolbar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            let doc = &mut self.doc;
+            egui::ComboBox::from_id_salt("method")
+                .selected_text(doc.method.name())
+                .show_ui(ui, |ui| {
+                    for m in Method3d::ALL {
+                        ui.selectable_value(&mut doc.method, m, m.name());
+                    }
+                });
+            for (label, preset, tip) in [
+                ("A", ViewPreset::Anterior, "anterior"),
+                ("P", ViewPreset::Posterior, "posterior"),
+                ("L", ViewPreset::Left, "left"),
+                ("R", ViewPreset::Right, "right"),
+                ("S", ViewPreset::Superior, "superior"),
+                ("I", ViewPreset::Inferior, "inferior"),
+            ] {
+                if ui
+                    .small_button(label)
+                    .on_hover_text(format!("view from the {tip} side"))
+                    .clicked()
+                {
+                    let (az, el) = preset.angles();
+                    doc.camera.azimuth_deg = az;
+                    doc.camera.elevation_deg = el;
+                }
+            }
+            ui.separator();
+            ui.label("step");
+            ui.add(
+                egui::DragValue::new(&mut doc.settings.step)
+                    .range(0.05..=8.0)
+                    .speed(0.01)
+                    .suffix(" vx"),
+            );
+            ui.checkbox(&mut doc.settings.shading.enabled, "shading");
+            ui.add_enabled(
+                doc.settings.shading.enabled,
+                egui::DragValue::new(&mut doc.settings.shading.gradient_step)
+                    .range(0.1..=4.0)
+                    .speed(0.01)
+                    .prefix("h "),
+            )
+            .on_hover_text("central-difference step for gradients (voxels)");
+            egui::ComboBox::from_id_salt("blend")
+                .selected_text(blend_name(doc.settings.blend))
+                .show_ui(ui, |ui| {
+                    for b in [
+                        BlendMode::Composite,
+                        BlendMode::Maximum,
+                        BlendMode::Minimum,
+                        BlendMode::Average,
+                    ] {
+                        ui.selectable_value(&mut doc.settings.blend, b, blend_name(b));
+                    }
+                });
+            ui.checkbox(&mut doc.settings.jitter, "jitter");
+            ui.checkbox(&mut doc.settings.early_termination, "early termination");
+            ui.checkbox(&mut doc.camera.orthographic, "orthographic");
+            ui.checkbox(&mut doc.show_planes, "planes");
+            if ui
+                .small_button("PNG")
+                .on_hover_text("screenshot of this view")
+                .clicked()
+                && let Some(r) = self.tab_rect(super::app::Tab::View3d)
+            {
+                self.shots
+                    .request(ui.ctx(), Some(super::app::Tab::View3d), Some(r));
+            }
+        });
+    }
+}
+
+fn blend_name(b: BlendMode) -> &'static str {
+    match b {
+        BlendMode::Composite => "composite",
+        BlendMode::Maximum => "MIP",
+        BlendMode::Minimum => "MinIP",
+        BlendMode::Average => "average",
+    }
+}

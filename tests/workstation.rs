@@ -1,0 +1,420 @@
+//! The workstation, driven headless with egui_kittest and rendered with wgpu (lavapipe here):
+//! a snapshot of the whole app on the built-in volume, and the interactions that matter —
+//! scrolling slices, dragging a TF point, clicking a crosshair, screenshots, presets, loading.
+
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use voxview::inspect::{self, Axis};
+use voxview::transfer::Classification;
+use voxview::ui::{App, Launch, Tab};
+
+const SIZE: egui::Vec2 = egui::vec2(1400.0, 900.0);
+
+fn launch(source: Option<&str>, shots: &std::path::Path) -> Launch {
+    let mut l = Launch::new(source.map(String::from));
+    l.presets_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    l.screenshot_dir = shots.to_path_buf();
+    l
+}
+
+fn harness_with(l: Launch) -> Harness<'static, App> {
+    let mut h = Harness::builder()
+        .with_size(SIZE)
+        .with_pixels_per_point(1.0)
+        .wgpu_setup(voxview::ui::wgpu_setup())
+        // egui_dock's splitters carry no accessible names, so kittest's check cannot pass.
+        .with_accessibility_check(false)
+        .build_eframe(move |cc| App::new(cc, l));
+    h.run();
+    h
+}
+
+fn harness(shots: &std::path::Path) -> Harness<'static, App> {
+    harness_with(launch(None, shots))
+}
+
+/// Step until no interaction is pending (the coarse image replaced by the full one), and
+/// render (kittest paints, and so runs the GPU callbacks, only when asked to render).
+fn settle(h: &mut Harness<'static, App>) {
+    h.run();
+    h.step();
+    h.step();
+    h.run();
+    let _ = h.render().expect("render");
+}
+
+/// The pixels of `rect` (points = pixels here) of a rendered frame, RGB.
+fn crop(img: &image::RgbaImage, rect: egui::Rect) -> Vec<u8> {
+    let mut out = Vec::new();
+    for y in rect.top() as u32..rect.bottom() as u32 {
+        for x in rect.left() as u32..rect.right() as u32 {
+            let p = img.get_pixel(x.min(img.width() - 1), y.min(img.height() - 1));
+            out.extend_from_slice(&p.0[..3]);
+        }
+    }
+    out
+}
+
+fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| f64::from(x.abs_diff(*y)))
+        .sum::<f64>()
+        / a.len() as f64
+}
+
+#[test]
+fn whole_app_snapshot_on_the_built_in_volume() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let app = h.state();
+    assert!(app.errors().is_empty(), "{:?}", app.errors());
+    assert_eq!(app.document().source, voxview::ui::BUILT_IN);
+    assert_eq!(
+        app.document().preset_name.as_deref(),
+        Some("Shepp-Logan features"),
+        "the shipped preset for the built-in volume applies at start"
+    );
+    for tab in [
+        Tab::View3d,
+        Tab::Slice(Axis::Axial),
+        Tab::Slice(Axis::Coronal),
+        Tab::Slice(Axis::Sagittal),
+        Tab::Transfer,
+    ] {
+        assert!(app.tab_rect(tab).is_some(), "{tab:?} is visible");
+    }
+    // The 3D image is rendered at the view's full size once nothing moves.
+    let r = app.view3d_rect().expect("3D view drawn");
+    let stats = app.render_stats();
+    assert_eq!(
+        stats.last_size,
+        (r.width().round() as u32, r.height().round() as u32)
+    );
+    // Timings differ run to run: the status bar and the 3D view's timing line are masked.
+    let status =
+        egui::Rect::from_min_max(egui::pos2(0.0, SIZE.y - 26.0), egui::pos2(SIZE.x, SIZE.y));
+    let timing = egui::Rect::from_min_max(
+        egui::pos2(r.left(), r.bottom() - 22.0),
+        egui::pos2(r.left() + 420.0, r.bottom()),
+    );
+    h.mask(status);
+    h.mask(timing);
+    h.snapshot_options(
+        "workstation",
+        &egui_kittest::SnapshotOptions::new().output_path(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/workstation"),
+        ),
+    );
+}
+
+#[test]
+fn an_unchanged_frame_renders_nothing_and_a_change_renders_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let before = h.state().render_stats();
+    for _ in 0..5 {
+        h.step();
+        let _ = h.render().expect("render");
+    }
+    assert_eq!(
+        h.state().render_stats().renders,
+        before.renders,
+        "frames that changed nothing re-rendered the volume"
+    );
+    h.state_mut().document_mut().camera.azimuth_deg += 20.0;
+    h.run();
+    let _ = h.render();
+    assert_eq!(h.state().render_stats().renders, before.renders + 1);
+}
+
+#[test]
+fn scrolling_and_keys_change_the_slice_index() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    let axial = h
+        .state()
+        .tab_rect(Tab::Slice(Axis::Axial))
+        .expect("axial view");
+    let k0 = h.state().document().slice_index(Axis::Axial);
+    h.hover_at(axial.center());
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Line,
+        delta: egui::vec2(0.0, 3.0),
+        phase: egui::TouchPhase::Move,
+        modifiers: egui::Modifiers::NONE,
+        source: egui::MouseWheelSource::Wheel,
+    });
+    h.run();
+    let k1 = h.state().document().slice_index(Axis::Axial);
+    assert_eq!(k1, k0 + 3, "three wheel lines, three slices");
+    let dims = h.state().document().volume.dims();
+    assert!(
+        h.query_by_label(&format!("Axial {}/{}", k1 + 1, dims[2]))
+            .is_some(),
+        "the tab shows the new slice index"
+    );
+    h.key_press(egui::Key::ArrowDown);
+    h.run();
+    h.key_press(egui::Key::PageDown);
+    h.run();
+    assert_eq!(h.state().document().slice_index(Axis::Axial), k1 - 11);
+    h.key_press(egui::Key::End);
+    h.run();
+    assert_eq!(h.state().document().slice_index(Axis::Axial), dims[2] - 1);
+    // Scrolling one view leaves the others where they were.
+    assert_eq!(h.state().document().crosshair[0], dims[0] / 2);
+    assert_eq!(h.state().document().crosshair[1], dims[1] / 2);
+}
+
+#[test]
+fn dragging_a_tf_point_changes_the_lut_and_the_3d_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let before_img = crop(&h.render().expect("render"), r3d);
+    let lut0 = h.state().gpu_lut().expect("a LUT on the GPU");
+    // The Shepp-Logan preset's peak: value 0.3, opacity 0.6.
+    let tf0 = match &h.state().document().settings.classification {
+        Classification::Lut(tf) => tf.clone(),
+        c => panic!("expected control points, got {c:?}"),
+    };
+    let i = tf0
+        .points
+        .iter()
+        .position(|p| p.alpha > 0.5)
+        .expect("the peak");
+    let start = h.state().tf_point_pos(i).expect("point drawn");
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    let mut pos = start;
+    for _ in 0..6 {
+        pos += egui::vec2(4.0, 12.0);
+        h.hover_at(pos);
+        h.step();
+    }
+    h.drop_at(pos);
+    settle(&mut h);
+    let tf1 = match &h.state().document().settings.classification {
+        Classification::Lut(tf) => tf.clone(),
+        c => panic!("expected control points, got {c:?}"),
+    };
+    let (p0, p1) = (tf0.points[i], tf1.points[i]);
+    assert!(
+        p1.value > p0.value,
+        "dragged right: {} → {}",
+        p0.value,
+        p1.value
+    );
+    assert!(
+        p1.alpha < p0.alpha - 0.05,
+        "dragged down: {} → {}",
+        p0.alpha,
+        p1.alpha
+    );
+    assert!(
+        tf1.points.windows(2).all(|w| w[0].value <= w[1].value),
+        "points stay ordered"
+    );
+    let lut1 = h.state().gpu_lut().expect("LUT");
+    let lut_change = lut0
+        .iter()
+        .zip(&lut1)
+        .map(|(a, b)| (a[3] - b[3]).abs())
+        .fold(0.0f32, f32::max);
+    assert!(
+        lut_change > 0.05,
+        "LUT opacity changed by at most {lut_change}"
+    );
+    let after_img = crop(&h.render().expect("render"), r3d);
+    let d = mean_abs_diff(&before_img, &after_img);
+    assert!(d > 0.5, "3D image changed by {d:.3} levels on average");
+    // Full quality again once the drag ended.
+    let stats = h.state().render_stats();
+    assert_eq!(
+        stats.last_size,
+        (r3d.width().round() as u32, r3d.height().round() as u32)
+    );
+}
+
+#[test]
+fn a_click_in_one_slice_view_moves_the_crosshair_in_the_other_two() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let doc = h.state().document().clone();
+    let dims = doc.volume.dims();
+    let coronal = h
+        .state()
+        .tab_rect(Tab::Slice(Axis::Coronal))
+        .expect("coronal");
+    let coronal_before = crop(&h.render().expect("render"), coronal);
+    // Click a voxel, found through the view's own map.
+    let target = [dims[0] / 4, dims[1] / 3, doc.crosshair[2]];
+    let img = h.state().slice_rect(Axis::Axial).expect("axial image");
+    let map = doc.framing[0].view_map(
+        Axis::Axial,
+        dims,
+        doc.volume.spacing(),
+        [f64::from(img.width()), f64::from(img.height())],
+    );
+    let p = map.to_pixel(inspect::fraction_of(Axis::Axial, dims, target));
+    let click = img.min + egui::vec2(p[0] as f32, p[1] as f32);
+    h.hover_at(click);
+    h.drag_at(click);
+    h.step();
+    h.drop_at(click);
+    settle(&mut h);
+    let c = h.state().document().crosshair;
+    assert_eq!(c, target, "the crosshair is the clicked voxel");
+    // Coronal shows slice j and sagittal slice i of the new crosshair.
+    assert_eq!(h.state().document().slice_index(Axis::Coronal), c[1]);
+    assert_eq!(h.state().document().slice_index(Axis::Sagittal), c[0]);
+    assert!(
+        h.query_by_label(&format!("Coronal {}/{}", c[1] + 1, dims[1]))
+            .is_some()
+            && h.query_by_label(&format!("Sagittal {}/{}", c[0] + 1, dims[0]))
+                .is_some()
+    );
+    let coronal_after = crop(&h.render().expect("render"), coronal);
+    let d = mean_abs_diff(&coronal_before, &coronal_after);
+    assert!(
+        d > 1.0,
+        "the coronal view shows another slice (changed {d:.2} levels)"
+    );
+}
+
+#[test]
+fn a_screenshot_is_a_png_of_the_view_carrying_the_render_state() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r = h.state().tab_rect(Tab::Slice(Axis::Axial)).expect("axial");
+    h.state_mut().screenshot(Some(Tab::Slice(Axis::Axial)));
+    for _ in 0..4 {
+        h.step();
+    }
+    h.run();
+    let written = h.state().screenshots_written().to_vec();
+    assert_eq!(written.len(), 1, "{written:?}");
+    let (w, hgt, _) = voxview::metrics::read_png(&written[0]).expect("a PNG");
+    assert_eq!(
+        (w, hgt),
+        (r.width().round() as u32, r.height().round() as u32)
+    );
+    let text = voxview::metrics::read_png_text(&written[0]).expect("text");
+    let state = text
+        .iter()
+        .find(|(k, _)| k == voxview::ui::STATE_KEY)
+        .map(|(_, t)| t.clone())
+        .expect("render state chunk");
+    let p = voxview::transfer::preset::Preset::parse(&state, &written[0]).expect("a valid preset");
+    assert_eq!(p.settings(), h.state().document().settings);
+    assert_eq!(p.camera(), h.state().document().camera);
+    assert!(p.matches(&h.state().document().volume, || {
+        voxview::transfer::preset::fingerprint(&h.state().document().volume)
+    }));
+}
+
+#[test]
+fn presets_save_and_load_the_whole_view_and_bad_ones_change_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    let path = dir.path().join("mine.toml");
+    {
+        let doc = h.state_mut().document_mut();
+        doc.camera.azimuth_deg = 12.5;
+        doc.settings.step = 0.75;
+        doc.window.window = 0.4;
+        doc.window.level = 0.25;
+    }
+    h.state_mut().save_preset(&path);
+    let saved = h.state().document().clone();
+    {
+        let doc = h.state_mut().document_mut();
+        doc.camera.azimuth_deg = -40.0;
+        doc.settings.step = 2.0;
+        doc.window.window = 1.0;
+    }
+    h.state_mut().load_preset(&path);
+    let doc = h.state().document();
+    assert_eq!(doc.camera, saved.camera);
+    assert_eq!(doc.settings, saved.settings);
+    assert_eq!(doc.window, saved.window);
+    // A corrupt preset: an error, and nothing half-applied.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "version = 1\nname = \"x\"\n[render]\nstep = -1\n").expect("write");
+    let before = h.state().document().clone();
+    h.state_mut().load_preset(&bad);
+    assert!(
+        h.state().errors().iter().any(|e| e.contains("bad.toml")),
+        "{:?}",
+        h.state().errors()
+    );
+    assert_eq!(h.state().document().settings, before.settings);
+    assert_eq!(h.state().document().camera, before.camera);
+}
+
+#[test]
+fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    let wait = |h: &mut Harness<'static, App>| {
+        for _ in 0..400 {
+            h.step();
+            if !h.state().loading() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        h.run();
+    };
+    settle(&mut h);
+    let id0 = h.state().document().id;
+    let renders0 = h.state().render_stats().renders;
+    let missing = dir.path().join("missing.nrrd");
+    h.state_mut().open(&missing.display().to_string());
+    wait(&mut h);
+    assert!(
+        h.state()
+            .errors()
+            .iter()
+            .any(|e| e.contains("missing.nrrd") && e.contains("not found")),
+        "{:?}",
+        h.state().errors()
+    );
+    assert_eq!(h.state().document().id, id0, "the open volume stays");
+    // A truncated file: its own error.
+    let bad = dir.path().join("bad.nhdr");
+    std::fs::write(
+        &bad,
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: nope.raw\n",
+    )
+    .expect("write");
+    h.state_mut().open(&bad.display().to_string());
+    wait(&mut h);
+    assert_eq!(h.state().document().id, id0);
+    assert!(
+        h.state()
+            .errors()
+            .iter()
+            .any(|e| e.contains("bad.nhdr") || e.contains("nope.raw"))
+    );
+    h.state_mut().open("phantom:sphere:24");
+    wait(&mut h);
+    settle(&mut h);
+    let doc = h.state().document();
+    assert_ne!(doc.id, id0);
+    assert_eq!(doc.volume.dims(), [24, 24, 24]);
+    assert_eq!(doc.crosshair, [12, 12, 12]);
+    assert!(
+        h.state().render_stats().renders > renders0,
+        "the new volume is rendered"
+    );
+}
