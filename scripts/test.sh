@@ -5,20 +5,11 @@
 set -euo pipefail
 root="$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$root"
+source scripts/lib.sh
 
-# System packages: Mesa's software Vulkan driver (lavapipe) for the GPU tests.
-packages=(mesa-vulkan-drivers)
-missing=()
-for p in "${packages[@]}"; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ "${#missing[@]}" -gt 0 ]; then
-    sudo=""
-    [ "$(id -u)" -eq 0 ] || sudo="sudo"
-    echo "installing: ${missing[*]}"
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
-fi
+# Mesa's software Vulkan driver (lavapipe) for the GPU tests, the window's libraries and Xvfb for
+# the test that opens the real window.
+ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
 
 # The real scans (a no-op when they are present and verified).
 scripts/fetch-datasets.sh

@@ -1,6 +1,7 @@
-// Composite an offscreen rendering (an Rgba32Float or Rgba16Float texture, background already
-// composited) into the workstation's view: bilinear from texel centres with textureLoad, since
-// 32-bit float textures need not be filterable.
+// Composite an offscreen rendering (an Rgba32Float, Rgba16Float or Rgba8Unorm texture,
+// background already composited) into the workstation's view: bilinear from texel centres with
+// textureLoad, since 32-bit float textures need not be filterable; one texel a pixel when the
+// source has the view's size (FILTER = false).
 
 #include common/fullscreen.wgsl
 
@@ -13,8 +14,16 @@ struct Blit {
 @group(0) @binding(0) var<uniform> blit: Blit;
 @group(0) @binding(1) var source: texture_2d<f32>;
 
+override FILTER: bool = true;
+
 @fragment
 fn fs_blit(v: FullscreenOut) -> @location(0) vec4<f32> {
+    if (!FILTER) {
+        let last = vec2<i32>(blit.size) - vec2<i32>(1);
+        let t = clamp(vec2<i32>(v.uv * blit.size), vec2<i32>(0), last);
+        let c = clamp(textureLoad(source, t, 0).rgb, vec3<f32>(0.0), vec3<f32>(1.0));
+        return vec4<f32>(for_target(c, blit.srgb_target), 1.0);
+    }
     let p = v.uv * blit.size - vec2<f32>(0.5);
     let p0 = floor(p);
     let w = p - p0;

@@ -9,7 +9,9 @@ use super::GpuContext;
 /// The blit pipeline for one target format.
 #[derive(Debug)]
 pub struct Blit {
-    pipeline: wgpu::RenderPipeline,
+    /// Bilinear (a source of another size) and one texel a pixel (the same size).
+    filtered: wgpu::RenderPipeline,
+    exact: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     srgb_target: bool,
 }
@@ -54,9 +56,27 @@ impl Blit {
                 },
             ],
         });
-        let pipeline = fullscreen_pipeline(ctx, "blit", &module, "fs_blit", &layout, target);
+        let filtered = fullscreen_pipeline(
+            ctx,
+            "blit",
+            &module,
+            "fs_blit",
+            &layout,
+            target,
+            &[("FILTER", 1.0)],
+        );
+        let exact = fullscreen_pipeline(
+            ctx,
+            "blit exact",
+            &module,
+            "fs_blit",
+            &layout,
+            target,
+            &[("FILTER", 0.0)],
+        );
         Self {
-            pipeline,
+            filtered,
+            exact,
             layout,
             srgb_target: target.is_srgb(),
         }
@@ -99,9 +119,13 @@ impl Blit {
         BlitSource { bind, size }
     }
 
-    /// Draw into the pass's current viewport.
-    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, source: &BlitSource) {
-        pass.set_pipeline(&self.pipeline);
+    /// Draw into the pass's current viewport, of `viewport` pixels.
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, source: &BlitSource, viewport: (u32, u32)) {
+        pass.set_pipeline(if viewport == source.size {
+            &self.exact
+        } else {
+            &self.filtered
+        });
         pass.set_bind_group(0, &source.bind, &[]);
         pass.draw(0..3, 0..1);
     }
@@ -115,6 +139,7 @@ pub(crate) fn fullscreen_pipeline(
     fragment: &str,
     layout: &wgpu::BindGroupLayout,
     target: wgpu::TextureFormat,
+    constants: &[(&str, f64)],
 ) -> wgpu::RenderPipeline {
     let device = &ctx.device;
     let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -137,7 +162,10 @@ pub(crate) fn fullscreen_pipeline(
         fragment: Some(wgpu::FragmentState {
             module,
             entry_point: Some(fragment),
-            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
             targets: &[Some(wgpu::ColorTargetState {
                 format: target,
                 blend: None,

@@ -1,5 +1,6 @@
-//! One axis-aligned slice of the shared volume texture, windowed to grey and drawn straight
-//! into a view (`shaders/slice_view.wgsl`). The view-to-slice map, the axes and the window come
+//! One axis-aligned slice of the shared volume texture, windowed to grey
+//! (`shaders/slice_view.wgsl`), drawn into an `Rgba8Unorm` image of the view's size that is
+//! redrawn only when the view changes. The view-to-slice map, the axes and the window come
 //! from [`crate::inspect`], so what is drawn is what the readout reports.
 
 use super::GpuContext;
@@ -33,6 +34,9 @@ pub struct SliceViewRenderer {
     srgb_target: bool,
 }
 
+/// The format of slice images (display values).
+pub const IMAGE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
 /// A view's uniform buffer and bindings (made once per view and volume).
 #[derive(Debug)]
 pub struct SliceViewBinding {
@@ -40,9 +44,18 @@ pub struct SliceViewBinding {
     bind: wgpu::BindGroup,
 }
 
+/// A rendered slice image.
+#[derive(Debug)]
+pub struct SliceImage {
+    pub texture: wgpu::Texture,
+    pub size: (u32, u32),
+}
+
 impl SliceViewRenderer {
+    /// The pipeline drawing slice images ([`IMAGE_FORMAT`]).
     #[must_use]
-    pub fn new(ctx: &GpuContext, target: wgpu::TextureFormat) -> Self {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let target = IMAGE_FORMAT;
         let device = &ctx.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("slice view"),
@@ -61,6 +74,7 @@ impl SliceViewRenderer {
             "fs_slice",
             &layout,
             target,
+            &[],
         );
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("slice view"),
@@ -106,26 +120,56 @@ impl SliceViewRenderer {
         SliceViewBinding { buffer, bind }
     }
 
-    /// Write a view's parameters (before the pass that draws it).
-    pub fn update(
+    /// Render a view into a new image of `size` pixels (submitted; not waited for).
+    pub fn render(
         &self,
-        queue: &wgpu::Queue,
+        ctx: &GpuContext,
         binding: &SliceViewBinding,
         volume: &VolumeTexture,
         p: &SliceViewParams,
-    ) {
-        queue.write_buffer(
+        size: (u32, u32),
+    ) -> SliceImage {
+        ctx.queue.write_buffer(
             &binding.buffer,
             0,
             bytemuck::cast_slice(&words(volume, p, self.srgb_target)),
         );
-    }
-
-    /// Draw into the pass's current viewport.
-    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, binding: &SliceViewBinding) {
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &binding.bind, &[]);
-        pass.draw(0..3, 0..1);
+        let texture = super::image_target(
+            ctx,
+            "slice view",
+            size,
+            IMAGE_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("slice view"),
+            });
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("slice view"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &binding.bind, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        ctx.queue.submit([enc.finish()]);
+        SliceImage { texture, size }
     }
 }
 

@@ -274,6 +274,10 @@ pub struct App {
     pub(super) ctx: egui::Context,
     /// The slice images' areas in the last frame (points), by slot.
     pub(super) slice_rects: [Option<egui::Rect>; 3],
+    /// Resolution of coarse renderings as a fraction of the view's (adapts to a time budget).
+    pub(super) coarse_scale: f32,
+    /// The size of the last coarse rendering asked for.
+    pub(super) last_coarse: Option<(u32, u32)>,
 }
 
 impl App {
@@ -367,6 +371,8 @@ impl App {
             view3d_rect: None,
             ctx: cc.egui_ctx.clone(),
             slice_rects: [None; 3],
+            coarse_scale: 0.5,
+            last_coarse: None,
         };
         if let Some(p) = &launch_preset {
             app.load_preset(p);
@@ -568,7 +574,10 @@ impl App {
     fn menu_bar(&mut self, ui: &mut egui::Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                if ui.button("Open…").clicked() {
+                if ui
+                    .add(egui::Button::new("Open…").shortcut_text("Ctrl+O"))
+                    .clicked()
+                {
                     self.files.pick_and_open();
                 }
                 if ui.button("Open path or phantom…").clicked() {
@@ -753,9 +762,7 @@ impl App {
                     });
                 });
         }
-        if let Some(err) = self.files.dialogs(ctx) {
-            self.errors.push(err);
-        }
+        self.files.dialogs(ctx);
     }
 }
 
@@ -788,6 +795,27 @@ const HELP: &[(&str, &str)] = &[
     ),
     ("Open a file", "drop it on the window"),
 ];
+
+/// The panel background of `outer` around `inner` (four strips), for tabs whose image covers
+/// the rest.
+pub(super) fn frame_around(ui: &egui::Ui, outer: egui::Rect, inner: egui::Rect) -> egui::Shape {
+    let fill = ui.visuals().panel_fill;
+    let strip = |min: egui::Pos2, max: egui::Pos2| {
+        egui::Shape::rect_filled(egui::Rect::from_min_max(min, max), 0.0, fill)
+    };
+    egui::Shape::Vec(vec![
+        strip(outer.min, egui::pos2(outer.right(), inner.top())),
+        strip(egui::pos2(outer.left(), inner.bottom()), outer.max),
+        strip(
+            egui::pos2(outer.left(), inner.top()),
+            egui::pos2(inner.left(), inner.bottom()),
+        ),
+        strip(
+            egui::pos2(inner.right(), inner.top()),
+            egui::pos2(outer.right(), inner.bottom()),
+        ),
+    ])
+}
 
 /// Value with a sensible number of digits.
 #[must_use]
@@ -897,6 +925,11 @@ impl TabViewer for Viewer<'_> {
         }
     }
 
+    fn clear_background(&self, tab: &Tab) -> bool {
+        // The GPU views cover their whole area.
+        !matches!(tab, Tab::View3d | Tab::Slice(_))
+    }
+
     fn scroll_bars(&self, tab: &Tab) -> [bool; 2] {
         match tab {
             Tab::Transfer | Tab::Compare => [false, true],
@@ -920,6 +953,9 @@ impl eframe::App for App {
             self.open_volume(volume, source);
         }
         self.files.take_dropped(&ctx);
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::O)) {
+            self.files.pick_and_open();
+        }
         if let Some(msg) = self.shots.poll(&ctx, &self.doc) {
             self.status = msg;
         }

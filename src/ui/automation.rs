@@ -49,6 +49,8 @@ impl Phase {
 struct Sample {
     phase: Phase,
     frame_ms: f64,
+    /// Time in the app's `ui` (building the frame), the rest is tessellation, painting, present.
+    ui_ms: f64,
     render_ms: Option<f64>,
     size: (u32, u32),
 }
@@ -67,6 +69,7 @@ pub struct Runner {
     last_phase: Phase,
     renders_before: u64,
     samples: Vec<Sample>,
+    last_ui_ms: f64,
 }
 
 impl Runner {
@@ -84,6 +87,7 @@ impl Runner {
             last_phase: Phase::Settle,
             renders_before: 0,
             samples: Vec::new(),
+            last_ui_ms: 0.0,
         }
     }
 
@@ -105,6 +109,7 @@ impl Runner {
                 self.samples.push(Sample {
                     phase: self.last_phase,
                     frame_ms: (now - t).as_secs_f64() * 1e3,
+                    ui_ms: self.last_ui_ms,
                     render_ms: rendered.then_some(stats.last_ms),
                     size: stats.last_size,
                 });
@@ -129,6 +134,9 @@ impl Runner {
     }
 
     pub(super) fn after_frame(&mut self, app: &mut App, ctx: &egui::Context) {
+        if let Some(t) = self.last_start {
+            self.last_ui_ms = t.elapsed().as_secs_f64() * 1e3;
+        }
         match self.kind.clone() {
             Automation::Screenshots { dir } => self.screenshots(app, ctx, &dir),
             Automation::Bench {
@@ -261,17 +269,21 @@ impl Runner {
             v[(v.len() * 9 / 10).min(v.len() - 1)]
         };
         let rect = app.view3d_rect.unwrap_or(egui::Rect::NOTHING);
+        let ppp = app.ctx.pixels_per_point();
+        let window = app.ctx.content_rect().size() * ppp;
         println!(
-            "3D view {:.0}×{:.0} points; volume {}; method {}",
-            rect.width(),
-            rect.height(),
+            "window {:.0}×{:.0} px; 3D view {:.0}×{:.0} px; volume {}; method {}",
+            window.x,
+            window.y,
+            rect.width() * ppp,
+            rect.height() * ppp,
             app.doc.volume.name,
             app.doc.method.name()
         );
         println!(
-            "| phase | frames | median frame ms | p90 frame ms | 3D renders | median 3D render ms | 3D image |"
+            "| phase | frames | median frame ms | p90 frame ms | median ms building the UI | 3D renders | median 3D render ms | 3D image |"
         );
-        println!("|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|");
         for phase in [Phase::Drag, Phase::Full, Phase::Idle] {
             // The first two frames of a phase still carry the previous one.
             let s: Vec<&Sample> = self
@@ -281,6 +293,7 @@ impl Runner {
                 .skip(2)
                 .collect();
             let frame: Vec<f64> = s.iter().map(|x| x.frame_ms).collect();
+            let ui_ms: Vec<f64> = s.iter().map(|x| x.ui_ms).collect();
             let render: Vec<f64> = s.iter().filter_map(|x| x.render_ms).collect();
             let size = s
                 .iter()
@@ -288,22 +301,24 @@ impl Runner {
                 .find(|x| x.render_ms.is_some())
                 .map_or_else(|| "—".to_string(), |x| format!("{}×{}", x.size.0, x.size.1));
             println!(
-                "| {} | {} | {:.1} | {:.1} | {} | {:.1} | {size} |",
+                "| {} | {} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {size} |",
                 phase.name(),
                 frame.len(),
                 median(frame.clone()),
                 p90(frame),
+                median(ui_ms),
                 render.len(),
                 median(render),
             );
         }
         if let Some(path) = out {
-            let mut csv = String::from("phase,frame_ms,render_ms,width,height\n");
+            let mut csv = String::from("phase,frame_ms,ui_ms,render_ms,width,height\n");
             for s in &self.samples {
                 csv += &format!(
-                    "{},{:.3},{},{},{}\n",
+                    "{},{:.3},{:.3},{},{},{}\n",
                     s.phase.name(),
                     s.frame_ms,
+                    s.ui_ms,
                     s.render_ms.map_or_else(String::new, |r| format!("{r:.3}")),
                     s.size.0,
                     s.size.1

@@ -253,8 +253,8 @@ impl Files {
         );
     }
 
-    /// The path and raw-layout dialogs; an error to show when one is returned.
-    pub fn dialogs(&mut self, ctx: &egui::Context) -> Option<String> {
+    /// The path and raw-layout dialogs.
+    pub fn dialogs(&mut self, ctx: &egui::Context) {
         if self.show_path_dialog {
             let mut open = true;
             let mut go = false;
@@ -335,7 +335,6 @@ impl Files {
         } else if close {
             self.raw = None;
         }
-        None
     }
 }
 
@@ -353,12 +352,12 @@ mod tests {
         assert_eq!(raw.dims, [256, 256, 108]);
         let mut bad = d.clone();
         bad.dims = "256x256".into();
-        assert!(bad.options().unwrap_err().contains("dimensions"));
+        assert!(bad.options().expect_err("refused").contains("dimensions"));
         let mut bad = d.clone();
         bad.spacing = "1,0,1".into();
-        assert!(bad.options().unwrap_err().contains("spacing"));
+        assert!(bad.options().expect_err("refused").contains("spacing"));
         let mut bad = d;
         bad.header_bytes = "-3".into();
-        assert!(bad.options().unwrap_err().contains("header bytes"));
+        assert!(bad.options().expect_err("refused").contains("header bytes"));
     }
 }

@@ -58,6 +58,9 @@ pub fn run(launch: Launch) -> anyhow::Result<()> {
             .with_inner_size(size)
             .with_drag_and_drop(true),
         renderer: eframe::Renderer::Wgpu,
+        // The views show rendered values as they are; egui's dithering would add noise to them
+        // (and costs a hash per pixel on a software rasterizer).
+        dithering: false,
         wgpu_options: egui_wgpu::WgpuConfiguration {
             wgpu_setup: wgpu_setup(),
             // The benchmark measures frames, not the display's refresh.

@@ -14,7 +14,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::blit::{Blit, BlitSource};
 use crate::gpu::raycast::{Lut, Raycaster};
 use crate::gpu::slice::{SliceMethod, Slicer};
-use crate::gpu::slice_view::{SliceViewBinding, SliceViewParams, SliceViewRenderer};
+use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
 use crate::gpu::texture::VolumeTexture;
 use crate::render::{BoxGeometry, RenderSettings};
 use crate::skipping::MinMaxGrid;
@@ -63,6 +63,8 @@ pub struct RenderStats {
     pub renders: u64,
     /// LUT uploads.
     pub lut_uploads: u64,
+    /// Slice images drawn (a slice view redraws only when it changed).
+    pub slice_renders: u64,
     /// Wall time of the last 3D rendering, GPU work included.
     pub last_ms: f64,
     pub last_size: (u32, u32),
@@ -90,6 +92,8 @@ struct Scene {
     /// The last 3D image and what it shows.
     image: Option<(Request3d, wgpu::Texture, BlitSource)>,
     slices: [SliceViewBinding; 3],
+    /// Each slice view's last image and what it shows.
+    slice_images: [Option<(SliceViewParams, SliceImage, BlitSource)>; 3],
 }
 
 /// Pipelines and the open volume; shared by the app and its paint callbacks.
@@ -117,7 +121,7 @@ impl Gpu {
     pub fn new(ctx: GpuContext, target: wgpu::TextureFormat) -> Self {
         Self {
             blit: Blit::new(&ctx, target),
-            slice_view: SliceViewRenderer::new(&ctx, target),
+            slice_view: SliceViewRenderer::new(&ctx),
             raycaster: Raycaster::new(&ctx),
             slicer: Slicer::new(&ctx),
             ctx,
@@ -139,6 +143,7 @@ impl Gpu {
             lut: None,
             image: None,
             slices,
+            slice_images: [None, None, None],
         });
         Ok(())
     }
@@ -181,6 +186,8 @@ impl Gpu {
         if self.lut_for(&req.settings).is_none() {
             return;
         }
+        // The time of this rendering alone: earlier frames' work (egui's painting) first.
+        self.ctx.wait();
         let t0 = Instant::now();
         let Some(scene) = self.scene.as_ref() else {
             return;
@@ -256,6 +263,34 @@ impl Gpu {
         Some((rgba, ms))
     }
 
+    /// Draw slice view `slot` unless its last image already shows `params` at `size`.
+    pub fn render_slice(
+        &mut self,
+        volume_id: u64,
+        slot: usize,
+        params: &SliceViewParams,
+        size: (u32, u32),
+    ) {
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        if scene.id != volume_id || size.0 == 0 || size.1 == 0 || slot >= 3 {
+            return;
+        }
+        let fresh = scene.slice_images[slot]
+            .as_ref()
+            .is_some_and(|(p, img, _)| p == params && img.size == size);
+        if fresh {
+            return;
+        }
+        let image =
+            self.slice_view
+                .render(&self.ctx, &scene.slices[slot], &scene.texture, params, size);
+        let source = self.blit.source(&self.ctx, &image.texture, size);
+        scene.slice_images[slot] = Some((*params, image, source));
+        self.stats.slice_renders += 1;
+    }
+
     /// The LUT in use (RGBA per entry over the volume's range, as uploaded), if any.
     #[must_use]
     pub fn lut_settings(&self) -> Option<&RenderSettings> {
@@ -284,7 +319,7 @@ impl egui_wgpu::CallbackTrait for View3dCallback {
 
     fn paint(
         &self,
-        _info: egui::PaintCallbackInfo,
+        info: egui::PaintCallbackInfo,
         pass: &mut wgpu::RenderPass<'static>,
         _resources: &egui_wgpu::CallbackResources,
     ) {
@@ -293,54 +328,53 @@ impl egui_wgpu::CallbackTrait for View3dCallback {
             && scene.id == self.request.volume_id
             && let Some((_, _, source)) = scene.image.as_ref()
         {
-            g.blit.draw(pass, source);
+            g.blit.draw(pass, source, viewport_size(&info));
         }
     }
+}
+
+/// The size of a callback's viewport in pixels.
+fn viewport_size(info: &egui::PaintCallbackInfo) -> (u32, u32) {
+    let v = info.viewport_in_pixels();
+    (v.width_px.max(0) as u32, v.height_px.max(0) as u32)
 }
 
 /// A slice view's paint callback.
 pub struct SliceCallback {
     pub gpu: SharedGpu,
     pub volume_id: u64,
-    /// 0, 1, 2: which of the three bindings.
+    /// 0, 1, 2: which of the three views.
     pub slot: usize,
     pub params: SliceViewParams,
+    /// The view's size in pixels.
+    pub size: (u32, u32),
 }
 
 impl egui_wgpu::CallbackTrait for SliceCallback {
     fn prepare(
         &self,
         _device: &wgpu::Device,
-        queue: &wgpu::Queue,
+        _queue: &wgpu::Queue,
         _screen: &egui_wgpu::ScreenDescriptor,
         _encoder: &mut wgpu::CommandEncoder,
         _resources: &mut egui_wgpu::CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        let g = lock(&self.gpu);
-        if let Some(scene) = g.scene.as_ref()
-            && scene.id == self.volume_id
-        {
-            g.slice_view.update(
-                queue,
-                &scene.slices[self.slot],
-                &scene.texture,
-                &self.params,
-            );
-        }
+        lock(&self.gpu).render_slice(self.volume_id, self.slot, &self.params, self.size);
         Vec::new()
     }
 
     fn paint(
         &self,
-        _info: egui::PaintCallbackInfo,
+        info: egui::PaintCallbackInfo,
         pass: &mut wgpu::RenderPass<'static>,
         _resources: &egui_wgpu::CallbackResources,
     ) {
         let g = lock(&self.gpu);
         if let Some(scene) = g.scene.as_ref()
             && scene.id == self.volume_id
+            && let Some(Some((_, _, source))) = scene.slice_images.get(self.slot)
         {
-            g.slice_view.draw(pass, &scene.slices[self.slot]);
+            g.blit.draw(pass, source, viewport_size(&info));
         }
     }
 }

@@ -20,9 +20,16 @@ impl App {
         let n = axis.normal();
         let dims = self.doc.volume.dims();
         let spacing = self.doc.volume.spacing();
+        // The tab does not clear its background (the image covers it): the toolbar gets one.
+        let background = ui.painter().add(egui::Shape::Noop);
+        let top = ui.max_rect();
         self.slice_toolbar(ui, axis);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+        ui.painter().set(
+            background,
+            super::app::frame_around(ui, top.union(ui.clip_rect()), rect),
+        );
         self.slice_rects[s] = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;
@@ -140,6 +147,7 @@ impl App {
 
         // The slice, drawn by the GPU from the shared texture.
         if let Some(gpu) = &self.gpu {
+            let ppp = ui.ctx().pixels_per_point();
             let bg = ui.visuals().extreme_bg_color;
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                 rect,
@@ -147,6 +155,10 @@ impl App {
                     gpu: gpu.clone(),
                     volume_id: self.doc.id,
                     slot: s,
+                    size: (
+                        ((rect.width() * ppp).round() as u32).max(1),
+                        ((rect.height() * ppp).round() as u32).max(1),
+                    ),
                     params: SliceViewParams {
                         axis,
                         index: self.doc.crosshair[n],

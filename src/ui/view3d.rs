@@ -17,14 +17,26 @@ pub const PLANE_COLOURS: [egui::Color32; 3] = [
     egui::Color32::from_rgb(255, 120, 90),
 ];
 
+/// What a coarse rendering (while dragging) may take; its resolution adapts to it.
+const COARSE_BUDGET_MS: f64 = 15.0;
+/// The coarsest resolution while dragging, as a fraction of the view's.
+const MIN_COARSE_SCALE: f32 = 0.125;
+
 /// Degrees of orbit per point dragged.
 const ORBIT_DEG_PER_POINT: f64 = 0.4;
 
 impl App {
     pub(super) fn view3d_ui(&mut self, ui: &mut egui::Ui) {
+        // The tab does not clear its background (the image covers it): the toolbar gets one.
+        let background = ui.painter().add(egui::Shape::Noop);
+        let top = ui.max_rect();
         self.view3d_toolbar(ui);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+        ui.painter().set(
+            background,
+            super::app::frame_around(ui, top.union(ui.clip_rect()), rect),
+        );
         self.view3d_rect = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;
@@ -71,7 +83,7 @@ impl App {
             };
         }
 
-        // Render: coarse (half resolution, twice the step) while something is being dragged.
+        // Render: coarse (a lower resolution and a longer step) while something is dragged.
         let ppp = ui.ctx().pixels_per_point();
         let full = (
             ((rect.width() * ppp).round() as u32).max(1),
@@ -80,8 +92,19 @@ impl App {
         let coarse = self.interacting || self.interacting_last_frame;
         let mut settings = self.doc.settings.clone();
         let size = if coarse {
-            settings.step *= 2.0;
-            ((full.0 / 2).max(1), (full.1 / 2).max(1))
+            // The coarse resolution adapts so a coarse rendering takes about COARSE_BUDGET_MS.
+            let stats = self.render_stats();
+            if self.last_coarse == Some(stats.last_size) && stats.last_ms > 0.0 {
+                let k = (COARSE_BUDGET_MS / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
+                self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
+            }
+            // Samples along a ray thin out with the pixels: the step grows as the
+            // resolution falls (up to four times).
+            settings.step *= f64::from(1.0 / self.coarse_scale).min(4.0);
+            let scaled = |n: u32| ((n as f32 * self.coarse_scale).round() as u32).max(1);
+            let size = (scaled(full.0), scaled(full.1));
+            self.last_coarse = Some(size);
+            size
         } else {
             full
         };

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Regenerates the workstation screenshots in docs/images/: the real window under Xvfb on the
+# real CT (fetched first), one PNG of the window and one of each tab.
+#   scripts/screenshots.sh
+set -euo pipefail
+root="$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")/.." && pwd -P)"
+cd "$root"
+source scripts/lib.sh
+ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
+scripts/fetch-datasets.sh
+cargo build --locked --release
+out=docs/images/workstation
+mkdir -p "$out"
+xvfb-run -a -s "-screen 0 1920x1200x24" target/release/voxview data/cranium.nhdr \
+    --preset presets/cranium/iso-and-tf.toml --window-size 1600x1000 --screenshots "$out"
