@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the workstation screenshots in docs/images/: the real window under Xvfb on the
-# real CT (fetched first), one PNG of the window and one of each tab.
+# Colin27 MRI (BSD-3; the CT is GPL-2 and its images are not committed), fetched first: one PNG of
+# the window and one of each tab.
 #   scripts/screenshots.sh
 set -euo pipefail
 root="$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")/.." && pwd -P)"
@@ -11,5 +12,5 @@ scripts/fetch-datasets.sh
 cargo build --locked --release
 out=docs/images/workstation
 mkdir -p "$out"
-xvfb-run -a -s "-screen 0 1920x1200x24" target/release/voxview data/cranium.nhdr \
-    --preset presets/cranium/iso-and-tf.toml --window-size 1600x1000 --screenshots "$out"
+xvfb-run -a -s "-screen 0 1920x1200x24" target/release/voxview data/ch2.nii.gz \
+    --preset presets/ch2/skin-and-brain.toml --window-size 1600x1000 --screenshots "$out"

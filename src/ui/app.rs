@@ -520,7 +520,7 @@ impl App {
                 };
                 self.doc.apply_preset(&p);
                 self.preset_name_edit = p.name.clone();
-                self.tf.selected = None;
+                self.tf = tf_editor::TfEditor::new(&self.doc);
                 self.status = Status {
                     text: format!("preset '{}' applied{note}", p.name),
                     error: false,

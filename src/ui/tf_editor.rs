@@ -406,11 +406,20 @@ impl App {
         let h = self.doc.volume.histogram();
         if self.tf.bars.as_ref().is_none_or(|(w, _)| *w != columns) {
             let counts = h.counts();
-            let mut bars = vec![0u64; columns as usize];
-            for (i, &c) in counts.iter().enumerate() {
-                let col = (i * columns as usize / counts.len().max(1)).min(columns as usize - 1);
-                bars[col] += c;
-            }
+            let n = counts.len().max(1);
+            let bars: Vec<u64> = if n >= columns as usize {
+                // Several bins a column: their sum.
+                let mut bars = vec![0u64; columns as usize];
+                for (i, &c) in counts.iter().enumerate() {
+                    bars[(i * columns as usize / n).min(columns as usize - 1)] += c;
+                }
+                bars
+            } else {
+                // Fewer bins than columns: each column shows the bin it lies in.
+                (0..columns as usize)
+                    .map(|c| counts.get((c * n) / columns as usize).copied().unwrap_or(0))
+                    .collect()
+            };
             let max = bars.iter().copied().max().unwrap_or(0).max(1) as f64;
             let heights = bars
                 .iter()
@@ -562,11 +571,7 @@ impl App {
                         .range(0.0..=1.0)
                         .prefix("α "),
                 );
-                if ui
-                    .small_button("✖")
-                    .on_hover_text("remove this layer")
-                    .clicked()
-                {
+                if ui.small_button("remove").clicked() {
                     remove = Some(i);
                 }
             });
