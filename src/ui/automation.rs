@@ -269,6 +269,13 @@ impl Runner {
             v[(v.len() * 9 / 10).min(v.len() - 1)]
         };
         let rect = app.view3d_rect.unwrap_or(egui::Rect::NOTHING);
+        if let Some(g) = &app.gpu {
+            let g = super::scene::lock(g);
+            println!(
+                "adapter {}; features {:?}",
+                g.ctx.adapter_info.name, g.ctx.features
+            );
+        }
         let ppp = app.ctx.pixels_per_point();
         let window = app.ctx.content_rect().size() * ppp;
         println!(

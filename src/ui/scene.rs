@@ -298,13 +298,27 @@ impl Gpu {
     }
 }
 
-/// The 3D view's paint callback.
-pub struct View3dCallback {
-    pub gpu: SharedGpu,
-    pub request: Request3d,
+/// What a view's paint callback draws.
+pub enum ViewKind {
+    /// The 3D view's rendering.
+    View3d(Request3d),
+    /// Slice view `slot` (0, 1, 2) showing `params` at `size` pixels.
+    Slice {
+        volume_id: u64,
+        slot: usize,
+        params: SliceViewParams,
+        size: (u32, u32),
+    },
 }
 
-impl egui_wgpu::CallbackTrait for View3dCallback {
+/// A view's paint callback: renders offscreen in `prepare` when what it shows changed, and
+/// composites the image in `paint`.
+pub struct ViewCallback {
+    pub gpu: SharedGpu,
+    pub kind: ViewKind,
+}
+
+impl egui_wgpu::CallbackTrait for ViewCallback {
     fn prepare(
         &self,
         _device: &wgpu::Device,
@@ -313,53 +327,16 @@ impl egui_wgpu::CallbackTrait for View3dCallback {
         _encoder: &mut wgpu::CommandEncoder,
         _resources: &mut egui_wgpu::CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        lock(&self.gpu).render_3d(&self.request);
-        Vec::new()
-    }
-
-    fn paint(
-        &self,
-        info: egui::PaintCallbackInfo,
-        pass: &mut wgpu::RenderPass<'static>,
-        _resources: &egui_wgpu::CallbackResources,
-    ) {
-        let g = lock(&self.gpu);
-        if let Some(scene) = g.scene.as_ref()
-            && scene.id == self.request.volume_id
-            && let Some((_, _, source)) = scene.image.as_ref()
-        {
-            g.blit.draw(pass, source, viewport_size(&info));
+        let mut g = lock(&self.gpu);
+        match &self.kind {
+            ViewKind::View3d(request) => g.render_3d(request),
+            ViewKind::Slice {
+                volume_id,
+                slot,
+                params,
+                size,
+            } => g.render_slice(*volume_id, *slot, params, *size),
         }
-    }
-}
-
-/// The size of a callback's viewport in pixels.
-fn viewport_size(info: &egui::PaintCallbackInfo) -> (u32, u32) {
-    let v = info.viewport_in_pixels();
-    (v.width_px.max(0) as u32, v.height_px.max(0) as u32)
-}
-
-/// A slice view's paint callback.
-pub struct SliceCallback {
-    pub gpu: SharedGpu,
-    pub volume_id: u64,
-    /// 0, 1, 2: which of the three views.
-    pub slot: usize,
-    pub params: SliceViewParams,
-    /// The view's size in pixels.
-    pub size: (u32, u32),
-}
-
-impl egui_wgpu::CallbackTrait for SliceCallback {
-    fn prepare(
-        &self,
-        _device: &wgpu::Device,
-        _queue: &wgpu::Queue,
-        _screen: &egui_wgpu::ScreenDescriptor,
-        _encoder: &mut wgpu::CommandEncoder,
-        _resources: &mut egui_wgpu::CallbackResources,
-    ) -> Vec<wgpu::CommandBuffer> {
-        lock(&self.gpu).render_slice(self.volume_id, self.slot, &self.params, self.size);
         Vec::new()
     }
 
@@ -370,11 +347,25 @@ impl egui_wgpu::CallbackTrait for SliceCallback {
         _resources: &egui_wgpu::CallbackResources,
     ) {
         let g = lock(&self.gpu);
-        if let Some(scene) = g.scene.as_ref()
-            && scene.id == self.volume_id
-            && let Some(Some((_, _, source))) = scene.slice_images.get(self.slot)
-        {
-            g.blit.draw(pass, source, viewport_size(&info));
+        let Some(scene) = g.scene.as_ref() else {
+            return;
+        };
+        let source = match &self.kind {
+            ViewKind::View3d(r) if scene.id == r.volume_id => {
+                scene.image.as_ref().map(|(_, _, s)| s)
+            }
+            ViewKind::Slice {
+                volume_id, slot, ..
+            } if scene.id == *volume_id => scene
+                .slice_images
+                .get(*slot)
+                .and_then(|i| i.as_ref().map(|(_, _, s)| s)),
+            _ => None,
+        };
+        if let Some(source) = source {
+            let v = info.viewport_in_pixels();
+            let size = (v.width_px.max(0) as u32, v.height_px.max(0) as u32);
+            g.blit.draw(pass, source, size);
         }
     }
 }

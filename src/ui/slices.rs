@@ -5,7 +5,7 @@
 use eframe::{egui, egui_wgpu};
 
 use super::app::{App, Tab, fmt_value, slot};
-use super::scene::SliceCallback;
+use super::scene::{ViewCallback, ViewKind};
 use super::view3d::PLANE_COLOURS;
 use crate::gpu::slice_view::SliceViewParams;
 use crate::inspect::{self, Axis, Framing, WindowLevel};
@@ -151,26 +151,28 @@ impl App {
             let bg = ui.visuals().extreme_bg_color;
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                 rect,
-                SliceCallback {
+                ViewCallback {
                     gpu: gpu.clone(),
-                    volume_id: self.doc.id,
-                    slot: s,
-                    size: (
-                        ((rect.width() * ppp).round() as u32).max(1),
-                        ((rect.height() * ppp).round() as u32).max(1),
-                    ),
-                    params: SliceViewParams {
-                        axis,
-                        index: self.doc.crosshair[n],
-                        map,
-                        view_px: view,
-                        window: self.doc.window,
-                        nearest: self.doc.nearest[s],
-                        background: [
-                            f32::from(bg.r()) / 255.0,
-                            f32::from(bg.g()) / 255.0,
-                            f32::from(bg.b()) / 255.0,
-                        ],
+                    kind: ViewKind::Slice {
+                        volume_id: self.doc.id,
+                        slot: s,
+                        size: (
+                            ((rect.width() * ppp).round() as u32).max(1),
+                            ((rect.height() * ppp).round() as u32).max(1),
+                        ),
+                        params: SliceViewParams {
+                            axis,
+                            index: self.doc.crosshair[n],
+                            map,
+                            view_px: view,
+                            window: self.doc.window,
+                            nearest: self.doc.nearest[s],
+                            background: [
+                                f32::from(bg.r()) / 255.0,
+                                f32::from(bg.g()) / 255.0,
+                                f32::from(bg.b()) / 255.0,
+                            ],
+                        },
                     },
                 },
             ));

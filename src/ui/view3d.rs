@@ -4,7 +4,7 @@
 use eframe::{egui, egui_wgpu};
 
 use super::app::App;
-use super::scene::{Method3d, Request3d, View3dCallback};
+use super::scene::{Method3d, Request3d, ViewCallback, ViewKind};
 use crate::camera::{OrbitCamera, ViewPreset};
 use crate::inspect::{self, Axis};
 use crate::render::BlendMode;
@@ -118,9 +118,9 @@ impl App {
         if let Some(gpu) = &self.gpu {
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                 rect,
-                View3dCallback {
+                ViewCallback {
                     gpu: gpu.clone(),
-                    request: request.clone(),
+                    kind: ViewKind::View3d(request.clone()),
                 },
             ));
         }
