@@ -145,6 +145,8 @@ pub struct Document {
     pub show_planes: bool,
     /// The preset last applied or saved.
     pub preset_name: Option<String>,
+    /// The voxels' fingerprint (computed on first use: it reads every voxel).
+    fingerprint: std::sync::OnceLock<String>,
 }
 
 impl Document {
@@ -177,21 +179,29 @@ impl Document {
             },
             show_planes: true,
             preset_name: None,
+            fingerprint: std::sync::OnceLock::new(),
             volume,
             id,
             source,
         };
         doc.settings.shading.enabled = true;
-        let mut fp = None;
-        if let Some((_, p)) = presets.iter().find(|(_, p)| {
-            p.matches(&doc.volume, || {
-                fp.get_or_insert_with(|| preset::fingerprint(&doc.volume))
-                    .clone()
-            })
-        }) {
+        if let Some((_, p)) = presets.iter().find(|(_, p)| doc.made_for(p)) {
             doc.apply_preset(p);
         }
         doc
+    }
+
+    /// The content fingerprint of the volume's voxels.
+    #[must_use]
+    pub fn fingerprint(&self) -> &str {
+        self.fingerprint
+            .get_or_init(|| preset::fingerprint(&self.volume))
+    }
+
+    /// Whether a preset was made for this volume.
+    #[must_use]
+    pub fn made_for(&self, p: &Preset) -> bool {
+        p.matches(&self.volume, || self.fingerprint().to_string())
     }
 
     /// Take the view state a preset describes (it was checked when parsed).
@@ -214,7 +224,7 @@ impl Document {
         let dataset = DatasetRef {
             name: self.volume.name.clone(),
             dims: self.volume.dims(),
-            fingerprint: Some(preset::fingerprint(&self.volume)),
+            fingerprint: Some(self.fingerprint().to_string()),
         };
         let mut p = Preset::from_settings(
             name,
@@ -512,8 +522,7 @@ impl App {
     pub fn load_preset(&mut self, path: &Path) {
         match Preset::load(path) {
             Ok(p) => {
-                let note = if p.matches(&self.doc.volume, || preset::fingerprint(&self.doc.volume))
-                {
+                let note = if self.doc.made_for(&p) {
                     String::new()
                 } else {
                     " (made for another dataset)".into()
@@ -558,15 +567,9 @@ impl App {
 
     /// Presets made for the open volume.
     pub(super) fn matching_presets(&self) -> Vec<(PathBuf, String)> {
-        let mut fp = None;
         self.presets
             .iter()
-            .filter(|(_, p)| {
-                p.matches(&self.doc.volume, || {
-                    fp.get_or_insert_with(|| preset::fingerprint(&self.doc.volume))
-                        .clone()
-                })
-            })
+            .filter(|(_, p)| self.doc.made_for(p))
             .map(|(f, p)| (f.clone(), p.name.clone()))
             .collect()
     }

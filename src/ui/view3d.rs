@@ -99,8 +99,8 @@ impl App {
                 self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
             }
             // Samples along a ray thin out with the pixels: the step grows as the
-            // resolution falls (up to four times).
-            settings.step *= f64::from(1.0 / self.coarse_scale).min(4.0);
+            // resolution falls, by 2 or 4 (few distinct steps, so few LUT uploads).
+            settings.step *= if self.coarse_scale > 0.35 { 2.0 } else { 4.0 };
             let scaled = |n: u32| ((n as f32 * self.coarse_scale).round() as u32).max(1);
             let size = (scaled(full.0), scaled(full.1));
             self.last_coarse = Some(size);
