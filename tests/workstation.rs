@@ -418,3 +418,112 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
         "the new volume is rendered"
     );
 }
+
+#[test]
+fn dragging_the_3d_view_orbits_coarse_and_ends_at_full_quality() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r = h.state().view3d_rect().expect("3D view");
+    let full = (r.width().round() as u32, r.height().round() as u32);
+    let az0 = h.state().document().camera.azimuth_deg;
+    let start = r.center();
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    let mut pos = start;
+    for _ in 0..3 {
+        pos += egui::vec2(25.0, 0.0);
+        h.hover_at(pos);
+        h.step();
+    }
+    let _ = h.render().expect("render");
+    let during = h.state().render_stats().last_size;
+    assert!(
+        during.0 < full.0 && during.1 < full.1,
+        "while dragging the image is coarse: {during:?} of {full:?}"
+    );
+    h.drop_at(pos);
+    settle(&mut h);
+    let az1 = h.state().document().camera.azimuth_deg;
+    assert!(
+        (az1 - az0).abs() > 10.0,
+        "75 points of drag turned the camera {:.1}°",
+        az1 - az0
+    );
+    assert_eq!(h.state().render_stats().last_size, full);
+}
+
+#[test]
+fn right_drag_sets_window_level_and_ctrl_wheel_zooms_about_the_pointer() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let img = h.state().slice_rect(Axis::Axial).expect("axial image");
+    let wl0 = h.state().document().window;
+    let p = img.center();
+    let press = |h: &Harness<'static, App>, pressed: bool, pos: egui::Pos2| {
+        h.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Secondary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+    };
+    h.hover_at(p);
+    press(&h, true, p);
+    h.step();
+    for i in 1..=4 {
+        h.hover_at(p + egui::vec2(50.0 * i as f32, -20.0 * i as f32));
+        h.step();
+    }
+    press(&h, false, p + egui::vec2(200.0, -80.0));
+    h.run();
+    let wl1 = h.state().document().window;
+    assert!(
+        wl1.window > wl0.window * 2.0,
+        "{wl0:?} → {wl1:?}: dragging right widens"
+    );
+    assert!(
+        wl1.level > wl0.level,
+        "{wl0:?} → {wl1:?}: dragging up raises the level"
+    );
+    // Ctrl+wheel: the voxel under the pointer stays under it.
+    let doc = h.state().document().clone();
+    let dims = doc.volume.dims();
+    let anchor = img.min + egui::vec2(img.width() * 0.3, img.height() * 0.6);
+    let local = [
+        f64::from(anchor.x - img.min.x),
+        f64::from(anchor.y - img.min.y),
+    ];
+    let view = [f64::from(img.width()), f64::from(img.height())];
+    let before = doc.framing[0]
+        .view_map(Axis::Axial, dims, doc.volume.spacing(), view)
+        .to_fraction(local);
+    h.hover_at(anchor);
+    h.event_modifiers(
+        egui::Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Line,
+            delta: egui::vec2(0.0, 4.0),
+            phase: egui::TouchPhase::Move,
+            modifiers: egui::Modifiers::COMMAND,
+            source: egui::MouseWheelSource::Wheel,
+        },
+        egui::Modifiers::COMMAND,
+    );
+    h.run();
+    let doc = h.state().document().clone();
+    assert!(doc.framing[0].zoom > 1.5, "zoom {}", doc.framing[0].zoom);
+    assert_eq!(
+        doc.crosshair[2],
+        dims[2] / 2,
+        "ctrl+wheel zooms, it does not scroll"
+    );
+    let after = doc.framing[0]
+        .view_map(Axis::Axial, dims, doc.volume.spacing(), view)
+        .to_fraction(local);
+    assert!(
+        (before[0] - after[0]).abs() < 1e-9 && (before[1] - after[1]).abs() < 1e-9,
+        "{before:?} → {after:?}"
+    );
+}
