@@ -288,6 +288,9 @@ pub struct App {
     pub(super) coarse_scale: f32,
     /// The size of the last coarse rendering asked for.
     pub(super) last_coarse: Option<(u32, u32)>,
+    /// When the last frame started, and how long the one before took (ms).
+    pub(super) frame_start: Option<std::time::Instant>,
+    pub(super) last_frame_ms: f64,
 }
 
 impl App {
@@ -383,6 +386,8 @@ impl App {
             slice_rects: [None; 3],
             coarse_scale: 0.5,
             last_coarse: None,
+            frame_start: None,
+            last_frame_ms: 0.0,
         };
         if let Some(p) = &launch_preset {
             app.load_preset(p);
@@ -948,6 +953,11 @@ impl TabViewer for Viewer<'_> {
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
+        let now = std::time::Instant::now();
+        if let Some(t) = self.frame_start {
+            self.last_frame_ms = (now - t).as_secs_f64() * 1e3;
+        }
+        self.frame_start = Some(now);
         self.interacting = false;
         self.tab_rects.clear();
         self.slice_rects = [None; 3];

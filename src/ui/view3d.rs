@@ -17,8 +17,11 @@ pub const PLANE_COLOURS: [egui::Color32; 3] = [
     egui::Color32::from_rgb(255, 120, 90),
 ];
 
-/// What a coarse rendering (while dragging) may take; its resolution adapts to it.
-const COARSE_BUDGET_MS: f64 = 15.0;
+/// What a frame should take while dragging; the coarse resolution adapts to it.
+const FRAME_TARGET_MS: f64 = 45.0;
+/// Bounds on what the coarse rendering may take of it.
+const MIN_BUDGET_MS: f64 = 4.0;
+const MAX_BUDGET_MS: f64 = 30.0;
 /// The coarsest resolution while dragging, as a fraction of the view's.
 const MIN_COARSE_SCALE: f32 = 0.125;
 
@@ -92,10 +95,13 @@ impl App {
         let coarse = self.interacting || self.interacting_last_frame;
         let mut settings = self.doc.settings.clone();
         let size = if coarse {
-            // The coarse resolution adapts so a coarse rendering takes about COARSE_BUDGET_MS.
+            // The coarse resolution adapts so the whole frame takes about FRAME_TARGET_MS: the
+            // rendering gets what the rest of the last frame left of it.
             let stats = self.render_stats();
             if self.last_coarse == Some(stats.last_size) && stats.last_ms > 0.0 {
-                let k = (COARSE_BUDGET_MS / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
+                let rest = (self.last_frame_ms - stats.last_ms).max(0.0);
+                let budget = (FRAME_TARGET_MS - rest).clamp(MIN_BUDGET_MS, MAX_BUDGET_MS);
+                let k = (budget / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
                 self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
             }
             // Samples along a ray thin out with the pixels: the step grows as the
