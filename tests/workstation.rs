@@ -527,3 +527,83 @@ fn right_drag_sets_window_level_and_ctrl_wheel_zooms_about_the_pointer() {
         "{before:?} → {after:?}"
     );
 }
+
+#[test]
+fn undo_and_redo_restore_finished_edits_of_the_render_state() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    let s0 = h.state().document().settings.clone();
+    h.state_mut().document_mut().settings.step = 1.25;
+    h.run();
+    h.state_mut()
+        .document_mut()
+        .settings
+        .layers
+        .push(voxview::transfer::IsoLayer {
+            value: 0.5,
+            color: [1.0, 0.0, 0.0],
+            opacity: 0.5,
+        });
+    h.run();
+    let s2 = h.state().document().settings.clone();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run();
+    assert_eq!(h.state().document().settings.step, 1.25);
+    assert!(
+        h.state().document().settings.layers.is_empty(),
+        "the layer is undone"
+    );
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run();
+    assert_eq!(h.state().document().settings, s0, "back to the start");
+    assert!(!h.state_mut().undo(), "nothing more to undo");
+    h.key_press_modifiers(
+        egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+        egui::Key::Z,
+    );
+    h.run();
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Y);
+    h.run();
+    assert_eq!(h.state().document().settings, s2, "both redone");
+    assert!(!h.state_mut().redo());
+    // A new edit after an undo drops the redo history.
+    assert!(h.state_mut().undo());
+    h.state_mut().document_mut().settings.step = 2.0;
+    h.run();
+    assert!(!h.state_mut().redo());
+}
+
+#[test]
+fn the_wheel_zooms_the_tf_value_axis_about_the_pointer() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    // A control point well inside the plot, and the value under a point of the plot.
+    let p = h.state().tf_point_pos(2).expect("point");
+    let before = h.state().tf_point_pos(3).expect("point");
+    h.hover_at(p + egui::vec2(0.0, -30.0));
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Line,
+        delta: egui::vec2(0.0, 3.0),
+        phase: egui::TouchPhase::Move,
+        modifiers: egui::Modifiers::NONE,
+        source: egui::MouseWheelSource::Wheel,
+    });
+    h.run();
+    let range = h.state().document().volume.range();
+    let view = h.state().tf_view().expect("zoomed");
+    assert!(
+        view[1] - view[0] < 0.9 * (range[1] - range[0]),
+        "{view:?} of {range:?}"
+    );
+    let p2 = h.state().tf_point_pos(2).expect("point");
+    assert!(
+        (p2.x - p.x).abs() < 1.5,
+        "the point under the pointer stays: {p:?} → {p2:?}"
+    );
+    let after = h.state().tf_point_pos(3).expect("point");
+    assert!(
+        (after.x - p.x).abs() > (before.x - p.x).abs() + 2.0,
+        "other points move away from it: {before:?} → {after:?}"
+    );
+}

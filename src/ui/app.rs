@@ -247,6 +247,82 @@ impl Document {
     }
 }
 
+/// What undo and redo restore: the render state, not the camera or the crosshair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Edit {
+    pub settings: RenderSettings,
+    pub method: Method3d,
+    pub window: WindowLevel,
+}
+
+impl Edit {
+    fn of(doc: &Document) -> Self {
+        Self {
+            settings: doc.settings.clone(),
+            method: doc.method,
+            window: doc.window,
+        }
+    }
+
+    fn apply(self, doc: &mut Document) {
+        doc.settings = self.settings;
+        doc.method = self.method;
+        doc.window = self.window;
+    }
+}
+
+/// Most edits kept for undo.
+const MAX_UNDO: usize = 200;
+
+/// The undo and redo stacks. An edit is recorded once it is finished (no pointer button held),
+/// so a whole drag is one step.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    committed: Option<Edit>,
+    undo: Vec<Edit>,
+    redo: Vec<Edit>,
+}
+
+impl History {
+    /// Record the document's state if it changed since the last record.
+    fn record(&mut self, doc: &Document) {
+        let now = Edit::of(doc);
+        match &self.committed {
+            Some(c) if *c == now => {}
+            Some(c) => {
+                self.undo.push(c.clone());
+                if self.undo.len() > MAX_UNDO {
+                    self.undo.remove(0);
+                }
+                self.redo.clear();
+                self.committed = Some(now);
+            }
+            None => self.committed = Some(now),
+        }
+    }
+
+    /// Forget everything (a new volume).
+    fn reset(&mut self, doc: &Document) {
+        *self = Self::default();
+        self.committed = Some(Edit::of(doc));
+    }
+
+    fn step(&mut self, doc: &mut Document, back: bool) -> bool {
+        let (from, to) = if back {
+            (&mut self.undo, &mut self.redo)
+        } else {
+            (&mut self.redo, &mut self.undo)
+        };
+        let Some(e) = from.pop() else {
+            return false;
+        };
+        to.push(Edit::of(doc));
+        self.committed = Some(e.clone());
+        e.apply(doc);
+        true
+    }
+}
+
 /// A message in the status bar.
 #[derive(Debug, Clone, Default)]
 pub struct Status {
@@ -288,6 +364,8 @@ pub struct App {
     pub(super) coarse_scale: f32,
     /// The size of the last coarse rendering asked for.
     pub(super) last_coarse: Option<(u32, u32)>,
+    /// Undo and redo of the render state (settings, method, window/level).
+    pub(super) history: History,
     /// When the last frame started, and how long the one before took (ms).
     pub(super) frame_start: Option<std::time::Instant>,
     pub(super) last_frame_ms: f64,
@@ -388,6 +466,7 @@ impl App {
             last_coarse: None,
             frame_start: None,
             last_frame_ms: 0.0,
+            history: History::default(),
         };
         if let Some(p) = &launch_preset {
             app.load_preset(p);
@@ -436,6 +515,12 @@ impl App {
             .map(|(_, r)| *r)
     }
 
+    /// The value range the TF editor shows, when zoomed in.
+    #[must_use]
+    pub fn tf_view(&self) -> Option<[f64; 2]> {
+        self.tf.view
+    }
+
     /// Where the 3D image was drawn in the last frame (points).
     #[must_use]
     pub fn view3d_rect(&self) -> Option<egui::Rect> {
@@ -452,6 +537,17 @@ impl App {
     #[must_use]
     pub fn tf_point_pos(&self, i: usize) -> Option<egui::Pos2> {
         self.tf.point_pos(&self.doc, i)
+    }
+
+    /// Undo the last finished edit of the render state; false when there is none.
+    pub fn undo(&mut self) -> bool {
+        self.history.record(&self.doc);
+        self.history.step(&mut self.doc, true)
+    }
+
+    /// Redo the last undone edit; false when there is none.
+    pub fn redo(&mut self) -> bool {
+        self.history.step(&mut self.doc, false)
     }
 
     /// Start opening a file or phantom address (raw files ask for their layout first); the
@@ -511,6 +607,7 @@ impl App {
             self.files.remember(&source);
         }
         self.doc = Document::new(volume, id, source.clone(), &self.presets);
+        self.history.reset(&self.doc);
         self.tf = tf_editor::TfEditor::new(&self.doc);
         self.compare = compare::Compare::default();
         self.status = Status {
@@ -667,6 +764,26 @@ impl App {
                 ui.separator();
                 if ui.button("Quit").clicked() {
                     ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            });
+            ui.menu_button("Edit", |ui| {
+                if ui
+                    .add_enabled(
+                        !self.history.undo.is_empty(),
+                        egui::Button::new("Undo").shortcut_text("Ctrl+Z"),
+                    )
+                    .clicked()
+                {
+                    self.undo();
+                }
+                if ui
+                    .add_enabled(
+                        !self.history.redo.is_empty(),
+                        egui::Button::new("Redo").shortcut_text("Ctrl+Shift+Z"),
+                    )
+                    .clicked()
+                {
+                    self.redo();
                 }
             });
             ui.menu_button("View", |ui| {
@@ -969,6 +1086,20 @@ impl eframe::App for App {
         if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::O)) {
             self.files.pick_and_open();
         }
+        let (redo, undo) = ctx.input_mut(|i| {
+            (
+                i.consume_key(
+                    egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+                    egui::Key::Z,
+                ) || i.consume_key(egui::Modifiers::COMMAND, egui::Key::Y),
+                i.consume_key(egui::Modifiers::COMMAND, egui::Key::Z),
+            )
+        });
+        if undo {
+            self.undo();
+        } else if redo {
+            self.redo();
+        }
         if let Some(msg) = self.shots.poll(&ctx, &self.doc) {
             self.status = msg;
         }
@@ -1007,6 +1138,9 @@ impl eframe::App for App {
             ctx.request_repaint_after(std::time::Duration::from_millis(150));
         }
         self.interacting_last_frame = self.interacting;
+        if !ctx.input(|i| i.pointer.any_down()) {
+            self.history.record(&self.doc);
+        }
         if let Some(mut runner) = self.automation.take() {
             runner.after_frame(self, &ctx);
             self.automation = Some(runner);

@@ -32,8 +32,10 @@ pub struct TfEditor {
     drag: Option<Drag>,
     /// The plot area in the last frame (points).
     plot: Option<egui::Rect>,
-    /// Log-count bars per plot column, and the width they were made for.
-    bars: Option<(u32, Vec<f32>)>,
+    /// Log-count bars per plot column, and the width and value range they were made for.
+    bars: Option<(u32, [f64; 2], Vec<f32>)>,
+    /// The value range shown (zoomed with the wheel); the volume's range when `None`.
+    pub view: Option<[f64; 2]>,
 }
 
 impl TfEditor {
@@ -53,6 +55,7 @@ impl TfEditor {
             drag: None,
             plot: None,
             bars: None,
+            view: None,
         }
     }
 
@@ -64,7 +67,13 @@ impl TfEditor {
         };
         let p = tf.points.get(i)?;
         let plot = self.plot?;
-        Some(Axes::new(plot, doc.volume.range(), self.y_max).pos(p.value, p.alpha))
+        Some(Axes::new(plot, self.visible(doc), self.y_max).pos(p.value, p.alpha))
+    }
+
+    /// The value range the plot shows.
+    #[must_use]
+    pub fn visible(&self, doc: &Document) -> [f64; 2] {
+        self.view.unwrap_or_else(|| doc.volume.range())
     }
 }
 
@@ -152,12 +161,42 @@ impl App {
             egui::Sense::click_and_drag(),
         );
         let range = self.doc.volume.range();
-        let axes = Axes::new(plot, range, self.tf.y_max);
+        let axes = Axes::new(plot, self.tf.visible(&self.doc), self.tf.y_max);
         self.tf.plot = Some(plot);
+
+        // Wheel: zoom the value axis about the pointer; middle- or shift-drag: pan it.
+        if response.hovered()
+            && let Some(p) = response.hover_pos()
+        {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                let k = (-f64::from(scroll) * 0.003).exp();
+                let at = axes.value(p.x);
+                let full = (range[1] - range[0]).max(f64::MIN_POSITIVE);
+                let width = ((axes.hi - axes.lo) * k).clamp(full * 1e-4, full);
+                let t = f64::from((p.x - plot.left()) / plot.width());
+                let lo = (at - t * width).clamp(range[0], range[1] - width);
+                self.tf.view = if width >= full {
+                    None
+                } else {
+                    Some([lo, lo + width])
+                };
+            }
+        }
+        let shift = ui.input(|i| i.modifiers.shift);
+        if (response.dragged_by(egui::PointerButton::Middle)
+            || (shift && response.dragged_by(egui::PointerButton::Primary)))
+            && let Some([lo, hi]) = self.tf.view
+        {
+            let dv = -f64::from(response.drag_delta().x / plot.width()) * (hi - lo);
+            let lo = (lo + dv).clamp(range[0], range[1] - (hi - lo));
+            self.tf.view = Some([lo, lo + (hi - lo)]);
+        }
 
         // Interaction.
         let pointer = response.interact_pointer_pos().or(response.hover_pos());
-        if response.drag_started()
+        if response.drag_started_by(egui::PointerButton::Primary)
+            && !shift
             && let Some(p) = ui.input(|i| i.pointer.press_origin())
         {
             self.tf.drag = self.grab(&axes, strip, p);
@@ -404,30 +443,45 @@ impl App {
     fn draw_histogram(&mut self, painter: &egui::Painter, plot: egui::Rect) {
         let columns = (plot.width() as u32).clamp(2, 2048);
         let h = self.doc.volume.histogram();
-        if self.tf.bars.as_ref().is_none_or(|(w, _)| *w != columns) {
+        let visible = self.tf.visible(&self.doc);
+        if self
+            .tf
+            .bars
+            .as_ref()
+            .is_none_or(|(w, v, _)| *w != columns || *v != visible)
+        {
             let counts = h.counts();
-            let n = counts.len().max(1);
-            let bars: Vec<u64> = if n >= columns as usize {
-                // Several bins a column: their sum.
-                let mut bars = vec![0u64; columns as usize];
-                for (i, &c) in counts.iter().enumerate() {
-                    bars[(i * columns as usize / n).min(columns as usize - 1)] += c;
-                }
-                bars
-            } else {
-                // Fewer bins than columns: each column shows the bin it lies in.
-                (0..columns as usize)
-                    .map(|c| counts.get((c * n) / columns as usize).copied().unwrap_or(0))
-                    .collect()
-            };
+            let [lo, hi] = visible;
+            let per_column = (hi - lo) / f64::from(columns);
+            let bars: Vec<u64> = (0..columns)
+                .map(|c| {
+                    let v0 = lo + per_column * f64::from(c);
+                    if per_column > h.bin_width() {
+                        // Several bins a column: their sum.
+                        let a = h.bin_of(v0);
+                        let b = if c + 1 == columns && hi >= h.max() {
+                            counts.len()
+                        } else {
+                            h.bin_of(v0 + per_column)
+                        };
+                        counts[a..b.max(a + 1).min(counts.len())].iter().sum()
+                    } else {
+                        // Fewer bins than columns: the bin under the column's centre.
+                        counts
+                            .get(h.bin_of(v0 + 0.5 * per_column))
+                            .copied()
+                            .unwrap_or(0)
+                    }
+                })
+                .collect();
             let max = bars.iter().copied().max().unwrap_or(0).max(1) as f64;
             let heights = bars
                 .iter()
                 .map(|&c| ((1.0 + c as f64).ln() / (1.0 + max).ln()) as f32)
                 .collect();
-            self.tf.bars = Some((columns, heights));
+            self.tf.bars = Some((columns, visible, heights));
         }
-        let Some((_, heights)) = &self.tf.bars else {
+        let Some((_, _, heights)) = &self.tf.bars else {
             return;
         };
         let mut mesh = egui::Mesh::default();
@@ -542,6 +596,13 @@ impl App {
                     TransferFunction::from_histogram(self.doc.volume.histogram()),
                 );
                 self.tf.selected = None;
+            }
+            if ui
+                .add_enabled(self.tf.view.is_some(), egui::Button::new("Full range"))
+                .on_hover_text("the wheel zooms the value axis; shift- or middle-drag pans it")
+                .clicked()
+            {
+                self.tf.view = None;
             }
             egui::ComboBox::from_id_salt("ymax")
                 .selected_text(format!("opacity axis {}", self.tf.y_max))
