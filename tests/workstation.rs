@@ -607,3 +607,35 @@ fn the_wheel_zooms_the_tf_value_axis_about_the_pointer() {
         "other points move away from it: {before:?} → {after:?}"
     );
 }
+
+#[test]
+fn degenerate_volumes_open_render_and_take_input_without_panicking() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for source in ["phantom:box:1", "phantom:sphere:3x1x1", "phantom:gaussian:1x7x2"] {
+        let mut h = harness_with(launch(Some(source), dir.path()));
+        settle(&mut h);
+        assert!(h.state().errors().is_empty(), "{source}: {:?}", h.state().errors());
+        assert_eq!(h.state().document().source, source);
+        for tab in [Tab::Slice(Axis::Axial), Tab::Slice(Axis::Sagittal), Tab::Transfer] {
+            let r = h.state().tab_rect(tab).expect("visible");
+            h.hover_at(r.center());
+            h.event(egui::Event::MouseWheel {
+                unit: egui::MouseWheelUnit::Line,
+                delta: egui::vec2(0.0, -2.0),
+                phase: egui::TouchPhase::Move,
+                modifiers: egui::Modifiers::NONE,
+                source: egui::MouseWheelSource::Wheel,
+            });
+            h.drag_at(r.center());
+            h.step();
+            h.hover_at(r.center() + egui::vec2(30.0, 10.0));
+            h.step();
+            h.drop_at(r.center() + egui::vec2(30.0, 10.0));
+            h.run();
+        }
+        settle(&mut h);
+        let d = h.state().document();
+        let dims = d.volume.dims();
+        assert!((0..3).all(|i| d.crosshair[i] < dims[i]), "{source}: {:?}", d.crosshair);
+    }
+}
