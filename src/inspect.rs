@@ -154,6 +154,13 @@ impl Framing {
     }
 }
 
+/// The physical length (mm for scans) of a line between two slice fractions of `axis`.
+#[must_use]
+pub fn length_mm(axis: Axis, dims: [usize; 3], spacing: DVec3, a: [f64; 2], b: [f64; 2]) -> f64 {
+    let [w, h] = slice_size_mm(axis, dims, spacing);
+    ((b[0] - a[0]) * w).hypot((b[1] - a[1]) * h)
+}
+
 /// The voxel (i, j, k) of a slice fraction on the slice `index` of `axis`, or `None` outside
 /// the slice.
 #[must_use]
@@ -385,6 +392,15 @@ mod tests {
         assert!((wl.window - 400.0 * std::f64::consts::E).abs() < 1e-9);
         wl.drag(-1e6, 1e9);
         assert!(wl.window > 0.0 && wl.window.is_finite() && wl.level.is_finite());
+    }
+
+    #[test]
+    fn lengths_follow_the_spacing_of_the_plane() {
+        // Sagittal shows y (0.5 mm) across and z (2 mm) down.
+        let a = fraction_of(Axis::Sagittal, DIMS, [0, 10, 5]);
+        let b = fraction_of(Axis::Sagittal, DIMS, [0, 14, 8]);
+        let l = length_mm(Axis::Sagittal, DIMS, spacing(), a, b);
+        assert!((l - (2.0f64).hypot(6.0)).abs() < 1e-9, "{l}");
     }
 
     #[test]

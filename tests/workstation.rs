@@ -611,12 +611,24 @@ fn the_wheel_zooms_the_tf_value_axis_about_the_pointer() {
 #[test]
 fn degenerate_volumes_open_render_and_take_input_without_panicking() {
     let dir = tempfile::tempdir().expect("tempdir");
-    for source in ["phantom:box:1", "phantom:sphere:3x1x1", "phantom:gaussian:1x7x2"] {
+    for source in [
+        "phantom:box:1",
+        "phantom:sphere:3x1x1",
+        "phantom:gaussian:1x7x2",
+    ] {
         let mut h = harness_with(launch(Some(source), dir.path()));
         settle(&mut h);
-        assert!(h.state().errors().is_empty(), "{source}: {:?}", h.state().errors());
+        assert!(
+            h.state().errors().is_empty(),
+            "{source}: {:?}",
+            h.state().errors()
+        );
         assert_eq!(h.state().document().source, source);
-        for tab in [Tab::Slice(Axis::Axial), Tab::Slice(Axis::Sagittal), Tab::Transfer] {
+        for tab in [
+            Tab::Slice(Axis::Axial),
+            Tab::Slice(Axis::Sagittal),
+            Tab::Transfer,
+        ] {
             let r = h.state().tab_rect(tab).expect("visible");
             h.hover_at(r.center());
             h.event(egui::Event::MouseWheel {
@@ -636,6 +648,55 @@ fn degenerate_volumes_open_render_and_take_input_without_panicking() {
         settle(&mut h);
         let d = h.state().document();
         let dims = d.volume.dims();
-        assert!((0..3).all(|i| d.crosshair[i] < dims[i]), "{source}: {:?}", d.crosshair);
+        assert!(
+            (0..3).all(|i| d.crosshair[i] < dims[i]),
+            "{source}: {:?}",
+            d.crosshair
+        );
     }
+}
+
+#[test]
+fn the_ruler_measures_in_world_units_and_leaves_the_crosshair() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness_with(launch(Some("phantom:sphere:64x48x20"), dir.path()));
+    settle(&mut h);
+    h.state_mut().document_mut().measure[1] = true; // coronal: x across, z up
+    h.run();
+    let doc = h.state().document().clone();
+    let dims = doc.volume.dims();
+    let img = h.state().slice_rect(Axis::Coronal).expect("coronal");
+    let map = doc.framing[1].view_map(
+        Axis::Coronal,
+        dims,
+        doc.volume.spacing(),
+        [f64::from(img.width()), f64::from(img.height())],
+    );
+    let at = |v: [usize; 3]| {
+        let p = map.to_pixel(inspect::fraction_of(Axis::Coronal, dims, v));
+        img.min + egui::vec2(p[0] as f32, p[1] as f32)
+    };
+    let (a, b) = ([10, doc.crosshair[1], 4], [40, doc.crosshair[1], 15]);
+    h.hover_at(at(a));
+    h.drag_at(at(a));
+    h.step();
+    h.hover_at(at(b));
+    h.step();
+    h.drop_at(at(b));
+    h.run();
+    let r = h.state().document().rulers[1].expect("a measurement");
+    let sp = doc.volume.spacing();
+    let want = (30.0 * sp.x).hypot(11.0 * sp.z);
+    let got = inspect::length_mm(Axis::Coronal, dims, sp, r.from, r.to);
+    // Pointer positions are whole points: within one point's worth of length.
+    let one_point = map.scale[0] * inspect::slice_size_mm(Axis::Coronal, dims, sp)[0];
+    assert!(
+        (got - want).abs() <= 1.5 * one_point,
+        "measured {got}, expected {want} (± {one_point})"
+    );
+    assert_eq!(
+        h.state().document().crosshair,
+        doc.crosshair,
+        "the crosshair stays"
+    );
 }

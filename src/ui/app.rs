@@ -140,6 +140,10 @@ pub struct Document {
     pub crosshair: [usize; 3],
     pub framing: [Framing; 3],
     pub nearest: [bool; 3],
+    /// Per view: whether a drag measures instead of moving the crosshair.
+    pub measure: [bool; 3],
+    /// Per view: the last measurement (slice fractions of its ends, and its slice index).
+    pub rulers: [Option<Ruler>; 3],
     pub window: WindowLevel,
     /// Show the crosshair planes in the 3D view.
     pub show_planes: bool,
@@ -169,6 +173,8 @@ impl Document {
             crosshair: [d[0] / 2, d[1] / 2, d[2] / 2],
             framing: [Framing::default(); 3],
             nearest: [false; 3],
+            measure: [false; 3],
+            rulers: [None; 3],
             window: if inspect::looks_like_ct(&volume) {
                 WindowLevel {
                     window: inspect::CT_WINDOWS[1].1,
@@ -245,6 +251,15 @@ impl Document {
     pub fn slice_index(&self, axis: Axis) -> usize {
         self.crosshair[axis.normal()]
     }
+}
+
+/// A distance measured in a slice view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ruler {
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    /// The slice it was drawn on.
+    pub slice: usize,
 }
 
 /// What undo and redo restore: the render state, not the camera or the crosshair.
@@ -897,6 +912,7 @@ const HELP: &[(&str, &str)] = &[
     ("3D: zoom", "wheel"),
     ("3D: reset camera", "double-click"),
     ("Slice: move crosshair", "click or drag"),
+    ("Slice: measure a distance", "tick 'ruler', then drag"),
     (
         "Slice: next / previous slice",
         "wheel, ↑ ↓, Page Up / Page Down (±10), Home / End",

@@ -4,7 +4,7 @@
 
 use eframe::{egui, egui_wgpu};
 
-use super::app::{App, Tab, fmt_value, slot};
+use super::app::{App, Ruler, Tab, fmt_value, slot};
 use super::scene::{ViewCallback, ViewKind};
 use super::view3d::PLANE_COLOURS;
 use crate::gpu::slice_view::SliceViewParams;
@@ -98,7 +98,20 @@ impl App {
         let primary = response.dragged_by(egui::PointerButton::Primary)
             || response.clicked_by(egui::PointerButton::Primary);
         let shift = ui.input(|i| i.modifiers.shift);
-        if primary
+        let measuring = self.doc.measure[s];
+        if measuring && response.dragged_by(egui::PointerButton::Primary) && !shift {
+            if let (Some(o), Some(p)) = (
+                ui.input(|i| i.pointer.press_origin()),
+                response.interact_pointer_pos(),
+            ) {
+                self.doc.rulers[s] = Some(Ruler {
+                    from: map.to_fraction(local(o)),
+                    to: map.to_fraction(local(p)),
+                    slice: self.doc.crosshair[n],
+                });
+            }
+        } else if primary
+            && !measuring
             && !shift
             && let Some(p) = response.interact_pointer_pos()
             && let Some(v) =
@@ -205,6 +218,29 @@ impl App {
             egui::Stroke::new(1.0, PLANE_COLOURS[s]),
             egui::StrokeKind::Inside,
         );
+        // The measurement on this slice.
+        if let Some(r) = self.doc.rulers[s]
+            && r.slice == self.doc.crosshair[n]
+        {
+            let a = map.to_pixel(r.from);
+            let b = map.to_pixel(r.to);
+            let (pa, pb) = (
+                rect.min + egui::vec2(a[0] as f32, a[1] as f32),
+                rect.min + egui::vec2(b[0] as f32, b[1] as f32),
+            );
+            let colour = egui::Color32::from_rgb(255, 220, 60);
+            painter.line_segment([pa, pb], egui::Stroke::new(1.5, colour));
+            painter.circle_filled(pa, 2.5, colour);
+            painter.circle_filled(pb, 2.5, colour);
+            let mm = inspect::length_mm(axis, dims, spacing, r.from, r.to);
+            painter.text(
+                pb + egui::vec2(6.0, -6.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("{mm:.1} {}", self.doc.volume.placement().unit.suffix()),
+                egui::FontId::monospace(12.0),
+                colour,
+            );
+        }
         // Slice index, and the readout under the pointer.
         let font = egui::FontId::monospace(12.0);
         painter.text(
@@ -267,6 +303,8 @@ impl App {
             }
             ui.checkbox(&mut self.doc.nearest[s], "nearest")
                 .on_hover_text("nearest-neighbour sampling (off: trilinear)");
+            ui.checkbox(&mut self.doc.measure[s], "ruler")
+                .on_hover_text("drag to measure a distance (off: drag moves the crosshair)");
             let ct = inspect::looks_like_ct(&self.doc.volume);
             egui::ComboBox::from_id_salt(("wl", s))
                 .selected_text("W/L")
