@@ -700,3 +700,36 @@ fn the_ruler_measures_in_world_units_and_leaves_the_crosshair() {
         "the crosshair stays"
     );
 }
+
+#[test]
+fn dragging_a_value_that_changes_the_rendering_renders_coarse() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let full = h.state().render_stats().last_size;
+    // The 3D toolbar's step field (a drag value showing "0.50 vx").
+    let step = h
+        .get(egui_kittest::kittest::by().value("0.50 vx"))
+        .rect()
+        .center();
+    h.hover_at(step);
+    h.drag_at(step);
+    h.step();
+    for i in 1..=4 {
+        h.hover_at(step + egui::vec2(10.0 * i as f32, 0.0));
+        h.step();
+    }
+    let _ = h.render().expect("render");
+    let during = h.state().render_stats().last_size;
+    assert!(
+        h.state().document().settings.step > 0.5,
+        "the drag changed the step"
+    );
+    assert!(
+        during.0 < full.0,
+        "while the value is dragged the image is coarse: {during:?} of {full:?}"
+    );
+    h.drop_at(step + egui::vec2(40.0, 0.0));
+    settle(&mut h);
+    assert_eq!(h.state().render_stats().last_size, full);
+}

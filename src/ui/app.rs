@@ -1086,6 +1086,7 @@ impl TabViewer for Viewer<'_> {
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
+        let settings_before = self.doc.settings.clone();
         let now = std::time::Instant::now();
         if let Some(t) = self.frame_start {
             self.last_frame_ms = (now - t).as_secs_f64() * 1e3;
@@ -1148,6 +1149,11 @@ impl eframe::App for App {
                 || req.volume_id != self.doc.id)
         {
             ctx.request_repaint();
+        }
+        // Dragging any widget that changes the render settings (a value, a slider) renders
+        // coarse too.
+        if ctx.dragged_id().is_some() && self.doc.settings != settings_before {
+            self.interacting = true;
         }
         // A coarse image is replaced by a full one once the interaction stops.
         if self.interacting || self.interacting_last_frame {
