@@ -56,6 +56,17 @@ fn crop(img: &image::RgbaImage, rect: egui::Rect) -> Vec<u8> {
     out
 }
 
+/// A mouse-wheel event of `lines` lines (positive: away from the user).
+fn wheel(lines: f32, modifiers: egui::Modifiers) -> egui::Event {
+    egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Line,
+        delta: egui::vec2(0.0, lines),
+        phase: egui::TouchPhase::Move,
+        modifiers,
+        source: egui::MouseWheelSource::Wheel,
+    }
+}
+
 fn mean_abs_diff(a: &[u8], b: &[u8]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter()
@@ -142,13 +153,7 @@ fn scrolling_and_keys_change_the_slice_index() {
         .expect("axial view");
     let k0 = h.state().document().slice_index(Axis::Axial);
     h.hover_at(axial.center());
-    h.event(egui::Event::MouseWheel {
-        unit: egui::MouseWheelUnit::Line,
-        delta: egui::vec2(0.0, 3.0),
-        phase: egui::TouchPhase::Move,
-        modifiers: egui::Modifiers::NONE,
-        source: egui::MouseWheelSource::Wheel,
-    });
+    h.event(wheel(3.0, egui::Modifiers::NONE));
     h.run();
     let k1 = h.state().document().slice_index(Axis::Axial);
     assert_eq!(k1, k0 + 3, "three wheel lines, three slices");
@@ -502,13 +507,7 @@ fn right_drag_sets_window_level_and_ctrl_wheel_zooms_about_the_pointer() {
         .to_fraction(local);
     h.hover_at(anchor);
     h.event_modifiers(
-        egui::Event::MouseWheel {
-            unit: egui::MouseWheelUnit::Line,
-            delta: egui::vec2(0.0, 4.0),
-            phase: egui::TouchPhase::Move,
-            modifiers: egui::Modifiers::COMMAND,
-            source: egui::MouseWheelSource::Wheel,
-        },
+        wheel(4.0, egui::Modifiers::COMMAND),
         egui::Modifiers::COMMAND,
     );
     h.run();
@@ -582,13 +581,7 @@ fn the_wheel_zooms_the_tf_value_axis_about_the_pointer() {
     let p = h.state().tf_point_pos(2).expect("point");
     let before = h.state().tf_point_pos(3).expect("point");
     h.hover_at(p + egui::vec2(0.0, -30.0));
-    h.event(egui::Event::MouseWheel {
-        unit: egui::MouseWheelUnit::Line,
-        delta: egui::vec2(0.0, 3.0),
-        phase: egui::TouchPhase::Move,
-        modifiers: egui::Modifiers::NONE,
-        source: egui::MouseWheelSource::Wheel,
-    });
+    h.event(wheel(3.0, egui::Modifiers::NONE));
     h.run();
     let range = h.state().document().volume.range();
     let view = h.state().tf_view().expect("zoomed");
@@ -631,13 +624,7 @@ fn degenerate_volumes_open_render_and_take_input_without_panicking() {
         ] {
             let r = h.state().tab_rect(tab).expect("visible");
             h.hover_at(r.center());
-            h.event(egui::Event::MouseWheel {
-                unit: egui::MouseWheelUnit::Line,
-                delta: egui::vec2(0.0, -2.0),
-                phase: egui::TouchPhase::Move,
-                modifiers: egui::Modifiers::NONE,
-                source: egui::MouseWheelSource::Wheel,
-            });
+            h.event(wheel(-2.0, egui::Modifiers::NONE));
             h.drag_at(r.center());
             h.step();
             h.hover_at(r.center() + egui::vec2(30.0, 10.0));
