@@ -1,5 +1,6 @@
-// One axis-aligned slice of the shared volume texture, windowed to grey, drawn straight into a
-// workstation view. The view-to-slice map and the axes follow src/inspect.rs.
+// One axis-aligned slice of the shared volume texture, windowed to grey, drawn into an
+// Rgba8Unorm image of display values (the blit pass composites it into the view). The
+// view-to-slice map and the axes follow src/inspect.rs.
 
 #include common/fullscreen.wgsl
 
@@ -15,7 +16,7 @@ struct SliceView {
     inv_width: f32,
     nearest: u32,
     background: vec4<f32>,
-    srgb_target: u32,
+    pad3: u32,
     pad0: u32,
     pad1: u32,
     pad2: u32,
@@ -29,7 +30,7 @@ struct SliceView {
 fn fs_slice(v: FullscreenOut) -> @location(0) vec4<f32> {
     let f = v.uv * view.map.xy + view.map.zw;
     if (any(f < vec2<f32>(0.0)) || any(f >= vec2<f32>(1.0))) {
-        return vec4<f32>(for_target(view.background.rgb, view.srgb_target), 1.0);
+        return vec4<f32>(view.background.rgb, 1.0);
     }
     let down = select(f.y, 1.0 - f.y, view.axes.w != 0u);
     var t = vec3<f32>(0.0);
@@ -45,5 +46,5 @@ fn fs_slice(v: FullscreenOut) -> @location(0) vec4<f32> {
         value = textureSampleLevel(volume_tex, volume_sampler, t, 0.0).r;
     }
     let g = clamp((value - view.lo) * view.inv_width, 0.0, 1.0);
-    return vec4<f32>(for_target(vec3<f32>(g), view.srgb_target), 1.0);
+    return vec4<f32>(vec3<f32>(g), 1.0);
 }

@@ -31,7 +31,6 @@ pub struct SliceViewRenderer {
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
-    srgb_target: bool,
 }
 
 /// The format of slice images (display values).
@@ -86,7 +85,6 @@ impl SliceViewRenderer {
             pipeline,
             layout,
             sampler,
-            srgb_target: target.is_srgb(),
         }
     }
 
@@ -129,11 +127,8 @@ impl SliceViewRenderer {
         p: &SliceViewParams,
         size: (u32, u32),
     ) -> SliceImage {
-        ctx.queue.write_buffer(
-            &binding.buffer,
-            0,
-            bytemuck::cast_slice(&words(volume, p, self.srgb_target)),
-        );
+        ctx.queue
+            .write_buffer(&binding.buffer, 0, bytemuck::cast_slice(&words(volume, p)));
         let texture = super::image_target(
             ctx,
             "slice view",
@@ -174,7 +169,7 @@ impl SliceViewRenderer {
 }
 
 /// The uniform block for a view.
-fn words(volume: &VolumeTexture, p: &SliceViewParams, srgb_target: bool) -> [u32; WORDS] {
+fn words(volume: &VolumeTexture, p: &SliceViewParams) -> [u32; WORDS] {
     let (a, b, flip) = p.axis.plane_axes();
     let n = p.axis.normal();
     let dims = volume.dims.map(f64::from);
@@ -204,7 +199,7 @@ fn words(volume: &VolumeTexture, p: &SliceViewParams, srgb_target: bool) -> [u32
         p.background[1].to_bits(),
         p.background[2].to_bits(),
         1f32.to_bits(),
-        u32::from(srgb_target),
+        0,
         0,
         0,
         0,
