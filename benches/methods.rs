@@ -10,9 +10,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::slice::{SliceMethod, Slicer};
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::method::{Method, MethodOptions};
 use voxview::render::BoxGeometry;
 use voxview::transfer::preset::Preset;
 use voxview::volume::io::{self, LoadOptions};
@@ -29,8 +28,6 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let data = std::env::var_os("VOXVIEW_DATA").map_or_else(|| root.join("data"), PathBuf::from);
     let ctx = GpuContext::headless().expect("GPU adapter");
-    let rc = Raycaster::new(&ctx);
-    let slicer = Slicer::new(&ctx);
     let scans = [
         (
             "CT head 256×256×108",
@@ -68,54 +65,26 @@ fn main() {
         }
         let v = io::load(&path.to_string_lossy(), &LoadOptions::default()).expect("load");
         let p = Preset::load(&root.join("presets").join(preset)).expect("preset");
-        let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
+        let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
         let geo = BoxGeometry::of(&v);
         let longest = 2.0 * geo.half.max_element();
         let cam = p.camera();
         let mut row = format!("| {label} |");
-        for method in ["view", "object", "ray"] {
+        for method in [Method::SliceView, Method::SliceObject, Method::Raycast] {
             for fraction in [0.01, 0.001] {
                 let mut s = p.settings();
                 s.jitter = false;
                 s.step = fraction * longest / geo.voxel();
-                let lut = Raycaster::lut(&ctx, &s, v.range());
-                let frame = || {
-                    match method {
-                        "ray" => {
-                            let _t = rc.render_to_texture(
-                                &ctx,
-                                &tex,
-                                &lut,
-                                &geo,
-                                v.range(),
-                                &cam,
-                                &s,
-                                SIZE,
-                            );
-                        }
-                        m => {
-                            let sm = if m == "view" {
-                                SliceMethod::ViewAligned {
-                                    correct_path: false,
-                                }
-                            } else {
-                                SliceMethod::ObjectAligned {
-                                    correct_path: false,
-                                }
-                            };
-                            let _t = slicer.render_to_texture(
-                                &ctx,
-                                &tex,
-                                &lut,
-                                &geo,
-                                v.range(),
-                                &cam,
-                                &s,
-                                SIZE,
-                                sm,
-                            );
-                        }
-                    }
+                // The thesis's methods: no skipping, no path correction.
+                let request = RenderRequest {
+                    options: MethodOptions {
+                        skip: false,
+                        ..MethodOptions::default()
+                    },
+                    ..RenderRequest::new(method, s, cam, SIZE)
+                };
+                let mut frame = || {
+                    let _t = scene.render(&request).expect("render");
                     ctx.wait();
                 };
                 frame();

@@ -10,8 +10,9 @@ use std::time::Instant;
 use voxview::camera::OrbitCamera;
 use voxview::gpu::GpuContext;
 use voxview::gpu::probe::Probe;
-use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::texture::{Precision, VolumeTexture};
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::gpu::texture::Precision;
+use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, RenderSettings, ray_box, segments};
 use voxview::transfer::{Classification, TransferFunction};
 use voxview::volume::phantom;
@@ -55,7 +56,7 @@ fn main() {
     let ctx = GpuContext::headless().expect("GPU adapter");
     let volume = phantom::from_spec("shepp-logan:256:u8").expect("phantom");
     // The probe's texture is R8Unorm by definition; the ray caster samples the same one.
-    let tex = VolumeTexture::upload_with(&ctx, &volume, Precision::Compact).expect("upload");
+    let mut scene = VolumeScene::with_precision(&ctx, &volume, Precision::Compact).expect("upload");
     let geo = BoxGeometry::of(&volume);
     // Orthographic along y, framed so the box's face fills the image exactly.
     let tan_half = (OrbitCamera::default().fov_y_deg.to_radians() * 0.5).tan();
@@ -66,7 +67,6 @@ fn main() {
         distance: geo.half.x / (tan_half * geo.radius()),
         ..OrbitCamera::default()
     };
-    let rc = Raycaster::new(&ctx);
     let probe = Probe::new(&ctx);
     let rays = f64::from(SIZE * SIZE);
     let variants: Vec<(bool, RenderSettings)> = [false, true]
@@ -82,38 +82,35 @@ fn main() {
             (shaded, s)
         })
         .collect();
-    let luts: Vec<_> = variants
+    let requests: Vec<RenderRequest> = variants
         .iter()
-        .map(|(_, s)| Raycaster::lut(&ctx, s, volume.range()))
+        .map(|(_, s)| RenderRequest {
+            options: MethodOptions {
+                skip: false,
+                ..MethodOptions::default()
+            },
+            ..RenderRequest::new(Method::Raycast, s.clone(), cam, (SIZE, SIZE))
+        })
         .collect();
     let counts: Vec<u64> = variants
         .iter()
         .map(|(_, s)| sample_count(&geo, &cam, s))
         .collect();
-    let run_probe = || probe.run(&ctx, &tex, SIZE, SIZE, 256);
-    let run_caster = |k: usize| {
-        let _out = rc.render_to_texture(
-            &ctx,
-            &tex,
-            &luts[k],
-            &geo,
-            volume.range(),
-            &cam,
-            &variants[k].1,
-            (SIZE, SIZE),
-        );
+    let run_probe = |scene: &VolumeScene| probe.run(&ctx, &scene.texture, SIZE, SIZE, 256);
+    let run_caster = |scene: &mut VolumeScene, k: usize| {
+        let _out = scene.render(&requests[k]).expect("render");
         ctx.wait();
     };
     // Warm-up (pipelines compiled, caches warm), then interleaved runs: the machine is noisy, so
     // each run times the probe and every variant back to back and the ratios are per run.
-    run_probe();
-    (0..variants.len()).for_each(run_caster);
+    run_probe(&scene);
+    (0..variants.len()).for_each(|k| run_caster(&mut scene, k));
     let mut probe_t = Vec::new();
     let mut caster_t = vec![Vec::new(); variants.len()];
     for _ in 0..runs() {
-        probe_t.push(time_once(run_probe));
+        probe_t.push(time_once(|| run_probe(&scene)));
         for (k, t) in caster_t.iter_mut().enumerate() {
-            t.push(time_once(|| run_caster(k)));
+            t.push(time_once(|| run_caster(&mut scene, k)));
         }
     }
     println!(
@@ -124,7 +121,7 @@ fn main() {
     );
     println!(
         "volume: 256³ u8 ({:?}), image {SIZE}², one-voxel steps, {} interleaved runs after a warm-up\n",
-        tex.format,
+        scene.texture.format,
         runs()
     );
     println!(

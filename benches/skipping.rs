@@ -9,10 +9,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::texture::VolumeTexture;
-use voxview::render::BoxGeometry;
-use voxview::skipping::MinMaxGrid;
+use voxview::gpu::occupancy::cell_occupancy;
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::method::{Method, MethodOptions};
 use voxview::transfer::preset::Preset;
 use voxview::volume::io::{self, LoadOptions};
 
@@ -28,7 +27,6 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let data = std::env::var_os("VOXVIEW_DATA").map_or_else(|| root.join("data"), PathBuf::from);
     let ctx = GpuContext::headless().expect("GPU adapter");
-    let rc = Raycaster::new(&ctx);
     let scans = [
         ("CT head, bone", "cranium.nhdr", "cranium/ct-bone.toml"),
         (
@@ -58,22 +56,27 @@ fn main() {
         }
         let v = io::load(&path.to_string_lossy(), &LoadOptions::default()).expect("load");
         let p = Preset::load(&root.join("presets").join(preset)).expect("preset");
-        let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
-        let geo = BoxGeometry::of(&v);
-        let grid = MinMaxGrid::build(&v);
+        // One scene per skipping mode, so neither recomputes its occupancy between runs.
+        let mut plain = VolumeScene::new(&ctx, &v).expect("upload");
+        let mut skipping = VolumeScene::new(&ctx, &v).expect("upload");
         let cam = p.camera();
         let mut s = p.settings();
         s.jitter = false;
         s.step = 0.5;
-        let plain = Raycaster::lut(&ctx, &s, v.range());
-        let skip = Raycaster::lut_skipping(&ctx, &s, &tex, v.range(), &grid);
         let configs = [(false, false), (true, false), (false, true), (true, true)];
-        let frame = |ert: bool, ess: bool| {
+        let mut frame = |ert: bool, ess: bool| {
             let mut s = s.clone();
             s.early_termination = ert;
-            let lut = if ess { &skip } else { &plain };
+            let scene = if ess { &mut skipping } else { &mut plain };
+            let request = RenderRequest {
+                options: MethodOptions {
+                    skip: ess,
+                    ..MethodOptions::default()
+                },
+                ..RenderRequest::new(Method::Raycast, s, cam, SIZE)
+            };
             let t = Instant::now();
-            let _img = rc.render_to_texture(&ctx, &tex, lut, &geo, v.range(), &cam, &s, SIZE);
+            let _img = scene.render(&request).expect("render");
             ctx.wait();
             t.elapsed().as_secs_f64() * 1e3
         };
@@ -87,7 +90,7 @@ fn main() {
             }
         }
         // Share of empty cells for this preset.
-        let occ = Raycaster::occupancy(&s, &tex, v.range(), &grid);
+        let occ = cell_occupancy(&s, &skipping.texture, v.range(), &skipping.grid);
         let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
         let mut row = format!("| {label} | {:.0} % |", 100.0 * empty);
         for (k, t) in times.iter().enumerate() {

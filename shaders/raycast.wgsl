@@ -15,7 +15,6 @@
 
 // Empty-space skipping compiled in (compositing only: MIP and friends see every sample).
 override SKIP: bool = false;
-const CELL: f32 = 8.0;
 
 // The macrocell that bounds the trilinear footprint of a sample at p.
 fn cell_of(p: vec3<f32>) -> vec3<i32> {

@@ -9,42 +9,11 @@ use std::time::Instant;
 use crate::camera::OrbitCamera;
 use crate::cpu::{self, Scene, Trilinear};
 use crate::gpu::GpuContext;
-use crate::gpu::raycast::Raycaster;
-use crate::gpu::slice::{SliceMethod, Slicer};
-use crate::gpu::texture::VolumeTexture;
+use crate::gpu::scene::{RenderRequest, VolumeScene};
+use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
 use crate::render::{BoxGeometry, RenderSettings, ray_box, segments};
-use crate::skipping::MinMaxGrid;
 use crate::volume::Volume;
-
-/// A method the benchmark can time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Method {
-    Raycast,
-    SliceView,
-    SliceObject,
-}
-
-impl Method {
-    #[must_use]
-    pub fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "raycast" => Self::Raycast,
-            "slice-view" => Self::SliceView,
-            "slice-object" => Self::SliceObject,
-            _ => return None,
-        })
-    }
-
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Raycast => "raycast",
-            Self::SliceView => "slice-view",
-            Self::SliceObject => "slice-object",
-        }
-    }
-}
 
 /// One measurement.
 #[derive(Debug, Clone)]
@@ -114,10 +83,7 @@ pub fn run(
 ) -> Result<Vec<Row>, String> {
     let v = job.volume;
     let geo = BoxGeometry::of(v);
-    let tex = VolumeTexture::upload(ctx, v)?;
-    let grid = MinMaxGrid::build(v);
-    let rc = Raycaster::new(ctx);
-    let slicer = Slicer::new(ctx);
+    let mut gpu = VolumeScene::new(ctx, v)?;
     // Ground truth: the CPU reference at a quarter of the finest step, no jitter.
     let finest = steps.iter().copied().fold(f64::INFINITY, f64::min);
     let mut truth_settings = job.settings.clone();
@@ -148,67 +114,28 @@ pub fn run(
             s.jitter = false;
             s.step = step;
             // Every method as it ships: with empty-space skipping (empty cells for the ray
-            // caster, empty slices for slicing).
-            let lut = Raycaster::lut_skipping(ctx, &s, &tex, v.range(), &grid);
-            let frame = || {
-                let t = Instant::now();
-                let _img = match method {
-                    Method::Raycast => {
-                        rc.render_to_texture(ctx, &tex, &lut, &geo, v.range(), job.camera, &s, size)
-                    }
-                    Method::SliceView | Method::SliceObject => {
-                        let m = if method == Method::SliceView {
-                            SliceMethod::ViewAligned { correct_path: true }
-                        } else {
-                            SliceMethod::ObjectAligned { correct_path: true }
-                        };
-                        slicer.render_to_texture(
-                            ctx,
-                            &tex,
-                            &lut,
-                            &geo,
-                            v.range(),
-                            job.camera,
-                            &s,
-                            size,
-                            m,
-                        )
-                    }
-                };
-                ctx.wait();
-                t.elapsed().as_secs_f64() * 1e3
+            // caster, empty slices for slicing), slicing with path-corrected opacity.
+            let request = RenderRequest {
+                options: MethodOptions {
+                    skip: true,
+                    correct_path: true,
+                    ..MethodOptions::default()
+                },
+                ..RenderRequest::new(method, s.clone(), *job.camera, size)
             };
-            frame();
-            let mut times: Vec<f64> = (0..runs.max(1)).map(|_| frame()).collect();
+            let mut frame = || -> Result<f64, String> {
+                let t = Instant::now();
+                let _img = gpu.render(&request)?;
+                ctx.wait();
+                Ok(t.elapsed().as_secs_f64() * 1e3)
+            };
+            frame()?;
+            let mut times = (0..runs.max(1))
+                .map(|_| frame())
+                .collect::<Result<Vec<f64>, String>>()?;
             times.sort_by(f64::total_cmp);
             let median_ms = times[times.len() / 2];
-            let image = match method {
-                Method::Raycast => {
-                    rc.render(ctx, &tex, &lut, &geo, v.range(), job.camera, &s, size)
-                }
-                Method::SliceView => slicer.render(
-                    ctx,
-                    &tex,
-                    &lut,
-                    &geo,
-                    v.range(),
-                    job.camera,
-                    &s,
-                    size,
-                    SliceMethod::ViewAligned { correct_path: true },
-                ),
-                Method::SliceObject => slicer.render(
-                    ctx,
-                    &tex,
-                    &lut,
-                    &geo,
-                    v.range(),
-                    job.camera,
-                    &s,
-                    size,
-                    SliceMethod::ObjectAligned { correct_path: true },
-                ),
-            };
+            let image = gpu.render_image(&request)?;
             let error = metrics::compare_rgba8(size.0, size.1, &truth, &opaque(image.to_rgba8()))?;
             rows.push(Row {
                 volume: job.name.to_string(),
@@ -336,10 +263,7 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             RGBColor(214, 39, 40),
             RGBColor(44, 160, 44),
         ];
-        for (k, method) in [Method::Raycast, Method::SliceView, Method::SliceObject]
-            .into_iter()
-            .enumerate()
-        {
+        for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
             // In step order, coarse to fine.
             let mut by_step: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
             if by_step.is_empty() {

@@ -116,3 +116,14 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     };
     Ok((parse(w)?, parse(h)?))
 }
+
+/// Methods on the command line: their names, each with its line of help.
+impl clap::ValueEnum for crate::method::Method {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()).help(self.help()))
+    }
+}

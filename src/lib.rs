@@ -10,6 +10,8 @@
 //! | [`slicing`] | proxy geometry for object- and view-aligned texture slicing |
 //! | [`cpu`] | the f64 CPU reference renderer |
 //! | [`gpu`] | the wgpu renderer: context, the shared volume texture, ray casting, slicing, the workstation's blit and slice-view pipelines |
+//! | [`method`] | the rendering methods (one enum), their options, render quality |
+//! | [`document`] | the workstation's document without a UI: volume, render and view state, undo, presets |
 //! | [`inspect`] | slice inspection without a UI: view axes, zoom/pan maps, window/level, voxel readout |
 //! | [`metrics`] | image metrics: RMSE, max error in 8-bit steps, PSNR, FLIP; PNG files |
 //! | [`bench`] | time against error for every method and step; CSV, Markdown, PNG plot |
@@ -20,8 +22,10 @@ pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod cpu;
+pub mod document;
 pub mod gpu;
 pub mod inspect;
+pub mod method;
 pub mod metrics;
 pub mod render;
 pub mod skipping;

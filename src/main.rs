@@ -5,17 +5,17 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 
 use voxview::camera::OrbitCamera;
 use voxview::cli::{LayoutArgs, VolumeArgs, parse_size};
 use voxview::cpu::{self, Scene, Trilinear};
+use voxview::document::Document;
 use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::slice::{SliceMethod, Slicer};
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::method::{Method, MethodOptions, Plane};
 use voxview::render::{BlendMode, BoxGeometry, RenderSettings};
-use voxview::transfer::preset::{self, DatasetRef, Preset};
+use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
 
@@ -65,20 +65,6 @@ struct OpenArgs {
     /// Where screenshots are saved
     #[arg(long, value_name = "DIR", default_value = ".")]
     screenshot_dir: PathBuf,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Method {
-    /// Single-pass GPU ray casting
-    Raycast,
-    /// The f64 CPU reference renderer (trilinear sampling)
-    Reference,
-    /// Object-aligned texture slicing (slice distance = --step)
-    SliceObject,
-    /// View-aligned texture slicing (slice distance = --step)
-    SliceView,
-    /// One textured slice (--slice-axis, --slice-position)
-    SliceSingle,
 }
 
 #[derive(Debug, Subcommand)]
@@ -137,7 +123,7 @@ struct RenderArgs {
     /// A preset file; the options below override its values when given
     #[arg(long)]
     preset: Option<PathBuf>,
-    /// raycast (default) or reference
+    /// The method (default: the preset's, else raycast)
     #[arg(long, value_enum)]
     method: Option<Method>,
     /// Step between samples in voxels (default 0.5)
@@ -346,13 +332,7 @@ fn settings_from(
     let (mut s, mut camera, mut method) = match &args.preset {
         Some(path) => {
             let p = Preset::load(path)?;
-            let method = match p.render.method.as_str() {
-                "reference" => Method::Reference,
-                "slice-object" => Method::SliceObject,
-                "slice-view" => Method::SliceView,
-                _ => Method::Raycast,
-            };
-            (p.settings(), p.camera(), method)
+            (p.settings(), p.camera(), p.method())
         }
         None => (
             RenderSettings::new(Classification::Lut(TransferFunction::from_histogram(
@@ -436,87 +416,49 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let volume = args.layout.load(&args.volume)?;
     let (settings, camera, method) = settings_from(args, &volume)?;
     let geometry = BoxGeometry::of(&volume);
-    // The device, the one volume texture and the LUT (with skipping unless --no-skip).
-    let gpu_setup = || -> anyhow::Result<_> {
-        let ctx = GpuContext::headless()?;
-        let tex = VolumeTexture::upload(&ctx, &volume).map_err(anyhow::Error::msg)?;
-        let lut = if args.no_skip {
-            Raycaster::lut(&ctx, &settings, volume.range())
-        } else {
-            let grid = voxview::skipping::MinMaxGrid::build(&volume);
-            Raycaster::lut_skipping(&ctx, &settings, &tex, volume.range(), &grid)
-        };
-        Ok((ctx, tex, lut))
+    let mut options = MethodOptions {
+        skip: !args.no_skip,
+        correct_path: args.correct_path,
+        ..MethodOptions::default()
     };
+    if method == Method::SliceSingle {
+        let normal = match args.slice_axis.as_str() {
+            "x" => [1.0, 0.0, 0.0],
+            "y" => [0.0, 1.0, 0.0],
+            "z" => [0.0, 0.0, 1.0],
+            "diagonal" => [1.0, 1.0, 1.0],
+            a => bail!("--slice-axis '{a}' is not x, y, z or diagonal"),
+        };
+        if !(-1.0..=1.0).contains(&args.slice_position) {
+            bail!("--slice-position {} is not in −1 … 1", args.slice_position);
+        }
+        let n = glam::DVec3::from_array(normal).normalize();
+        let reach = geometry.half.dot(n.abs());
+        options.plane = Plane {
+            normal,
+            offset: args.slice_position * reach,
+        };
+    }
     let t0 = Instant::now();
-    let rgba = match method {
-        Method::Reference => {
-            let scene = Scene {
-                geometry,
-                range: volume.range(),
-                settings: &settings,
-                camera: &camera,
-            };
-            cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1).to_rgba8()
-        }
-        Method::Raycast => {
-            let (ctx, tex, lut) = gpu_setup()?;
-            let rc = Raycaster::new(&ctx);
-            rc.render(
-                &ctx,
-                &tex,
-                &lut,
-                &geometry,
-                volume.range(),
-                &camera,
-                &settings,
-                size,
-            )
+    let rgba = if method == Method::Reference {
+        let scene = Scene {
+            geometry,
+            range: volume.range(),
+            settings: &settings,
+            camera: &camera,
+        };
+        cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1).to_rgba8()
+    } else {
+        let ctx = GpuContext::headless()?;
+        let mut scene = VolumeScene::new(&ctx, &volume).map_err(anyhow::Error::msg)?;
+        let request = RenderRequest {
+            options,
+            ..RenderRequest::new(method, settings.clone(), camera, size)
+        };
+        scene
+            .render_image(&request)
+            .map_err(anyhow::Error::msg)?
             .to_rgba8()
-        }
-        Method::SliceObject | Method::SliceView | Method::SliceSingle => {
-            let slice_method = match method {
-                Method::SliceObject => SliceMethod::ObjectAligned {
-                    correct_path: args.correct_path,
-                },
-                Method::SliceView => SliceMethod::ViewAligned {
-                    correct_path: args.correct_path,
-                },
-                _ => {
-                    let normal = match args.slice_axis.as_str() {
-                        "x" => [1.0, 0.0, 0.0],
-                        "y" => [0.0, 1.0, 0.0],
-                        "z" => [0.0, 0.0, 1.0],
-                        "diagonal" => [1.0, 1.0, 1.0],
-                        a => bail!("--slice-axis '{a}' is not x, y, z or diagonal"),
-                    };
-                    if !(-1.0..=1.0).contains(&args.slice_position) {
-                        bail!("--slice-position {} is not in −1 … 1", args.slice_position);
-                    }
-                    let n = glam::DVec3::from_array(normal).normalize();
-                    let reach = geometry.half.dot(n.abs());
-                    SliceMethod::Single {
-                        normal,
-                        offset: args.slice_position * reach,
-                    }
-                }
-            };
-            let (ctx, tex, lut) = gpu_setup()?;
-            let slicer = Slicer::new(&ctx);
-            slicer
-                .render(
-                    &ctx,
-                    &tex,
-                    &lut,
-                    &geometry,
-                    volume.range(),
-                    &camera,
-                    &settings,
-                    size,
-                    slice_method,
-                )
-                .to_rgba8()
-        }
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // The image is composited over the background: write it opaque.
@@ -534,18 +476,17 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             || "preset".to_string(),
             |s| s.to_string_lossy().into_owned(),
         );
-        let dataset = DatasetRef {
-            name: volume.name.clone(),
-            dims: volume.dims(),
-            fingerprint: Some(preset::fingerprint(&volume)),
+        // The workstation's document writes the file, so both save the same state.
+        let mut doc = Document::new(std::sync::Arc::new(volume), 0, args.volume.clone(), &[]);
+        doc.settings = settings;
+        doc.camera = camera;
+        // A preset names no single slice: it keeps the volume rendering.
+        doc.method = if method == Method::SliceSingle {
+            Method::Raycast
+        } else {
+            method
         };
-        let method = match method {
-            Method::Raycast | Method::SliceSingle => "raycast",
-            Method::Reference => "reference",
-            Method::SliceObject => "slice-object",
-            Method::SliceView => "slice-view",
-        };
-        Preset::from_settings(&name, method, &settings, &camera, Some(dataset))
+        doc.to_preset(&name)
             .save(path)
             .with_context(|| format!("cannot save the preset {}", path.display()))?;
     }
@@ -573,9 +514,14 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         .methods
         .split(',')
         .map(|m| {
-            bench::Method::parse(m.trim()).with_context(|| {
-                format!("--methods: '{m}' is not raycast, slice-view or slice-object")
-            })
+            Method::parse(m.trim())
+                .filter(|m| Method::VOLUME_GPU.contains(m))
+                .with_context(|| {
+                    format!(
+                        "--methods: '{m}' is not {}",
+                        Method::names(&Method::VOLUME_GPU)
+                    )
+                })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let steps: Vec<f64> = args
@@ -647,7 +593,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         )
         .map_err(anyhow::Error::msg)?;
         if args.table_5_1 {
-            let fps = |m: bench::Method, k: usize| {
+            let fps = |m: Method, k: usize| {
                 rows.iter()
                     .filter(|r| r.method == m)
                     .nth(k)
@@ -656,12 +602,12 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             table += &format!(
                 "| {} | {} | {} | {} | {} | {} | {} |\n",
                 volume.name,
-                fps(bench::Method::SliceView, 0),
-                fps(bench::Method::SliceView, 1),
-                fps(bench::Method::SliceObject, 0),
-                fps(bench::Method::SliceObject, 1),
-                fps(bench::Method::Raycast, 0),
-                fps(bench::Method::Raycast, 1)
+                fps(Method::SliceView, 0),
+                fps(Method::SliceView, 1),
+                fps(Method::SliceObject, 0),
+                fps(Method::SliceObject, 1),
+                fps(Method::Raycast, 0),
+                fps(Method::Raycast, 1)
             );
         }
         all.extend(rows);

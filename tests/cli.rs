@@ -202,3 +202,29 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         stderr(&bad)
     );
 }
+
+/// A phantom obeys the memory limit like a file: refused before it is sampled, naming the limit.
+#[test]
+fn phantoms_obey_the_memory_limit() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("p.png");
+    let out_s = out.to_str().expect("utf-8 path");
+    let o = voxview(&[
+        "render",
+        "--volume",
+        "phantom:sphere:512",
+        "--max-mib",
+        "1",
+        "--out",
+        out_s,
+    ]);
+    assert!(!o.status.success(), "a 512³ phantom within 1 MiB");
+    let e = stderr(&o);
+    assert!(
+        e.contains("more than the limit of 1048576 bytes"),
+        "the limit is named: {e}"
+    );
+    assert!(!out.exists(), "nothing written");
+    let o = voxview(&["info", "phantom:sphere:16", "--max-mib", "1"]);
+    assert!(o.status.success(), "16³ fits in 1 MiB: {}", stderr(&o));
+}

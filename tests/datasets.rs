@@ -2,15 +2,10 @@
 //! spacing, voxel type and value range. The scans are fetched by `scripts/fetch-datasets.sh`
 //! (the README's test command runs it); `VOXVIEW_DATA` points elsewhere if set.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn data_dir() -> PathBuf {
-    std::env::var_os("VOXVIEW_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data"),
-        PathBuf::from,
-    )
-}
+use common::data_dir;
+use std::process::Command;
 
 fn info(file: &str) -> serde_json::Value {
     let path = data_dir().join(file);

@@ -1,26 +1,17 @@
 //! The GPU ray caster (on lavapipe in CI) against closed forms and the f64 CPU reference.
 
-use std::sync::OnceLock;
+mod common;
 
+use common::Rng;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
-use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::{GpuImage, Raycaster};
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::image::GpuImage;
+use voxview::method::Method;
 use voxview::render::{BlendMode, BoxGeometry, RenderSettings, Shading};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::{self, Field};
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
-
-fn gpu() -> &'static (GpuContext, Raycaster) {
-    static GPU: OnceLock<(GpuContext, Raycaster)> = OnceLock::new();
-    GPU.get_or_init(|| {
-        let ctx = GpuContext::headless().expect("a GPU adapter (lavapipe: mesa-vulkan-drivers)");
-        let rc = Raycaster::new(&ctx);
-        (ctx, rc)
-    })
-}
 
 fn render_gpu(
     volume: &Volume,
@@ -28,19 +19,7 @@ fn render_gpu(
     cam: &OrbitCamera,
     size: (u32, u32),
 ) -> GpuImage {
-    let (ctx, rc) = gpu();
-    let tex = VolumeTexture::upload(ctx, volume).expect("upload");
-    let lut = Raycaster::lut(ctx, settings, volume.range());
-    rc.render(
-        ctx,
-        &tex,
-        &lut,
-        &BoxGeometry::of(volume),
-        volume.range(),
-        cam,
-        settings,
-        size,
-    )
+    common::render(volume, Method::Raycast, settings, cam, size)
 }
 
 /// RMSE and max abs error in 8-bit steps over the RGB channels.
@@ -304,21 +283,8 @@ fn gpu_images_converge_with_order_one() {
     }
 }
 
-/// A small deterministic generator.
-struct Rng(u64);
-impl Rng {
-    fn f(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[test]
 fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
-    let (ctx, rc) = gpu();
     let vol = |dims: [usize; 3], f: &dyn Fn(usize) -> u8| {
         let n = dims.iter().product::<usize>();
         Volume::new(
@@ -337,10 +303,7 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
         vol([1, 9, 1], &|i| (i * 25) as u8), // a line
         vol([2, 2, 2], &|i| (i * 30) as u8), // 2×2×2
     ];
-    let uploads: Vec<_> = volumes
-        .iter()
-        .map(|v| VolumeTexture::upload(ctx, v).expect("upload"))
-        .collect();
+    let mut scenes: Vec<_> = volumes.iter().map(common::scene).collect();
     let spike = |range: [f64; 2]| {
         let m = 0.5 * (range[0] + range[1]);
         let d = (range[1] - range[0]).max(1e-6) * 1e-4;
@@ -368,16 +331,12 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
     let mut rng = Rng(2024);
     let mut cases = 0;
     let mut run = |k: usize, s: &RenderSettings, cam: &OrbitCamera, label: &str| {
-        let v = &volumes[k];
-        let lut = Raycaster::lut(ctx, s, v.range());
-        let img = rc.render(
-            ctx,
-            &uploads[k],
-            &lut,
-            &BoxGeometry::of(v),
-            v.range(),
-            cam,
+        let img = common::render_with(
+            &mut scenes[k],
+            Method::Raycast,
+            common::plain(false),
             s,
+            cam,
             (16, 12),
         );
         assert!(no_bad_pixels(&img), "non-finite pixel: {label}");

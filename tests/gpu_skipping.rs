@@ -1,44 +1,28 @@
 //! Empty-space skipping is exact: every pixel within half an 8-bit step of the image rendered
 //! without it, on the CT with the bone preset, an MRI head with an iso layer, and a sparse phantom.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{load_data as data, preset};
 use voxview::camera::OrbitCamera;
-use voxview::gpu::GpuContext;
+use voxview::gpu::classify::Classifier;
+use voxview::gpu::occupancy::{Occupancy, cell_occupancy};
 use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::renderer::{Frame, MethodRenderer};
+use voxview::gpu::slice::{Proxy, Slicer};
+use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, RenderSettings};
-use voxview::skipping::MinMaxGrid;
-use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::Volume;
-use voxview::volume::io::{self, LoadOptions};
 use voxview::volume::phantom;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn data(name: &str) -> Volume {
-    let dir = std::env::var_os("VOXVIEW_DATA").map_or_else(|| root().join("data"), PathBuf::from);
-    let p = dir.join(name);
-    assert!(
-        p.exists(),
-        "{} missing: run scripts/fetch-datasets.sh",
-        p.display()
-    );
-    io::load(&p.to_string_lossy(), &LoadOptions::default()).expect("load")
-}
-
 fn check(label: &str, v: &Volume, s: &RenderSettings, poses: &[(f64, f64, f64)]) {
-    let ctx = GpuContext::headless().expect("GPU");
-    let rc = Raycaster::new(&ctx);
-    let tex = VolumeTexture::upload(&ctx, v).expect("upload");
-    let grid = MinMaxGrid::build(v);
-    let plain = Raycaster::lut(&ctx, s, v.range());
-    let skip = Raycaster::lut_skipping(&ctx, s, &tex, v.range(), &grid);
-    assert!(skip.skip);
-    let geo = BoxGeometry::of(v);
+    let mut plain = common::scene(v);
+    let mut skip = common::scene(v);
+    let skipping = MethodOptions {
+        skip: true,
+        ..MethodOptions::default()
+    };
     for &(az, el, dist) in poses {
         let cam = OrbitCamera {
             azimuth_deg: az,
@@ -46,8 +30,16 @@ fn check(label: &str, v: &Volume, s: &RenderSettings, poses: &[(f64, f64, f64)])
             distance: dist,
             ..OrbitCamera::default()
         };
-        let a = rc.render(&ctx, &tex, &plain, &geo, v.range(), &cam, s, (96, 96));
-        let b = rc.render(&ctx, &tex, &skip, &geo, v.range(), &cam, s, (96, 96));
+        let a = common::render_with(
+            &mut plain,
+            Method::Raycast,
+            common::plain(false),
+            s,
+            &cam,
+            (96, 96),
+        );
+        let b = common::render_with(&mut skip, Method::Raycast, skipping, s, &cam, (96, 96));
+        assert!(skip.occupancy().is_some_and(|o| o.skip));
         let worst = a
             .pixels
             .iter()
@@ -78,7 +70,7 @@ const POSES: [(f64, f64, f64); 4] = [
 #[test]
 fn exact_on_the_ct_with_the_bone_preset() {
     let v = data("cranium.nhdr");
-    let p = Preset::load(&root().join("presets/cranium/ct-bone.toml")).expect("preset");
+    let p = preset("cranium/ct-bone.toml");
     let mut s = p.settings();
     s.jitter = false;
     check("CT bone", &v, &s, &POSES);
@@ -90,11 +82,11 @@ fn exact_on_the_ct_with_the_bone_preset() {
 #[test]
 fn exact_on_an_mri_head_with_an_iso_layer() {
     let v = data("ch2.nii.gz");
-    let p = Preset::load(&root().join("presets/ch2/mri-head.toml")).expect("preset");
+    let p = preset("ch2/mri-head.toml");
     let mut s = p.settings();
     s.jitter = false;
     check("MRI head (iso)", &v, &s, &POSES);
-    let p = Preset::load(&root().join("presets/brainsmall/mri-brain.toml")).expect("preset");
+    let p = preset("brainsmall/mri-brain.toml");
     let mut s = p.settings();
     s.jitter = false;
     check("MRI brain (TF)", &data("brainsmall.den"), &s, &POSES);
@@ -127,14 +119,12 @@ fn exact_on_a_sparse_phantom() {
 #[test]
 fn skipping_takes_effect() {
     let v = data("cranium.nhdr");
-    let p = Preset::load(&root().join("presets/cranium/ct-bone.toml")).expect("preset");
+    let p = preset("cranium/ct-bone.toml");
     let mut s = p.settings();
     s.jitter = false;
-    let ctx = GpuContext::headless().expect("GPU");
-    let rc = Raycaster::new(&ctx);
-    let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
-    let grid = MinMaxGrid::build(&v);
-    let occ = Raycaster::occupancy(&s, &tex, v.range(), &grid);
+    let ctx = common::ctx();
+    let scene = common::scene(&v);
+    let occ = cell_occupancy(&s, &scene.texture, v.range(), &scene.grid);
     let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
     eprintln!(
         "CT bone: {:.1} % of {} cells empty",
@@ -146,19 +136,26 @@ fn skipping_takes_effect() {
         classification: Classification::Lut(TransferFunction::default()),
         ..s.clone()
     };
-    let mut lut = Raycaster::lut_skipping(&ctx, &nothing, &tex, v.range(), &grid);
-    lut.view = Raycaster::lut(&ctx, &s, v.range()).view; // bone colours, empty occupancy
+    // Bone colours, the occupancy of an empty classification.
+    let geometry = BoxGeometry::of(&v);
+    let classifier = Classifier::new(ctx);
+    let class = classifier.table(ctx, &s, &scene.texture, v.range(), &geometry);
+    let empty = Occupancy::build(ctx, &nothing, true, &scene.texture, v.range(), &scene.grid);
     let cam = p.camera();
-    let img = rc.render(
-        &ctx,
-        &tex,
-        &lut,
-        &BoxGeometry::of(&v),
-        v.range(),
-        &cam,
-        &s,
-        (64, 64),
-    );
+    let frame = Frame {
+        ctx,
+        volume: &scene.texture,
+        geometry: &geometry,
+        range: v.range(),
+        camera: &cam,
+        settings: &s,
+        size: (64, 64),
+        class: &class,
+        occupancy: &empty,
+        options: &MethodOptions::default(),
+    };
+    let tex = Raycaster::new(ctx, &classifier.layout).render(&frame);
+    let img = voxview::gpu::image::GpuImage::read(ctx, &tex, (64, 64));
     assert!(
         img.pixels.iter().all(|q| q[3] == 0.0),
         "all cells skipped: nothing drawn"
@@ -168,9 +165,6 @@ fn skipping_takes_effect() {
 /// Slicing drops the slices that cross only empty cells, and the image stays the same.
 #[test]
 fn slicing_drops_empty_slices_exactly() {
-    use voxview::gpu::slice::{SliceMethod, Slicer};
-    let ctx = GpuContext::headless().expect("GPU");
-    let slicer = Slicer::new(&ctx);
     let v = phantom::from_spec("gaussian:96:u16").expect("phantom");
     let tf = TransferFunction::new(vec![
         ControlPoint {
@@ -188,17 +182,26 @@ fn slicing_drops_empty_slices_exactly() {
     let mut s = RenderSettings::new(Classification::Lut(tf));
     s.jitter = false;
     s.shading.enabled = true;
-    let tex = VolumeTexture::upload(&ctx, &v).expect("upload");
-    let grid = MinMaxGrid::build(&v);
-    let plain = Raycaster::lut(&ctx, &s, v.range());
-    let skip = Raycaster::lut_skipping(&ctx, &s, &tex, v.range(), &grid);
+    let mut plain = common::scene(&v);
+    let mut skip = common::scene(&v);
     let geo = BoxGeometry::of(&v);
-    for method in [
-        SliceMethod::ViewAligned { correct_path: true },
-        SliceMethod::ObjectAligned {
-            correct_path: false,
-        },
+    let cells = Occupancy::build(
+        common::ctx(),
+        &s,
+        true,
+        &skip.texture,
+        v.range(),
+        &skip.grid,
+    )
+    .cells;
+    for (method, proxy, correct_path) in [
+        (Method::SliceView, Proxy::ViewAligned, true),
+        (Method::SliceObject, Proxy::ObjectAligned, false),
     ] {
+        let options = MethodOptions {
+            correct_path,
+            ..MethodOptions::default()
+        };
         for &(az, el, dist) in &POSES {
             let cam = OrbitCamera {
                 azimuth_deg: az,
@@ -206,34 +209,25 @@ fn slicing_drops_empty_slices_exactly() {
                 distance: dist,
                 ..OrbitCamera::default()
             };
-            let all = Slicer::geometry(method, &geo, &cam, &s, (96, 96), None)
+            let plane = options.plane;
+            let all = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), None, plane)
                 .0
                 .len();
-            let kept = Slicer::geometry(method, &geo, &cam, &s, (96, 96), skip.cells.as_ref())
+            let kept = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), cells.as_ref(), plane)
                 .0
                 .len();
-            let a = slicer.render(
-                &ctx,
-                &tex,
-                &plain,
-                &geo,
-                v.range(),
-                &cam,
-                &s,
-                (96, 96),
+            let a = common::render_with(
+                &mut plain,
                 method,
-            );
-            let b = slicer.render(
-                &ctx,
-                &tex,
-                &skip,
-                &geo,
-                v.range(),
-                &cam,
+                MethodOptions {
+                    skip: false,
+                    ..options
+                },
                 &s,
+                &cam,
                 (96, 96),
-                method,
             );
+            let b = common::render_with(&mut skip, method, options, &s, &cam, (96, 96));
             let worst = a
                 .pixels
                 .iter()

@@ -1,35 +1,37 @@
 //! Texture slicing (object- and view-aligned) against ray casting and the CPU reference.
 
-use std::path::PathBuf;
-use std::sync::OnceLock;
+mod common;
 
+use common::{data, preset};
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
-use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::{GpuImage, Raycaster};
-use voxview::gpu::slice::{SliceMethod, Slicer};
-use voxview::gpu::texture::VolumeTexture;
+use voxview::gpu::image::GpuImage;
+use voxview::method::{Method, MethodOptions, Plane};
 use voxview::render::{BoxGeometry, RenderSettings};
 use voxview::transfer::Classification;
-use voxview::transfer::preset::Preset;
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
 use voxview::volume::phantom;
 
-struct Gpu {
-    ctx: GpuContext,
-    rc: Raycaster,
-    slicer: Slicer,
+/// A slicing method and its options (no skipping).
+type Slicing = (Method, MethodOptions);
+
+fn view(correct_path: bool) -> Slicing {
+    (Method::SliceView, common::plain(correct_path))
 }
 
-fn gpu() -> &'static Gpu {
-    static GPU: OnceLock<Gpu> = OnceLock::new();
-    GPU.get_or_init(|| {
-        let ctx = GpuContext::headless().expect("GPU adapter");
-        let rc = Raycaster::new(&ctx);
-        let slicer = Slicer::new(&ctx);
-        Gpu { ctx, rc, slicer }
-    })
+fn object(correct_path: bool) -> Slicing {
+    (Method::SliceObject, common::plain(correct_path))
+}
+
+fn single(normal: [f64; 3], offset: f64) -> Slicing {
+    (
+        Method::SliceSingle,
+        MethodOptions {
+            plane: Plane { normal, offset },
+            ..common::plain(false)
+        },
+    )
 }
 
 /// Render with a slicing method, or ray casting when `method` is `None`.
@@ -38,20 +40,10 @@ fn render(
     s: &RenderSettings,
     cam: &OrbitCamera,
     size: (u32, u32),
-    method: Option<SliceMethod>,
+    method: Option<Slicing>,
 ) -> GpuImage {
-    let g = gpu();
-    let tex = VolumeTexture::upload(&g.ctx, v).expect("upload");
-    let lut = Raycaster::lut(&g.ctx, s, v.range());
-    let geo = BoxGeometry::of(v);
-    match method {
-        None => {
-            g.rc.render(&g.ctx, &tex, &lut, &geo, v.range(), cam, s, size)
-        }
-        Some(m) => g
-            .slicer
-            .render(&g.ctx, &tex, &lut, &geo, v.range(), cam, s, size, m),
-    }
+    let (m, options) = method.unwrap_or((Method::Raycast, common::plain(false)));
+    common::render_with(&mut common::scene(v), m, options, s, cam, size)
 }
 
 fn rgba8(img: &GpuImage) -> Vec<u8> {
@@ -73,29 +65,6 @@ fn alpha_rmse(a: &GpuImage, b: &GpuImage) -> f64 {
         .map(|(p, q)| f64::from(p[3] - q[3]).powi(2))
         .sum();
     (sum / a.pixels.len() as f64).sqrt()
-}
-
-fn data(name: &str) -> String {
-    let dir = std::env::var_os("VOXVIEW_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data"),
-        PathBuf::from,
-    );
-    let p = dir.join(name);
-    assert!(
-        p.exists(),
-        "{} missing: run scripts/fetch-datasets.sh",
-        p.display()
-    );
-    p.to_string_lossy().into_owned()
-}
-
-fn preset(rel: &str) -> Preset {
-    Preset::load(
-        &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("presets")
-            .join(rel),
-    )
-    .expect("preset")
 }
 
 #[test]
@@ -129,13 +98,7 @@ fn view_aligned_agrees_with_ray_casting_and_the_reference() {
                 ..p.camera()
             };
             let size = (96, 96);
-            let slices = render(
-                &v,
-                &s,
-                &cam,
-                size,
-                Some(SliceMethod::ViewAligned { correct_path: true }),
-            );
+            let slices = render(&v, &s, &cam, size, Some(view(true)));
             let rays = render(&v, &s, &cam, size, None);
             let scene = Scene {
                 geometry: BoxGeometry::of(&v),
@@ -189,15 +152,7 @@ fn object_aligned_along_an_axis_matches_ray_casting() {
         ..OrbitCamera::default()
     };
     let size = (64, 64);
-    let slices = render(
-        &v,
-        &s,
-        &cam,
-        size,
-        Some(SliceMethod::ObjectAligned {
-            correct_path: false,
-        }),
-    );
+    let slices = render(&v, &s, &cam, size, Some(object(false)));
     let rays = render(&v, &s, &cam, size, None);
     let m = metrics(&rgba8(&rays), &rgba8(&slices), size);
     eprintln!(
@@ -227,22 +182,8 @@ fn object_aligned_error_grows_with_the_view_angle_and_path_correction_lowers_it(
             ..OrbitCamera::default()
         };
         let rays = render(&v, &s, &cam, size, None);
-        let a = render(
-            &v,
-            &s,
-            &cam,
-            size,
-            Some(SliceMethod::ObjectAligned {
-                correct_path: false,
-            }),
-        );
-        let b = render(
-            &v,
-            &s,
-            &cam,
-            size,
-            Some(SliceMethod::ObjectAligned { correct_path: true }),
-        );
+        let a = render(&v, &s, &cam, size, Some(object(false)));
+        let b = render(&v, &s, &cam, size, Some(object(true)));
         plain.push(alpha_rmse(&rays, &a));
         corrected.push(alpha_rmse(&rays, &b));
     }
@@ -276,24 +217,8 @@ fn object_aligned_error_grows_with_the_view_angle_and_path_correction_lowers_it(
         distance: 2.0,
         ..OrbitCamera::default()
     };
-    let before = render(
-        &v,
-        &s,
-        &at(44.9),
-        size,
-        Some(SliceMethod::ObjectAligned {
-            correct_path: false,
-        }),
-    );
-    let after = render(
-        &v,
-        &s,
-        &at(45.1),
-        size,
-        Some(SliceMethod::ObjectAligned {
-            correct_path: false,
-        }),
-    );
+    let before = render(&v, &s, &at(44.9), size, Some(object(false)));
+    let after = render(&v, &s, &at(45.1), size, Some(object(false)));
     let rays_before = render(&v, &s, &at(44.9), size, None);
     let rays_after = render(&v, &s, &at(45.1), size, None);
     let jump = alpha_rmse(&before, &after);
@@ -315,15 +240,7 @@ fn view_aligned_converges_with_order_one() {
     };
     let imgs: Vec<GpuImage> = [1.0, 0.5, 0.25, 0.125]
         .iter()
-        .map(|&d| {
-            render(
-                &v,
-                &absorption(d),
-                &cam,
-                (64, 64),
-                Some(SliceMethod::ViewAligned { correct_path: true }),
-            )
-        })
+        .map(|&d| render(&v, &absorption(d), &cam, (64, 64), Some(view(true))))
         .collect();
     let e: Vec<f64> = imgs.windows(2).map(|w| alpha_rmse(&w[0], &w[1])).collect();
     let p: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
@@ -344,16 +261,7 @@ fn single_slice_shows_the_values_of_its_plane() {
         distance: 2.0,
         ..OrbitCamera::default()
     };
-    let img = render(
-        &v,
-        &s,
-        &cam,
-        (64, 64),
-        Some(SliceMethod::Single {
-            normal: [0.0, 0.0, 1.0],
-            offset: 0.0,
-        }),
-    );
+    let img = render(&v, &s, &cam, (64, 64), Some(single([0.0, 0.0, 1.0], 0.0)));
     assert!(img.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())));
     // The skull (1.0) shows white, the brain (0.2) dark grey, outside the head black.
     let grey: Vec<f32> = img.pixels.iter().map(|p| p[0]).collect();
@@ -378,14 +286,7 @@ fn slicing_blend_modes_agree_with_ray_casting() {
             ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 1.0)))
         };
         let rays = render(&v, &s, &cam, size, None);
-        for method in [
-            SliceMethod::ViewAligned {
-                correct_path: false,
-            },
-            SliceMethod::ObjectAligned {
-                correct_path: false,
-            },
-        ] {
+        for method in [view(false), object(false)] {
             let slices = render(&v, &s, &cam, size, Some(method));
             let m = metrics(&rgba8(&rays), &rgba8(&slices), size);
             eprintln!("{blend:?} {method:?} vs ray casting: {m}");

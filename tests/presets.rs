@@ -2,27 +2,19 @@
 //! reference, and a snapshot for the datasets whose licence allows committing images), error
 //! messages for malformed files, and the Slicer import.
 
-use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+mod common;
 
+use std::path::{Path, PathBuf};
+
+use common::{data_dir, root};
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
-use voxview::gpu::GpuContext;
-use voxview::gpu::raycast::Raycaster;
-use voxview::gpu::texture::VolumeTexture;
+use voxview::method::Method;
 use voxview::render::{BoxGeometry, RenderSettings};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("VOXVIEW_DATA").map_or_else(|| root().join("data"), PathBuf::from)
-}
 
 fn shipped() -> Vec<PathBuf> {
     preset::find_files(&root().join("presets")).expect("presets/")
@@ -49,31 +41,8 @@ fn volume_for(p: &Preset) -> Volume {
     io::load(&source, &LoadOptions::default()).expect("load")
 }
 
-fn gpu() -> &'static (GpuContext, Raycaster) {
-    static GPU: OnceLock<(GpuContext, Raycaster)> = OnceLock::new();
-    GPU.get_or_init(|| {
-        let ctx = GpuContext::headless().expect("GPU adapter");
-        let rc = Raycaster::new(&ctx);
-        (ctx, rc)
-    })
-}
-
 fn render_gpu(v: &Volume, s: &RenderSettings, cam: &OrbitCamera, size: (u32, u32)) -> Vec<u8> {
-    let (ctx, rc) = gpu();
-    let tex = VolumeTexture::upload(ctx, v).expect("upload");
-    let lut = Raycaster::lut(ctx, s, v.range());
-    let mut px = rc
-        .render(
-            ctx,
-            &tex,
-            &lut,
-            &BoxGeometry::of(v),
-            v.range(),
-            cam,
-            s,
-            size,
-        )
-        .to_rgba8();
+    let mut px = common::render(v, Method::Raycast, s, cam, size).to_rgba8();
     px.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
     px
 }
@@ -125,7 +94,7 @@ fn settings_round_trip_through_a_file() {
             classification,
             ..s.clone()
         };
-        let p = Preset::from_settings("round trip", "raycast", &s, &cam, None);
+        let p = Preset::from_settings("round trip", Method::Raycast, &s, &cam, None);
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("p.toml");
         p.save(&path).expect("save");
@@ -411,4 +380,54 @@ fn an_imported_slicer_preset_renders_the_ct_recognisably() {
         iou >= 0.8,
         "the imported preset shows the same skull: IoU {iou:.3}"
     );
+}
+
+/// Every table's fields have defaults: a table may give any subset of them.
+#[test]
+fn partial_tables_take_the_defaults_for_the_rest() {
+    let text = "version = 1\nname = \"partial\"\n[transfer]\nkind = \"thesis-graph\"\n\
+                [render]\nstep = 0.25\n[camera]\nazimuth_deg = 30.0\n[shading]\nenabled = true\n";
+    let p = Preset::parse(text, Path::new("partial.toml")).expect("a partial preset parses");
+    let d = Preset::parse(
+        "version = 1\nname = \"d\"\n[transfer]\nkind = \"thesis-graph\"\n",
+        Path::new("d.toml"),
+    )
+    .expect("defaults");
+    assert_eq!(p.camera().azimuth_deg, 30.0);
+    assert_eq!(
+        OrbitCamera {
+            azimuth_deg: 30.0,
+            ..d.camera()
+        },
+        p.camera()
+    );
+    assert_eq!(p.settings().step, 0.25);
+    assert!(p.settings().shading.enabled);
+    assert_eq!(p.settings().background, d.settings().background);
+    assert_eq!(p.method(), Method::Raycast);
+    // And it renders: the command line with a preset whose [camera] holds only azimuth_deg.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("partial.toml");
+    std::fs::write(
+        &file,
+        "version = 1\nname = \"az\"\n[transfer]\nkind = \"thesis-graph\"\n[camera]\nazimuth_deg = 45.0\n",
+    )
+    .expect("write");
+    let out = dir.path().join("az.png");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_voxview"))
+        .args([
+            "render",
+            "--volume",
+            "phantom:gaussian:16",
+            "--size",
+            "24x24",
+        ])
+        .arg("--preset")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.exists());
 }

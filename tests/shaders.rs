@@ -2,8 +2,8 @@
 
 #[test]
 fn entry_shaders_validate() {
-    for name in voxview::gpu::ENTRY_SHADERS {
-        let src = voxview::gpu::shader_source(name);
+    for name in voxview::gpu::shaders::ENTRY_SHADERS {
+        let src = voxview::gpu::shaders::shader_source(name);
         let module = naga::front::wgsl::parse_str(&src)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
         naga::valid::Validator::new(
@@ -98,4 +98,155 @@ fn lower_layers_do_not_use_the_gui_or_the_gpu() {
         );
     }
     check("gpu", &["egui::", "use egui", "eframe::", "use eframe"]);
+}
+
+/// Every file under `shaders/` is embedded, and the entry list is the top-level files: both come
+/// from the folder at build time, not from a hand-kept list.
+#[test]
+fn every_shader_file_is_embedded_and_entries_are_the_top_level_files() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut on_disk = Vec::new();
+    let mut top = Vec::new();
+    let mut stack = vec![dir.clone()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).expect("dir") {
+            let path = e.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|x| x == "wgsl") {
+                let rel = path
+                    .strip_prefix(&dir)
+                    .expect("under shaders/")
+                    .to_string_lossy()
+                    .replace('\\', "/");
+                if !rel.contains('/') {
+                    top.push(rel.clone());
+                }
+                on_disk.push(rel);
+            }
+        }
+    }
+    on_disk.sort();
+    top.sort();
+    let mut embedded: Vec<String> = voxview::gpu::shaders::all().map(String::from).collect();
+    embedded.sort();
+    assert_eq!(embedded, on_disk);
+    let mut entries: Vec<String> = voxview::gpu::shaders::ENTRY_SHADERS
+        .iter()
+        .map(|s| (*s).to_string())
+        .collect();
+    entries.sort();
+    assert_eq!(entries, top);
+}
+
+/// Each shared file includes what it uses: expanded alone, it validates.
+#[test]
+fn each_shared_file_validates_on_its_own() {
+    let mut checked = 0;
+    for name in voxview::gpu::shaders::all().filter(|n| n.starts_with("common/")) {
+        let src = voxview::gpu::shaders::shader_source(name);
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name} alone: {e:?}"));
+        checked += 1;
+    }
+    assert!(checked >= 8, "{checked} shared files");
+}
+
+/// The constants both sides use are written from Rust: no WGSL file declares them itself.
+#[test]
+fn shared_constants_come_from_rust() {
+    let generated = voxview::gpu::shaders::constants();
+    for name in [
+        "TERMINATION_ALPHA",
+        "MIN_GRADIENT",
+        "ISO_BISECTIONS",
+        "CELL",
+        "BLEND_COMPOSITE",
+        "BLEND_AVERAGE",
+    ] {
+        assert!(generated.contains(&format!("const {name}:")), "{name}");
+        for file in voxview::gpu::shaders::all() {
+            let text = voxview::gpu::shaders::SOURCES
+                .iter()
+                .find(|(n, _)| *n == file)
+                .map(|(_, t)| *t)
+                .expect("embedded");
+            assert!(
+                !text.contains(&format!("const {name}:")),
+                "{file} declares {name}, which Rust writes"
+            );
+        }
+    }
+    // The values are the Rust ones, as the shader's f32 gets them.
+    let alpha = format!(
+        "const TERMINATION_ALPHA: f32 = {:?};",
+        voxview::render::TERMINATION_ALPHA as f32
+    );
+    assert!(generated.contains(&alpha), "{generated}");
+}
+
+/// Name, offset and size of every member of a WGSL struct, through naga's layouter.
+fn wgsl_layout(file: &str, struct_name: &str) -> (Vec<(String, usize, usize)>, usize) {
+    let src = voxview::gpu::shaders::shader_source(file);
+    let module = naga::front::wgsl::parse_str(&src).expect("parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    let (_, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(struct_name))
+        .unwrap_or_else(|| panic!("{file} has no struct {struct_name}"));
+    let naga::TypeInner::Struct { members, span } = &ty.inner else {
+        panic!("{struct_name} is not a struct");
+    };
+    let fields = members
+        .iter()
+        .map(|m| {
+            (
+                m.name.clone().expect("named member"),
+                m.offset as usize,
+                layouter[m.ty].size as usize,
+            )
+        })
+        .collect();
+    (fields, *span as usize)
+}
+
+fn assert_same_layout(
+    rust: Vec<(&'static str, usize, usize)>,
+    rust_size: usize,
+    (wgsl, span): (Vec<(String, usize, usize)>, usize),
+    what: &str,
+) {
+    let rust: Vec<(String, usize, usize)> = rust
+        .into_iter()
+        .map(|(n, o, s)| (n.to_string(), o, s))
+        .collect();
+    assert_eq!(rust, wgsl, "{what}: fields (name, offset, size)");
+    assert_eq!(rust_size, span, "{what}: size");
+}
+
+/// The parameter blocks are the WGSL structs byte for byte.
+#[test]
+fn parameter_blocks_match_their_wgsl_structs() {
+    use voxview::gpu::classify::ClassParams;
+    use voxview::gpu::params::Params;
+    assert_same_layout(
+        Params::layout(),
+        std::mem::size_of::<Params>(),
+        wgsl_layout("common/params.wgsl", "Params"),
+        "Params",
+    );
+    assert_same_layout(
+        ClassParams::layout(),
+        std::mem::size_of::<ClassParams>(),
+        wgsl_layout("common/classify.wgsl", "Classification"),
+        "Classification",
+    );
 }

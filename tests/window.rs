@@ -2,16 +2,11 @@
 //! the wgpu surface on lavapipe) loads the real CT, draws every tab and writes a screenshot of
 //! the window and of each tab, then exits. `scripts/test.sh` installs Xvfb and fetches the CT.
 
-use std::path::PathBuf;
+mod common;
+
+use common::data_dir;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("VOXVIEW_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data"),
-        PathBuf::from,
-    )
-}
 
 /// Standard deviation of the RGB values of a PNG (a blank view has none).
 fn spread(path: &std::path::Path) -> f64 {

@@ -1,5 +1,7 @@
 // Front-to-back compositing with premultiplied colour.
 
+#include "common/params.wgsl"
+
 struct Accum {
     color: vec3<f32>,
     alpha: f32,

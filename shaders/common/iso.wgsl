@@ -1,6 +1,12 @@
 // Iso-surface layers: crossings of value - iso between two samples on a ray, refined by
 // bisection and composited nearest first (src/render.rs rule 5).
 
+#include "common/params.wgsl"
+#include "common/ray.wgsl"
+#include "common/sampling.wgsl"
+#include "common/shading.wgsl"
+#include "common/composite.wgsl"
+
 // Refine an iso crossing between t_a (value on the `below` side) and t_b by bisection.
 fn refine(r: Ray, t_a: f32, t_b: f32, iso: f32, below: bool) -> f32 {
     var a = t_a;

@@ -1,4 +1,8 @@
-// Per-frame parameters shared by every method (see src/gpu/params.rs, which mirrors this layout).
+// Per-frame parameters shared by every method: `Params` in src/gpu/params.rs, a #[repr(C)]
+// struct whose layout a test checks against this one through naga.
+
+#include "generated/constants.wgsl"
+
 struct Params {
     eye: vec3<f32>,
     orthographic: u32,
@@ -22,7 +26,7 @@ struct Params {
     blend: u32,
     background: vec3<f32>,
     early_termination: u32,
-    // Texture values of the volume's range ends: the LUT's domain.
+    // Texture values of the volume's range ends.
     tex_lo: f32,
     tex_hi: f32,
     shading: u32,
@@ -35,10 +39,6 @@ struct Params {
     layer_value: vec4<f32>,
     layer_opacity: vec4<f32>,
     layer_color: array<vec4<f32>, 4>,
-    lut_size: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
     // Slicing: the slices' unit normal, and whether opacity is corrected for the path length
     // along each pixel's ray between slices (1) or taken for the slice distance (0, as the
     // classic methods do).
@@ -52,18 +52,9 @@ override SHADING: bool = false;
 override LAYERS: u32 = 0u;
 override BLEND: u32 = 0u;
 
-const BLEND_COMPOSITE: u32 = 0u;
-const BLEND_MAXIMUM: u32 = 1u;
-const BLEND_MINIMUM: u32 = 2u;
-const BLEND_AVERAGE: u32 = 3u;
-
-// Opacity at which a ray stops: less than half an 8-bit step of light is left.
-const TERMINATION_ALPHA: f32 = 0.998039215686;
-// Gradients shorter than this (normalized value per voxel) are not normalized.
-const MIN_GRADIENT: f32 = 1e-5;
-const ISO_BISECTIONS: u32 = 10u;
+// Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_BISECTIONS, CELL: generated/constants.wgsl,
+// written from the Rust constants by src/gpu/shaders.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var volume_tex: texture_3d<f32>;
 @group(0) @binding(2) var volume_sampler: sampler;
-@group(0) @binding(3) var lut_tex: texture_1d<f32>;

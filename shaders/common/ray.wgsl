@@ -1,5 +1,7 @@
 // Rays: the camera ray through a pixel, entry and exit of the box, the jitter pattern.
 
+#include "common/params.wgsl"
+
 struct Ray {
     origin: vec3<f32>,
     dir: vec3<f32>,

@@ -1,5 +1,7 @@
 // Volume sampling in render space (the box centred on the origin).
 
+#include "common/params.wgsl"
+
 fn texcoord_from_render(p: vec3<f32>) -> vec3<f32> {
     return (p + params.half) * params.inv_size;
 }

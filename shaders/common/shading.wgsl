@@ -1,6 +1,9 @@
 // Blinn-Phong with a headlight, two-sided. A gradient too short to normalize is shaded as
 // facing the light (ambient + diffuse), never normalized into NaN.
 
+#include "common/params.wgsl"
+#include "common/sampling.wgsl"
+
 fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     if (!SHADING) {
         return color;

@@ -27,10 +27,7 @@ impl Blit {
     #[must_use]
     pub fn new(ctx: &GpuContext, target: wgpu::TextureFormat) -> Self {
         let device = &ctx.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("blit"),
-            source: wgpu::ShaderSource::Wgsl(super::shader_source("blit.wgsl").into()),
-        });
+        let module = super::shaders::module(ctx, "blit.wgsl");
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("blit"),
             entries: &[

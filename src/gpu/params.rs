@@ -1,5 +1,6 @@
-//! The per-frame parameter block shared by every GPU method, written word by word in the order
-//! of `Params` in `shaders/common/params.wgsl`.
+//! The per-frame parameter block shared by every GPU method: [`Params`], a `#[repr(C)]` Pod
+//! struct that is `Params` in `shaders/common/params.wgsl` field for field (a test compares the
+//! two layouts through naga).
 
 use glam::DVec3;
 
@@ -8,22 +9,62 @@ use crate::camera::OrbitCamera;
 use crate::render::{BlendMode, BoxGeometry, RenderSettings};
 use crate::transfer::MAX_LAYERS;
 
-/// Words in the block.
-pub const WORDS: usize = 76;
+/// A `#[repr(C)]` Pod struct mirrored by a WGSL struct, with its field table for the layout test.
+macro_rules! wgsl_struct {
+    ($(#[$m:meta])* pub struct $name:ident { $($(#[$fm:meta])* pub $f:ident : $t:ty,)* }) => {
+        $(#[$m])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name { $($(#[$fm])* pub $f: $t,)* }
 
-struct Words(Vec<u32>);
+        impl $name {
+            /// Name, byte offset and size of every field, to check against the WGSL struct.
+            #[must_use]
+            pub fn layout() -> Vec<(&'static str, usize, usize)> {
+                vec![$((stringify!($f), std::mem::offset_of!($name, $f), std::mem::size_of::<$t>()),)*]
+            }
+        }
+    };
+}
+pub(crate) use wgsl_struct;
 
-impl Words {
-    fn f(&mut self, v: f64) -> &mut Self {
-        self.0.push((v as f32).to_bits());
-        self
-    }
-    fn u(&mut self, v: u32) -> &mut Self {
-        self.0.push(v);
-        self
-    }
-    fn v3(&mut self, v: DVec3) -> &mut Self {
-        self.f(v.x).f(v.y).f(v.z)
+wgsl_struct! {
+    /// What one frame of any method needs: the camera, the box, the sampling and shading
+    /// parameters, the iso layers, and the slicing methods' slice normal.
+    pub struct Params {
+        pub eye: [f32; 3],
+        pub orthographic: u32,
+        pub forward: [f32; 3],
+        pub width: u32,
+        pub right: [f32; 3],
+        pub height: u32,
+        pub up: [f32; 3],
+        pub max_steps: u32,
+        pub half: [f32; 3],
+        /// Step between samples in world units.
+        pub step: f32,
+        pub inv_size: [f32; 3],
+        /// One voxel (the smallest spacing).
+        pub voxel: f32,
+        pub grad_h: [f32; 3],
+        pub jitter: u32,
+        pub spacing: [f32; 3],
+        pub blend: u32,
+        pub background: [f32; 3],
+        pub early_termination: u32,
+        pub tex_lo: f32,
+        pub tex_hi: f32,
+        pub shading: u32,
+        pub layer_count: u32,
+        pub ambient: f32,
+        pub diffuse: f32,
+        pub specular: f32,
+        pub shininess: f32,
+        pub layer_value: [f32; 4],
+        pub layer_opacity: [f32; 4],
+        pub layer_color: [[f32; 4]; 4],
+        pub slice_normal: [f32; 3],
+        pub correct_path: u32,
     }
 }
 
@@ -45,56 +86,69 @@ pub struct SliceParams {
     pub correct_path: bool,
 }
 
-/// The parameter words for one frame.
-#[must_use]
-pub fn words(
-    volume: &VolumeTexture,
-    geometry: &BoxGeometry,
-    range: [f64; 2],
-    camera: &OrbitCamera,
-    settings: &RenderSettings,
-    (width, height): (u32, u32),
-    slices: Option<SliceParams>,
-) -> Vec<u32> {
-    let f = camera.frame(geometry.radius(), width, height);
-    let s = settings;
-    let mut w = Words(Vec::with_capacity(WORDS));
-    w.v3(f.eye).u(u32::from(f.orthographic));
-    w.v3(f.forward).u(width);
-    w.v3(f.right).u(height);
-    w.v3(f.up).u(s.max_steps);
-    w.v3(geometry.half).f(s.step * geometry.voxel());
-    w.v3(DVec3::ONE / (2.0 * geometry.half)).f(geometry.voxel());
-    w.v3(geometry.spacing * s.shading.gradient_step)
-        .u(u32::from(s.jitter));
-    w.v3(geometry.spacing).u(blend_code(s.blend));
-    w.v3(DVec3::from_array(s.background))
-        .u(u32::from(s.early_termination));
-    let layers = &s.layers[..s.layers.len().min(MAX_LAYERS)];
-    w.f(volume.texture_from_data(range[0]))
-        .f(volume.texture_from_data(range[1]))
-        .u(u32::from(s.shading.enabled))
-        .u(layers.len() as u32);
-    let sh = &s.shading;
-    w.f(sh.ambient).f(sh.diffuse).f(sh.specular).f(sh.shininess);
-    for k in 0..MAX_LAYERS {
-        w.f(layers
-            .get(k)
-            .map_or(0.0, |l| volume.texture_from_data(l.value)));
+fn v3(v: DVec3) -> [f32; 3] {
+    v.as_vec3().to_array()
+}
+
+impl Params {
+    /// The parameters for one frame.
+    #[must_use]
+    pub fn new(
+        volume: &VolumeTexture,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        (width, height): (u32, u32),
+        slices: Option<SliceParams>,
+    ) -> Self {
+        let f = camera.frame(geometry.radius(), width, height);
+        let s = settings;
+        let sh = &s.shading;
+        let layers = &s.layers[..s.layers.len().min(MAX_LAYERS)];
+        let layer = |k: usize| layers.get(k);
+        let sp = slices.unwrap_or(SliceParams {
+            normal: f.forward,
+            correct_path: false,
+        });
+        let f32_of = |v: f64| v as f32;
+        Self {
+            eye: v3(f.eye),
+            orthographic: u32::from(f.orthographic),
+            forward: v3(f.forward),
+            width,
+            right: v3(f.right),
+            height,
+            up: v3(f.up),
+            max_steps: s.max_steps,
+            half: v3(geometry.half),
+            step: f32_of(s.step * geometry.voxel()),
+            inv_size: v3(DVec3::ONE / (2.0 * geometry.half)),
+            voxel: f32_of(geometry.voxel()),
+            grad_h: v3(geometry.spacing * sh.gradient_step),
+            jitter: u32::from(s.jitter),
+            spacing: v3(geometry.spacing),
+            blend: blend_code(s.blend),
+            background: v3(DVec3::from_array(s.background)),
+            early_termination: u32::from(s.early_termination),
+            tex_lo: f32_of(volume.texture_from_data(range[0])),
+            tex_hi: f32_of(volume.texture_from_data(range[1])),
+            shading: u32::from(sh.enabled),
+            layer_count: layers.len() as u32,
+            ambient: f32_of(sh.ambient),
+            diffuse: f32_of(sh.diffuse),
+            specular: f32_of(sh.specular),
+            shininess: f32_of(sh.shininess),
+            layer_value: std::array::from_fn(|k| {
+                layer(k).map_or(0.0, |l| f32_of(volume.texture_from_data(l.value)))
+            }),
+            layer_opacity: std::array::from_fn(|k| layer(k).map_or(0.0, |l| f32_of(l.opacity))),
+            layer_color: std::array::from_fn(|k| {
+                let c = layer(k).map_or([0.0; 3], |l| l.color);
+                [f32_of(c[0]), f32_of(c[1]), f32_of(c[2]), 1.0]
+            }),
+            slice_normal: v3(sp.normal),
+            correct_path: u32::from(sp.correct_path),
+        }
     }
-    for k in 0..MAX_LAYERS {
-        w.f(layers.get(k).map_or(0.0, |l| l.opacity));
-    }
-    for k in 0..MAX_LAYERS {
-        let c = layers.get(k).map_or([0.0; 3], |l| l.color);
-        w.f(c[0]).f(c[1]).f(c[2]).f(1.0);
-    }
-    w.u(super::raycast::LUT_SIZE as u32).u(0).u(0).u(0);
-    let sp = slices.unwrap_or(SliceParams {
-        normal: f.forward,
-        correct_path: false,
-    });
-    w.v3(sp.normal).u(u32::from(sp.correct_path));
-    debug_assert_eq!(w.0.len(), WORDS);
-    w.0
 }

@@ -16,12 +16,7 @@ pub struct Probe {
 impl Probe {
     #[must_use]
     pub fn new(ctx: &GpuContext) -> Self {
-        let module = ctx
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("probe"),
-                source: wgpu::ShaderSource::Wgsl(super::shader_source("probe.wgsl").into()),
-            });
+        let module = super::shaders::module(ctx, "probe.wgsl");
         let pipeline = ctx
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -56,7 +51,7 @@ impl Probe {
             contents: bytemuck::cast_slice(&[width, height, samples, 0]),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let out = super::image_target(
+        let out = super::image::image_target(
             ctx,
             "probe output",
             (width, height),

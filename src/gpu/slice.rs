@@ -3,6 +3,11 @@
 //! target of `Rgba32Float` where the adapter blends it, else `Rgba16Float` (never 8 bits, which
 //! would round thin slices to zero).
 
+//!
+//! The three methods differ only in their proxy geometry ([`Proxy`]); each is a `Slicer` with
+//! its proxy, registered in `gpu::scene`. Entry shaders `shaders/slice.wgsl` and, for MIP,
+//! MinIP and average, the resolve pass `shaders/slice_resolve.wgsl`.
+
 use std::collections::HashMap;
 use std::sync::Mutex;
 
@@ -10,37 +15,39 @@ use glam::DVec3;
 use wgpu::util::DeviceExt;
 
 use super::GpuContext;
-use super::params::{self, SliceParams};
-use super::raycast::{GpuImage, Lut, Variant, read_rgba32f};
-use super::texture::VolumeTexture;
+use super::params::SliceParams;
+use super::renderer::{Frame, MethodRenderer, Variant};
 use crate::camera::OrbitCamera;
+use crate::method::Plane;
 use crate::render::{BoxGeometry, RenderSettings};
 use crate::slicing;
 
 /// Most slices drawn in one frame.
 pub const MAX_SLICES: usize = 16_384;
 
-/// Which slicing method.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SliceMethod {
-    /// Axis-aligned stacks; `correct_path` corrects opacity for the real path through a slab.
-    ObjectAligned { correct_path: bool },
-    /// Polygons perpendicular to the view direction; `correct_path` corrects opacity for the
-    /// longer path of off-axis perspective rays.
-    ViewAligned { correct_path: bool },
-    /// One textured slice through the volume, perpendicular to `normal` (render space, need not
-    /// be unit) at signed distance `offset` (world units) from the centre.
-    Single { normal: [f64; 3], offset: f64 },
+/// The proxy geometry of a slicing method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Proxy {
+    /// Axis-aligned stacks (path correction: the real path through a slab).
+    ObjectAligned,
+    /// Polygons perpendicular to the view direction (path correction: the longer path of
+    /// off-axis perspective rays).
+    ViewAligned,
+    /// One textured slice through the volume ([`crate::method::MethodOptions::plane`]).
+    Single,
 }
 
 /// The slicing pipelines (made per variant on first use) and their shared state.
 #[derive(Debug)]
 pub struct Slicer {
+    proxy: Proxy,
     module: wgpu::ShaderModule,
     layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: Mutex<HashMap<(Variant, bool), wgpu::RenderPipeline>>,
     resolve_module: wgpu::ShaderModule,
+    resolve_layout: wgpu::BindGroupLayout,
+    resolve_pipeline_layout: wgpu::PipelineLayout,
     resolves: Mutex<HashMap<u32, wgpu::ComputePipeline>>,
     sampler: wgpu::Sampler,
     /// The accumulation format.
@@ -49,25 +56,54 @@ pub struct Slicer {
 
 impl Slicer {
     #[must_use]
-    pub fn new(ctx: &GpuContext) -> Self {
+    pub fn new(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, proxy: Proxy) -> Self {
         let device = &ctx.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("slice"),
-            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice.wgsl").into()),
-        });
+        let module = super::shaders::module(ctx, "slice.wgsl");
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("slice"),
             entries: &super::common_layout_entries(wgpu::ShaderStages::VERTEX_FRAGMENT),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("slice"),
-            bind_group_layouts: &[Some(&layout)],
+            bind_group_layouts: &[Some(&layout), Some(classification)],
             immediate_size: 0,
         });
-        let resolve_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        let resolve_module = super::shaders::module(ctx, "slice_resolve.wgsl");
+        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty,
+            count: None,
+        };
+        let [params_entry, ..] = super::common_layout_entries(wgpu::ShaderStages::COMPUTE);
+        let resolve_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("slice resolve"),
-            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice_resolve.wgsl").into()),
+            entries: &[
+                params_entry,
+                entry(
+                    4,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                ),
+                entry(
+                    5,
+                    wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format: wgpu::TextureFormat::Rgba32Float,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                    },
+                ),
+            ],
         });
+        let resolve_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("slice resolve"),
+                bind_group_layouts: &[Some(&resolve_layout), Some(classification)],
+                immediate_size: 0,
+            });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("slice volume"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -80,11 +116,14 @@ impl Slicer {
             wgpu::TextureFormat::Rgba16Float
         };
         Self {
+            proxy,
             module,
             layout,
             pipeline_layout,
             pipelines: Mutex::default(),
             resolve_module,
+            resolve_layout,
+            resolve_pipeline_layout,
             resolves: Mutex::default(),
             sampler,
             format,
@@ -103,7 +142,7 @@ impl Slicer {
                 ctx.device
                     .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                         label: Some("slice resolve"),
-                        layout: None,
+                        layout: Some(&self.resolve_pipeline_layout),
                         module: &self.resolve_module,
                         entry_point: Some("cs_main"),
                         compilation_options: wgpu::PipelineCompilationOptions {
@@ -199,13 +238,15 @@ impl Slicer {
     /// entirely outside the depth range of the occupied cells are dropped, keeping one slice
     /// beyond each end so iso crossings at the boundary are still tested.
     #[must_use]
+    #[allow(clippy::too_many_arguments)]
     pub fn geometry(
-        method: SliceMethod,
+        proxy: Proxy,
         geometry: &BoxGeometry,
         camera: &OrbitCamera,
         settings: &RenderSettings,
         size: (u32, u32),
         cells: Option<&([usize; 3], Vec<u8>)>,
+        plane: Plane,
     ) -> (Vec<[f32; 3]>, DVec3) {
         let frame = camera.frame(geometry.radius(), size.0, size.1);
         let spacing = settings.step * geometry.voxel();
@@ -234,8 +275,8 @@ impl Slicer {
                 }
             }
         };
-        let normal = match method {
-            SliceMethod::ObjectAligned { .. } => {
+        let normal = match proxy {
+            Proxy::ObjectAligned => {
                 let stack =
                     slicing::object_aligned(geometry.half, frame.forward, spacing, MAX_SLICES);
                 let mut n = DVec3::ZERO;
@@ -245,7 +286,7 @@ impl Slicer {
                 }
                 n
             }
-            SliceMethod::ViewAligned { .. } => {
+            Proxy::ViewAligned => {
                 for poly in slicing::view_aligned(geometry.half, frame.forward, spacing, MAX_SLICES)
                     .iter()
                     .filter(|p| keep(frame.forward, p))
@@ -254,83 +295,41 @@ impl Slicer {
                 }
                 frame.forward
             }
-            SliceMethod::Single { normal, offset } => {
-                let n = DVec3::from_array(normal).normalize_or(DVec3::Z);
-                fan(&slicing::plane_box_polygon(geometry.half, n, offset));
+            Proxy::Single => {
+                let n = DVec3::from_array(plane.normal).normalize_or(DVec3::Z);
+                fan(&slicing::plane_box_polygon(geometry.half, n, plane.offset));
                 n
             }
         };
         (tris, normal)
     }
+}
 
-    /// Render with a slicing method and read the image back (linear RGBA, background
-    /// composited, alpha = accumulated opacity).
-    #[allow(clippy::too_many_arguments)]
-    pub fn render(
-        &self,
-        ctx: &GpuContext,
-        volume: &VolumeTexture,
-        lut: &Lut,
-        geometry: &BoxGeometry,
-        range: [f64; 2],
-        camera: &OrbitCamera,
-        settings: &RenderSettings,
-        size: (u32, u32),
-        method: SliceMethod,
-    ) -> GpuImage {
-        let tex = self.render_to_texture(
-            ctx, volume, lut, geometry, range, camera, settings, size, method,
-        );
-        if self.format == wgpu::TextureFormat::Rgba32Float {
-            read_rgba32f(ctx, &tex, size)
-        } else {
-            read_rgba16f(ctx, &tex, size)
-        }
-    }
-
-    /// Render into a new texture: [`Slicer::format`] for compositing, `Rgba32Float` for MIP,
-    /// MinIP and average (the resolved image).
-    #[allow(clippy::too_many_arguments)]
-    pub fn render_to_texture(
-        &self,
-        ctx: &GpuContext,
-        volume: &VolumeTexture,
-        lut: &Lut,
-        geometry: &BoxGeometry,
-        range: [f64; 2],
-        camera: &OrbitCamera,
-        settings: &RenderSettings,
-        size: (u32, u32),
-        method: SliceMethod,
-    ) -> wgpu::Texture {
+impl MethodRenderer for Slicer {
+    /// [`Slicer::format`] for compositing, `Rgba32Float` for MIP, MinIP and average (the
+    /// resolved image).
+    fn render(&self, f: &Frame<'_>) -> wgpu::Texture {
+        let (ctx, settings, size) = (f.ctx, f.settings, f.size);
         let device = &ctx.device;
-        let cells = lut
+        let cells = f
+            .occupancy
             .cells
             .as_ref()
             .filter(|_| settings.blend == crate::render::BlendMode::Composite);
-        let (tris, normal) = Self::geometry(method, geometry, camera, settings, size, cells);
-        let correct_path = matches!(
-            method,
-            SliceMethod::ObjectAligned { correct_path: true }
-                | SliceMethod::ViewAligned { correct_path: true }
-        );
-        let words = params::words(
-            volume,
-            geometry,
-            range,
-            camera,
+        let (tris, normal) = Self::geometry(
+            self.proxy,
+            f.geometry,
+            f.camera,
             settings,
             size,
-            Some(SliceParams {
-                normal,
-                correct_path,
-            }),
+            cells,
+            f.options.plane,
         );
-        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("slice params"),
-            contents: bytemuck::cast_slice(&words),
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
+        let single = self.proxy == Proxy::Single;
+        let params = f.params_buffer(Some(SliceParams {
+            normal,
+            correct_path: f.options.correct_path && !single,
+        }));
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("slices"),
             contents: if tris.is_empty() {
@@ -340,7 +339,7 @@ impl Slicer {
             },
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let target = super::image_target(
+        let target = super::image::image_target(
             ctx,
             "slice accumulation",
             size,
@@ -351,9 +350,8 @@ impl Slicer {
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
             layout: &self.layout,
-            entries: &super::common_entries(&params, &volume.view, &self.sampler, &lut.view),
+            entries: &super::common_entries(&params, &f.volume.view, &self.sampler),
         });
-        let single = matches!(method, SliceMethod::Single { .. });
         let variant = Variant::of(settings);
         let blend = if single { 0 } else { variant.blend };
         let pipeline = self.pipeline(ctx, Variant { blend, ..variant }, single);
@@ -404,6 +402,7 @@ impl Slicer {
             if !tris.is_empty() {
                 pass.set_pipeline(&pipeline);
                 pass.set_bind_group(0, &bind, &[]);
+                pass.set_bind_group(1, &f.class.bind_group, &[]);
                 pass.set_vertex_buffer(0, vertices.slice(..));
                 pass.draw(0..tris.len() as u32, 0..1);
             }
@@ -413,7 +412,7 @@ impl Slicer {
             return target;
         }
         // MIP / MinIP / average: classify the blended values.
-        let out = super::image_target(
+        let out = super::image::image_target(
             ctx,
             "slice resolve",
             size,
@@ -424,19 +423,11 @@ impl Slicer {
         let resolve = self.resolve_pipeline(ctx, blend);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice resolve"),
-            layout: &resolve.get_bind_group_layout(0),
+            layout: &self.resolve_layout,
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
                     resource: params.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&lut.view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 4,
@@ -452,48 +443,10 @@ impl Slicer {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
             pass.set_pipeline(&resolve);
             pass.set_bind_group(0, &bind, &[]);
+            pass.set_bind_group(1, &f.class.bind_group, &[]);
             pass.dispatch_workgroups(size.0.div_ceil(8), size.1.div_ceil(8), 1);
         }
         ctx.queue.submit([enc.finish()]);
         out
-    }
-}
-
-/// Read an `Rgba16Float` texture back as f32 (blocking); NaN pixels if the device is lost.
-#[must_use]
-pub fn read_rgba16f(ctx: &GpuContext, tex: &wgpu::Texture, size: (u32, u32)) -> GpuImage {
-    let n = (size.0 * size.1) as usize;
-    let pixels = super::read_texture(ctx, tex, size, 8).map_or_else(
-        || vec![[f32::NAN; 4]; n],
-        |bytes| {
-            bytemuck::cast_slice::<u8, u16>(&bytes)
-                .chunks_exact(4)
-                .map(|c| c.iter().map(|&h| half_to_f32(h)).collect::<Vec<_>>())
-                .map(|c| [c[0], c[1], c[2], c[3]])
-                .collect()
-        },
-    );
-    GpuImage {
-        width: size.0,
-        height: size.1,
-        pixels,
-    }
-}
-
-/// IEEE half to f32.
-fn half_to_f32(h: u16) -> f32 {
-    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
-    let exp = i32::from((h >> 10) & 0x1f);
-    let mant = f32::from(h & 0x3ff);
-    sign * match exp {
-        0 => mant * 2f32.powi(-24),
-        31 => {
-            if mant == 0.0 {
-                f32::INFINITY
-            } else {
-                f32::NAN
-            }
-        }
-        e => (1.0 + mant / 1024.0) * 2f32.powi(e - 15),
     }
 }

@@ -56,15 +56,10 @@ impl SliceViewRenderer {
     pub fn new(ctx: &GpuContext) -> Self {
         let target = IMAGE_FORMAT;
         let device = &ctx.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("slice view"),
-            source: wgpu::ShaderSource::Wgsl(super::shader_source("slice_view.wgsl").into()),
-        });
-        let [uniform, volume, sampler, _] =
-            super::common_layout_entries(wgpu::ShaderStages::FRAGMENT);
+        let module = super::shaders::module(ctx, "slice_view.wgsl");
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("slice view"),
-            entries: &[uniform, volume, sampler],
+            entries: &super::common_layout_entries(wgpu::ShaderStages::FRAGMENT),
         });
         let pipeline = super::blit::fullscreen_pipeline(
             ctx,
@@ -129,7 +124,7 @@ impl SliceViewRenderer {
     ) -> SliceImage {
         ctx.queue
             .write_buffer(&binding.buffer, 0, bytemuck::cast_slice(&words(volume, p)));
-        let texture = super::image_target(
+        let texture = super::image::image_target(
             ctx,
             "slice view",
             size,

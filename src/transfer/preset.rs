@@ -12,6 +12,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
+use crate::method::Method;
 use crate::render::{BlendMode, DEFAULT_MAX_STEPS, RenderSettings, Shading};
 use crate::volume::Volume;
 
@@ -130,7 +131,7 @@ pub struct LayerSpec {
 
 /// Blinn–Phong parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ShadingSpec {
     pub enabled: bool,
     pub ambient: Unit,
@@ -156,9 +157,9 @@ impl Default for ShadingSpec {
 
 /// How the image is made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct RenderSpec {
-    /// `raycast`, `reference`, and the slicing methods as they land.
+    /// A [`Method`] name: `raycast`, `reference`, `slice-object` or `slice-view`.
     pub method: String,
     pub blend: BlendMode,
     /// Step in voxels.
@@ -171,7 +172,7 @@ pub struct RenderSpec {
 impl Default for RenderSpec {
     fn default() -> Self {
         Self {
-            method: "raycast".into(),
+            method: Method::Raycast.name().into(),
             blend: BlendMode::Composite,
             step: Positive(0.5),
             jitter: true,
@@ -191,12 +192,11 @@ pub struct SliceSpec {
 
 /// The camera, validated.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct CameraSpec {
     pub azimuth_deg: Finite,
     pub elevation_deg: Finite,
     pub distance: Positive,
-    #[serde(default)]
     pub target: [Finite; 3],
     pub fov_y_deg: Positive,
     pub orthographic: bool,
@@ -373,15 +373,20 @@ impl Preset {
                 self.layers.len()
             ));
         }
-        if !["raycast", "reference", "slice-object", "slice-view"]
-            .contains(&self.render.method.as_str())
-        {
+        if !Method::parse(&self.render.method).is_some_and(|m| Method::IN_PRESETS.contains(&m)) {
             return Err(format!(
-                "field 'render.method': '{}' is not raycast, reference, slice-object or slice-view",
-                self.render.method
+                "field 'render.method': '{}' is not {}",
+                self.render.method,
+                Method::names(&Method::IN_PRESETS)
             ));
         }
         Ok(())
+    }
+
+    /// The method this preset renders with (checked at load).
+    #[must_use]
+    pub fn method(&self) -> Method {
+        Method::parse(&self.render.method).unwrap_or(Method::Raycast)
     }
 
     /// The classification this preset describes.
@@ -523,7 +528,7 @@ impl Preset {
     #[must_use]
     pub fn from_settings(
         name: &str,
-        method: &str,
+        method: Method,
         settings: &RenderSettings,
         camera: &OrbitCamera,
         dataset: Option<DatasetRef>,
@@ -588,7 +593,7 @@ impl Preset {
             description: String::new(),
             dataset,
             render: RenderSpec {
-                method: method.to_string(),
+                method: method.name().to_string(),
                 blend: settings.blend,
                 step: Positive(settings.step),
                 jitter: settings.jitter,

@@ -7,8 +7,10 @@ use std::sync::mpsc::{Receiver, channel};
 use eframe::egui;
 
 use super::app::App;
-use super::scene::{self, Method3d, Request3d};
+use super::scene;
 use crate::cpu::{self, Scene, Trilinear};
+use crate::gpu::scene::RenderRequest;
+use crate::method::Method;
 use crate::metrics::{Metrics, abs_diff_rgba8, compare_rgba8};
 use crate::render::BoxGeometry;
 
@@ -41,7 +43,7 @@ pub struct Compare {
     pub reference: Option<Shot>,
     job: Option<Receiver<(Vec<u8>, f64)>>,
     /// The request the shots were made for.
-    made_for: Option<Request3d>,
+    made_for: Option<(u64, RenderRequest)>,
 }
 
 impl Default for Compare {
@@ -116,21 +118,20 @@ impl App {
             return;
         };
         let n = self.compare.size;
-        let base = Request3d {
-            volume_id: self.doc.id,
-            method: Method3d::Raycast,
-            settings: self.doc.settings.clone(),
-            camera: self.doc.camera,
-            size: (n, n),
-        };
+        let base = RenderRequest::new(
+            Method::Raycast,
+            self.doc.settings.clone(),
+            self.doc.camera,
+            (n, n),
+        );
         let mut shots = Vec::new();
         {
             let mut g = scene::lock(gpu);
-            for (m, on) in Method3d::ALL.into_iter().zip(self.compare.methods) {
+            for (m, on) in Method::VOLUME_GPU.into_iter().zip(self.compare.methods) {
                 if !on {
                     continue;
                 }
-                let req = Request3d {
+                let req = RenderRequest {
                     method: m,
                     ..base.clone()
                 };
@@ -142,7 +143,7 @@ impl App {
                     .collect();
                 times.sort_by(f64::total_cmp);
                 shots.push(Shot {
-                    name: m.name().into(),
+                    name: m.label().into(),
                     rgba,
                     ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
                     metrics: None,
@@ -175,13 +176,13 @@ impl App {
             self.compare.job = Some(rx);
         }
         self.compare.score();
-        self.compare.made_for = Some(base);
+        self.compare.made_for = Some((self.doc.id, base));
     }
 
     pub(super) fn compare_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal_wrapped(|ui| {
-            for (i, m) in Method3d::ALL.into_iter().enumerate() {
-                ui.checkbox(&mut self.compare.methods[i], m.name());
+            for (i, m) in Method::VOLUME_GPU.into_iter().enumerate() {
+                ui.checkbox(&mut self.compare.methods[i], m.label());
             }
             ui.checkbox(&mut self.compare.with_reference, "CPU reference");
             egui::ComboBox::from_id_salt("compare-size")
@@ -212,10 +213,8 @@ impl App {
                     .request(ui.ctx(), Some(super::app::Tab::Compare), Some(r));
             }
         });
-        let stale = self.compare.made_for.as_ref().is_some_and(|r| {
-            r.settings != self.doc.settings
-                || r.camera != self.doc.camera
-                || r.volume_id != self.doc.id
+        let stale = self.compare.made_for.as_ref().is_some_and(|(id, r)| {
+            r.settings != self.doc.settings || r.camera != self.doc.camera || *id != self.doc.id
         });
         if stale {
             ui.colored_label(

@@ -28,7 +28,7 @@ use std::sync::Arc;
 
 pub use app::{App, BUILT_IN, Document, Launch, Tab};
 pub use automation::Automation;
-pub use scene::{Method3d, RenderStats};
+pub use scene::RenderStats;
 pub use screenshot::STATE_KEY;
 
 use eframe::egui_wgpu;

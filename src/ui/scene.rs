@@ -1,67 +1,27 @@
-//! The GPU side of the workstation: one volume texture shared by the 3D view, the three slice
-//! views and the compare tab, the pipelines, and the `egui_wgpu` callbacks that render
-//! offscreen in `prepare` and composite in `paint`. A 3D rendering is redone only when what it
-//! depends on (method, settings, camera, size) changed; otherwise the last image is composited
-//! again.
+//! The GPU side of the workstation: one [`VolumeScene`] (the volume texture shared by the 3D
+//! view, the three slice views and the compare tab), the slice-view and blit pipelines, and the
+//! `egui_wgpu` callbacks that render offscreen in `prepare` and composite in `paint`. A 3D
+//! rendering is redone only when what it depends on (the request) changed; otherwise the last
+//! image is composited again.
 
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 use eframe::{egui, egui_wgpu};
 
-use crate::camera::OrbitCamera;
 use crate::gpu::GpuContext;
 use crate::gpu::blit::{Blit, BlitSource};
-use crate::gpu::raycast::{Lut, Raycaster};
-use crate::gpu::slice::{SliceMethod, Slicer};
+use crate::gpu::image::GpuImage;
+use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
-use crate::gpu::texture::VolumeTexture;
-use crate::render::{BoxGeometry, RenderSettings};
-use crate::skipping::MinMaxGrid;
 use crate::volume::Volume;
-
-/// The methods the 3D view can render with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Method3d {
-    Raycast,
-    SliceView,
-    SliceObject,
-}
-
-impl Method3d {
-    pub const ALL: [Self; 3] = [Self::Raycast, Self::SliceView, Self::SliceObject];
-
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Raycast => "Ray casting",
-            Self::SliceView => "View-aligned slicing",
-            Self::SliceObject => "Object-aligned slicing",
-        }
-    }
-
-    /// The name in preset files.
-    #[must_use]
-    pub fn preset_name(self) -> &'static str {
-        match self {
-            Self::Raycast => "raycast",
-            Self::SliceView => "slice-view",
-            Self::SliceObject => "slice-object",
-        }
-    }
-
-    #[must_use]
-    pub fn from_preset_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.preset_name() == s)
-    }
-}
 
 /// Counters for the status bar, the tests and the UI benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RenderStats {
     /// 3D renderings done (a frame that changed nothing adds none).
     pub renders: u64,
-    /// LUT uploads.
+    /// Classification table uploads.
     pub lut_uploads: u64,
     /// Slice images drawn (a slice view redraws only when it changed).
     pub slice_renders: u64,
@@ -70,25 +30,17 @@ pub struct RenderStats {
     pub last_size: (u32, u32),
 }
 
-/// What a 3D rendering depends on.
+/// What a 3D rendering depends on: the volume and the renderer's request.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Request3d {
     pub volume_id: u64,
-    pub method: Method3d,
-    pub settings: RenderSettings,
-    pub camera: OrbitCamera,
-    pub size: (u32, u32),
+    pub render: RenderRequest,
 }
 
 /// The open volume on the GPU.
 struct Scene {
     id: u64,
-    texture: VolumeTexture,
-    grid: MinMaxGrid,
-    range: [f64; 2],
-    geometry: BoxGeometry,
-    /// The LUT and the settings it was made for.
-    lut: Option<(RenderSettings, Lut)>,
+    volume: VolumeScene,
     /// The last 3D image and what it shows.
     image: Option<(Request3d, wgpu::Texture, BlitSource)>,
     slices: [SliceViewBinding; 3],
@@ -101,8 +53,6 @@ pub struct Gpu {
     pub ctx: GpuContext,
     blit: Blit,
     slice_view: SliceViewRenderer,
-    raycaster: Raycaster,
-    slicer: Slicer,
     scene: Option<Scene>,
     pub stats: RenderStats,
 }
@@ -122,8 +72,6 @@ impl Gpu {
         Self {
             blit: Blit::new(&ctx, target),
             slice_view: SliceViewRenderer::new(&ctx),
-            raycaster: Raycaster::new(&ctx),
-            slicer: Slicer::new(&ctx),
             ctx,
             scene: None,
             stats: RenderStats::default(),
@@ -132,15 +80,11 @@ impl Gpu {
 
     /// Upload a volume as the one shared texture (replacing the last one only on success).
     pub fn set_volume(&mut self, id: u64, volume: &Volume) -> Result<(), String> {
-        let texture = VolumeTexture::upload(&self.ctx, volume)?;
-        let slices = std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &texture));
+        let volume = VolumeScene::new(&self.ctx, volume)?;
+        let slices = std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture));
         self.scene = Some(Scene {
             id,
-            grid: MinMaxGrid::build(volume),
-            range: volume.range(),
-            geometry: BoxGeometry::of(volume),
-            texture,
-            lut: None,
+            volume,
             image: None,
             slices,
             slice_images: [None, None, None],
@@ -148,115 +92,37 @@ impl Gpu {
         Ok(())
     }
 
-    /// The LUT for these settings, uploaded when the classification, layers, blend or step
-    /// changed.
-    fn lut_for(&mut self, settings: &RenderSettings) -> Option<()> {
-        let scene = self.scene.as_mut()?;
-        let same = scene.lut.as_ref().is_some_and(|(s, _)| {
-            s.classification == settings.classification
-                && s.layers == settings.layers
-                && s.blend == settings.blend
-                && s.step == settings.step
-        });
-        if !same {
-            let lut = Raycaster::lut_skipping(
-                &self.ctx,
-                settings,
-                &scene.texture,
-                scene.range,
-                &scene.grid,
-            );
-            scene.lut = Some((settings.clone(), lut));
-            self.stats.lut_uploads += 1;
-        }
-        Some(())
-    }
-
     /// Render the 3D view unless its last image already shows `req`.
     pub fn render_3d(&mut self, req: &Request3d) {
-        let fresh = self.scene.as_ref().is_some_and(|s| {
-            s.id == req.volume_id && s.image.as_ref().is_some_and(|(r, _, _)| r == req)
-        });
-        if fresh || req.size.0 == 0 || req.size.1 == 0 {
+        let Some(scene) = self.scene.as_mut() else {
             return;
-        }
-        if self.scene.as_ref().is_none_or(|s| s.id != req.volume_id) {
-            return;
-        }
-        if self.lut_for(&req.settings).is_none() {
+        };
+        let fresh = scene.image.as_ref().is_some_and(|(r, _, _)| r == req);
+        if fresh || scene.id != req.volume_id || req.render.size.0 == 0 || req.render.size.1 == 0 {
             return;
         }
         // The time of this rendering alone: earlier frames' work (egui's painting) first.
         self.ctx.wait();
         let t0 = Instant::now();
-        let Some(scene) = self.scene.as_ref() else {
+        let Ok((texture, size)) = scene.volume.render(&req.render) else {
             return;
         };
-        let Some((_, lut)) = scene.lut.as_ref() else {
-            return;
-        };
-        let texture = self.render_texture(scene, lut, req);
         self.ctx.wait();
-        let source = self.blit.source(&self.ctx, &texture, req.size);
+        let source = self.blit.source(&self.ctx, &texture, size);
         self.stats.renders += 1;
+        self.stats.lut_uploads = scene.volume.stats.class_uploads;
         self.stats.last_ms = t0.elapsed().as_secs_f64() * 1e3;
-        self.stats.last_size = req.size;
-        if let Some(scene) = self.scene.as_mut() {
-            scene.image = Some((req.clone(), texture, source));
-        }
-    }
-
-    fn render_texture(&self, scene: &Scene, lut: &Lut, req: &Request3d) -> wgpu::Texture {
-        match req.method {
-            Method3d::Raycast => self.raycaster.render_to_texture(
-                &self.ctx,
-                &scene.texture,
-                lut,
-                &scene.geometry,
-                scene.range,
-                &req.camera,
-                &req.settings,
-                req.size,
-            ),
-            Method3d::SliceView | Method3d::SliceObject => {
-                let method = if req.method == Method3d::SliceView {
-                    SliceMethod::ViewAligned {
-                        correct_path: false,
-                    }
-                } else {
-                    SliceMethod::ObjectAligned {
-                        correct_path: false,
-                    }
-                };
-                self.slicer.render_to_texture(
-                    &self.ctx,
-                    &scene.texture,
-                    lut,
-                    &scene.geometry,
-                    scene.range,
-                    &req.camera,
-                    &req.settings,
-                    req.size,
-                    method,
-                )
-            }
-        }
+        self.stats.last_size = size;
+        scene.image = Some((req.clone(), texture, source));
     }
 
     /// Render `req` and read it back as 8-bit RGBA (opaque), for the compare tab; also the
     /// wall time in milliseconds. `None` without a volume.
-    pub fn render_rgba8(&mut self, req: &Request3d) -> Option<(Vec<u8>, f64)> {
-        self.lut_for(&req.settings)?;
-        let scene = self.scene.as_ref()?;
-        let (_, lut) = scene.lut.as_ref()?;
+    pub fn render_rgba8(&mut self, req: &RenderRequest) -> Option<(Vec<u8>, f64)> {
+        let scene = self.scene.as_mut()?;
         let t0 = Instant::now();
-        let texture = self.render_texture(scene, lut, req);
-        let format = texture.format();
-        let image = if format == wgpu::TextureFormat::Rgba16Float {
-            crate::gpu::slice::read_rgba16f(&self.ctx, &texture, req.size)
-        } else {
-            crate::gpu::raycast::read_rgba32f(&self.ctx, &texture, req.size)
-        };
+        let (texture, size) = scene.volume.render(req).ok()?;
+        let image = GpuImage::read(&self.ctx, &texture, size);
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut rgba = image.to_rgba8();
         rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
@@ -283,18 +149,23 @@ impl Gpu {
         if fresh {
             return;
         }
-        let image =
-            self.slice_view
-                .render(&self.ctx, &scene.slices[slot], &scene.texture, params, size);
+        let image = self.slice_view.render(
+            &self.ctx,
+            &scene.slices[slot],
+            &scene.volume.texture,
+            params,
+            size,
+        );
         let source = self.blit.source(&self.ctx, &image.texture, size);
         scene.slice_images[slot] = Some((*params, image, source));
         self.stats.slice_renders += 1;
     }
 
-    /// The LUT in use (RGBA per entry over the volume's range, as uploaded), if any.
+    /// The classification of the table in use, if any.
     #[must_use]
-    pub fn lut_settings(&self) -> Option<&RenderSettings> {
-        self.scene.as_ref()?.lut.as_ref().map(|(s, _)| s)
+    pub fn classification(&self) -> Option<&crate::transfer::Classification> {
+        let scene = self.scene.as_ref()?;
+        Some(&scene.volume.class_table()?.key.classification)
     }
 }
 

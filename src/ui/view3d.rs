@@ -4,9 +4,11 @@
 use eframe::{egui, egui_wgpu};
 
 use super::app::App;
-use super::scene::{Method3d, Request3d, ViewCallback, ViewKind};
+use super::scene::{Request3d, ViewCallback, ViewKind};
 use crate::camera::{OrbitCamera, ViewPreset};
+use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
+use crate::method::{Method, Quality};
 use crate::render::BlendMode;
 
 /// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
@@ -93,8 +95,7 @@ impl App {
             ((rect.height() * ppp).round() as u32).max(1),
         );
         let coarse = self.interacting || self.interacting_last_frame;
-        let mut settings = self.doc.settings.clone();
-        let size = if coarse {
+        let quality = if coarse {
             // The coarse resolution adapts so the whole frame takes about FRAME_TARGET_MS: the
             // rendering gets what the rest of the last frame left of it.
             let stats = self.render_stats();
@@ -104,22 +105,25 @@ impl App {
                 let k = (budget / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
                 self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
             }
-            // Samples along a ray thin out with the pixels: the step grows as the
-            // resolution falls, by 2 or 4 (few distinct steps, so few LUT uploads).
-            settings.step *= if self.coarse_scale > 0.35 { 2.0 } else { 4.0 };
-            let scaled = |n: u32| ((n as f32 * self.coarse_scale).round() as u32).max(1);
-            let size = (scaled(full.0), scaled(full.1));
-            self.last_coarse = Some(size);
-            size
+            let q = Quality::Coarse {
+                scale: self.coarse_scale,
+            };
+            self.last_coarse = Some(q.apply(full, self.doc.settings.step).0);
+            q
         } else {
-            full
+            Quality::Full
         };
         let request = Request3d {
             volume_id: self.doc.id,
-            method: self.doc.method,
-            settings,
-            camera: self.doc.camera,
-            size,
+            render: RenderRequest {
+                quality,
+                ..RenderRequest::new(
+                    self.doc.method,
+                    self.doc.settings.clone(),
+                    self.doc.camera,
+                    full,
+                )
+            },
         };
         if let Some(gpu) = &self.gpu {
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
@@ -130,10 +134,7 @@ impl App {
                 },
             ));
         }
-        self.last_request = Some(Request3d {
-            settings: self.doc.settings.clone(),
-            ..request
-        });
+        self.last_request = Some(request);
         if self.doc.show_planes {
             self.draw_planes(ui.painter_at(rect), rect);
         }
@@ -143,7 +144,7 @@ impl App {
             egui::Align2::LEFT_BOTTOM,
             format!(
                 "{}{}  {}×{}  {:.1} ms",
-                self.doc.method.name(),
+                self.doc.method.label(),
                 if coarse { " (coarse)" } else { "" },
                 stats.last_size.0,
                 stats.last_size.1,
@@ -186,10 +187,10 @@ impl App {
         ui.horizontal_wrapped(|ui| {
             let doc = &mut self.doc;
             egui::ComboBox::from_id_salt("method")
-                .selected_text(doc.method.name())
+                .selected_text(doc.method.label())
                 .show_ui(ui, |ui| {
-                    for m in Method3d::ALL {
-                        ui.selectable_value(&mut doc.method, m, m.name());
+                    for m in Method::VOLUME_GPU {
+                        ui.selectable_value(&mut doc.method, m, m.label());
                     }
                 });
             for (label, preset, tip) in [

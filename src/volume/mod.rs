@@ -11,6 +11,9 @@ pub mod histogram;
 pub mod io;
 pub mod phantom;
 
+/// Default limit on the memory a volume's voxels may take (4 GiB).
+pub const DEFAULT_MAX_BYTES: u64 = 4 << 30;
+
 use std::fmt;
 
 use glam::{DMat3, DMat4, DVec3};

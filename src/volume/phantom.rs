@@ -359,8 +359,32 @@ impl Phantom {
 /// Largest phantom side accepted in an address.
 pub const MAX_SIDE: usize = 2048;
 
-/// Parse `NAME[:SIZE[:TYPE]]` (the part after `phantom:`) and sample it.
-pub fn from_spec(spec: &str) -> Result<Volume, String> {
+/// A parsed phantom address: which field, its grid and the stored type.
+#[derive(Debug, Clone)]
+pub struct PhantomSpec {
+    pub phantom: Phantom,
+    pub dims: [usize; 3],
+    pub ty: VoxelType,
+}
+
+impl PhantomSpec {
+    /// Bytes in memory at the peak of sampling: the f64 values, their quantized copy for
+    /// integer types, and the stored voxels.
+    #[must_use]
+    pub fn peak_bytes(&self) -> u128 {
+        let per_voxel = 8 + if self.ty == VoxelType::F32 { 0 } else { 8 } + self.ty.size();
+        self.dims.iter().map(|&n| n as u128).product::<u128>() * per_voxel as u128
+    }
+
+    /// Sample the field.
+    #[must_use]
+    pub fn sample(&self, name: &str) -> Volume {
+        self.phantom.sample(name, self.dims, self.ty)
+    }
+}
+
+/// Parse `NAME[:SIZE[:TYPE]]` (the part after `phantom:`) without sampling it.
+pub fn parse_spec(spec: &str) -> Result<PhantomSpec, String> {
     let mut parts = spec.split(':');
     let name = parts.next().unwrap_or_default();
     let phantom = Phantom::by_name(name)
@@ -394,13 +418,22 @@ pub fn from_spec(spec: &str) -> Result<Volume, String> {
     if let Some(extra) = parts.next() {
         return Err(format!("unexpected ':{extra}' in phantom address"));
     }
-    let bytes = dims.iter().product::<usize>() as u128 * ty.size().max(8) as u128;
-    if bytes > u128::from(super::io::DEFAULT_MAX_BYTES) * 2 {
+    Ok(PhantomSpec { phantom, dims, ty })
+}
+
+/// Parse `NAME[:SIZE[:TYPE]]` (the part after `phantom:`) and sample it, within the default
+/// memory limit (`voxview::volume::io::load` applies the caller's).
+pub fn from_spec(spec: &str) -> Result<Volume, String> {
+    let p = parse_spec(spec)?;
+    if p.peak_bytes() > u128::from(super::DEFAULT_MAX_BYTES) {
         return Err(format!(
-            "phantom of {dims:?} voxels is too large to generate"
+            "phantom of {:?} voxels needs {} bytes, more than the limit of {} bytes",
+            p.dims,
+            p.peak_bytes(),
+            super::DEFAULT_MAX_BYTES
         ));
     }
-    Ok(phantom.sample(&format!("phantom:{spec}"), dims, ty))
+    Ok(p.sample(&format!("phantom:{spec}")))
 }
 
 #[cfg(test)]

@@ -24,8 +24,7 @@ pub use raw::RawSpec;
 /// Largest accepted size of one axis.
 pub const MAX_DIM: usize = 16_384;
 
-/// Default limit on the memory a volume's voxels may take (4 GiB).
-pub const DEFAULT_MAX_BYTES: u64 = 4 << 30;
+pub use super::DEFAULT_MAX_BYTES;
 
 /// Options for [`load`].
 #[derive(Debug, Clone)]
@@ -561,8 +560,19 @@ pub fn detect(path: &Path, opts: &LoadOptions) -> Result<Format, LoadError> {
 /// Load a volume from a path, or a phantom from an address such as `phantom:marschner-lobb:64`.
 pub fn load(source: &str, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if let Some(spec) = source.strip_prefix("phantom:") {
-        return super::phantom::from_spec(spec)
-            .map_err(|m| LoadError::new(Path::new(source), ErrorKind::UnknownFormat(m)));
+        let path = Path::new(source);
+        let p = super::phantom::parse_spec(spec)
+            .map_err(|m| LoadError::new(path, ErrorKind::UnknownFormat(m)))?;
+        if p.peak_bytes() > u128::from(opts.max_bytes) {
+            return Err(LoadError::new(
+                path,
+                ErrorKind::TooLarge {
+                    bytes: p.peak_bytes(),
+                    limit: opts.max_bytes,
+                },
+            ));
+        }
+        return Ok(p.sample(source));
     }
     load_path(Path::new(source), opts)
 }

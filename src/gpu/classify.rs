@@ -1,0 +1,227 @@
+//! Classification on the GPU, its own module and bind group (group 1 in every method, declared
+//! by `shaders/common/classify.wgsl`): the 1D LUT over the volume's range and the segment length
+//! its opacities are corrected for. A method samples `classify(value)` and corrects a segment
+//! of another length with `correct_opacity`; it never builds or keys a table itself.
+//!
+//! The one place of the step rule: for compositing, a table's opacities are pre-corrected for
+//! the nominal step, α_Δ = 1 − (1 − α)^(Δ / voxel), so a full segment needs no `pow`; the
+//! table carries that Δ (world units) to the shader, and [`ClassKey`] holds it, so a cache
+//! keyed by it can never pair a table with another step.
+
+use wgpu::util::DeviceExt;
+
+use super::GpuContext;
+use super::texture::VolumeTexture;
+use crate::render::{BlendMode, BoxGeometry, RenderSettings};
+use crate::transfer::Classification;
+
+/// LUT entries (over the volume's range).
+pub const LUT_SIZE: usize = 4096;
+
+super::params::wgsl_struct! {
+    /// `Classification` in `shaders/common/classify.wgsl`.
+    pub struct ClassParams {
+        /// Texture values of the LUT's domain ends.
+        pub tex_lo: f32,
+        pub tex_hi: f32,
+        /// The segment length (world units) the LUT's opacities are corrected for.
+        pub corrected_step: f32,
+        pub size: u32,
+    }
+}
+
+/// What a table depends on: the classification, whether opacities are corrected (compositing)
+/// and for which segment length (f32 bits of the world-unit step, as the shader gets it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassKey {
+    pub classification: Classification,
+    pub corrected: bool,
+    pub step_bits: u32,
+}
+
+impl ClassKey {
+    #[must_use]
+    pub fn of(settings: &RenderSettings, geometry: &BoxGeometry) -> Self {
+        Self {
+            classification: settings.classification.clone(),
+            corrected: settings.blend == BlendMode::Composite,
+            step_bits: corrected_step(settings, geometry).to_bits(),
+        }
+    }
+}
+
+/// The segment length the shader gets: the nominal step in world units.
+fn corrected_step(settings: &RenderSettings, geometry: &BoxGeometry) -> f32 {
+    (settings.step * geometry.voxel()) as f32
+}
+
+/// The LUT's entries for these settings over `range`: the classification, with opacities
+/// corrected for the step when compositing.
+#[must_use]
+pub fn lut_entries(settings: &RenderSettings, range: [f64; 2]) -> Vec<[f32; 4]> {
+    let mut lut = settings.classification.lut(range, LUT_SIZE);
+    if settings.blend == BlendMode::Composite {
+        for e in &mut lut {
+            let a = f64::from(e[3]);
+            e[3] = if a >= 1.0 {
+                1.0
+            } else {
+                (1.0 - (1.0 - a).powf(settings.step)) as f32
+            };
+        }
+    }
+    lut
+}
+
+/// The classification bind group's layout and sampler (one per device).
+#[derive(Debug)]
+pub struct Classifier {
+    pub layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+}
+
+/// A classification table on the GPU and its bind group.
+#[derive(Debug)]
+pub struct ClassTable {
+    pub key: ClassKey,
+    pub texture: wgpu::Texture,
+    pub bind_group: wgpu::BindGroup,
+    /// The entries as uploaded.
+    pub entries: Vec<[f32; 4]>,
+}
+
+impl Classifier {
+    #[must_use]
+    pub fn new(ctx: &GpuContext) -> Self {
+        let visibility = wgpu::ShaderStages::COMPUTE | wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty,
+            count: None,
+        };
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("classification"),
+                entries: &[
+                    entry(
+                        0,
+                        wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: false,
+                            min_binding_size: None,
+                        },
+                    ),
+                    entry(
+                        1,
+                        wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                            view_dimension: wgpu::TextureViewDimension::D1,
+                            multisampled: false,
+                        },
+                    ),
+                    entry(
+                        2,
+                        wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    ),
+                ],
+            });
+        let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("lut"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        Self { layout, sampler }
+    }
+
+    /// The table for these settings over the volume's `range`: `LUT_SIZE` × 1 RGBA,
+    /// `Rgba32Float` where float textures filter, else `Rgba16Float`.
+    #[must_use]
+    pub fn table(
+        &self,
+        ctx: &GpuContext,
+        settings: &RenderSettings,
+        volume: &VolumeTexture,
+        range: [f64; 2],
+        geometry: &BoxGeometry,
+    ) -> ClassTable {
+        let key = ClassKey::of(settings, geometry);
+        let entries = lut_entries(settings, range);
+        let f32_ok = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+        let (format, bytes) = if f32_ok {
+            (
+                wgpu::TextureFormat::Rgba32Float,
+                bytemuck::cast_slice(&entries).to_vec(),
+            )
+        } else {
+            let h: Vec<u16> = entries
+                .iter()
+                .flatten()
+                .map(|&c| super::texture::half_bits(c))
+                .collect();
+            (
+                wgpu::TextureFormat::Rgba16Float,
+                bytemuck::cast_slice(&h).to_vec(),
+            )
+        };
+        let texture = ctx.device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("lut"),
+                size: wgpu::Extent3d {
+                    width: LUT_SIZE as u32,
+                    height: 1,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D1,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            &bytes,
+        );
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let params = ClassParams {
+            tex_lo: volume.texture_from_data(range[0]) as f32,
+            tex_hi: volume.texture_from_data(range[1]) as f32,
+            corrected_step: corrected_step(settings, geometry),
+            size: LUT_SIZE as u32,
+        };
+        let buffer = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("classification"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("classification"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+            ],
+        });
+        ClassTable {
+            key,
+            texture,
+            bind_group,
+            entries,
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! Exact empty-space skipping on the GPU: the per-macrocell occupancy of the volume's min–max
+//! grid (`src/skipping.rs`) under a classification and its iso layers, as an `R8Uint` 3D texture
+//! for the ray caster and on the CPU for the slicing methods to drop empty slices.
+
+use wgpu::util::DeviceExt;
+
+use super::GpuContext;
+use super::classify::LUT_SIZE;
+use super::texture::VolumeTexture;
+use crate::render::{BlendMode, RenderSettings};
+use crate::skipping::MinMaxGrid;
+use crate::transfer::{Classification, IsoLayer};
+
+/// What an occupancy depends on (besides the volume): the classification and the iso layers;
+/// `None` when nothing is skipped (skipping off, or a blend mode that sees every sample).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OccupancyKey(pub Option<(Classification, Vec<IsoLayer>)>);
+
+impl OccupancyKey {
+    #[must_use]
+    pub fn of(settings: &RenderSettings, skip: bool) -> Self {
+        Self(
+            (skip && settings.blend == BlendMode::Composite)
+                .then(|| (settings.classification.clone(), settings.layers.clone())),
+        )
+    }
+}
+
+/// The occupancy of every macrocell, or "everything occupied" when not skipping.
+#[derive(Debug)]
+pub struct Occupancy {
+    pub key: OccupancyKey,
+    /// Per-cell occupancy (R8Uint, 1×1×1 "occupied" when not skipping).
+    pub view: wgpu::TextureView,
+    /// Whether the ray caster leaps over empty cells.
+    pub skip: bool,
+    /// The occupancy on the CPU (cells along x, y, z; one byte a cell), for the slicing
+    /// methods to drop slices that only cross empty cells.
+    pub cells: Option<([usize; 3], Vec<u8>)>,
+}
+
+/// Per-cell occupancy of `grid` (1 = sample it) for a classification and iso layers, as the
+/// skipping ray caster uses it; computed on the CPU.
+#[must_use]
+pub fn cell_occupancy(
+    settings: &RenderSettings,
+    volume: &VolumeTexture,
+    range: [f64; 2],
+    grid: &MinMaxGrid,
+) -> Vec<u8> {
+    let alphas: Vec<f32> = settings
+        .classification
+        .lut(range, LUT_SIZE)
+        .iter()
+        .map(|e| e[3])
+        .collect();
+    let (t_lo, t_hi) = (
+        volume.texture_from_data(range[0]),
+        volume.texture_from_data(range[1]),
+    );
+    let last = (LUT_SIZE - 1) as f64;
+    // Stored value → texture value → LUT coordinate.
+    let to_lut = |stored: f64| {
+        let t = (stored - volume.bias) / volume.scale;
+        if t_hi > t_lo {
+            (t - t_lo) / (t_hi - t_lo) * last
+        } else {
+            0.0
+        }
+    };
+    let iso: Vec<f64> = settings
+        .layers
+        .iter()
+        .map(|l| (l.value - volume.intercept) / volume.slope)
+        .collect();
+    grid.occupancy(&alphas, to_lut, &iso)
+}
+
+impl Occupancy {
+    /// The occupancy for these settings (skipping applies to compositing; MIP, MinIP and
+    /// average sample everything).
+    #[must_use]
+    pub fn build(
+        ctx: &GpuContext,
+        settings: &RenderSettings,
+        skip: bool,
+        volume: &VolumeTexture,
+        range: [f64; 2],
+        grid: &MinMaxGrid,
+    ) -> Self {
+        let key = OccupancyKey::of(settings, skip);
+        if key.0.is_none() {
+            return Self {
+                key,
+                view: texture(ctx, [1, 1, 1], &[1]),
+                skip: false,
+                cells: None,
+            };
+        }
+        let occ = cell_occupancy(settings, volume, range, grid);
+        Self {
+            key,
+            view: texture(ctx, grid.cells.map(|c| c as u32), &occ),
+            skip: true,
+            cells: Some((grid.cells, occ)),
+        }
+    }
+}
+
+/// A `R8Uint` 3D texture of per-cell occupancy.
+fn texture(ctx: &GpuContext, cells: [u32; 3], occ: &[u8]) -> wgpu::TextureView {
+    ctx.device
+        .create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("occupancy"),
+                size: wgpu::Extent3d {
+                    width: cells[0],
+                    height: cells[1],
+                    depth_or_array_layers: cells[2],
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format: wgpu::TextureFormat::R8Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            occ,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}

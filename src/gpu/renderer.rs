@@ -1,0 +1,87 @@
+//! What every GPU method implements: [`MethodRenderer`], rendering one [`Frame`] into a texture.
+//! A method owns its pipelines and its entry shader; the volume texture, the classification
+//! table and the occupancy come from [`super::scene::VolumeScene`], which registers the methods.
+
+use super::GpuContext;
+use super::classify::ClassTable;
+use super::occupancy::Occupancy;
+use super::params::{Params, SliceParams};
+use super::texture::VolumeTexture;
+use crate::camera::OrbitCamera;
+use crate::method::MethodOptions;
+use crate::render::{BoxGeometry, RenderSettings};
+use crate::transfer::MAX_LAYERS;
+
+/// Everything one rendering reads.
+pub struct Frame<'a> {
+    pub ctx: &'a GpuContext,
+    pub volume: &'a VolumeTexture,
+    pub geometry: &'a BoxGeometry,
+    /// The volume's value range in data units.
+    pub range: [f64; 2],
+    pub camera: &'a OrbitCamera,
+    /// The settings as rendered (a coarse quality already applied).
+    pub settings: &'a RenderSettings,
+    pub size: (u32, u32),
+    pub class: &'a ClassTable,
+    pub occupancy: &'a Occupancy,
+    pub options: &'a MethodOptions,
+}
+
+impl Frame<'_> {
+    /// The parameter block of this frame.
+    #[must_use]
+    pub fn params(&self, slices: Option<SliceParams>) -> Params {
+        Params::new(
+            self.volume,
+            self.geometry,
+            self.range,
+            self.camera,
+            self.settings,
+            self.size,
+            slices,
+        )
+    }
+
+    /// The parameter block in a uniform buffer.
+    #[must_use]
+    pub fn params_buffer(&self, slices: Option<SliceParams>) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        self.ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("params"),
+                contents: bytemuck::bytes_of(&self.params(slices)),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+    }
+}
+
+/// Which code a pipeline variant contains (the shader's `override` constants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Variant {
+    pub shading: bool,
+    pub layers: u32,
+    pub blend: u32,
+    pub skip: bool,
+}
+
+impl Variant {
+    #[must_use]
+    pub fn of(settings: &RenderSettings) -> Self {
+        Self {
+            shading: settings.shading.enabled,
+            layers: settings.layers.len().min(MAX_LAYERS) as u32,
+            blend: super::params::blend_code(settings.blend),
+            skip: false,
+        }
+    }
+}
+
+/// A GPU method.
+pub trait MethodRenderer: Send + Sync {
+    /// Render into a new texture (`Rgba32Float`, or `Rgba16Float` where an accumulation target
+    /// must blend and f32 does not), composited over the background, alpha the accumulated
+    /// opacity. The work is submitted, not waited for.
+    fn render(&self, frame: &Frame<'_>) -> wgpu::Texture;
+}

@@ -1,0 +1,224 @@
+//! [`VolumeScene`]: the GPU facade every caller renders through — the command line, `bench`, the
+//! tests and the workstation. It owns the one volume texture, the min–max grid, the
+//! classification table and the occupancy (each cached by what it depends on), and the
+//! methods' renderers (made on first use); it renders any GPU [`Method`] into a texture.
+//!
+//! A method is registered in [`renderer_for`] — one arm per method.
+
+use std::collections::HashMap;
+
+use super::GpuContext;
+use super::classify::{ClassKey, ClassTable, Classifier};
+use super::image::GpuImage;
+use super::occupancy::{Occupancy, OccupancyKey};
+use super::raycast::Raycaster;
+use super::renderer::{Frame, MethodRenderer};
+use super::slice::{Proxy, Slicer};
+use super::texture::{Precision, VolumeTexture};
+use crate::camera::OrbitCamera;
+use crate::method::{Method, MethodOptions, Quality};
+use crate::render::{BoxGeometry, RenderSettings};
+use crate::skipping::MinMaxGrid;
+use crate::volume::Volume;
+
+/// The renderer of a GPU method; `None` for the CPU reference.
+fn renderer_for(
+    ctx: &GpuContext,
+    classification: &wgpu::BindGroupLayout,
+    method: Method,
+) -> Option<Box<dyn MethodRenderer>> {
+    Some(match method {
+        Method::Raycast => Box::new(Raycaster::new(ctx, classification)),
+        Method::SliceView => Box::new(Slicer::new(ctx, classification, Proxy::ViewAligned)),
+        Method::SliceObject => Box::new(Slicer::new(ctx, classification, Proxy::ObjectAligned)),
+        Method::SliceSingle => Box::new(Slicer::new(ctx, classification, Proxy::Single)),
+        Method::Reference => return None,
+    })
+}
+
+/// One rendering: what it shows and how.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderRequest {
+    pub method: Method,
+    pub settings: RenderSettings,
+    pub camera: OrbitCamera,
+    /// The image size at full quality.
+    pub size: (u32, u32),
+    pub options: MethodOptions,
+    pub quality: Quality,
+}
+
+impl RenderRequest {
+    /// A full-quality request with the default options.
+    #[must_use]
+    pub fn new(
+        method: Method,
+        settings: RenderSettings,
+        camera: OrbitCamera,
+        size: (u32, u32),
+    ) -> Self {
+        Self {
+            method,
+            settings,
+            camera,
+            size,
+            options: MethodOptions::default(),
+            quality: Quality::Full,
+        }
+    }
+
+    /// The size and settings as rendered (the quality applied).
+    #[must_use]
+    pub fn resolved(&self) -> ((u32, u32), RenderSettings) {
+        let (size, step) = self.quality.apply(self.size, self.settings.step);
+        let mut s = self.settings.clone();
+        s.step = step;
+        (size, s)
+    }
+}
+
+/// Counters for the status bar, tests and benchmarks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SceneStats {
+    /// Classification tables uploaded.
+    pub class_uploads: u64,
+    /// Occupancies computed.
+    pub occupancy_builds: u64,
+}
+
+/// A volume on the GPU and everything rendering it needs.
+pub struct VolumeScene {
+    ctx: GpuContext,
+    pub texture: VolumeTexture,
+    pub grid: MinMaxGrid,
+    pub range: [f64; 2],
+    pub geometry: BoxGeometry,
+    classifier: Classifier,
+    class: Option<ClassTable>,
+    occupancy: Option<Occupancy>,
+    renderers: HashMap<Method, Box<dyn MethodRenderer>>,
+    pub stats: SceneStats,
+}
+
+impl std::fmt::Debug for VolumeScene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VolumeScene")
+            .field("dims", &self.texture.dims)
+            .field("range", &self.range)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl VolumeScene {
+    /// Upload a volume ([`Precision::Exact`]) and build its min–max grid.
+    pub fn new(ctx: &GpuContext, volume: &Volume) -> Result<Self, String> {
+        Self::with_precision(ctx, volume, Precision::Exact)
+    }
+
+    /// Upload a volume with the given precision for 8-bit data.
+    pub fn with_precision(
+        ctx: &GpuContext,
+        volume: &Volume,
+        precision: Precision,
+    ) -> Result<Self, String> {
+        Ok(Self {
+            texture: VolumeTexture::upload_with(ctx, volume, precision)?,
+            grid: MinMaxGrid::build(volume),
+            range: volume.range(),
+            geometry: BoxGeometry::of(volume),
+            classifier: Classifier::new(ctx),
+            class: None,
+            occupancy: None,
+            renderers: HashMap::new(),
+            stats: SceneStats::default(),
+            ctx: ctx.clone(),
+        })
+    }
+
+    /// The device this scene lives on.
+    #[must_use]
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// The classification table last used, if any.
+    #[must_use]
+    pub fn class_table(&self) -> Option<&ClassTable> {
+        self.class.as_ref()
+    }
+
+    /// The occupancy last used, if any.
+    #[must_use]
+    pub fn occupancy(&self) -> Option<&Occupancy> {
+        self.occupancy.as_ref()
+    }
+
+    /// Make the classification table and the occupancy current for these (resolved) settings.
+    fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
+        let key = ClassKey::of(settings, &self.geometry);
+        if self.class.as_ref().is_none_or(|c| c.key != key) {
+            self.class = Some(self.classifier.table(
+                &self.ctx,
+                settings,
+                &self.texture,
+                self.range,
+                &self.geometry,
+            ));
+            self.stats.class_uploads += 1;
+        }
+        let key = OccupancyKey::of(settings, skip);
+        if self.occupancy.as_ref().is_none_or(|o| o.key != key) {
+            self.occupancy = Some(Occupancy::build(
+                &self.ctx,
+                settings,
+                skip,
+                &self.texture,
+                self.range,
+                &self.grid,
+            ));
+            self.stats.occupancy_builds += 1;
+        }
+    }
+
+    /// Render into a new texture (submitted, not waited for) and the size it has. Errors for
+    /// the CPU reference, which is no GPU method.
+    pub fn render(&mut self, req: &RenderRequest) -> Result<(wgpu::Texture, (u32, u32)), String> {
+        let (size, settings) = req.resolved();
+        if size.0 == 0 || size.1 == 0 {
+            return Err(format!("image size {}×{} is empty", size.0, size.1));
+        }
+        if !self.renderers.contains_key(&req.method) {
+            let r = renderer_for(&self.ctx, &self.classifier.layout, req.method)
+                .ok_or_else(|| format!("{} is not a GPU method", req.method.label()))?;
+            self.renderers.insert(req.method, r);
+        }
+        self.prepare(&settings, req.options.skip);
+        let (Some(class), Some(occupancy), Some(renderer)) = (
+            self.class.as_ref(),
+            self.occupancy.as_ref(),
+            self.renderers.get(&req.method),
+        ) else {
+            return Err("the scene could not prepare the rendering".into());
+        };
+        let frame = Frame {
+            ctx: &self.ctx,
+            volume: &self.texture,
+            geometry: &self.geometry,
+            range: self.range,
+            camera: &req.camera,
+            settings: &settings,
+            size,
+            class,
+            occupancy,
+            options: &req.options,
+        };
+        Ok((renderer.render(&frame), size))
+    }
+
+    /// Render and read the image back (blocking).
+    pub fn render_image(&mut self, req: &RenderRequest) -> Result<GpuImage, String> {
+        let (tex, size) = self.render(req)?;
+        Ok(GpuImage::read(&self.ctx, &tex, size))
+    }
+}

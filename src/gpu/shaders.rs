@@ -1,0 +1,88 @@
+//! The WGSL sources: every file under `shaders/`, embedded at build time (`build.rs` walks the
+//! folder: no hand-kept list), with `#include "file"` expanded once per file, and the constants
+//! the shaders share with the Rust side written from the Rust constants as the virtual file
+//! `generated/constants.wgsl`.
+
+use crate::render::{ISO_BISECTIONS, MIN_GRADIENT, TERMINATION_ALPHA};
+
+// `SOURCES` (every file: path under `shaders/`, text) and `ENTRY_SHADERS`, written by build.rs.
+include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
+
+/// The name under which [`constants`] is included.
+pub const CONSTANTS: &str = "generated/constants.wgsl";
+
+/// WGSL declarations of the constants both sides use, from their one Rust definition.
+#[must_use]
+pub fn constants() -> String {
+    use crate::render::BlendMode;
+    let f = |name: &str, v: f64| format!("const {name}: f32 = {:?};\n", v as f32);
+    let u = |name: &str, v: u32| format!("const {name}: u32 = {v}u;\n");
+    let mut out = String::from("// Written by src/gpu/shaders.rs from the Rust constants.\n");
+    for (name, b) in [
+        ("BLEND_COMPOSITE", BlendMode::Composite),
+        ("BLEND_MAXIMUM", BlendMode::Maximum),
+        ("BLEND_MINIMUM", BlendMode::Minimum),
+        ("BLEND_AVERAGE", BlendMode::Average),
+    ] {
+        out += &u(name, super::params::blend_code(b));
+    }
+    out += "// Opacity at which a ray stops: less than half an 8-bit step of light is left.\n";
+    out += &f("TERMINATION_ALPHA", TERMINATION_ALPHA);
+    out += "// Gradients shorter than this (normalized value per voxel) are not normalized.\n";
+    out += &f("MIN_GRADIENT", MIN_GRADIENT);
+    out += &u("ISO_BISECTIONS", ISO_BISECTIONS);
+    out += "// Macrocell side in voxels (src/skipping.rs).\n";
+    out += &f("CELL", crate::skipping::CELL as f64);
+    out
+}
+
+/// A shader's source with every `#include "file"` line replaced by that file (once each).
+///
+/// # Panics
+/// If a name or an include is not among the embedded sources (a build error in practice:
+/// the shader tests expand every file).
+#[must_use]
+pub fn shader_source(name: &str) -> String {
+    let mut seen = Vec::new();
+    expand(name, &mut seen)
+}
+
+fn expand(name: &str, seen: &mut Vec<String>) -> String {
+    if seen.iter().any(|s| s == name) {
+        return String::new();
+    }
+    seen.push(name.to_string());
+    if name == CONSTANTS {
+        return constants();
+    }
+    let src = SOURCES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| *s)
+        .unwrap_or_else(|| panic!("shader '{name}' is not embedded"));
+    let mut out = String::with_capacity(src.len());
+    for line in src.lines() {
+        if let Some(inc) = line.trim().strip_prefix("#include ") {
+            out += &expand(inc.trim().trim_matches('"'), seen);
+        } else {
+            out += line;
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// Every embedded file's name (entry shaders and the included ones under `common/`).
+pub fn all() -> impl Iterator<Item = &'static str> {
+    SOURCES.iter().map(|(n, _)| *n)
+}
+
+/// A shader module from an entry file.
+#[must_use]
+pub fn module(ctx: &super::GpuContext, name: &str) -> wgpu::ShaderModule {
+    ctx.device
+        .create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
+        })
+}

@@ -1,0 +1,116 @@
+//! Helpers shared by the test files: the headless GPU, rendering through the facade, the real
+//! scans and shipped presets, a deterministic generator. Each test file uses some of them.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use voxview::camera::OrbitCamera;
+use voxview::gpu::GpuContext;
+use voxview::gpu::image::GpuImage;
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::method::{Method, MethodOptions};
+use voxview::render::RenderSettings;
+use voxview::transfer::preset::Preset;
+use voxview::volume::Volume;
+use voxview::volume::io::{self, LoadOptions};
+
+/// The headless device, made once per test binary.
+pub fn ctx() -> &'static GpuContext {
+    static CTX: OnceLock<GpuContext> = OnceLock::new();
+    CTX.get_or_init(|| {
+        GpuContext::headless().expect("a GPU adapter (lavapipe: mesa-vulkan-drivers)")
+    })
+}
+
+/// A scene of `volume` on the shared device.
+pub fn scene(volume: &Volume) -> VolumeScene {
+    VolumeScene::new(ctx(), volume).expect("upload")
+}
+
+/// Render with a method and options, read back.
+pub fn render_with(
+    scene: &mut VolumeScene,
+    method: Method,
+    options: MethodOptions,
+    settings: &RenderSettings,
+    cam: &OrbitCamera,
+    size: (u32, u32),
+) -> GpuImage {
+    let request = RenderRequest {
+        options,
+        ..RenderRequest::new(method, settings.clone(), *cam, size)
+    };
+    scene.render_image(&request).expect("render")
+}
+
+/// Options without empty-space skipping, optionally with path correction.
+pub fn plain(correct_path: bool) -> MethodOptions {
+    MethodOptions {
+        skip: false,
+        correct_path,
+        ..MethodOptions::default()
+    }
+}
+
+/// Render a volume (uploaded for this call) with a method, no skipping, no path correction.
+pub fn render(
+    volume: &Volume,
+    method: Method,
+    settings: &RenderSettings,
+    cam: &OrbitCamera,
+    size: (u32, u32),
+) -> GpuImage {
+    render_with(
+        &mut scene(volume),
+        method,
+        plain(false),
+        settings,
+        cam,
+        size,
+    )
+}
+
+/// The project's root folder.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The real scans' folder (`VOXVIEW_DATA`, else `data/`).
+pub fn data_dir() -> PathBuf {
+    std::env::var_os("VOXVIEW_DATA").map_or_else(|| root().join("data"), PathBuf::from)
+}
+
+/// A real scan's path, which must exist.
+pub fn data(name: &str) -> String {
+    let p = data_dir().join(name);
+    assert!(
+        p.exists(),
+        "{} missing: run scripts/fetch-datasets.sh",
+        p.display()
+    );
+    p.to_string_lossy().into_owned()
+}
+
+/// A real scan, loaded.
+pub fn load_data(name: &str) -> Volume {
+    io::load(&data(name), &LoadOptions::default()).expect("load")
+}
+
+/// A shipped preset (`presets/REL`).
+pub fn preset(rel: &str) -> Preset {
+    Preset::load(&root().join("presets").join(rel)).expect("preset")
+}
+
+/// A small deterministic generator.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn f(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
