@@ -1,13 +1,14 @@
-//! The document the workstation edits, without a UI: the open volume, its render state (settings,
-//! method, camera), the slice views' state (crosshair, framing, window/level, rulers), and the
-//! undo history of the render state. Presets are made from it and applied to it here, so the
+//! The document the workstation edits, without a UI: the open volume and the state a preset or a
+//! screenshot saves — render settings, method, camera, crosshair, window/level — and the undo
+//! history of the render state. How each view frames it (zoom, pan, rulers, sampling) is the
+//! view's own state, kept by the view. Presets are made from it and applied to it here, so the
 //! workstation's "Save preset" and `voxview render --save-preset` write the same file.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use crate::camera::OrbitCamera;
-use crate::inspect::{self, Axis, Framing, WindowLevel};
+use crate::inspect::{self, Axis, WindowLevel};
 use crate::method::Method;
 use crate::render::RenderSettings;
 use crate::transfer::preset::{self, DatasetRef, Finite, Positive, Preset, SliceSpec};
@@ -27,15 +28,8 @@ pub struct Document {
     pub method: Method,
     /// The voxel the three slice views go through.
     pub crosshair: [usize; 3],
-    pub framing: [Framing; 3],
-    pub nearest: [bool; 3],
-    /// Per view: whether a drag measures instead of moving the crosshair.
-    pub measure: [bool; 3],
-    /// Per view: the last measurement (slice fractions of its ends, and its slice index).
-    pub rulers: [Option<Ruler>; 3],
+    /// Window and level of the slice views.
     pub window: WindowLevel,
-    /// Show the crosshair planes in the 3D view.
-    pub show_planes: bool,
     /// The preset last applied or saved.
     pub preset_name: Option<String>,
     /// The voxels' fingerprint (computed on first use: it reads every voxel).
@@ -60,10 +54,6 @@ impl Document {
             camera: OrbitCamera::default(),
             method: Method::Raycast,
             crosshair: [d[0] / 2, d[1] / 2, d[2] / 2],
-            framing: [Framing::default(); 3],
-            nearest: [false; 3],
-            measure: [false; 3],
-            rulers: [None; 3],
             window: if inspect::looks_like_ct(&volume) {
                 WindowLevel {
                     window: inspect::CT_WINDOWS[1].1,
@@ -72,7 +62,6 @@ impl Document {
             } else {
                 WindowLevel::auto(volume.histogram())
             },
-            show_planes: true,
             preset_name: None,
             fingerprint: std::sync::OnceLock::new(),
             volume,
@@ -137,20 +126,41 @@ impl Document {
         p
     }
 
+    /// Add a control point at `value` with the colour and opacity the TF has there; its index.
+    pub fn add_tf_point(&mut self, value: f64) -> Result<usize, String> {
+        match &mut self.settings.classification {
+            Classification::Lut(tf) => Ok(tf.insert_point(value, None)),
+            _ => Err(
+                "the transfer function is a thesis TF: convert it to control points first".into(),
+            ),
+        }
+    }
+
+    /// Add an iso-surface layer at `value`, coloured by its place; false at the limit.
+    pub fn add_iso_layer(&mut self, value: f64) -> bool {
+        const COLOURS: [[f64; 3]; 4] = [
+            [0.95, 0.9, 0.8],
+            [0.9, 0.4, 0.3],
+            [0.3, 0.6, 0.95],
+            [0.4, 0.85, 0.4],
+        ];
+        let layers = &mut self.settings.layers;
+        if layers.len() >= crate::transfer::MAX_LAYERS {
+            return false;
+        }
+        layers.push(crate::transfer::IsoLayer {
+            value,
+            color: COLOURS[layers.len() % COLOURS.len()],
+            opacity: 0.6,
+        });
+        true
+    }
+
     /// The slice index a view of `axis` shows.
     #[must_use]
     pub fn slice_index(&self, axis: Axis) -> usize {
         self.crosshair[axis.normal()]
     }
-}
-
-/// A distance measured in a slice view.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ruler {
-    pub from: [f64; 2],
-    pub to: [f64; 2],
-    /// The slice it was drawn on.
-    pub slice: usize,
 }
 
 /// What undo and redo restore: the render state, not the camera or the crosshair.

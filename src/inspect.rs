@@ -309,6 +309,15 @@ pub fn plane_outline(
     crate::slicing::plane_box_polygon(half, normal, d)
 }
 
+/// A distance measured in a slice view: slice fractions of its ends, and its slice index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ruler {
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    /// The slice it was drawn on.
+    pub slice: usize,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

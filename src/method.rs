@@ -42,40 +42,51 @@ impl Method {
         Self::SliceView,
     ];
 
+    /// What is said of the method: its names and help (one arm per method).
+    #[must_use]
+    pub fn info(self) -> MethodInfo {
+        let (name, label, help) = match self {
+            Self::Raycast => ("raycast", "Ray casting", "Single-pass GPU ray casting"),
+            Self::SliceView => (
+                "slice-view",
+                "View-aligned slicing",
+                "View-aligned texture slicing (slice distance = --step)",
+            ),
+            Self::SliceObject => (
+                "slice-object",
+                "Object-aligned slicing",
+                "Object-aligned texture slicing (slice distance = --step)",
+            ),
+            Self::SliceSingle => (
+                "slice-single",
+                "Single slice",
+                "One textured slice (--slice-axis, --slice-position)",
+            ),
+            Self::Reference => (
+                "reference",
+                "CPU reference (f64)",
+                "The f64 CPU reference renderer (trilinear sampling)",
+            ),
+        };
+        MethodInfo { name, label, help }
+    }
+
     /// The name on the command line and in preset files.
     #[must_use]
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Raycast => "raycast",
-            Self::SliceView => "slice-view",
-            Self::SliceObject => "slice-object",
-            Self::SliceSingle => "slice-single",
-            Self::Reference => "reference",
-        }
+        self.info().name
     }
 
     /// The name people read (menus, tables).
     #[must_use]
     pub fn label(self) -> &'static str {
-        match self {
-            Self::Raycast => "Ray casting",
-            Self::SliceView => "View-aligned slicing",
-            Self::SliceObject => "Object-aligned slicing",
-            Self::SliceSingle => "Single slice",
-            Self::Reference => "CPU reference (f64)",
-        }
+        self.info().label
     }
 
     /// One line of help.
     #[must_use]
     pub fn help(self) -> &'static str {
-        match self {
-            Self::Raycast => "Single-pass GPU ray casting",
-            Self::SliceView => "View-aligned texture slicing (slice distance = --step)",
-            Self::SliceObject => "Object-aligned texture slicing (slice distance = --step)",
-            Self::SliceSingle => "One textured slice (--slice-axis, --slice-position)",
-            Self::Reference => "The f64 CPU reference renderer (trilinear sampling)",
-        }
+        self.info().help
     }
 
     /// The method of a name.
@@ -94,6 +105,16 @@ impl Method {
             Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
         }
     }
+}
+
+/// A method's names and help.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MethodInfo {
+    /// On the command line and in preset files.
+    pub name: &'static str,
+    /// In menus and tables.
+    pub label: &'static str,
+    pub help: &'static str,
 }
 
 impl fmt::Display for Method {

@@ -1,17 +1,23 @@
 //! Every entry shader, with its includes expanded, parses and validates with naga (no GPU).
 
+/// A shader file with its includes expanded, parsed and validated.
+fn validated(name: &str) -> naga::Module {
+    let src = voxview::gpu::shaders::shader_source(name);
+    let module = naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    module
+}
+
 #[test]
 fn entry_shaders_validate() {
     for name in voxview::gpu::shaders::ENTRY_SHADERS {
-        let src = voxview::gpu::shaders::shader_source(name);
-        let module = naga::front::wgsl::parse_str(&src)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::all(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let module = validated(name);
         let names: Vec<&str> = module
             .entry_points
             .iter()
@@ -84,6 +90,8 @@ fn lower_layers_do_not_use_the_gui_or_the_gpu() {
         "inspect.rs",
         "slicing.rs",
         "skipping.rs",
+        "method.rs",
+        "document.rs",
     ] {
         check(
             m,
@@ -144,15 +152,7 @@ fn every_shader_file_is_embedded_and_entries_are_the_top_level_files() {
 fn each_shared_file_validates_on_its_own() {
     let mut checked = 0;
     for name in voxview::gpu::shaders::all().filter(|n| n.starts_with("common/")) {
-        let src = voxview::gpu::shaders::shader_source(name);
-        let module = naga::front::wgsl::parse_str(&src)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::all(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name} alone: {e:?}"));
+        validated(name);
         checked += 1;
     }
     assert!(checked >= 8, "{checked} shared files");

@@ -263,7 +263,7 @@ fn a_click_in_one_slice_view_moves_the_crosshair_in_the_other_two() {
     // Click a voxel, found through the view's own map.
     let target = [dims[0] / 4, dims[1] / 3, doc.crosshair[2]];
     let img = h.state().slice_rect(Axis::Axial).expect("axial image");
-    let map = doc.framing[0].view_map(
+    let map = h.state().slice_view(Axis::Axial).framing.view_map(
         Axis::Axial,
         dims,
         doc.volume.spacing(),
@@ -502,7 +502,10 @@ fn right_drag_sets_window_level_and_ctrl_wheel_zooms_about_the_pointer() {
         f64::from(anchor.y - img.min.y),
     ];
     let view = [f64::from(img.width()), f64::from(img.height())];
-    let before = doc.framing[0]
+    let before = h
+        .state()
+        .slice_view(Axis::Axial)
+        .framing
         .view_map(Axis::Axial, dims, doc.volume.spacing(), view)
         .to_fraction(local);
     h.hover_at(anchor);
@@ -512,13 +515,14 @@ fn right_drag_sets_window_level_and_ctrl_wheel_zooms_about_the_pointer() {
     );
     h.run();
     let doc = h.state().document().clone();
-    assert!(doc.framing[0].zoom > 1.5, "zoom {}", doc.framing[0].zoom);
+    let framing = h.state().slice_view(Axis::Axial).framing;
+    assert!(framing.zoom > 1.5, "zoom {}", framing.zoom);
     assert_eq!(
         doc.crosshair[2],
         dims[2] / 2,
         "ctrl+wheel zooms, it does not scroll"
     );
-    let after = doc.framing[0]
+    let after = framing
         .view_map(Axis::Axial, dims, doc.volume.spacing(), view)
         .to_fraction(local);
     assert!(
@@ -648,12 +652,12 @@ fn the_ruler_measures_in_world_units_and_leaves_the_crosshair() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut h = harness_with(launch(Some("phantom:sphere:64x48x20"), dir.path()));
     settle(&mut h);
-    h.state_mut().document_mut().measure[1] = true; // coronal: x across, z up
+    h.state_mut().slice_view_mut(Axis::Coronal).measure = true; // coronal: x across, z up
     h.run();
     let doc = h.state().document().clone();
     let dims = doc.volume.dims();
     let img = h.state().slice_rect(Axis::Coronal).expect("coronal");
-    let map = doc.framing[1].view_map(
+    let map = h.state().slice_view(Axis::Coronal).framing.view_map(
         Axis::Coronal,
         dims,
         doc.volume.spacing(),
@@ -671,7 +675,11 @@ fn the_ruler_measures_in_world_units_and_leaves_the_crosshair() {
     h.step();
     h.drop_at(at(b));
     h.run();
-    let r = h.state().document().rulers[1].expect("a measurement");
+    let r = h
+        .state()
+        .slice_view(Axis::Coronal)
+        .ruler
+        .expect("a measurement");
     let sp = doc.volume.spacing();
     let want = (30.0 * sp.x).hypot(11.0 * sp.z);
     let got = inspect::length_mm(Axis::Coronal, dims, sp, r.from, r.to);

@@ -106,6 +106,24 @@ impl TransferFunction {
         }
     }
 
+    /// Insert a control point at `value` with the colour the function has there and opacity
+    /// `alpha` (the function's own there when `None`; 0.1 in an empty function), after any points
+    /// at the same value. Returns its index.
+    pub fn insert_point(&mut self, value: f64, alpha: Option<f64>) -> usize {
+        let [r, g, b, a] = self.eval(value);
+        let alpha = alpha.unwrap_or(if self.points.is_empty() { 0.1 } else { a });
+        let i = self.points.partition_point(|p| p.value <= value);
+        self.points.insert(
+            i,
+            ControlPoint {
+                value,
+                color: [r, g, b],
+                alpha,
+            },
+        );
+        i
+    }
+
     /// Colour and opacity at a data value.
     #[must_use]
     pub fn eval(&self, v: f64) -> [f64; 4] {
@@ -238,6 +256,29 @@ pub const MAX_LAYERS: usize = 4;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inserted_points_keep_the_function_and_the_order() {
+        let mut tf = TransferFunction::ramp(0.0, 10.0, 0.5);
+        let before = tf.eval(4.0);
+        let i = tf.insert_point(4.0, None);
+        assert_eq!(i, 1);
+        assert_eq!(
+            tf.eval(4.0),
+            before,
+            "colour and opacity unchanged where inserted"
+        );
+        assert_eq!(
+            tf.eval(7.0),
+            TransferFunction::ramp(0.0, 10.0, 0.5).eval(7.0)
+        );
+        let j = tf.insert_point(4.0, Some(0.9));
+        assert_eq!(j, 2, "after the point at the same value");
+        assert_eq!(tf.points[j].alpha, 0.9);
+        let mut empty = TransferFunction::default();
+        assert_eq!(empty.insert_point(1.0, None), 0);
+        assert_eq!(empty.points[0].alpha, 0.1);
+    }
 
     #[test]
     fn piecewise_linear_and_constant_beyond_the_ends() {

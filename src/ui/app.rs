@@ -7,127 +7,41 @@ use std::sync::Arc;
 use eframe::egui;
 use egui_dock::{DockArea, DockState, NodeIndex, TabViewer};
 
+use super::context::TabContext;
 use super::files::Files;
+use super::launch::{BUILT_IN, Launch};
 use super::scene::{self, Gpu, RenderStats, SharedGpu};
-use super::{automation, compare, screenshot, tf_editor};
-pub use crate::document::{Document, History, Ruler};
+use super::slices::SliceView;
+use super::tab::{Status, Tab, fmt_value, slot};
+use super::view3d::View3d;
+use super::{compare, screenshot, tf_editor};
+pub use crate::document::{Document, History};
 use crate::gpu::GpuContext;
 use crate::inspect::Axis;
 use crate::transfer::preset::{self, Preset};
 use crate::volume::Volume;
 use crate::volume::io::LoadOptions;
 
-/// How the workstation starts.
-#[derive(Debug, Clone)]
-pub struct Launch {
-    /// A volume file or phantom address; the built-in phantom when `None`.
-    pub source: Option<String>,
-    /// Options for loading `source` (raw layout, memory limit).
-    pub load: LoadOptions,
-    /// Where shipped and saved presets are looked for.
-    pub presets_dir: PathBuf,
-    /// The recent-files list; `None` keeps no list.
-    pub recent_file: Option<PathBuf>,
-    /// Where screenshots go.
-    pub screenshot_dir: PathBuf,
-    /// A scripted run instead of an interactive one.
-    pub automation: Option<automation::Automation>,
-    /// Window size in points.
-    pub window_size: Option<[f32; 2]>,
-    /// A preset to apply after opening.
-    pub preset: Option<PathBuf>,
+/// Every tab's own state.
+pub struct Tabs {
+    pub view3d: View3d,
+    /// The axial, coronal and sagittal views, by slot.
+    pub slices: [SliceView; 3],
+    pub tf: tf_editor::TfEditor,
+    pub compare: compare::Compare,
 }
 
-/// The built-in volume: the 3D Shepp–Logan head phantom, generated at start.
-pub const BUILT_IN: &str = "phantom:shepp-logan:128";
-
-impl Launch {
-    /// Start on `source` (or the built-in volume) with the defaults for everything else.
+impl Tabs {
+    /// The tabs for a new document.
     #[must_use]
-    pub fn new(source: Option<String>) -> Self {
+    pub fn new(doc: &Document) -> Self {
         Self {
-            source,
-            load: LoadOptions::default(),
-            presets_dir: default_presets_dir(),
-            recent_file: None,
-            screenshot_dir: PathBuf::from("."),
-            automation: None,
-            window_size: None,
-            preset: None,
+            view3d: View3d::default(),
+            slices: [Axis::Axial, Axis::Coronal, Axis::Sagittal].map(SliceView::new),
+            tf: tf_editor::TfEditor::new(doc),
+            compare: compare::Compare::default(),
         }
     }
-}
-
-/// `presets/` in the working directory if there is one, else the one in the source tree this
-/// program was built from.
-#[must_use]
-pub fn default_presets_dir() -> PathBuf {
-    let here = PathBuf::from("presets");
-    if here.is_dir() {
-        here
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("presets")
-    }
-}
-
-/// The dock tabs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Tab {
-    View3d,
-    Slice(Axis),
-    Transfer,
-    Compare,
-}
-
-impl Tab {
-    pub const ALL: [Self; 6] = [
-        Self::View3d,
-        Self::Slice(Axis::Axial),
-        Self::Slice(Axis::Coronal),
-        Self::Slice(Axis::Sagittal),
-        Self::Transfer,
-        Self::Compare,
-    ];
-
-    #[must_use]
-    pub fn title(self) -> &'static str {
-        match self {
-            Self::View3d => "3D view",
-            Self::Slice(a) => a.name(),
-            Self::Transfer => "Transfer function",
-            Self::Compare => "Compare",
-        }
-    }
-
-    /// A file-name form of the title.
-    #[must_use]
-    pub fn slug(self) -> &'static str {
-        match self {
-            Self::View3d => "3d-view",
-            Self::Slice(Axis::Axial) => "axial",
-            Self::Slice(Axis::Coronal) => "coronal",
-            Self::Slice(Axis::Sagittal) => "sagittal",
-            Self::Transfer => "transfer-function",
-            Self::Compare => "compare",
-        }
-    }
-}
-
-/// Index of a slice axis among the three views.
-#[must_use]
-pub fn slot(axis: Axis) -> usize {
-    match axis {
-        Axis::Axial => 0,
-        Axis::Coronal => 1,
-        Axis::Sagittal => 2,
-    }
-}
-
-/// A message in the status bar.
-#[derive(Debug, Clone, Default)]
-pub struct Status {
-    pub text: String,
-    pub error: bool,
 }
 
 /// The workstation.
@@ -142,28 +56,19 @@ pub struct App {
     pub(super) status: Status,
     /// Errors shown in a window until dismissed.
     pub(super) errors: Vec<String>,
-    pub(super) tf: tf_editor::TfEditor,
-    pub(super) compare: compare::Compare,
+    /// The tabs, each with its own state.
+    pub(super) tabs: Tabs,
+    /// The TF editor's selected control point (the slice views add and select points).
+    pub(super) tf_selected: Option<usize>,
     pub(super) shots: screenshot::Shots,
-    pub(super) automation: Option<automation::Runner>,
     /// The user is dragging something that changes the 3D image (coarse rendering).
     pub(super) interacting: bool,
     pub(super) interacting_last_frame: bool,
-    /// What the 3D view asked for this frame.
-    pub(super) last_request: Option<scene::Request3d>,
     /// Where each visible tab was drawn this frame (points).
     pub(super) tab_rects: Vec<(Tab, egui::Rect)>,
     pub(super) show_help: bool,
     pub(super) preset_name_edit: String,
-    /// The 3D image's area in the last frame (points).
-    pub(super) view3d_rect: Option<egui::Rect>,
     pub(super) ctx: egui::Context,
-    /// The slice images' areas in the last frame (points), by slot.
-    pub(super) slice_rects: [Option<egui::Rect>; 3],
-    /// Resolution of coarse renderings as a fraction of the view's (adapts to a time budget).
-    pub(super) coarse_scale: f32,
-    /// The size of the last coarse rendering asked for.
-    pub(super) last_coarse: Option<(u32, u32)>,
     /// Undo and redo of the render state (settings, method, window/level).
     pub(super) history: History,
     /// When the last frame started, and how long the one before took (ms).
@@ -225,16 +130,16 @@ impl App {
         if launch.source.is_some() && !source.starts_with("phantom:") {
             files.remember(&source);
         }
-        let automation = launch.automation.clone().map(automation::Runner::new);
-        let dock = if automation
+        let dock = if launch
+            .automation
             .as_ref()
-            .is_some_and(automation::Runner::all_visible)
+            .is_some_and(super::launch::Automation::all_visible)
         {
             all_visible_layout()
         } else {
             default_layout()
         };
-        let tf = tf_editor::TfEditor::new(&doc);
+        let tabs = Tabs::new(&doc);
         let launch_preset = launch.preset.clone();
         let mut app = Self {
             gpu,
@@ -242,7 +147,8 @@ impl App {
                 .preset_name
                 .clone()
                 .unwrap_or_else(|| "my preset".into()),
-            tf,
+            tabs,
+            tf_selected: None,
             doc,
             dock,
             next_id: 2,
@@ -251,19 +157,12 @@ impl App {
             files,
             status: Status::default(),
             errors,
-            compare: compare::Compare::default(),
             shots: screenshot::Shots::new(launch.screenshot_dir),
-            automation,
             interacting: false,
             interacting_last_frame: false,
-            last_request: None,
             tab_rects: Vec::new(),
             show_help: false,
-            view3d_rect: None,
             ctx: cc.egui_ctx.clone(),
-            slice_rects: [None; 3],
-            coarse_scale: 0.5,
-            last_coarse: None,
             frame_start: None,
             last_frame_ms: 0.0,
             history: History::default(),
@@ -317,25 +216,25 @@ impl App {
     /// The value range the TF editor shows, when zoomed in.
     #[must_use]
     pub fn tf_view(&self) -> Option<[f64; 2]> {
-        self.tf.view
+        self.tabs.tf.view
     }
 
     /// Where the 3D image was drawn in the last frame (points).
     #[must_use]
     pub fn view3d_rect(&self) -> Option<egui::Rect> {
-        self.view3d_rect
+        self.tabs.view3d.rect
     }
 
     /// Where the slice image of `axis` was drawn in the last frame (points).
     #[must_use]
     pub fn slice_rect(&self, axis: Axis) -> Option<egui::Rect> {
-        self.slice_rects[slot(axis)]
+        self.tabs.slices[slot(axis)].rect
     }
 
     /// Where the editor drew transfer-function control point `i` in the last frame.
     #[must_use]
     pub fn tf_point_pos(&self, i: usize) -> Option<egui::Pos2> {
-        self.tf.point_pos(&self.doc, i)
+        self.tabs.tf.point_pos(&self.doc, i)
     }
 
     /// Undo the last finished edit of the render state; false when there is none.
@@ -355,6 +254,40 @@ impl App {
         self.files.open_guess(source.to_string());
     }
 
+    /// The context a tab draws with, and the tabs.
+    pub(super) fn context(&mut self) -> (TabContext<'_>, &mut Tabs) {
+        (
+            TabContext {
+                doc: &mut self.doc,
+                gpu: self.gpu.as_ref(),
+                shots: &self.shots,
+                status: &mut self.status,
+                tf_selected: &mut self.tf_selected,
+                interacting: &mut self.interacting,
+                interacting_last_frame: self.interacting_last_frame,
+                last_frame_ms: self.last_frame_ms,
+            },
+            &mut self.tabs,
+        )
+    }
+
+    /// Render every chosen method in the compare tab now (and start the reference when asked).
+    pub fn run_compare(&mut self) {
+        let (cx, tabs) = self.context();
+        tabs.compare.run(&cx);
+    }
+
+    /// A slice view's own state (framing, sampling, ruler).
+    #[must_use]
+    pub fn slice_view(&self, axis: Axis) -> &SliceView {
+        &self.tabs.slices[slot(axis)]
+    }
+
+    /// A slice view's own state, to change.
+    pub fn slice_view_mut(&mut self, axis: Axis) -> &mut SliceView {
+        &mut self.tabs.slices[slot(axis)]
+    }
+
     /// Whether a volume is being loaded.
     #[must_use]
     pub fn loading(&self) -> bool {
@@ -372,6 +305,50 @@ impl App {
     #[must_use]
     pub fn screenshots_written(&self) -> &[PathBuf] {
         &self.shots.written
+    }
+
+    /// Screenshots written or failed so far.
+    #[must_use]
+    pub fn screenshots_done(&self) -> usize {
+        self.shots.done
+    }
+
+    /// Write screenshots into `dir` from now on.
+    pub fn set_screenshot_dir(&mut self, dir: PathBuf) {
+        self.shots.dir = dir;
+    }
+
+    /// Take a screenshot of `rect` (the whole window for `None`) named `file_name`, with the
+    /// state of `tab` embedded.
+    pub fn screenshot_named(&self, tab: Option<Tab>, rect: Option<egui::Rect>, file_name: &str) {
+        self.shots.request_named(&self.ctx, tab, rect, file_name);
+    }
+
+    /// Where each visible tab was drawn in the last frame (points).
+    #[must_use]
+    pub fn tab_rects(&self) -> &[(Tab, egui::Rect)] {
+        &self.tab_rects
+    }
+
+    /// Whether the compare tab is still working (its CPU reference).
+    #[must_use]
+    pub fn compare_busy(&self) -> bool {
+        self.tabs.compare.busy()
+    }
+
+    /// Render coarse as if the pointer were dragging the 3D view (scripted runs).
+    pub fn set_dragging(&mut self, dragging: bool) {
+        self.interacting_last_frame = dragging;
+    }
+
+    /// The adapter's name and the features the renderer got, if there is a GPU.
+    #[must_use]
+    pub fn adapter(&self) -> Option<String> {
+        let g = scene::lock(self.gpu.as_ref()?);
+        Some(format!(
+            "{}; features {:?}",
+            g.ctx.adapter_info.name, g.ctx.features
+        ))
     }
 
     /// The messages of the error window.
@@ -407,8 +384,11 @@ impl App {
         }
         self.doc = Document::new(volume, id, source.clone(), &self.presets);
         self.history.reset(&self.doc);
-        self.tf = tf_editor::TfEditor::new(&self.doc);
-        self.compare = compare::Compare::default();
+        self.tabs = Tabs {
+            view3d: std::mem::take(&mut self.tabs.view3d),
+            ..Tabs::new(&self.doc)
+        };
+        self.tf_selected = None;
         self.status = Status {
             text: format!("opened {source}"),
             error: false,
@@ -430,7 +410,8 @@ impl App {
                 };
                 self.doc.apply_preset(&p);
                 self.preset_name_edit = p.name.clone();
-                self.tf = tf_editor::TfEditor::new(&self.doc);
+                self.tabs.tf = tf_editor::TfEditor::new(&self.doc);
+                self.tf_selected = None;
                 self.status = Status {
                     text: format!("preset '{}' applied{note}", p.name),
                     error: false,
@@ -598,7 +579,10 @@ impl App {
                 if ui.button("Layout with every tab visible").clicked() {
                     self.dock = all_visible_layout();
                 }
-                ui.checkbox(&mut self.doc.show_planes, "Crosshair planes in the 3D view");
+                ui.checkbox(
+                    &mut self.tabs.view3d.show_planes,
+                    "Crosshair planes in the 3D view",
+                );
             });
             ui.menu_button("Help", |ui| {
                 if ui.button("Mouse and keys").clicked() {
@@ -721,39 +705,6 @@ const HELP: &[(&str, &str)] = &[
     ("Open a file", "drop it on the window"),
 ];
 
-/// The panel background of `outer` around `inner` (four strips), for tabs whose image covers
-/// the rest.
-pub(super) fn frame_around(ui: &egui::Ui, outer: egui::Rect, inner: egui::Rect) -> egui::Shape {
-    let fill = ui.visuals().panel_fill;
-    let strip = |min: egui::Pos2, max: egui::Pos2| {
-        egui::Shape::rect_filled(egui::Rect::from_min_max(min, max), 0.0, fill)
-    };
-    egui::Shape::Vec(vec![
-        strip(outer.min, egui::pos2(outer.right(), inner.top())),
-        strip(egui::pos2(outer.left(), inner.bottom()), outer.max),
-        strip(
-            egui::pos2(outer.left(), inner.top()),
-            egui::pos2(inner.left(), inner.bottom()),
-        ),
-        strip(
-            egui::pos2(inner.right(), inner.top()),
-            egui::pos2(outer.right(), inner.bottom()),
-        ),
-    ])
-}
-
-/// Value with a sensible number of digits.
-#[must_use]
-pub fn fmt_value(v: f64) -> String {
-    if v == v.trunc() && v.abs() < 1e9 {
-        format!("{v:.0}")
-    } else if v.abs() >= 100.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.4}")
-    }
-}
-
 fn slugify(s: &str) -> String {
     let out: String = s
         .chars()
@@ -842,11 +793,12 @@ impl TabViewer for Viewer<'_> {
 
     fn ui(&mut self, ui: &mut egui::Ui, tab: &mut Tab) {
         self.app.tab_rects.push((*tab, ui.max_rect()));
+        let (mut cx, tabs) = self.app.context();
         match *tab {
-            Tab::View3d => self.app.view3d_ui(ui),
-            Tab::Slice(axis) => self.app.slice_ui(ui, axis),
-            Tab::Transfer => self.app.tf_ui(ui),
-            Tab::Compare => self.app.compare_ui(ui),
+            Tab::View3d => tabs.view3d.ui(ui, &mut cx),
+            Tab::Slice(axis) => tabs.slices[slot(axis)].ui(ui, &mut cx),
+            Tab::Transfer => tabs.tf.ui(ui, &mut cx),
+            Tab::Compare => tabs.compare.ui(ui, &mut cx),
         }
     }
 
@@ -878,8 +830,10 @@ impl eframe::App for App {
         self.frame_start = Some(now);
         self.interacting = false;
         self.tab_rects.clear();
-        self.slice_rects = [None; 3];
-        self.view3d_rect = None;
+        self.tabs.view3d.rect = None;
+        for v in &mut self.tabs.slices {
+            v.rect = None;
+        }
         if let Some((volume, source)) = self.files.poll(&ctx, &mut self.errors) {
             self.open_volume(volume, source);
         }
@@ -904,12 +858,7 @@ impl eframe::App for App {
         if let Some(msg) = self.shots.poll(&ctx, &self.doc) {
             self.status = msg;
         }
-        self.compare.poll(&ctx);
-        if let Some(mut runner) = self.automation.take() {
-            runner.before_frame(self, &ctx);
-            self.automation = Some(runner);
-        }
-
+        self.tabs.compare.poll(&ctx);
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         egui::CentralPanel::default()
@@ -926,7 +875,7 @@ impl eframe::App for App {
         self.files.drop_overlay(&ctx);
 
         // Edits made after the 3D view was drawn this frame show in the next one.
-        if let Some(req) = &self.last_request
+        if let Some(req) = &self.tabs.view3d.last_request
             && (req.render.settings != self.doc.settings
                 || req.render.camera != self.doc.camera
                 || req.render.method != self.doc.method
@@ -946,10 +895,6 @@ impl eframe::App for App {
         self.interacting_last_frame = self.interacting;
         if !ctx.input(|i| i.pointer.any_down()) {
             self.history.record(&self.doc);
-        }
-        if let Some(mut runner) = self.automation.take() {
-            runner.after_frame(self, &ctx);
-            self.automation = Some(runner);
         }
     }
 }

@@ -1,26 +1,40 @@
 //! Scripted runs of the real window: screenshots of the whole window and of every tab (for the
 //! documentation, under Xvfb), and the UI frame-time benchmark (every tab visible, the 3D image
-//! sized to 512², while dragging and at full quality).
+//! sized to 512², while dragging and at full quality). [`Scripted`] wraps the app and drives it
+//! through its public interface, as a user's inputs would.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use eframe::egui;
 
-use super::app::{App, Tab};
+use super::app::App;
+use super::launch::Automation;
+use super::tab::Tab;
 
-/// What a scripted run does.
-#[derive(Debug, Clone)]
-pub enum Automation {
-    /// Write `workstation.png` and one PNG per tab into `dir`, then close.
-    Screenshots { dir: PathBuf },
-    /// Time `frames` frames in each phase, print a summary, write CSV to `out`, then close.
-    Bench {
-        frames: usize,
-        out: Option<PathBuf>,
-        /// The 3D image size the window is adjusted to (pixels).
-        target: (u32, u32),
-    },
+/// The app driven by a script: the script acts before and after each of the app's frames.
+pub struct Scripted {
+    pub app: App,
+    runner: Runner,
+}
+
+impl Scripted {
+    #[must_use]
+    pub fn new(app: App, kind: Automation) -> Self {
+        Self {
+            app,
+            runner: Runner::new(kind),
+        }
+    }
+}
+
+impl eframe::App for Scripted {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.runner.before_frame(&mut self.app, &ctx);
+        self.app.ui(ui, frame);
+        self.runner.after_frame(&mut self.app, &ctx);
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,7 +70,7 @@ struct Sample {
 }
 
 /// The state of a scripted run.
-pub struct Runner {
+struct Runner {
     kind: Automation,
     frame: u64,
     step: u32,
@@ -73,8 +87,7 @@ pub struct Runner {
 }
 
 impl Runner {
-    #[must_use]
-    pub fn new(kind: Automation) -> Self {
+    fn new(kind: Automation) -> Self {
         Self {
             kind,
             frame: 0,
@@ -91,13 +104,7 @@ impl Runner {
         }
     }
 
-    /// The benchmark wants every tab on screen.
-    #[must_use]
-    pub fn all_visible(&self) -> bool {
-        matches!(self.kind, Automation::Bench { .. })
-    }
-
-    pub(super) fn before_frame(&mut self, app: &mut App, ctx: &egui::Context) {
+    fn before_frame(&mut self, app: &mut App, ctx: &egui::Context) {
         self.frame += 1;
         if let Automation::Bench { .. } = self.kind {
             let now = Instant::now();
@@ -119,21 +126,20 @@ impl Runner {
             self.last_phase = self.phase;
             match self.phase {
                 Phase::Drag => {
-                    app.doc.camera.azimuth_deg += 1.5;
-                    // As if the pointer were dragging the 3D view.
-                    app.interacting_last_frame = true;
+                    app.document_mut().camera.azimuth_deg += 1.5;
+                    app.set_dragging(true);
                 }
                 Phase::Full => {
-                    app.doc.camera.azimuth_deg += 1.5;
-                    app.interacting_last_frame = false;
+                    app.document_mut().camera.azimuth_deg += 1.5;
+                    app.set_dragging(false);
                 }
-                _ => app.interacting_last_frame = false,
+                _ => app.set_dragging(false),
             }
             ctx.request_repaint();
         }
     }
 
-    pub(super) fn after_frame(&mut self, app: &mut App, ctx: &egui::Context) {
+    fn after_frame(&mut self, app: &mut App, ctx: &egui::Context) {
         if let Some(t) = self.last_start {
             self.last_ui_ms = t.elapsed().as_secs_f64() * 1e3;
         }
@@ -149,7 +155,7 @@ impl Runner {
 
     fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &std::path::Path) {
         ctx.request_repaint();
-        if self.frame < 12 || app.files.loading.is_some() || self.frame < self.wait_until {
+        if self.frame < 12 || app.loading() || self.frame < self.wait_until {
             return;
         }
         match self.step {
@@ -160,39 +166,34 @@ impl Runner {
                     self.step = 99;
                     return;
                 }
-                app.shots.dir = dir.to_path_buf();
-                app.shots.request_named(ctx, None, None, "workstation.png");
-                for (tab, rect) in app.tab_rects.clone() {
-                    app.shots.request_named(
-                        ctx,
-                        Some(tab),
-                        Some(rect),
-                        &format!("{}.png", tab.slug()),
-                    );
+                app.set_screenshot_dir(dir.to_path_buf());
+                app.screenshot_named(None, None, "workstation.png");
+                let tabs = app.tab_rects().to_vec();
+                for &(tab, rect) in &tabs {
+                    app.screenshot_named(Some(tab), Some(rect), &format!("{}.png", tab.slug()));
                 }
-                self.expected = app.shots.done + 1 + app.tab_rects.len();
+                self.expected = app.screenshots_done() + 1 + tabs.len();
                 self.step = 1;
             }
-            1 if app.shots.done >= self.expected => {
+            1 if app.screenshots_done() >= self.expected => {
                 app.focus_tab(Tab::Compare);
                 app.run_compare();
                 self.step = 2;
             }
-            2 if !app.compare.busy() => {
+            2 if !app.compare_busy() => {
                 // Let the results show for a few frames.
                 self.wait_until = self.frame + 6;
                 self.step = 3;
             }
             3 => {
                 if let Some(r) = app.tab_rect(Tab::Compare) {
-                    app.shots
-                        .request_named(ctx, Some(Tab::Compare), Some(r), "compare.png");
-                    self.expected = app.shots.done + 1;
+                    app.screenshot_named(Some(Tab::Compare), Some(r), "compare.png");
+                    self.expected = app.screenshots_done() + 1;
                 }
                 self.step = 4;
             }
-            4 if app.shots.done >= self.expected => {
-                for p in &app.shots.written {
+            4 if app.screenshots_done() >= self.expected => {
+                for p in app.screenshots_written() {
                     eprintln!("wrote {}", p.display());
                 }
                 if !app.errors().is_empty() {
@@ -217,7 +218,7 @@ impl Runner {
         match self.phase {
             Phase::Settle => {
                 // Size the window so the 3D image is the target size.
-                if let Some(r) = app.view3d_rect {
+                if let Some(r) = app.view3d_rect() {
                     let ppp = ctx.pixels_per_point();
                     let dw = target.0 as f32 / ppp - r.width();
                     let dh = target.1 as f32 / ppp - r.height();
@@ -241,7 +242,7 @@ impl Runner {
             Phase::Full if self.in_phase >= frames => self.next_phase(Phase::Idle),
             Phase::Idle if self.in_phase >= frames => {
                 self.phase = Phase::Done;
-                self.report(app, out);
+                self.report(app, ctx, out);
                 ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             }
             _ => {}
@@ -253,7 +254,7 @@ impl Runner {
         self.in_phase = 0;
     }
 
-    fn report(&self, app: &App, out: Option<&PathBuf>) {
+    fn report(&self, app: &App, ctx: &egui::Context, out: Option<&PathBuf>) {
         let median = |mut v: Vec<f64>| -> f64 {
             if v.is_empty() {
                 return f64::NAN;
@@ -268,24 +269,20 @@ impl Runner {
             v.sort_by(f64::total_cmp);
             v[(v.len() * 9 / 10).min(v.len() - 1)]
         };
-        let rect = app.view3d_rect.unwrap_or(egui::Rect::NOTHING);
-        if let Some(g) = &app.gpu {
-            let g = super::scene::lock(g);
-            println!(
-                "adapter {}; features {:?}",
-                g.ctx.adapter_info.name, g.ctx.features
-            );
+        let rect = app.view3d_rect().unwrap_or(egui::Rect::NOTHING);
+        if let Some(a) = app.adapter() {
+            println!("adapter {a}");
         }
-        let ppp = app.ctx.pixels_per_point();
-        let window = app.ctx.content_rect().size() * ppp;
+        let ppp = ctx.pixels_per_point();
+        let window = ctx.content_rect().size() * ppp;
         println!(
             "window {:.0}×{:.0} px; 3D view {:.0}×{:.0} px; volume {}; method {}",
             window.x,
             window.y,
             rect.width() * ppp,
             rect.height() * ppp,
-            app.doc.volume.name,
-            app.doc.method.name()
+            app.document().volume.name,
+            app.document().method.name()
         );
         println!(
             "| phase | frames | median frame ms | p90 frame ms | median ms building the UI | 3D renders | median 3D render ms | 3D image |"

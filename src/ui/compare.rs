@@ -6,7 +6,7 @@ use std::sync::mpsc::{Receiver, channel};
 
 use eframe::egui;
 
-use super::app::App;
+use super::context::TabContext;
 use super::scene;
 use crate::cpu::{self, Scene, Trilinear};
 use crate::gpu::scene::RenderRequest;
@@ -111,23 +111,23 @@ impl Compare {
     }
 }
 
-impl App {
+impl Compare {
     /// Render every chosen method now (and start the reference when asked).
-    pub fn run_compare(&mut self) {
-        let Some(gpu) = &self.gpu else {
+    pub fn run(&mut self, cx: &TabContext<'_>) {
+        let Some(gpu) = cx.gpu else {
             return;
         };
-        let n = self.compare.size;
+        let n = self.size;
         let base = RenderRequest::new(
             Method::Raycast,
-            self.doc.settings.clone(),
-            self.doc.camera,
+            cx.doc.settings.clone(),
+            cx.doc.camera,
             (n, n),
         );
         let mut shots = Vec::new();
         {
             let mut g = scene::lock(gpu);
-            for (m, on) in Method::VOLUME_GPU.into_iter().zip(self.compare.methods) {
+            for (m, on) in Method::VOLUME_GPU.into_iter().zip(self.methods) {
                 if !on {
                     continue;
                 }
@@ -152,15 +152,15 @@ impl App {
                 });
             }
         }
-        self.compare.shots = shots;
-        self.compare.shot_size = n;
-        self.compare.reference = None;
-        self.compare.job = None;
-        if self.compare.with_reference {
+        self.shots = shots;
+        self.shot_size = n;
+        self.reference = None;
+        self.job = None;
+        if self.with_reference {
             let (tx, rx) = channel();
-            let volume = self.doc.volume.clone();
-            let settings = self.doc.settings.clone();
-            let camera = self.doc.camera;
+            let volume = cx.doc.volume.clone();
+            let settings = cx.doc.settings.clone();
+            let camera = cx.doc.camera;
             std::thread::spawn(move || {
                 let t0 = std::time::Instant::now();
                 let scene = Scene {
@@ -173,48 +173,41 @@ impl App {
                 rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
                 let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
             });
-            self.compare.job = Some(rx);
+            self.job = Some(rx);
         }
-        self.compare.score();
-        self.compare.made_for = Some((self.doc.id, base));
+        self.score();
+        self.made_for = Some((cx.doc.id, base));
     }
 
-    pub(super) fn compare_ui(&mut self, ui: &mut egui::Ui) {
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
+        let tab_rect = ui.max_rect();
         ui.horizontal_wrapped(|ui| {
             for (i, m) in Method::VOLUME_GPU.into_iter().enumerate() {
-                ui.checkbox(&mut self.compare.methods[i], m.label());
+                ui.checkbox(&mut self.methods[i], m.label());
             }
-            ui.checkbox(&mut self.compare.with_reference, "CPU reference");
+            ui.checkbox(&mut self.with_reference, "CPU reference");
             egui::ComboBox::from_id_salt("compare-size")
-                .selected_text(format!("{0}×{0}", self.compare.size))
+                .selected_text(format!("{0}×{0}", self.size))
                 .show_ui(ui, |ui| {
                     for s in [128, 256, 384, 512] {
-                        ui.selectable_value(&mut self.compare.size, s, format!("{s}×{s}"));
+                        ui.selectable_value(&mut self.size, s, format!("{s}×{s}"));
                     }
                 });
             if ui
-                .add_enabled(!self.compare.busy(), egui::Button::new("Render"))
+                .add_enabled(!self.busy(), egui::Button::new("Render"))
                 .clicked()
             {
-                self.run_compare();
+                self.run(cx);
             }
-            ui.add(egui::Slider::new(&mut self.compare.gain, 1.0..=32.0).text("difference gain"));
-            if self.compare.busy() {
+            ui.add(egui::Slider::new(&mut self.gain, 1.0..=32.0).text("difference gain"));
+            if self.busy() {
                 ui.spinner();
                 ui.label("computing the CPU reference…");
             }
-            if ui
-                .small_button("PNG")
-                .on_hover_text("screenshot of this view")
-                .clicked()
-                && let Some(r) = self.tab_rect(super::app::Tab::Compare)
-            {
-                self.shots
-                    .request(ui.ctx(), Some(super::app::Tab::Compare), Some(r));
-            }
+            cx.screenshot_button(ui, super::tab::Tab::Compare, tab_rect);
         });
-        let stale = self.compare.made_for.as_ref().is_some_and(|(id, r)| {
-            r.settings != self.doc.settings || r.camera != self.doc.camera || *id != self.doc.id
+        let stale = self.made_for.as_ref().is_some_and(|(id, r)| {
+            r.settings != cx.doc.settings || r.camera != cx.doc.camera || *id != cx.doc.id
         });
         if stale {
             ui.colored_label(
@@ -222,28 +215,26 @@ impl App {
                 "the view changed since these images were made: Render again to compare it",
             );
         }
-        if self.compare.shots.is_empty() && self.compare.reference.is_none() {
+        if self.shots.is_empty() && self.reference.is_none() {
             ui.label("Render shows the 3D view's camera and settings by each method chosen.");
             return;
         }
-        let n = self.compare.shot_size as usize;
-        let against = if self.compare.reference.is_some() {
+        let n = self.shot_size as usize;
+        let against = if self.reference.is_some() {
             "the reference".to_string()
         } else {
-            self.compare
-                .shots
+            self.shots
                 .first()
                 .map_or_else(String::new, |s| s.name.clone())
         };
-        let gain = self.compare.gain;
+        let gain = self.gain;
         let base = self
-            .compare
             .reference
             .as_ref()
             .map(|r| r.rgba.clone())
-            .or_else(|| self.compare.shots.first().map(|s| s.rgba.clone()));
-        let side = ((ui.available_width() - 16.0) / (self.compare.shots.len() + 1) as f32)
-            .clamp(64.0, n as f32);
+            .or_else(|| self.shots.first().map(|s| s.rgba.clone()));
+        let side =
+            ((ui.available_width() - 16.0) / (self.shots.len() + 1) as f32).clamp(64.0, n as f32);
         let ctx = ui.ctx().clone();
         let load = |name: &str, rgba: &[u8]| {
             ctx.load_texture(
@@ -253,7 +244,7 @@ impl App {
             )
         };
         ui.horizontal_top(|ui| {
-            if let Some(r) = &mut self.compare.reference {
+            if let Some(r) = &mut self.reference {
                 let t = r
                     .texture
                     .get_or_insert_with(|| load("compare-reference", &r.rgba));
@@ -265,7 +256,7 @@ impl App {
                     });
                 });
             }
-            for (i, s) in self.compare.shots.iter_mut().enumerate() {
+            for (i, s) in self.shots.iter_mut().enumerate() {
                 let t = s
                     .texture
                     .get_or_insert_with(|| load(&format!("compare-{i}"), &s.rgba));

@@ -4,32 +4,41 @@
 //!
 //! | file | what |
 //! |---|---|
-//! | `app.rs` | the app: document state, menus, dock layout, status bar, presets, loading |
+//! | `app.rs` | the app: the document, the tabs, menus, dock layout, status bar, presets, loading |
+//! | `launch.rs` | how the workstation starts (`Launch`) and what a script does (`Automation`) |
+//! | `tab.rs` | the dock's tabs, the status message, formatting, the frame around a GPU view |
+//! | `context.rs` | `TabContext`: the document and shared services each tab's `ui` gets |
 //! | `scene.rs` | the shared GPU state and the `egui_wgpu` paint callbacks |
-//! | `view3d.rs` | the 3D view: orbit/zoom/pan, camera presets, render controls, crosshair planes |
-//! | `slices.rs` | the slice views: scrolling, window/level, zoom/pan, readout, crosshair |
-//! | `tf_editor.rs` | the histogram-backed TF and iso-layer editor |
-//! | `compare.rs` | methods side by side with frame times, RMSE and difference images |
+//! | `view3d.rs` | `View3d`: orbit/zoom/pan, camera presets, render controls, crosshair planes |
+//! | `slices.rs` | `SliceView`: scrolling, window/level, zoom/pan, ruler, readout, crosshair |
+//! | `tf_editor.rs` | `TfEditor`: the histogram-backed TF and iso-layer editor |
+//! | `compare.rs` | `Compare`: methods side by side with frame times, RMSE and difference images |
 //! | `files.rs` | opening files: dialogs, the raw-layout dialog, recent files, background loading |
 //! | `screenshot.rs` | PNG screenshots of any view with the render state in a text chunk |
-//! | `automation.rs` | scripted runs: screenshots of every tab, the UI frame-time benchmark |
+//! | `automation.rs` | `Scripted`: the app driven by a script through its public interface (screenshots of every tab, the UI frame-time benchmark) |
 
 mod app;
 mod automation;
 mod compare;
+mod context;
 mod files;
+mod launch;
 mod scene;
 mod screenshot;
 mod slices;
+mod tab;
 mod tf_editor;
 mod view3d;
 
 use std::sync::Arc;
 
-pub use app::{App, BUILT_IN, Document, Launch, Tab};
-pub use automation::Automation;
+pub use app::{App, Document};
+pub use launch::{Automation, BUILT_IN, Launch};
 pub use scene::RenderStats;
 pub use screenshot::STATE_KEY;
+pub use slices::SliceView;
+pub use tab::Tab;
+pub use view3d::View3d;
 
 use eframe::egui_wgpu;
 
@@ -51,6 +60,7 @@ pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
 /// Open the workstation window and run until it is closed.
 pub fn run(launch: Launch) -> anyhow::Result<()> {
     let bench = matches!(launch.automation, Some(Automation::Bench { .. }));
+    let script = launch.automation.clone();
     let size = launch.window_size.unwrap_or([1600.0, 1000.0]);
     let options = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
@@ -79,7 +89,13 @@ pub fn run(launch: Launch) -> anyhow::Result<()> {
     eframe::run_native(
         "voxview",
         options,
-        Box::new(move |cc| Ok(Box::new(App::new(cc, launch)))),
+        Box::new(move |cc| {
+            let app = App::new(cc, launch);
+            Ok(match script {
+                Some(kind) => Box::new(automation::Scripted::new(app, kind)),
+                None => Box::new(app) as Box<dyn eframe::App>,
+            })
+        }),
     )
     .map_err(|e| anyhow::anyhow!("cannot open the workstation window: {e}"))
 }

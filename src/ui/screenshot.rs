@@ -7,7 +7,8 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 
 use eframe::egui;
 
-use super::app::{Document, Status, Tab};
+use super::tab::{Status, Tab};
+use crate::document::Document;
 
 /// The PNG text keyword holding the preset TOML.
 pub const STATE_KEY: &str = "voxview-state";

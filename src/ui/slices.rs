@@ -4,110 +4,213 @@
 
 use eframe::{egui, egui_wgpu};
 
-use super::app::{App, Ruler, Tab, fmt_value, slot};
+use super::context::TabContext;
 use super::scene::{ViewCallback, ViewKind};
+use super::tab::{Tab, fmt_value, frame_around, slot};
 use super::view3d::PLANE_COLOURS;
 use crate::gpu::slice_view::SliceViewParams;
-use crate::inspect::{self, Axis, Framing, WindowLevel};
-use crate::transfer::{Classification, ControlPoint};
+use crate::inspect::{self, Axis, Framing, Ruler, WindowLevel};
 
 /// Points of wheel movement per slice when the wheel reports points.
 const POINTS_PER_SLICE: f32 = 40.0;
 
-impl App {
-    pub(super) fn slice_ui(&mut self, ui: &mut egui::Ui, axis: Axis) {
-        let s = slot(axis);
+/// Where a slice view's image lies in the volume: its axis, the voxel axis normal to the slice,
+/// the volume's grid and spacing, the view's size (points).
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    axis: Axis,
+    n: usize,
+    dims: [usize; 3],
+    spacing: glam::DVec3,
+    view: [f64; 2],
+}
+
+impl Place {
+    fn new(axis: Axis, rect: egui::Rect, doc: &crate::document::Document) -> Self {
+        Self {
+            axis,
+            n: axis.normal(),
+            dims: doc.volume.dims(),
+            spacing: doc.volume.spacing(),
+            view: [f64::from(rect.width()), f64::from(rect.height())],
+        }
+    }
+
+    /// A point relative to the image's top-left corner.
+    fn local(&self, rect: egui::Rect, p: egui::Pos2) -> [f64; 2] {
+        [f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y)]
+    }
+}
+
+/// One slice view's own state.
+#[derive(Debug, Clone)]
+pub struct SliceView {
+    pub axis: Axis,
+    /// The image's area in the last frame (points).
+    pub rect: Option<egui::Rect>,
+    pub framing: Framing,
+    /// Nearest-neighbour sampling (off: trilinear).
+    pub nearest: bool,
+    /// A drag measures instead of moving the crosshair.
+    pub measure: bool,
+    /// The last measurement.
+    pub ruler: Option<Ruler>,
+}
+
+impl SliceView {
+    #[must_use]
+    pub fn new(axis: Axis) -> Self {
+        Self {
+            axis,
+            rect: None,
+            framing: Framing::default(),
+            nearest: false,
+            measure: false,
+            ruler: None,
+        }
+    }
+
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
+        let axis = self.axis;
         let n = axis.normal();
-        let dims = self.doc.volume.dims();
-        let spacing = self.doc.volume.spacing();
+        let dims = cx.doc.volume.dims();
+        let spacing = cx.doc.volume.spacing();
         // The tab does not clear its background (the image covers it): the toolbar gets one.
         let background = ui.painter().add(egui::Shape::Noop);
         let top = ui.max_rect();
-        self.slice_toolbar(ui, axis);
+        self.toolbar(ui, cx, top);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
         ui.painter().set(
             background,
-            super::app::frame_around(ui, top.union(ui.clip_rect()), rect),
+            frame_around(ui, top.union(ui.clip_rect()), rect),
         );
-        self.slice_rects[s] = Some(rect);
+        self.rect = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;
         }
         let view = [f64::from(rect.width()), f64::from(rect.height())];
         let local = |p: egui::Pos2| [f64::from(p.x - rect.min.x), f64::from(p.y - rect.min.y)];
-
-        // Wheel, keys: slices; ctrl+wheel: zoom.
         if response.hovered() {
-            let (events, ctrl) = ui.input(|i| (i.events.clone(), i.modifiers.command));
-            let mut steps = 0i64;
-            for e in &events {
-                if let egui::Event::MouseWheel { unit, delta, .. } = e {
-                    let lines = match unit {
-                        egui::MouseWheelUnit::Line => delta.y,
-                        egui::MouseWheelUnit::Point => delta.y / POINTS_PER_SLICE,
-                        egui::MouseWheelUnit::Page => delta.y * 10.0,
-                    };
-                    if ctrl {
-                        if let Some(p) = response.hover_pos() {
-                            self.doc.framing[s].zoom_about(
-                                (f64::from(lines) * 0.15).exp(),
-                                local(p),
-                                axis,
-                                dims,
-                                spacing,
-                                view,
-                            );
-                        }
+            self.scroll(ui, &response, rect, cx);
+        }
+        self.pointer(ui, &response, rect, cx);
+        let map = self.framing.view_map(axis, dims, spacing, view);
+        let hover = response.hover_pos().and_then(|p| {
+            inspect::voxel_at(axis, dims, cx.doc.crosshair[n], map.to_fraction(local(p)))
+        });
+        if let Some(v) = hover {
+            Self::context_menu(&response, v, cx);
+        }
+        self.paint(ui, rect, map, cx);
+        self.overlay(ui, rect, map, hover, cx);
+    }
+
+    /// Wheel and keys step through slices; ctrl+wheel zooms about the pointer.
+    fn scroll(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        rect: egui::Rect,
+        cx: &mut TabContext<'_>,
+    ) {
+        let place = Place::new(self.axis, rect, cx.doc);
+        let Place {
+            axis,
+            n,
+            dims,
+            spacing,
+            view,
+        } = place;
+        let local = |p: egui::Pos2| place.local(rect, p);
+        let (events, ctrl) = ui.input(|i| (i.events.clone(), i.modifiers.command));
+        let mut steps = 0i64;
+        for e in &events {
+            if let egui::Event::MouseWheel { unit, delta, .. } = e {
+                let lines = match unit {
+                    egui::MouseWheelUnit::Line => delta.y,
+                    egui::MouseWheelUnit::Point => delta.y / POINTS_PER_SLICE,
+                    egui::MouseWheelUnit::Page => delta.y * 10.0,
+                };
+                if ctrl {
+                    if let Some(p) = response.hover_pos() {
+                        self.framing.zoom_about(
+                            (f64::from(lines) * 0.15).exp(),
+                            local(p),
+                            axis,
+                            dims,
+                            spacing,
+                            view,
+                        );
+                    }
+                } else {
+                    // Wheel up shows the next slice; at least one slice a notch.
+                    let l = if lines.abs() < 1.0 {
+                        lines.signum()
                     } else {
-                        // Wheel up shows the next slice; at least one slice a notch.
-                        let l = if lines.abs() < 1.0 {
-                            lines.signum()
-                        } else {
-                            lines.round()
-                        };
-                        steps += l as i64;
-                    }
+                        lines.round()
+                    };
+                    steps += l as i64;
                 }
-            }
-            ui.input(|i| {
-                for (key, d) in [
-                    (egui::Key::ArrowUp, 1),
-                    (egui::Key::ArrowDown, -1),
-                    (egui::Key::PageUp, 10),
-                    (egui::Key::PageDown, -10),
-                ] {
-                    if i.key_pressed(key) {
-                        steps += d;
-                    }
-                }
-                if i.key_pressed(egui::Key::Home) {
-                    steps = -(dims[n] as i64);
-                }
-                if i.key_pressed(egui::Key::End) {
-                    steps = dims[n] as i64;
-                }
-            });
-            if steps != 0 {
-                let k = (self.doc.crosshair[n] as i64 + steps).clamp(0, dims[n] as i64 - 1);
-                self.doc.crosshair[n] = k as usize;
             }
         }
-        let map = self.doc.framing[s].view_map(axis, dims, spacing, view);
+        ui.input(|i| {
+            for (key, d) in [
+                (egui::Key::ArrowUp, 1),
+                (egui::Key::ArrowDown, -1),
+                (egui::Key::PageUp, 10),
+                (egui::Key::PageDown, -10),
+            ] {
+                if i.key_pressed(key) {
+                    steps += d;
+                }
+            }
+            if i.key_pressed(egui::Key::Home) {
+                steps = -(dims[n] as i64);
+            }
+            if i.key_pressed(egui::Key::End) {
+                steps = dims[n] as i64;
+            }
+        });
+        if steps != 0 {
+            let k = (cx.doc.crosshair[n] as i64 + steps).clamp(0, dims[n] as i64 - 1);
+            cx.doc.crosshair[n] = k as usize;
+        }
+    }
+
+    /// Click or drag: the crosshair (or a measurement); right-drag: window/level; middle or
+    /// shift-drag: pan.
+    fn pointer(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        rect: egui::Rect,
+        cx: &mut TabContext<'_>,
+    ) {
+        let place = Place::new(self.axis, rect, cx.doc);
+        let Place {
+            axis,
+            n,
+            dims,
+            spacing,
+            view,
+        } = place;
+        let local = |p: egui::Pos2| place.local(rect, p);
+        let map = self.framing.view_map(axis, dims, spacing, view);
         // Click or drag: crosshair.
         let primary = response.dragged_by(egui::PointerButton::Primary)
             || response.clicked_by(egui::PointerButton::Primary);
         let shift = ui.input(|i| i.modifiers.shift);
-        let measuring = self.doc.measure[s];
+        let measuring = self.measure;
         if measuring && response.dragged_by(egui::PointerButton::Primary) && !shift {
             if let (Some(o), Some(p)) = (
                 ui.input(|i| i.pointer.press_origin()),
                 response.interact_pointer_pos(),
             ) {
-                self.doc.rulers[s] = Some(Ruler {
+                self.ruler = Some(Ruler {
                     from: map.to_fraction(local(o)),
                     to: map.to_fraction(local(p)),
-                    slice: self.doc.crosshair[n],
+                    slice: cx.doc.crosshair[n],
                 });
             }
         } else if primary
@@ -115,51 +218,54 @@ impl App {
             && !shift
             && let Some(p) = response.interact_pointer_pos()
             && let Some(v) =
-                inspect::voxel_at(axis, dims, self.doc.crosshair[n], map.to_fraction(local(p)))
+                inspect::voxel_at(axis, dims, cx.doc.crosshair[n], map.to_fraction(local(p)))
         {
-            self.doc.crosshair = v;
+            cx.doc.crosshair = v;
         }
         // Right-drag: window/level; middle or shift-drag: pan.
         let d = response.drag_delta();
         if response.dragged_by(egui::PointerButton::Secondary) {
-            self.doc.window.drag(f64::from(d.x), f64::from(d.y));
+            cx.doc.window.drag(f64::from(d.x), f64::from(d.y));
         }
         if response.dragged_by(egui::PointerButton::Middle)
             || (shift && response.dragged_by(egui::PointerButton::Primary))
         {
             let [w_mm, h_mm] = inspect::slice_size_mm(axis, dims, spacing);
-            let f = &mut self.doc.framing[s];
+            let f = &mut self.framing;
             f.pan_mm[0] += f64::from(d.x) * map.scale[0] * w_mm;
             f.pan_mm[1] += f64::from(d.y) * map.scale[1] * h_mm;
         }
-        let map = self.doc.framing[s].view_map(axis, dims, spacing, view);
-        let hover = response.hover_pos().and_then(|p| {
-            inspect::voxel_at(axis, dims, self.doc.crosshair[n], map.to_fraction(local(p)))
-        });
-        // Right-click: add a TF control point or an iso layer at the voxel's value.
-        if let Some(v) = hover {
-            let value = self.doc.volume.value(v[0], v[1], v[2]);
-            response.context_menu(|ui| {
-                ui.label(format!("voxel {v:?}: {}", fmt_value(value)));
-                if ui.button("Add a TF control point at this value").clicked() {
-                    self.add_tf_point(value);
-                    ui.close();
-                }
-                if ui
-                    .add_enabled(
-                        self.doc.settings.layers.len() < crate::transfer::MAX_LAYERS,
-                        egui::Button::new("Add an iso-surface layer at this value"),
-                    )
-                    .clicked()
-                {
-                    self.add_iso_layer(value);
-                    ui.close();
-                }
-            });
-        }
+    }
 
-        // The slice, drawn by the GPU from the shared texture.
-        if let Some(gpu) = &self.gpu {
+    /// Right-click: add a TF control point or an iso layer at the voxel's value.
+    fn context_menu(response: &egui::Response, v: [usize; 3], cx: &mut TabContext<'_>) {
+        let value = cx.doc.volume.value(v[0], v[1], v[2]);
+        response.context_menu(|ui| {
+            ui.label(format!("voxel {v:?}: {}", fmt_value(value)));
+            if ui.button("Add a TF control point at this value").clicked() {
+                cx.add_tf_point(value);
+                ui.close();
+            }
+            if ui
+                .add_enabled(
+                    cx.doc.settings.layers.len() < crate::transfer::MAX_LAYERS,
+                    egui::Button::new("Add an iso-surface layer at this value"),
+                )
+                .clicked()
+            {
+                cx.doc.add_iso_layer(value);
+                ui.close();
+            }
+        });
+    }
+
+    /// The slice, drawn by the GPU from the shared texture.
+    fn paint(&self, ui: &egui::Ui, rect: egui::Rect, map: inspect::ViewMap, cx: &TabContext<'_>) {
+        let axis = self.axis;
+        let s = slot(axis);
+        let n = axis.normal();
+        let view = [f64::from(rect.width()), f64::from(rect.height())];
+        if let Some(gpu) = cx.gpu {
             let ppp = ui.ctx().pixels_per_point();
             let bg = ui.visuals().extreme_bg_color;
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
@@ -167,7 +273,7 @@ impl App {
                 ViewCallback {
                     gpu: gpu.clone(),
                     kind: ViewKind::Slice {
-                        volume_id: self.doc.id,
+                        volume_id: cx.doc.id,
                         slot: s,
                         size: (
                             ((rect.width() * ppp).round() as u32).max(1),
@@ -175,11 +281,11 @@ impl App {
                         ),
                         params: SliceViewParams {
                             axis,
-                            index: self.doc.crosshair[n],
+                            index: cx.doc.crosshair[n],
                             map,
                             view_px: view,
-                            window: self.doc.window,
-                            nearest: self.doc.nearest[s],
+                            window: cx.doc.window,
+                            nearest: self.nearest,
                             background: [
                                 f32::from(bg.r()) / 255.0,
                                 f32::from(bg.g()) / 255.0,
@@ -190,9 +296,25 @@ impl App {
                 },
             ));
         }
+    }
+
+    /// The crosshair lines, the measurement, the slice index and the readout under the pointer.
+    fn overlay(
+        &self,
+        ui: &egui::Ui,
+        rect: egui::Rect,
+        map: inspect::ViewMap,
+        hover: Option<[usize; 3]>,
+        cx: &TabContext<'_>,
+    ) {
+        let axis = self.axis;
+        let s = slot(axis);
+        let n = axis.normal();
+        let dims = cx.doc.volume.dims();
+        let spacing = cx.doc.volume.spacing();
         // Crosshair: the lines of the other two planes.
         let painter = ui.painter_at(rect);
-        let c = inspect::fraction_of(axis, dims, self.doc.crosshair);
+        let c = inspect::fraction_of(axis, dims, cx.doc.crosshair);
         let p = map.to_pixel(c);
         let (a, b, _) = axis.plane_axes();
         let colour_of = |voxel_axis: usize| {
@@ -219,8 +341,8 @@ impl App {
             egui::StrokeKind::Inside,
         );
         // The measurement on this slice.
-        if let Some(r) = self.doc.rulers[s]
-            && r.slice == self.doc.crosshair[n]
+        if let Some(r) = self.ruler
+            && r.slice == cx.doc.crosshair[n]
         {
             let a = map.to_pixel(r.from);
             let b = map.to_pixel(r.to);
@@ -236,7 +358,7 @@ impl App {
             painter.text(
                 pb + egui::vec2(6.0, -6.0),
                 egui::Align2::LEFT_BOTTOM,
-                format!("{mm:.1} {}", self.doc.volume.placement().unit.suffix()),
+                format!("{mm:.1} {}", cx.doc.volume.placement().unit.suffix()),
                 egui::FontId::monospace(12.0),
                 colour,
             );
@@ -246,16 +368,11 @@ impl App {
         painter.text(
             rect.left_top() + egui::vec2(6.0, 4.0),
             egui::Align2::LEFT_TOP,
-            format!(
-                "{} {} / {}",
-                axis.name(),
-                self.doc.crosshair[n] + 1,
-                dims[n]
-            ),
+            format!("{} {} / {}", axis.name(), cx.doc.crosshair[n] + 1, dims[n]),
             font.clone(),
             egui::Color32::from_gray(230),
         );
-        let wl = self.doc.window;
+        let wl = cx.doc.window;
         painter.text(
             rect.right_top() + egui::vec2(-6.0, 4.0),
             egui::Align2::RIGHT_TOP,
@@ -264,8 +381,8 @@ impl App {
             egui::Color32::from_gray(230),
         );
         if let Some(v) = hover {
-            let r = inspect::readout(&self.doc.volume, v);
-            let unit = self.doc.volume.placement().unit.suffix();
+            let r = inspect::readout(&cx.doc.volume, v);
+            let unit = cx.doc.volume.placement().unit.suffix();
             painter.text(
                 rect.left_bottom() + egui::vec2(6.0, -4.0),
                 egui::Align2::LEFT_BOTTOM,
@@ -285,12 +402,13 @@ impl App {
         }
     }
 
-    fn slice_toolbar(&mut self, ui: &mut egui::Ui, axis: Axis) {
+    fn toolbar(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>, tab_rect: egui::Rect) {
+        let axis = self.axis;
         let s = slot(axis);
         let n = axis.normal();
-        let dims = self.doc.volume.dims();
+        let dims = cx.doc.volume.dims();
         ui.horizontal_wrapped(|ui| {
-            let mut k = self.doc.crosshair[n] + 1;
+            let mut k = cx.doc.crosshair[n] + 1;
             if ui
                 .add(
                     egui::DragValue::new(&mut k)
@@ -299,20 +417,20 @@ impl App {
                 )
                 .changed()
             {
-                self.doc.crosshair[n] = k - 1;
+                cx.doc.crosshair[n] = k - 1;
             }
-            ui.checkbox(&mut self.doc.nearest[s], "nearest")
+            ui.checkbox(&mut self.nearest, "nearest")
                 .on_hover_text("nearest-neighbour sampling (off: trilinear)");
-            ui.checkbox(&mut self.doc.measure[s], "ruler")
+            ui.checkbox(&mut self.measure, "ruler")
                 .on_hover_text("drag to measure a distance (off: drag moves the crosshair)");
-            let ct = inspect::looks_like_ct(&self.doc.volume);
+            let ct = inspect::looks_like_ct(&cx.doc.volume);
             egui::ComboBox::from_id_salt(("wl", s))
                 .selected_text("W/L")
                 .show_ui(ui, |ui| {
                     if ct {
                         for (name, w, l) in inspect::CT_WINDOWS {
                             if ui.button(format!("{name} (W {w} L {l})")).clicked() {
-                                self.doc.window = WindowLevel {
+                                cx.doc.window = WindowLevel {
                                     window: w,
                                     level: l,
                                 };
@@ -320,10 +438,10 @@ impl App {
                         }
                     }
                     if ui.button("Auto (1–99 %)").clicked() {
-                        self.doc.window = WindowLevel::auto(self.doc.volume.histogram());
+                        cx.doc.window = WindowLevel::auto(cx.doc.volume.histogram());
                     }
                     if ui.button("Full range").clicked() {
-                        self.doc.window = WindowLevel::full(self.doc.volume.range());
+                        cx.doc.window = WindowLevel::full(cx.doc.volume.range());
                     }
                 });
             if ui
@@ -331,59 +449,9 @@ impl App {
                 .on_hover_text("reset zoom and pan")
                 .clicked()
             {
-                self.doc.framing[s] = Framing::default();
+                self.framing = Framing::default();
             }
-            if ui
-                .small_button("PNG")
-                .on_hover_text("screenshot of this view")
-                .clicked()
-                && let Some(r) = self.tab_rect(Tab::Slice(axis))
-            {
-                self.shots
-                    .request(ui.ctx(), Some(Tab::Slice(axis)), Some(r));
-            }
-        });
-    }
-
-    /// Add a control point at `value` with the colour and opacity the TF has there.
-    pub(super) fn add_tf_point(&mut self, value: f64) {
-        if let Classification::Lut(tf) = &mut self.doc.settings.classification {
-            let [r, g, b, a] = tf.eval(value);
-            let i = tf.points.partition_point(|p| p.value <= value);
-            tf.points.insert(
-                i,
-                ControlPoint {
-                    value,
-                    color: [r, g, b],
-                    alpha: if tf.points.is_empty() { 0.1 } else { a },
-                },
-            );
-            self.tf.selected = Some(i);
-            self.status.text = format!("control point added at {}", fmt_value(value));
-            self.status.error = false;
-        } else {
-            self.status.text =
-                "the transfer function is a thesis TF: convert it to control points first".into();
-            self.status.error = true;
-        }
-    }
-
-    /// Add an iso-surface layer at `value` (up to the limit).
-    pub(super) fn add_iso_layer(&mut self, value: f64) {
-        let layers = &mut self.doc.settings.layers;
-        if layers.len() >= crate::transfer::MAX_LAYERS {
-            return;
-        }
-        const COLOURS: [[f64; 3]; 4] = [
-            [0.95, 0.9, 0.8],
-            [0.9, 0.4, 0.3],
-            [0.3, 0.6, 0.95],
-            [0.4, 0.85, 0.4],
-        ];
-        layers.push(crate::transfer::IsoLayer {
-            value,
-            color: COLOURS[layers.len() % COLOURS.len()],
-            opacity: 0.6,
+            cx.screenshot_button(ui, Tab::Slice(axis), tab_rect);
         });
     }
 }

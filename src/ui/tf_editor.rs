@@ -5,7 +5,9 @@
 
 use eframe::egui;
 
-use super::app::{App, Document, fmt_value};
+use super::context::TabContext;
+use super::tab::fmt_value;
+use crate::document::Document;
 use crate::transfer::preset::{COLORMAPS, colormap};
 use crate::transfer::{Classification, ControlPoint, MAX_LAYERS, TransferFunction};
 
@@ -26,7 +28,6 @@ enum Drag {
 /// The editor's own state.
 #[derive(Debug, Clone)]
 pub struct TfEditor {
-    pub selected: Option<usize>,
     /// Top of the opacity axis.
     pub y_max: f64,
     drag: Option<Drag>,
@@ -50,7 +51,6 @@ impl TfEditor {
             .find(|&m| m >= max_alpha * 1.2)
             .unwrap_or(1.0);
         Self {
-            selected: None,
             y_max,
             drag: None,
             plot: None,
@@ -75,6 +75,16 @@ impl TfEditor {
     pub fn visible(&self, doc: &Document) -> [f64; 2] {
         self.view.unwrap_or_else(|| doc.volume.range())
     }
+}
+
+/// Where the plot's parts lie (points): the whole area, the iso-marker strip, the plot, the
+/// colour bar.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    avail: egui::Rect,
+    strip: egui::Rect,
+    plot: egui::Rect,
+    bar: egui::Rect,
 }
 
 /// The map between data (value, opacity) and the plot.
@@ -129,18 +139,18 @@ fn colour32(c: [f64; 3]) -> egui::Color32 {
     egui::Color32::from_rgb(b(c[0]), b(c[1]), b(c[2]))
 }
 
-impl App {
-    pub(super) fn tf_ui(&mut self, ui: &mut egui::Ui) {
+impl TfEditor {
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
         egui::Panel::right("tf-side")
             .resizable(true)
             .default_size(300.0)
             .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.tf_side(ui));
+                egui::ScrollArea::vertical().show(ui, |ui| self.side(ui, cx));
             });
-        egui::CentralPanel::default().show(ui, |ui| self.tf_plot(ui));
+        egui::CentralPanel::default().show(ui, |ui| self.plot(ui, cx));
     }
 
-    fn tf_plot(&mut self, ui: &mut egui::Ui) {
+    fn plot(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
         let avail = ui.available_rect_before_wrap();
         if avail.width() < 20.0 || avail.height() < ISO_STRIP + COLOUR_BAR + 20.0 {
             return;
@@ -160,11 +170,30 @@ impl App {
             ui.make_persistent_id("tf-plot"),
             egui::Sense::click_and_drag(),
         );
-        let range = self.doc.volume.range();
-        let axes = Axes::new(plot, self.tf.visible(&self.doc), self.tf.y_max);
-        self.tf.plot = Some(plot);
+        let range = cx.doc.volume.range();
+        let axes = Axes::new(plot, self.visible(cx.doc), self.y_max);
+        self.plot = Some(plot);
+        let layout = Layout {
+            avail,
+            strip,
+            plot,
+            bar,
+        };
+        self.zoom_pan(ui, &response, &axes, &layout, range);
+        self.edit(ui, &response, &axes, &layout, cx);
+        self.draw(ui, &response, &axes, &layout, cx);
+    }
 
-        // Wheel: zoom the value axis about the pointer; middle- or shift-drag: pan it.
+    /// Wheel: zoom the value axis about the pointer; middle- or shift-drag: pan it.
+    fn zoom_pan(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        axes: &Axes,
+        layout: &Layout,
+        range: [f64; 2],
+    ) {
+        let plot = layout.plot;
         if response.hovered()
             && let Some(p) = response.hover_pos()
         {
@@ -176,7 +205,7 @@ impl App {
                 let width = ((axes.hi - axes.lo) * k).clamp(full * 1e-4, full);
                 let t = f64::from((p.x - plot.left()) / plot.width());
                 let lo = (at - t * width).clamp(range[0], range[1] - width);
-                self.tf.view = if width >= full {
+                self.view = if width >= full {
                     None
                 } else {
                     Some([lo, lo + width])
@@ -186,30 +215,41 @@ impl App {
         let shift = ui.input(|i| i.modifiers.shift);
         if (response.dragged_by(egui::PointerButton::Middle)
             || (shift && response.dragged_by(egui::PointerButton::Primary)))
-            && let Some([lo, hi]) = self.tf.view
+            && let Some([lo, hi]) = self.view
         {
             let dv = -f64::from(response.drag_delta().x / plot.width()) * (hi - lo);
             let lo = (lo + dv).clamp(range[0], range[1] - (hi - lo));
-            self.tf.view = Some([lo, lo + (hi - lo)]);
+            self.view = Some([lo, lo + (hi - lo)]);
         }
+    }
 
-        // Interaction.
+    /// Drag, add, select and remove control points; drag iso-layer markers.
+    fn edit(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        axes: &Axes,
+        layout: &Layout,
+        cx: &mut TabContext<'_>,
+    ) {
+        let Layout { strip, plot, .. } = *layout;
+        let shift = ui.input(|i| i.modifiers.shift);
         let pointer = response.interact_pointer_pos().or(response.hover_pos());
         if response.drag_started_by(egui::PointerButton::Primary)
             && !shift
             && let Some(p) = ui.input(|i| i.pointer.press_origin())
         {
-            self.tf.drag = self.grab(&axes, strip, p);
-            if let Some(Drag::Point(i)) = self.tf.drag {
-                self.tf.selected = Some(i);
+            self.drag = Self::grab(cx.doc, axes, strip, p);
+            if let Some(Drag::Point(i)) = self.drag {
+                *cx.tf_selected = Some(i);
             }
         }
         if response.dragged()
-            && let (Some(d), Some(p)) = (self.tf.drag, pointer)
+            && let (Some(d), Some(p)) = (self.drag, pointer)
         {
             match d {
                 Drag::Point(i) => {
-                    if let Classification::Lut(tf) = &mut self.doc.settings.classification
+                    if let Classification::Lut(tf) = &mut cx.doc.settings.classification
                         && i < tf.points.len()
                     {
                         // A point stays between its neighbours.
@@ -224,20 +264,20 @@ impl App {
                     }
                 }
                 Drag::Layer(i) => {
-                    if let Some(l) = self.doc.settings.layers.get_mut(i) {
+                    if let Some(l) = cx.doc.settings.layers.get_mut(i) {
                         l.value = axes.value(p.x);
                     }
                 }
             }
-            self.interacting = true;
+            *cx.interacting = true;
         }
         if response.drag_stopped() {
-            self.tf.drag = None;
+            self.drag = None;
         }
         if response.clicked()
             && let Some(p) = response.interact_pointer_pos()
         {
-            self.tf.selected = match self.grab(&axes, strip, p) {
+            *cx.tf_selected = match Self::grab(cx.doc, axes, strip, p) {
                 Some(Drag::Point(i)) => Some(i),
                 _ => None,
             };
@@ -245,40 +285,45 @@ impl App {
         if response.double_clicked()
             && let Some(p) = response.interact_pointer_pos()
             && plot.contains(p)
-            && self.grab(&axes, strip, p).is_none()
-            && let Classification::Lut(tf) = &mut self.doc.settings.classification
+            && Self::grab(cx.doc, axes, strip, p).is_none()
+            && let Classification::Lut(tf) = &mut cx.doc.settings.classification
         {
-            let v = axes.value(p.x);
-            let [r, g, b, _] = tf.eval(v);
-            let i = tf.points.partition_point(|q| q.value <= v);
-            tf.points.insert(
-                i,
-                ControlPoint {
-                    value: v,
-                    color: [r, g, b],
-                    alpha: axes.alpha(p.y),
-                },
-            );
-            self.tf.selected = Some(i);
+            *cx.tf_selected = Some(tf.insert_point(axes.value(p.x), Some(axes.alpha(p.y))));
         }
         if response.secondary_clicked()
             && let Some(p) = response.interact_pointer_pos()
-            && let Some(Drag::Point(i)) = self.grab(&axes, strip, p)
+            && let Some(Drag::Point(i)) = Self::grab(cx.doc, axes, strip, p)
         {
-            self.delete_point(i);
+            Self::delete_point(cx, i);
         }
         if response.hovered()
             && ui.input(|i| i.key_pressed(egui::Key::Delete))
-            && let Some(i) = self.tf.selected
+            && let Some(i) = *cx.tf_selected
         {
-            self.delete_point(i);
+            Self::delete_point(cx, i);
         }
+    }
 
-        // Drawing.
+    /// The histogram, the curve and its points, the colour bar, the iso markers, the labels.
+    fn draw(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        axes: &Axes,
+        layout: &Layout,
+        cx: &TabContext<'_>,
+    ) {
+        let Layout {
+            avail,
+            strip,
+            plot,
+            bar,
+        } = *layout;
+        let range = cx.doc.volume.range();
         let painter = ui.painter_at(avail);
         painter.rect_filled(plot, 2.0, ui.visuals().extreme_bg_color);
-        self.draw_histogram(&painter, plot);
-        if let Classification::Lut(tf) = &self.doc.settings.classification {
+        self.draw_histogram(cx.doc, &painter, plot);
+        if let Classification::Lut(tf) = &cx.doc.settings.classification {
             let mut line = vec![egui::pos2(
                 plot.left(),
                 axes.y(tf.points.first().map_or(0.0, |p| p.alpha)),
@@ -293,7 +338,7 @@ impl App {
                 egui::Stroke::new(1.5, ui.visuals().strong_text_color()),
             ));
             for (i, p) in tf.points.iter().enumerate() {
-                let selected = self.tf.selected == Some(i);
+                let selected = *cx.tf_selected == Some(i);
                 painter.circle(
                     axes.pos(p.value, p.alpha),
                     if selected { 6.5 } else { 5.0 },
@@ -318,7 +363,7 @@ impl App {
             );
         }
         // Colour bar: the TF's colour, darkened where it is transparent.
-        let classification = &self.doc.settings.classification;
+        let classification = &cx.doc.settings.classification;
         let columns = (bar.width() as usize).clamp(2, 1024);
         let mut mesh = egui::Mesh::default();
         for c in 0..columns {
@@ -326,7 +371,7 @@ impl App {
             let x1 = bar.left() + bar.width() * (c + 1) as f32 / columns as f32;
             let v = axes.value(0.5 * (x0 + x1));
             let [r, g, b, a] = classification.eval(v, range);
-            let k = (a / self.tf.y_max).clamp(0.0, 1.0).sqrt().max(0.15);
+            let k = (a / self.y_max).clamp(0.0, 1.0).sqrt().max(0.15);
             mesh.add_colored_rect(
                 egui::Rect::from_x_y_ranges(x0..=x1, bar.y_range()),
                 colour32([r * k, g * k, b * k]),
@@ -334,7 +379,7 @@ impl App {
         }
         painter.add(mesh);
         // Iso-layer markers.
-        for (i, l) in self.doc.settings.layers.iter().enumerate() {
+        for (i, l) in cx.doc.settings.layers.iter().enumerate() {
             let x = axes.x(l.value);
             let c = colour32(l.color);
             painter.line_segment(
@@ -378,7 +423,7 @@ impl App {
         painter.text(
             plot.left_top() + egui::vec2(4.0, 2.0),
             egui::Align2::LEFT_TOP,
-            format!("opacity {}", self.tf.y_max),
+            format!("opacity {}", self.y_max),
             small.clone(),
             text,
         );
@@ -386,7 +431,7 @@ impl App {
             && plot.contains(p)
         {
             let v = axes.value(p.x);
-            let h = self.doc.volume.histogram();
+            let h = cx.doc.volume.histogram();
             let count = h.counts().get(h.bin_of(v)).copied().unwrap_or(0);
             painter.text(
                 plot.right_top() + egui::vec2(-4.0, 2.0),
@@ -403,8 +448,8 @@ impl App {
     }
 
     /// The point or iso marker under `p`, if any (points first).
-    fn grab(&self, axes: &Axes, strip: egui::Rect, p: egui::Pos2) -> Option<Drag> {
-        if let Classification::Lut(tf) = &self.doc.settings.classification {
+    fn grab(doc: &Document, axes: &Axes, strip: egui::Rect, p: egui::Pos2) -> Option<Drag> {
+        if let Classification::Lut(tf) = &doc.settings.classification {
             let best = tf
                 .points
                 .iter()
@@ -417,8 +462,7 @@ impl App {
             }
         }
         if p.y <= strip.bottom() + 2.0 {
-            return self
-                .doc
+            return doc
                 .settings
                 .layers
                 .iter()
@@ -431,21 +475,20 @@ impl App {
         None
     }
 
-    fn delete_point(&mut self, i: usize) {
-        if let Classification::Lut(tf) = &mut self.doc.settings.classification
+    fn delete_point(cx: &mut TabContext<'_>, i: usize) {
+        if let Classification::Lut(tf) = &mut cx.doc.settings.classification
             && i < tf.points.len()
         {
             tf.points.remove(i);
-            self.tf.selected = None;
+            *cx.tf_selected = None;
         }
     }
 
-    fn draw_histogram(&mut self, painter: &egui::Painter, plot: egui::Rect) {
+    fn draw_histogram(&mut self, doc: &Document, painter: &egui::Painter, plot: egui::Rect) {
         let columns = (plot.width() as u32).clamp(2, 2048);
-        let h = self.doc.volume.histogram();
-        let visible = self.tf.visible(&self.doc);
+        let h = doc.volume.histogram();
+        let visible = self.visible(doc);
         if self
-            .tf
             .bars
             .as_ref()
             .is_none_or(|(w, v, _)| *w != columns || *v != visible)
@@ -479,9 +522,9 @@ impl App {
                 .iter()
                 .map(|&c| ((1.0 + c as f64).ln() / (1.0 + max).ln()) as f32)
                 .collect();
-            self.tf.bars = Some((columns, visible, heights));
+            self.bars = Some((columns, visible, heights));
         }
-        let Some((_, _, heights)) = &self.tf.bars else {
+        let Some((_, _, heights)) = &self.bars else {
             return;
         };
         let mut mesh = egui::Mesh::default();
@@ -503,14 +546,14 @@ impl App {
         painter.add(mesh);
     }
 
-    fn tf_side(&mut self, ui: &mut egui::Ui) {
-        let range = self.doc.volume.range();
+    fn side(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
+        let range = cx.doc.volume.range();
         let speed = ((range[1] - range[0]) / 1000.0).max(1e-6);
         ui.heading("Transfer function");
-        if !matches!(self.doc.settings.classification, Classification::Lut(_)) {
+        if !matches!(cx.doc.settings.classification, Classification::Lut(_)) {
             ui.label("A thesis transfer function is in use.");
             if ui.button("Convert to control points").clicked() {
-                let c = self.doc.settings.classification.clone();
+                let c = cx.doc.settings.classification.clone();
                 let points = (0..=16)
                     .map(|i| {
                         let v = range[0] + (range[1] - range[0]) * f64::from(i) / 16.0;
@@ -522,12 +565,12 @@ impl App {
                         }
                     })
                     .collect();
-                self.doc.settings.classification = Classification::Lut(TransferFunction { points });
+                cx.doc.settings.classification = Classification::Lut(TransferFunction { points });
             }
         }
-        if let Classification::Lut(tf) = &mut self.doc.settings.classification {
+        if let Classification::Lut(tf) = &mut cx.doc.settings.classification {
             ui.label(format!("{} control points", tf.points.len()));
-            if let Some(i) = self.tf.selected.filter(|&i| i < tf.points.len()) {
+            if let Some(i) = cx.tf_selected.filter(|&i| i < tf.points.len()) {
                 let lo = if i > 0 {
                     tf.points[i - 1].value
                 } else {
@@ -559,7 +602,7 @@ impl App {
                 });
                 if ui.button("Delete point").clicked() {
                     tf.points.remove(i);
-                    self.tf.selected = None;
+                    *cx.tf_selected = None;
                 }
             } else {
                 ui.label("click a point to edit it; double-click the plot to add one");
@@ -592,33 +635,33 @@ impl App {
                 .on_hover_text("replace with the default for this volume")
                 .clicked()
             {
-                self.doc.settings.classification = Classification::Lut(
-                    TransferFunction::from_histogram(self.doc.volume.histogram()),
+                cx.doc.settings.classification = Classification::Lut(
+                    TransferFunction::from_histogram(cx.doc.volume.histogram()),
                 );
-                self.tf.selected = None;
+                *cx.tf_selected = None;
             }
             if ui
-                .add_enabled(self.tf.view.is_some(), egui::Button::new("Full range"))
+                .add_enabled(self.view.is_some(), egui::Button::new("Full range"))
                 .on_hover_text("the wheel zooms the value axis; shift- or middle-drag pans it")
                 .clicked()
             {
-                self.tf.view = None;
+                self.view = None;
             }
             egui::ComboBox::from_id_salt("ymax")
-                .selected_text(format!("opacity axis {}", self.tf.y_max))
+                .selected_text(format!("opacity axis {}", self.y_max))
                 .show_ui(ui, |ui| {
                     for m in [1.0, 0.5, 0.2, 0.1, 0.05] {
-                        ui.selectable_value(&mut self.tf.y_max, m, format!("{m}"));
+                        ui.selectable_value(&mut self.y_max, m, format!("{m}"));
                     }
                 });
         });
         ui.separator();
         ui.heading(format!(
             "Iso-surface layers ({}/{MAX_LAYERS})",
-            self.doc.settings.layers.len()
+            cx.doc.settings.layers.len()
         ));
         let mut remove = None;
-        for (i, l) in self.doc.settings.layers.iter_mut().enumerate() {
+        for (i, l) in cx.doc.settings.layers.iter_mut().enumerate() {
             ui.horizontal(|ui| {
                 ui.label(format!("{}", i + 1));
                 ui.add(egui::DragValue::new(&mut l.value).speed(speed));
@@ -638,21 +681,21 @@ impl App {
             });
         }
         if let Some(i) = remove {
-            self.doc.settings.layers.remove(i);
+            cx.doc.settings.layers.remove(i);
         }
         if ui
             .add_enabled(
-                self.doc.settings.layers.len() < MAX_LAYERS,
+                cx.doc.settings.layers.len() < MAX_LAYERS,
                 egui::Button::new("Add iso layer"),
             )
             .clicked()
         {
-            let v = self.doc.volume.histogram().quantile(0.9);
-            self.add_iso_layer(v);
+            let v = cx.doc.volume.histogram().quantile(0.9);
+            cx.doc.add_iso_layer(v);
         }
         ui.separator();
         ui.heading("Shading");
-        let sh = &mut self.doc.settings.shading;
+        let sh = &mut cx.doc.settings.shading;
         ui.checkbox(&mut sh.enabled, "Blinn–Phong");
         egui::Grid::new("shading").num_columns(2).show(ui, |ui| {
             for (name, v, lo, hi) in [

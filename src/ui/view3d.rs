@@ -3,8 +3,9 @@
 
 use eframe::{egui, egui_wgpu};
 
-use super::app::App;
+use super::context::TabContext;
 use super::scene::{Request3d, ViewCallback, ViewKind};
+use super::tab::{Tab, frame_around, slot};
 use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
@@ -30,24 +31,80 @@ const MIN_COARSE_SCALE: f32 = 0.125;
 /// Degrees of orbit per point dragged.
 const ORBIT_DEG_PER_POINT: f64 = 0.4;
 
-impl App {
-    pub(super) fn view3d_ui(&mut self, ui: &mut egui::Ui) {
+/// The 3D view's own state.
+#[derive(Debug, Clone)]
+pub struct View3d {
+    /// The image's area in the last frame (points).
+    pub rect: Option<egui::Rect>,
+    /// Resolution of coarse renderings as a fraction of the view's (adapts to a time budget).
+    coarse_scale: f32,
+    /// The size of the last coarse rendering asked for.
+    last_coarse: Option<(u32, u32)>,
+    /// What the view asked for in its last frame.
+    pub last_request: Option<Request3d>,
+    /// Show the crosshair planes.
+    pub show_planes: bool,
+}
+
+impl Default for View3d {
+    fn default() -> Self {
+        Self {
+            rect: None,
+            coarse_scale: 0.5,
+            last_coarse: None,
+            last_request: None,
+            show_planes: true,
+        }
+    }
+}
+
+impl View3d {
+    pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
         // The tab does not clear its background (the image covers it): the toolbar gets one.
         let background = ui.painter().add(egui::Shape::Noop);
         let top = ui.max_rect();
-        self.view3d_toolbar(ui);
+        self.toolbar(ui, cx, top);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
         ui.painter().set(
             background,
-            super::app::frame_around(ui, top.union(ui.clip_rect()), rect),
+            frame_around(ui, top.union(ui.clip_rect()), rect),
         );
-        self.view3d_rect = Some(rect);
+        self.rect = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;
         }
-        // Camera interaction.
-        let cam = &mut self.doc.camera;
+        Self::navigate(ui, &response, rect, cx);
+        let coarse = self.request(ui, rect, cx);
+        if self.show_planes {
+            draw_planes(cx.doc, ui.painter_at(rect), rect);
+        }
+        let stats = cx.render_stats();
+        ui.painter_at(rect).text(
+            rect.left_bottom() + egui::vec2(6.0, -6.0),
+            egui::Align2::LEFT_BOTTOM,
+            format!(
+                "{}{}  {}×{}  {:.1} ms",
+                cx.doc.method.label(),
+                if coarse { " (coarse)" } else { "" },
+                stats.last_size.0,
+                stats.last_size.1,
+                stats.last_ms
+            ),
+            egui::FontId::monospace(12.0),
+            egui::Color32::from_gray(200),
+        );
+    }
+
+    /// Orbit, pan, zoom and reset from the pointer.
+    fn navigate(
+        ui: &egui::Ui,
+        response: &egui::Response,
+        rect: egui::Rect,
+        cx: &mut TabContext<'_>,
+    ) {
+        let radius = crate::render::BoxGeometry::of(&cx.doc.volume).radius();
+        let cam = &mut cx.doc.camera;
         let pan = response.dragged_by(egui::PointerButton::Secondary)
             || response.dragged_by(egui::PointerButton::Middle)
             || (response.dragged_by(egui::PointerButton::Primary)
@@ -55,7 +112,6 @@ impl App {
         let d = response.drag_delta();
         if response.dragged() && d != egui::Vec2::ZERO {
             if pan {
-                let radius = crate::render::BoxGeometry::of(&self.doc.volume).radius();
                 let f = cam.frame(radius, 1, 1);
                 let per_point =
                     2.0 * cam.distance * radius * (cam.fov_y_deg.to_radians() * 0.5).tan()
@@ -71,13 +127,13 @@ impl App {
                 cam.elevation_deg =
                     (cam.elevation_deg + f64::from(d.y) * ORBIT_DEG_PER_POINT).clamp(-89.9, 89.9);
             }
-            self.interacting = true;
+            *cx.interacting = true;
         }
         if response.hovered() {
             let scroll = ui.input(|i| i.smooth_scroll_delta.y);
             if scroll != 0.0 {
                 cam.distance = (cam.distance * (-f64::from(scroll) * 0.002).exp()).clamp(0.2, 50.0);
-                self.interacting = true;
+                *cx.interacting = true;
             }
         }
         if response.double_clicked() {
@@ -87,20 +143,23 @@ impl App {
                 ..OrbitCamera::default()
             };
         }
+    }
 
-        // Render: coarse (a lower resolution and a longer step) while something is dragged.
+    /// Ask for the rendering: coarse (a lower resolution and a longer step) while something is
+    /// dragged. Whether it is coarse.
+    fn request(&mut self, ui: &egui::Ui, rect: egui::Rect, cx: &TabContext<'_>) -> bool {
         let ppp = ui.ctx().pixels_per_point();
         let full = (
             ((rect.width() * ppp).round() as u32).max(1),
             ((rect.height() * ppp).round() as u32).max(1),
         );
-        let coarse = self.interacting || self.interacting_last_frame;
+        let coarse = *cx.interacting || cx.interacting_last_frame;
         let quality = if coarse {
             // The coarse resolution adapts so the whole frame takes about FRAME_TARGET_MS: the
             // rendering gets what the rest of the last frame left of it.
-            let stats = self.render_stats();
+            let stats = cx.render_stats();
             if self.last_coarse == Some(stats.last_size) && stats.last_ms > 0.0 {
-                let rest = (self.last_frame_ms - stats.last_ms).max(0.0);
+                let rest = (cx.last_frame_ms - stats.last_ms).max(0.0);
                 let budget = (FRAME_TARGET_MS - rest).clamp(MIN_BUDGET_MS, MAX_BUDGET_MS);
                 let k = (budget / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
                 self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
@@ -108,24 +167,19 @@ impl App {
             let q = Quality::Coarse {
                 scale: self.coarse_scale,
             };
-            self.last_coarse = Some(q.apply(full, self.doc.settings.step).0);
+            self.last_coarse = Some(q.apply(full, cx.doc.settings.step).0);
             q
         } else {
             Quality::Full
         };
         let request = Request3d {
-            volume_id: self.doc.id,
+            volume_id: cx.doc.id,
             render: RenderRequest {
                 quality,
-                ..RenderRequest::new(
-                    self.doc.method,
-                    self.doc.settings.clone(),
-                    self.doc.camera,
-                    full,
-                )
+                ..RenderRequest::new(cx.doc.method, cx.doc.settings.clone(), cx.doc.camera, full)
             },
         };
-        if let Some(gpu) = &self.gpu {
+        if let Some(gpu) = cx.gpu {
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                 rect,
                 ViewCallback {
@@ -135,57 +189,12 @@ impl App {
             ));
         }
         self.last_request = Some(request);
-        if self.doc.show_planes {
-            self.draw_planes(ui.painter_at(rect), rect);
-        }
-        let stats = self.render_stats();
-        ui.painter_at(rect).text(
-            rect.left_bottom() + egui::vec2(6.0, -6.0),
-            egui::Align2::LEFT_BOTTOM,
-            format!(
-                "{}{}  {}×{}  {:.1} ms",
-                self.doc.method.label(),
-                if coarse { " (coarse)" } else { "" },
-                stats.last_size.0,
-                stats.last_size.1,
-                stats.last_ms
-            ),
-            egui::FontId::monospace(12.0),
-            egui::Color32::from_gray(200),
-        );
+        coarse
     }
 
-    /// The outlines of the three crosshair planes, projected with the view's camera.
-    fn draw_planes(&self, painter: egui::Painter, rect: egui::Rect) {
-        let v = &self.doc.volume;
-        let radius = crate::render::BoxGeometry::of(v).radius();
-        let (w, h) = (rect.width() as u32, rect.height() as u32);
-        let frame = self.doc.camera.frame(radius, w.max(1), h.max(1));
-        for axis in Axis::ALL {
-            let poly = inspect::plane_outline(axis, v.dims(), v.spacing(), self.doc.crosshair);
-            let pts: Option<Vec<egui::Pos2>> = poly
-                .iter()
-                .map(|p| {
-                    frame
-                        .project(*p, w.max(1), h.max(1))
-                        .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
-                })
-                .collect();
-            if let Some(mut pts) = pts
-                && pts.len() >= 3
-            {
-                pts.push(pts[0]);
-                painter.add(egui::Shape::line(
-                    pts,
-                    egui::Stroke::new(1.5, PLANE_COLOURS[super::app::slot(axis)]),
-                ));
-            }
-        }
-    }
-
-    fn view3d_toolbar(&mut self, ui: &mut egui::Ui) {
+    fn toolbar(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>, tab_rect: egui::Rect) {
         ui.horizontal_wrapped(|ui| {
-            let doc = &mut self.doc;
+            let doc = &mut *cx.doc;
             egui::ComboBox::from_id_salt("method")
                 .selected_text(doc.method.label())
                 .show_ui(ui, |ui| {
@@ -243,17 +252,37 @@ impl App {
             ui.checkbox(&mut doc.settings.jitter, "jitter");
             ui.checkbox(&mut doc.settings.early_termination, "early termination");
             ui.checkbox(&mut doc.camera.orthographic, "orthographic");
-            ui.checkbox(&mut doc.show_planes, "planes");
-            if ui
-                .small_button("PNG")
-                .on_hover_text("screenshot of this view")
-                .clicked()
-                && let Some(r) = self.tab_rect(super::app::Tab::View3d)
-            {
-                self.shots
-                    .request(ui.ctx(), Some(super::app::Tab::View3d), Some(r));
-            }
+            ui.checkbox(&mut self.show_planes, "planes");
+            cx.screenshot_button(ui, Tab::View3d, tab_rect);
         });
+    }
+}
+
+/// The outlines of the three crosshair planes, projected with the view's camera.
+fn draw_planes(doc: &crate::document::Document, painter: egui::Painter, rect: egui::Rect) {
+    let v = &doc.volume;
+    let radius = crate::render::BoxGeometry::of(v).radius();
+    let (w, h) = (rect.width() as u32, rect.height() as u32);
+    let frame = doc.camera.frame(radius, w.max(1), h.max(1));
+    for axis in Axis::ALL {
+        let poly = inspect::plane_outline(axis, v.dims(), v.spacing(), doc.crosshair);
+        let pts: Option<Vec<egui::Pos2>> = poly
+            .iter()
+            .map(|p| {
+                frame
+                    .project(*p, w.max(1), h.max(1))
+                    .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
+            })
+            .collect();
+        if let Some(mut pts) = pts
+            && pts.len() >= 3
+        {
+            pts.push(pts[0]);
+            painter.add(egui::Shape::line(
+                pts,
+                egui::Stroke::new(1.5, PLANE_COLOURS[slot(axis)]),
+            ));
+        }
     }
 }
 

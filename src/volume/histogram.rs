@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use super::{ValueMap, VoxelData};
+use super::voxels::{ValueMap, VoxelData};
 
 /// Upper bound on the number of bins.
 pub const MAX_BINS: usize = 4096;

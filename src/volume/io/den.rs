@@ -17,7 +17,7 @@ use std::fs::File;
 use std::io::{self, Read, Write};
 use std::path::Path;
 
-use super::{
+use super::common::{
     DiskType, Encoding, Endian, LoadError, LoadOptions, Payload, check_dims, display_name,
     read_payload,
 };
@@ -143,7 +143,7 @@ pub fn save(volume: &Volume, path: &Path) -> io::Result<()> {
     h.extend_from_slice(&0i16.to_le_bytes());
     h.extend_from_slice(&length.to_le_bytes());
     debug_assert_eq!(h.len(), HEADER_BYTES);
-    super::write_atomic(path, |w: &mut dyn Write| {
+    super::common::write_atomic(path, |w: &mut dyn Write| {
         w.write_all(&h)?;
         w.write_all(v)
     })

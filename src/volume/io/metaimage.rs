@@ -12,7 +12,7 @@ use std::path::Path;
 
 use glam::{DMat3, DVec3};
 
-use super::{
+use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     check_spacing, display_name, read_payload,
 };
@@ -68,7 +68,7 @@ fn boolean(path: &Path, line: usize, key: &str, value: &str) -> Result<bool, Loa
 
 #[allow(clippy::too_many_lines)]
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let mut lines = super::HeaderLines::open(path, MAX_HEADER)?;
+    let mut lines = super::common::HeaderLines::open(path, MAX_HEADER)?;
     let mut ndims = None;
     let mut dim_size: Option<Vec<f64>> = None;
     let mut ty = None;
@@ -328,7 +328,7 @@ fn met_type(t: VoxelType) -> &'static str {
 /// Write `.mha` (data attached) or `.mhd` (data in `<stem>.raw` or `<stem>.zraw` beside it),
 /// chosen by the extension. `compress` writes zlib data.
 pub fn save(volume: &Volume, path: &Path, compress: bool) -> io::Result<()> {
-    let data = super::data_in_units(volume);
+    let data = super::common::data_in_units(volume);
     let mut payload = data.to_le_bytes();
     if compress {
         let mut enc = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
@@ -369,14 +369,14 @@ pub fn save(volume: &Volume, path: &Path, compress: bool) -> io::Result<()> {
     );
     if attached {
         text += "ElementDataFile = LOCAL\n";
-        super::write_atomic(path, |w| {
+        super::common::write_atomic(path, |w| {
             w.write_all(text.as_bytes())?;
             w.write_all(&payload)
         })
     } else {
         let data_path = path.with_extension(if compress { "zraw" } else { "raw" });
-        super::write_atomic(&data_path, |w| w.write_all(&payload))?;
+        super::common::write_atomic(&data_path, |w| w.write_all(&payload))?;
         text += &format!("ElementDataFile = {}\n", display_name(&data_path));
-        super::write_atomic(path, |w| w.write_all(text.as_bytes()))
+        super::common::write_atomic(path, |w| w.write_all(text.as_bytes()))
     }
 }

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use glam::{DMat3, DQuat, DVec3};
 
-use super::{
+use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     display_name, read_payload,
 };
@@ -387,7 +387,7 @@ pub fn save(volume: &Volume, path: &Path) -> io::Result<()> {
     let gz = path
         .file_name()
         .is_some_and(|n| n.to_string_lossy().to_ascii_lowercase().ends_with(".gz"));
-    super::write_atomic(path, |w| {
+    super::common::write_atomic(path, |w| {
         if gz {
             let mut enc = flate2::write::GzEncoder::new(w, flate2::Compression::fast());
             enc.write_all(&h)?;

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3};
 
-use super::{
+use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     display_name, read_payload,
 };
@@ -93,7 +93,7 @@ fn split_vectors(s: &str) -> Vec<&str> {
 }
 
 fn parse_header(path: &Path) -> Result<Header, LoadError> {
-    let mut lines = super::HeaderLines::open(path, MAX_HEADER)?;
+    let mut lines = super::common::HeaderLines::open(path, MAX_HEADER)?;
     let mut h = Header::default();
     while let Some(text) = lines.next_line()? {
         let (line_no, offset) = (lines.line_no, lines.offset);
@@ -639,11 +639,11 @@ fn payload_bytes(data: &VoxelData, gzip: bool) -> io::Result<Vec<u8>> {
 
 /// Write an attached `.nrrd` (raw or gzip). Scaled data is written in data units as float.
 pub fn save(volume: &Volume, path: &Path, gzip: bool) -> io::Result<()> {
-    let data = super::data_in_units(volume);
+    let data = super::common::data_in_units(volume);
     let mut text = header_text(volume, &data, if gzip { "gzip" } else { "raw" });
     text.push('\n');
     let payload = payload_bytes(&data, gzip)?;
-    super::write_atomic(path, |w| {
+    super::common::write_atomic(path, |w| {
         w.write_all(text.as_bytes())?;
         w.write_all(&payload)
     })
@@ -652,9 +652,9 @@ pub fn save(volume: &Volume, path: &Path, gzip: bool) -> io::Result<()> {
 /// Write a detached header `nhdr` and its data file `data` (raw or gzip). The header names the
 /// data file relative to itself when they share a folder.
 pub fn save_detached(volume: &Volume, nhdr: &Path, data_path: &Path, gzip: bool) -> io::Result<()> {
-    let data = super::data_in_units(volume);
+    let data = super::common::data_in_units(volume);
     let payload = payload_bytes(&data, gzip)?;
-    super::write_atomic(data_path, |w| w.write_all(&payload))?;
+    super::common::write_atomic(data_path, |w| w.write_all(&payload))?;
     let name = if data_path.parent() == nhdr.parent() {
         display_name(data_path)
     } else {
@@ -664,5 +664,5 @@ pub fn save_detached(volume: &Volume, nhdr: &Path, data_path: &Path, gzip: bool)
         "{}data file: {name}\n",
         header_text(volume, &data, if gzip { "gzip" } else { "raw" })
     );
-    super::write_atomic(nhdr, |w| w.write_all(text.as_bytes()))
+    super::common::write_atomic(nhdr, |w| w.write_all(text.as_bytes()))
 }

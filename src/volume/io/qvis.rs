@@ -15,7 +15,7 @@
 use std::fs;
 use std::path::Path;
 
-use super::{
+use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     check_spacing, display_name, parse_triple, read_payload,
 };
@@ -227,5 +227,5 @@ pub fn save(volume: &crate::volume::Volume, dat: &Path) -> std::io::Result<()> {
         "ObjectFileName: {object}\nTaggedFileName: ---\nResolution: {x} {y} {z}\nSliceThickness: {} {} {}\nFormat: {format}\nObjectModel: I\nGridType: EQUIDISTANT\n",
         s.x, s.y, s.z
     );
-    super::write_atomic(dat, |w| w.write_all(text.as_bytes()))
+    super::common::write_atomic(dat, |w| w.write_all(text.as_bytes()))
 }
