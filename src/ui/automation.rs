@@ -282,7 +282,7 @@ impl Runner {
             rect.width() * ppp,
             rect.height() * ppp,
             app.document().volume.name,
-            app.document().method.name()
+            app.document().method.label()
         );
         println!(
             "| phase | frames | median frame ms | p90 frame ms | median ms building the UI | 3D renders | median 3D render ms | 3D image |"
