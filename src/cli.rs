@@ -120,7 +120,7 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 /// Methods on the command line: their names, each with its line of help.
 impl clap::ValueEnum for crate::method::Method {
     fn value_variants<'a>() -> &'a [Self] {
-        &Self::ALL
+        Self::ALL
     }
 
     fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {

@@ -1,36 +1,69 @@
 //! The rendering methods: one enum for the command line, `bench`, presets and the workstation,
-//! parsed and printed here and nowhere else. Which GPU code renders a method is registered in
-//! `gpu::scene` (one arm); what a method needs besides the shared settings is in
-//! [`MethodOptions`].
+//! parsed and printed here and nowhere else; the `methods!` table below is the one list of them.
+//! Which GPU code renders a method is registered in `gpu::scene` (one arm); what a method needs
+//! besides the shared settings is in [`MethodOptions`].
 
 use std::fmt;
 use std::str::FromStr;
 
-/// A way to render a volume.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Method {
+/// The enum, its list and its names from one table: a method is one line here.
+macro_rules! methods {
+    ($($(#[$doc:meta])* $variant:ident => ($name:literal, $label:literal, $help:literal),)*) => {
+        /// A way to render a volume.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum Method {
+            $($(#[$doc])* $variant,)*
+        }
+
+        impl Method {
+            /// Every method.
+            pub const ALL: &[Self] = &[$(Self::$variant,)*];
+
+            /// What is said of the method: its names and help.
+            #[must_use]
+            pub fn info(self) -> MethodInfo {
+                match self {
+                    $(Self::$variant => MethodInfo {
+                        name: $name,
+                        label: $label,
+                        help: $help,
+                    },)*
+                }
+            }
+        }
+    };
+}
+
+methods! {
     /// Single-pass GPU ray casting.
-    Raycast,
+    Raycast => ("raycast", "Ray casting", "Single-pass GPU ray casting"),
     /// View-aligned texture slicing.
-    SliceView,
+    SliceView => (
+        "slice-view",
+        "View-aligned slicing",
+        "View-aligned texture slicing (slice distance = --step)"
+    ),
     /// Object-aligned texture slicing.
-    SliceObject,
+    SliceObject => (
+        "slice-object",
+        "Object-aligned slicing",
+        "Object-aligned texture slicing (slice distance = --step)"
+    ),
     /// One textured slice through the volume ([`MethodOptions::plane`]).
-    SliceSingle,
+    SliceSingle => (
+        "slice-single",
+        "Single slice",
+        "One textured slice (--slice-axis, --slice-position)"
+    ),
     /// The f64 CPU reference renderer (trilinear sampling).
-    Reference,
+    Reference => (
+        "reference",
+        "CPU reference (f64)",
+        "The f64 CPU reference renderer (trilinear sampling)"
+    ),
 }
 
 impl Method {
-    /// Every method.
-    pub const ALL: [Self; 5] = [
-        Self::Raycast,
-        Self::SliceView,
-        Self::SliceObject,
-        Self::SliceSingle,
-        Self::Reference,
-    ];
-
     /// The GPU methods that render the whole volume: the workstation's 3D view and `bench`.
     pub const VOLUME_GPU: [Self; 3] = [Self::Raycast, Self::SliceView, Self::SliceObject];
 
@@ -41,35 +74,6 @@ impl Method {
         Self::SliceObject,
         Self::SliceView,
     ];
-
-    /// What is said of the method: its names and help (one arm per method).
-    #[must_use]
-    pub fn info(self) -> MethodInfo {
-        let (name, label, help) = match self {
-            Self::Raycast => ("raycast", "Ray casting", "Single-pass GPU ray casting"),
-            Self::SliceView => (
-                "slice-view",
-                "View-aligned slicing",
-                "View-aligned texture slicing (slice distance = --step)",
-            ),
-            Self::SliceObject => (
-                "slice-object",
-                "Object-aligned slicing",
-                "Object-aligned texture slicing (slice distance = --step)",
-            ),
-            Self::SliceSingle => (
-                "slice-single",
-                "Single slice",
-                "One textured slice (--slice-axis, --slice-position)",
-            ),
-            Self::Reference => (
-                "reference",
-                "CPU reference (f64)",
-                "The f64 CPU reference renderer (trilinear sampling)",
-            ),
-        };
-        MethodInfo { name, label, help }
-    }
 
     /// The name on the command line and in preset files.
     #[must_use]
@@ -92,7 +96,7 @@ impl Method {
     /// The method of a name.
     #[must_use]
     pub fn parse(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == s)
+        Self::ALL.iter().copied().find(|m| m.name() == s)
     }
 
     /// `a, b or c` of the names in `list`, for error messages.
@@ -126,7 +130,7 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Self::parse(s).ok_or_else(|| format!("'{s}' is not {}", Self::names(&Self::ALL)))
+        Self::parse(s).ok_or_else(|| format!("'{s}' is not {}", Self::names(Self::ALL)))
     }
 }
 
@@ -195,7 +199,7 @@ mod tests {
 
     #[test]
     fn names_round_trip() {
-        for m in Method::ALL {
+        for &m in Method::ALL {
             assert_eq!(Method::parse(m.name()), Some(m));
             assert_eq!(m.to_string().parse::<Method>(), Ok(m));
         }
