@@ -166,23 +166,12 @@ impl Classifier {
                 bytemuck::cast_slice(&h).to_vec(),
             )
         };
-        let texture = ctx.device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("lut"),
-                size: wgpu::Extent3d {
-                    width: LUT_SIZE as u32,
-                    height: 1,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D1,
-                format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let texture = super::image::texture_with_data(
+            ctx,
+            "lut",
+            [LUT_SIZE as u32, 1, 1],
+            wgpu::TextureDimension::D1,
+            format,
             &bytes,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());

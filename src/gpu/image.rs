@@ -70,6 +70,39 @@ pub fn half_to_f32(h: u16) -> f32 {
     }
 }
 
+/// A texture the shaders sample (the volume, the LUT, the occupancy), filled with `bytes`
+/// (layer-major), one mip level.
+#[must_use]
+pub fn texture_with_data(
+    ctx: &GpuContext,
+    label: &str,
+    size: [u32; 3],
+    dimension: wgpu::TextureDimension,
+    format: wgpu::TextureFormat,
+    bytes: &[u8],
+) -> wgpu::Texture {
+    use wgpu::util::DeviceExt;
+    ctx.device.create_texture_with_data(
+        &ctx.queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: size[0],
+                height: size[1],
+                depth_or_array_layers: size[2],
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        bytes,
+    )
+}
+
 /// A 2D image target of `format` and `size` with the given usages (plus copying out).
 #[must_use]
 pub fn image_target(

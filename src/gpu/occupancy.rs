@@ -2,8 +2,6 @@
 //! grid (`src/skipping.rs`) under a classification and its iso layers, as an `R8Uint` 3D texture
 //! for the ray caster and on the CPU for the slicing methods to drop empty slices.
 
-use wgpu::util::DeviceExt;
-
 use super::GpuContext;
 use super::classify::LUT_SIZE;
 use super::texture::VolumeTexture;
@@ -109,25 +107,13 @@ impl Occupancy {
 
 /// A `R8Uint` 3D texture of per-cell occupancy.
 fn texture(ctx: &GpuContext, cells: [u32; 3], occ: &[u8]) -> wgpu::TextureView {
-    ctx.device
-        .create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("occupancy"),
-                size: wgpu::Extent3d {
-                    width: cells[0],
-                    height: cells[1],
-                    depth_or_array_layers: cells[2],
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format: wgpu::TextureFormat::R8Uint,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            occ,
-        )
-        .create_view(&wgpu::TextureViewDescriptor::default())
+    super::image::texture_with_data(
+        ctx,
+        "occupancy",
+        cells,
+        wgpu::TextureDimension::D3,
+        wgpu::TextureFormat::R8Uint,
+        occ,
+    )
+    .create_view(&wgpu::TextureViewDescriptor::default())
 }

@@ -18,8 +18,6 @@
 //! normalized over their range into `R16Float`, which keeps 11 significant bits: a relative error
 //! up to 2⁻¹¹ of the value (about 2 HU on 12-bit CT), reported by [`VolumeTexture::precision`].
 
-use wgpu::util::DeviceExt;
-
 use super::GpuContext;
 use crate::volume::{Volume, VoxelData};
 
@@ -137,23 +135,12 @@ impl VolumeTexture {
                 )
             }
         };
-        let texture = ctx.device.create_texture_with_data(
-            &ctx.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("volume"),
-                size: wgpu::Extent3d {
-                    width: dims[0],
-                    height: dims[1],
-                    depth_or_array_layers: dims[2],
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D3,
-                format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let texture = super::image::texture_with_data(
+            ctx,
+            "volume",
+            dims,
+            wgpu::TextureDimension::D3,
+            format,
             &bytes,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
