@@ -250,3 +250,159 @@ fn parameter_blocks_match_their_wgsl_structs() {
         "Classification",
     );
 }
+
+/// The module graph of `src/`: each module (a file) and the modules it refers to through
+/// `crate::…`, `super::…` (also `super::{a, b}`) and bare `child::…` paths of its own `mod child`.
+fn module_graph() -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    use std::collections::{BTreeMap, BTreeSet};
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = BTreeMap::new();
+    let mut stack = vec![src.clone()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).expect("dir") {
+            let path = e.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|x| x == "rs") {
+                let rel = path
+                    .strip_prefix(&src)
+                    .expect("under src/")
+                    .with_extension("");
+                let mut parts: Vec<String> = rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect();
+                if matches!(
+                    parts.last().map(String::as_str),
+                    Some("mod" | "lib" | "main")
+                ) {
+                    parts.pop();
+                }
+                let text = std::fs::read_to_string(&path).expect("read");
+                files.insert(parts.join("::"), text);
+            }
+        }
+    }
+    let ident = |s: &str| -> Vec<String> {
+        // The `::`-separated identifiers at the start of `s`.
+        let mut out = Vec::new();
+        let mut rest = s;
+        loop {
+            let n = rest
+                .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .unwrap_or(rest.len());
+            if n == 0 {
+                break;
+            }
+            out.push(rest[..n].to_string());
+            match rest[n..].strip_prefix("::") {
+                Some(r) if r.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_') => {
+                    rest = r
+                }
+                _ => break,
+            }
+        }
+        out
+    };
+    let mut graph = BTreeMap::new();
+    for (module, text) in &files {
+        let code: String = text
+            .split("#[cfg(test)]")
+            .next()
+            .unwrap_or_default()
+            .lines()
+            .map(|l| l.split("//").next().unwrap_or_default())
+            .collect::<Vec<_>>()
+            .join("\n");
+        let parent: Vec<&str> = module.split("::").filter(|s| !s.is_empty()).collect();
+        let parent = parent[..parent.len().saturating_sub(1)].join("::");
+        let join = |base: &str, segs: &[String]| {
+            let mut v: Vec<String> = base
+                .split("::")
+                .filter(|s| !s.is_empty())
+                .map(String::from)
+                .collect();
+            v.extend(segs.iter().cloned());
+            v
+        };
+        let mut refs: Vec<Vec<String>> = Vec::new();
+        for (prefix, base) in [("crate::", String::new()), ("super::", parent.clone())] {
+            for (i, _) in code.match_indices(prefix) {
+                if code[..i].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_' || c == ':')
+                {
+                    continue;
+                }
+                let after = &code[i + prefix.len()..];
+                if let Some(group) = after.strip_prefix('{') {
+                    let inner = group.split('}').next().unwrap_or_default();
+                    for item in inner.split(',') {
+                        refs.push(join(&base, &ident(item.trim())));
+                    }
+                } else {
+                    refs.push(join(&base, &ident(after)));
+                }
+            }
+        }
+        for line in code.lines() {
+            let l = line.trim().trim_start_matches("pub ");
+            if let Some(child) = l.strip_prefix("mod ").and_then(|r| r.strip_suffix(';')) {
+                let pat = format!("{child}::");
+                let bare = code.match_indices(&pat).any(|(i, _)| {
+                    !code[..i]
+                        .ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_' || c == ':')
+                });
+                if bare {
+                    refs.push(join(module, &[child.to_string()]));
+                }
+            }
+        }
+        let mut out = BTreeSet::new();
+        for r in refs {
+            // The longest prefix of the path that is a module.
+            if let Some(target) = (0..=r.len())
+                .rev()
+                .map(|k| r[..k].join("::"))
+                .find(|m| files.contains_key(m))
+                && &target != module
+            {
+                out.insert(target);
+            }
+        }
+        graph.insert(module.clone(), out);
+    }
+    graph
+}
+
+/// No module imports a module that imports it back, directly or through others.
+#[test]
+fn no_module_imports_one_that_imports_it_back() {
+    let graph = module_graph();
+    assert!(graph.len() > 40, "{} modules found", graph.len());
+    assert!(
+        graph["gpu::scene"].contains("gpu::raycast"),
+        "the scan sees imports: {:?}",
+        graph["gpu::scene"]
+    );
+    let reaches = |from: &str, to: &str| {
+        let mut seen = std::collections::BTreeSet::new();
+        let mut stack = vec![from.to_string()];
+        while let Some(m) = stack.pop() {
+            if m == to {
+                return true;
+            }
+            if seen.insert(m.clone()) {
+                stack.extend(graph.get(&m).into_iter().flatten().cloned());
+            }
+        }
+        false
+    };
+    let mut cycles = Vec::new();
+    for (a, outs) in &graph {
+        for b in outs {
+            if reaches(b, a) {
+                cycles.push(format!("{a} → {b} → … → {a}"));
+            }
+        }
+    }
+    assert!(cycles.is_empty(), "import cycles:\n{}", cycles.join("\n"));
+}
