@@ -48,6 +48,15 @@ impl ClassKey {
             step_bits: corrected_step(settings, geometry).to_bits(),
         }
     }
+
+    /// Whether a table of this key serves these settings (`*self == Self::of(…)`, without
+    /// cloning).
+    #[must_use]
+    pub fn matches(&self, settings: &RenderSettings, geometry: &BoxGeometry) -> bool {
+        self.classification == settings.classification
+            && self.corrected == (settings.blend == BlendMode::Composite)
+            && self.step_bits == corrected_step(settings, geometry).to_bits()
+    }
 }
 
 /// The segment length the shader gets: the nominal step in world units.

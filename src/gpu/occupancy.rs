@@ -18,9 +18,28 @@ impl OccupancyKey {
     #[must_use]
     pub fn of(settings: &RenderSettings, skip: bool) -> Self {
         Self(
-            (skip && settings.blend == BlendMode::Composite)
+            Self::skips(settings, skip)
                 .then(|| (settings.classification.clone(), settings.layers.clone())),
         )
+    }
+
+    /// Whether anything is skipped with these settings.
+    fn skips(settings: &RenderSettings, skip: bool) -> bool {
+        skip && settings.blend == BlendMode::Composite
+    }
+
+    /// Whether an occupancy of this key serves these settings (`*self == Self::of(…)`, without
+    /// cloning).
+    #[must_use]
+    pub fn matches(&self, settings: &RenderSettings, skip: bool) -> bool {
+        match &self.0 {
+            None => !Self::skips(settings, skip),
+            Some((c, layers)) => {
+                Self::skips(settings, skip)
+                    && *c == settings.classification
+                    && *layers == settings.layers
+            }
+        }
     }
 }
 

@@ -8,9 +8,9 @@
 use std::collections::HashMap;
 
 use super::GpuContext;
-use super::classify::{ClassKey, ClassTable, Classifier};
+use super::classify::{ClassTable, Classifier};
 use super::image::GpuImage;
-use super::occupancy::{Occupancy, OccupancyKey};
+use super::occupancy::Occupancy;
 use super::raycast::Raycaster;
 use super::renderer::{Frame, MethodRenderer};
 use super::slice::{Proxy, Slicer};
@@ -136,12 +136,6 @@ impl VolumeScene {
         })
     }
 
-    /// The device this scene lives on.
-    #[must_use]
-    pub fn context(&self) -> &GpuContext {
-        &self.ctx
-    }
-
     /// The classification table last used, if any.
     #[must_use]
     pub fn class_table(&self) -> Option<&ClassTable> {
@@ -156,8 +150,13 @@ impl VolumeScene {
 
     /// Make the classification table and the occupancy current for these (resolved) settings.
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
-        let key = ClassKey::of(settings, &self.geometry);
-        if self.class.as_ref().is_none_or(|c| c.key != key) {
+        // Keys are compared against the settings in place: a frame that changes nothing clones
+        // nothing.
+        if self
+            .class
+            .as_ref()
+            .is_none_or(|c| !c.key.matches(settings, &self.geometry))
+        {
             self.class = Some(self.classifier.table(
                 &self.ctx,
                 settings,
@@ -167,8 +166,11 @@ impl VolumeScene {
             ));
             self.stats.class_uploads += 1;
         }
-        let key = OccupancyKey::of(settings, skip);
-        if self.occupancy.as_ref().is_none_or(|o| o.key != key) {
+        if self
+            .occupancy
+            .as_ref()
+            .is_none_or(|o| !o.key.matches(settings, skip))
+        {
             self.occupancy = Some(Occupancy::build(
                 &self.ctx,
                 settings,
@@ -220,5 +222,57 @@ impl VolumeScene {
     pub fn render_image(&mut self, req: &RenderRequest) -> Result<GpuImage, String> {
         let (tex, size) = self.render(req)?;
         Ok(GpuImage::read(&self.ctx, &tex, size))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::classify::ClassKey;
+    use super::super::occupancy::OccupancyKey;
+    use crate::render::{BlendMode, BoxGeometry, RenderSettings};
+    use crate::transfer::{Classification, IsoLayer, TransferFunction};
+    use crate::volume::phantom;
+
+    /// Settings that differ in what a table or an occupancy depends on, and in what it does not.
+    fn variants() -> Vec<RenderSettings> {
+        let base = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.3)));
+        let mut out = vec![base.clone()];
+        let mut s = base.clone();
+        s.step = 0.25;
+        out.push(s);
+        let mut s = base.clone();
+        s.blend = BlendMode::Maximum;
+        out.push(s);
+        let mut s = base.clone();
+        s.classification = Classification::ThesisGraph;
+        out.push(s);
+        let mut s = base.clone();
+        s.layers.push(IsoLayer {
+            value: 0.5,
+            color: [1.0; 3],
+            opacity: 1.0,
+        });
+        out.push(s);
+        let mut s = base;
+        s.shading.enabled = true;
+        s.jitter = false;
+        out.push(s);
+        out
+    }
+
+    #[test]
+    fn keys_match_exactly_the_settings_that_make_equal_keys() {
+        let geo = BoxGeometry::of(&phantom::from_spec("box:8").expect("phantom"));
+        let all = variants();
+        for a in &all {
+            for b in &all {
+                let (ka, kb) = (ClassKey::of(a, &geo), ClassKey::of(b, &geo));
+                assert_eq!(ka.matches(b, &geo), ka == kb, "class key {a:?} / {b:?}");
+                for (sa, sb) in [(true, true), (true, false), (false, true), (false, false)] {
+                    let (oa, ob) = (OccupancyKey::of(a, sa), OccupancyKey::of(b, sb));
+                    assert_eq!(oa.matches(b, sb), oa == ob, "occupancy key {sa} {sb}");
+                }
+            }
+        }
     }
 }

@@ -187,10 +187,7 @@ impl App {
     /// Rendering counters.
     #[must_use]
     pub fn render_stats(&self) -> RenderStats {
-        self.gpu
-            .as_ref()
-            .map(|g| scene::lock(g).stats)
-            .unwrap_or_default()
+        scene::stats(self.gpu.as_ref())
     }
 
     /// The LUT the GPU holds now (entries over the volume's range), from the settings it was

@@ -30,7 +30,7 @@ impl TabContext<'_> {
     /// The 3D renderer's counters.
     #[must_use]
     pub fn render_stats(&self) -> RenderStats {
-        self.gpu.map(|g| scene::lock(g).stats).unwrap_or_default()
+        scene::stats(self.gpu)
     }
 
     /// A "PNG" button that takes a screenshot of `tab` drawn at `rect`.

@@ -60,6 +60,12 @@ pub struct Gpu {
 /// The shared handle.
 pub type SharedGpu = Arc<Mutex<Gpu>>;
 
+/// The rendering counters of the shared state, zero without a GPU.
+#[must_use]
+pub fn stats(gpu: Option<&SharedGpu>) -> RenderStats {
+    gpu.map(|g| lock(g).stats).unwrap_or_default()
+}
+
 /// Lock, recovering from a panic in another holder (the data stay usable).
 pub fn lock(g: &SharedGpu) -> MutexGuard<'_, Gpu> {
     g.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
