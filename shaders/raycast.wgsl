@@ -35,6 +35,7 @@ fn cell_exit(r: Ray, c: vec3<i32>) -> f32 {
     return min(min(tmax.x, tmax.y), tmax.z);
 }
 
+// `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
     let range = ray_box(r.origin, r.dir, params.half);
     let t0 = range.x;
@@ -58,7 +59,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         if (BLEND == BLEND_MAXIMUM) { m = -3.0e38; }
         if (BLEND == BLEND_MINIMUM) { m = 3.0e38; }
         for (var i = 0u; i < n; i++) {
-            let t = min(t0 + (f32(i) + j) * dt, t1);
+            let t = sample_t(t0, t1, dt, i, j);
             let v = sample_volume(position(r, t));
             if (BLEND == BLEND_MAXIMUM) {
                 m = max(m, v);
@@ -78,12 +79,19 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
 
     var t_prev = 0.0;
     var v_prev = 0.0;
+    // Midpoint samples leave half a segment at each end: the entry value opens the first
+    // crossing test and the exit value closes the last (src/render.rs).
+    if (MID && LAYERS > 0u) {
+        t_prev = t0;
+        v_prev = sample_volume(position(r, t0));
+    }
+    var terminated = false;
     var i = 0u;
     loop {
         if (i >= n) {
             break;
         }
-        let t = min(t0 + (f32(i) + j) * dt, t1);
+        let t = sample_t(t0, t1, dt, i, j);
         let p = position(r, t);
         if (SKIP) {
             let c = cell_of(p);
@@ -94,11 +102,11 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
                 let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
                 if (LAYERS > 0u) {
                     let v = sample_volume(p);
-                    if (i > 0u) {
+                    if (i > 0u || MID) {
                         iso_hits(&acc, r, t_prev, v_prev, t, v);
                     }
                     let last = min(next, n) - 1u;
-                    t_prev = min(t0 + (f32(last) + j) * dt, t1);
+                    t_prev = sample_t(t0, t1, dt, last, j);
                     v_prev = sample_volume(position(r, t_prev));
                 }
                 i = next;
@@ -106,7 +114,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             }
         }
         let v = sample_volume(p);
-        if (LAYERS > 0u && i > 0u) {
+        if (LAYERS > 0u && (i > 0u || MID)) {
             iso_hits(&acc, r, t_prev, v_prev, t, v);
         }
         t_prev = t;
@@ -119,9 +127,13 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             composite(&acc, rgb, correct_opacity(c.a, seg));
         }
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+            terminated = true;
             break;
         }
         i++;
+    }
+    if (MID && LAYERS > 0u && !terminated) {
+        iso_hits(&acc, r, t_prev, v_prev, t1, sample_volume(position(r, t1)));
     }
     return over_background(acc);
 }
@@ -132,9 +144,9 @@ fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let r = camera_ray(f32(id.x) + 0.5, f32(id.y) + 0.5);
-    var j = 0.0;
+    var j = -1.0;
     if (params.jitter != 0u) {
         j = pixel_jitter(id.x, id.y);
     }
-    textureStore(output, vec2<i32>(id.xy), trace(r, j));
+    textureStore(output, vec2<i32>(id.xy), trace(r, sample_offset(j)));
 }

@@ -57,30 +57,65 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     // Path length along this ray from the nearer slice to this one.
     let cos_t = max(abs(dot(r.dir, params.slice_normal)), 1e-6);
     let seg = params.step / cos_t;
-    let v = sample_volume(p);
+    // Start rule: the fragment samples its slice and stands for the path from the nearer slice.
+    // Midpoint rule: it stands for its slab, [t - seg/2, t + seg/2] clipped to the ray's span in
+    // the box (the first and last slabs reach the box's faces), sampled at the slab's centre.
+    var ts = t;
+    var ps = p;
+    var len = seg;
+    var first = false;
+    var last = false;
+    let range = ray_box(r.origin, r.dir, params.half);
+    // A neighbouring slice within `tol` of a face counts as inside: a slice on a face (the
+    // object-aligned stack has them) is drawn, and rounding must not make its neighbour claim
+    // the same half slab.
+    let tol = 1e-3 * seg;
+    if (MID) {
+        first = t - seg < range.x - tol;
+        last = t + seg > range.y + tol;
+        let a = select(t - 0.5 * seg, range.x, first);
+        let b = select(t + 0.5 * seg, range.y, last);
+        ts = 0.5 * (a + b);
+        ps = position(r, ts);
+        len = b - a;
+    }
+    let v = sample_volume(ps);
     // MIP / MinIP / average: the raw value goes to the blend unit (max, min or add; alpha marks
     // coverage), and shaders/slice_resolve.wgsl classifies the result.
     if (BLEND == BLEND_AVERAGE) {
-        return vec4<f32>(v * seg, seg, 0.0, 1.0);
+        return vec4<f32>(v * len, len, 0.0, 1.0);
     }
     if (BLEND != BLEND_COMPOSITE) {
         return vec4<f32>(v, 0.0, 0.0, 1.0);
     }
     var acc = Accum(vec3<f32>(0.0), 0.0);
     if (LAYERS > 0u) {
-        let t_prev = t - seg;
-        let uvw = texcoord_from_render(position(r, t_prev));
-        if (t_prev >= 0.0 && all(uvw >= vec3<f32>(0.0)) && all(uvw <= vec3<f32>(1.0))) {
-            iso_hits(&acc, r, t_prev, sample_volume(position(r, t_prev)), t, v);
+        if (MID) {
+            // From the nearer slab's sample (or the entry, for the first slab) to this one.
+            var tp = range.x;
+            if (!first) {
+                tp = select(t - seg, 0.5 * (range.x + t - 0.5 * seg), t - 2.0 * seg < range.x - tol);
+            }
+            iso_hits(&acc, r, tp, sample_volume(position(r, tp)), ts, v);
+        } else {
+            let t_prev = t - seg;
+            let uvw = texcoord_from_render(position(r, t_prev));
+            if (t_prev >= 0.0 && all(uvw >= vec3<f32>(0.0)) && all(uvw <= vec3<f32>(1.0))) {
+                iso_hits(&acc, r, t_prev, sample_volume(position(r, t_prev)), t, v);
+            }
         }
     }
     let c = classify(v);
     if (c.a > 0.0) {
         var a = c.a;
         if (params.correct_path != 0u) {
-            a = correct_opacity(c.a, seg);
+            a = correct_opacity(c.a, len);
         }
-        composite(&acc, shade(c.rgb, p, r.dir), a);
+        composite(&acc, shade(c.rgb, ps, r.dir), a);
+    }
+    if (MID && LAYERS > 0u && last) {
+        // The last slab closes the ray at the exit face.
+        iso_hits(&acc, r, ts, v, range.y, sample_volume(position(r, range.y)));
     }
     return vec4<f32>(acc.color, acc.alpha);
 }

@@ -12,7 +12,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
-use crate::render::{BoxGeometry, RenderSettings, ray_box, segments};
+use crate::render::{BoxGeometry, RenderSettings, SampleAt, ray_box, segments};
 use crate::volume::Volume;
 
 /// One measurement.
@@ -20,6 +20,7 @@ use crate::volume::Volume;
 pub struct Row {
     pub volume: String,
     pub method: Method,
+    pub sample_at: SampleAt,
     /// Step in voxels.
     pub step: f64,
     pub median_ms: f64,
@@ -69,14 +70,34 @@ fn opaque(mut px: Vec<u8>) -> Vec<u8> {
     px
 }
 
-/// Run every method at every step for one volume. `progress(done, total, label)` is called
-/// before each measurement.
-#[allow(clippy::too_many_arguments)]
+/// The configurations a run measures: every combination of these.
+pub struct Axes<'a> {
+    pub methods: &'a [Method],
+    pub sample_at: &'a [SampleAt],
+    pub steps: &'a [f64],
+}
+
+impl Axes<'_> {
+    /// Every configuration, in order: method, then sample position, then step.
+    fn configs(&self) -> Vec<(Method, SampleAt, f64)> {
+        let mut out = Vec::new();
+        for &m in self.methods {
+            for &a in self.sample_at {
+                for &s in self.steps {
+                    out.push((m, a, s));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Run every configuration for one volume. `progress(done, total, label)` is called before each
+/// measurement.
 pub fn run(
     ctx: &GpuContext,
     job: &Job<'_>,
-    methods: &[Method],
-    steps: &[f64],
+    axes: &Axes<'_>,
     size: (u32, u32),
     runs: usize,
     progress: &mut dyn FnMut(usize, usize, &str),
@@ -84,16 +105,16 @@ pub fn run(
     let v = job.volume;
     let geo = BoxGeometry::of(v);
     let mut gpu = VolumeScene::new(ctx, v)?;
-    // Ground truth: the CPU reference at a quarter of the finest step, no jitter.
-    let finest = steps.iter().copied().fold(f64::INFINITY, f64::min);
+    // Ground truth: the CPU reference at a quarter of the finest step, no jitter, midpoint
+    // samples (second order: the closest to the integral for the samples it takes).
+    let configs = axes.configs();
+    let total = configs.len();
+    let finest = axes.steps.iter().copied().fold(f64::INFINITY, f64::min);
     let mut truth_settings = job.settings.clone();
     truth_settings.jitter = false;
+    truth_settings.sample_at = SampleAt::Mid;
     truth_settings.step = finest / 4.0;
-    progress(
-        0,
-        methods.len() * steps.len(),
-        &format!("{}: CPU reference", job.name),
-    );
+    progress(0, total, &format!("{}: CPU reference", job.name));
     let scene = Scene {
         geometry: geo,
         range: v.range(),
@@ -102,17 +123,22 @@ pub fn run(
     };
     let truth = opaque(cpu::render(&Trilinear::new(v), &scene, size.0, size.1).to_rgba8());
     let mut rows = Vec::new();
-    let total = methods.len() * steps.len();
-    for (mi, &method) in methods.iter().enumerate() {
-        for (si, &step) in steps.iter().enumerate() {
+    for (k, &(method, sample_at, step)) in configs.iter().enumerate() {
+        {
             progress(
-                mi * steps.len() + si,
+                k,
                 total,
-                &format!("{} {} step {step}", job.name, method.name()),
+                &format!(
+                    "{} {} {} step {step}",
+                    job.name,
+                    method.name(),
+                    sample_at.name()
+                ),
             );
             let mut s = job.settings.clone();
             s.jitter = false;
             s.step = step;
+            s.sample_at = sample_at;
             // Every method as it ships: with empty-space skipping (empty cells for the ray
             // caster, empty slices for slicing), slicing with path-corrected opacity.
             let request = RenderRequest {
@@ -140,6 +166,7 @@ pub fn run(
             rows.push(Row {
                 volume: job.name.to_string(),
                 method,
+                sample_at,
                 step,
                 median_ms,
                 samples: sample_count(&geo, job.camera, &s, size),
@@ -155,14 +182,15 @@ pub fn run(
 #[must_use]
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "volume,method,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+        "volume,method,sample_at,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            "{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
             r.volume,
             r.method.name(),
+            r.sample_at.name(),
             r.step,
             r.median_ms,
             r.samples,
@@ -180,14 +208,15 @@ pub fn csv(rows: &[Row]) -> String {
 #[must_use]
 pub fn markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| volume | method | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| volume | method | sample at | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
             r.volume,
             r.method.name(),
+            r.sample_at.name(),
             r.step,
             r.median_ms,
             r.samples_per_second() / 1e6,
@@ -196,6 +225,65 @@ pub fn markdown(rows: &[Row]) -> String {
             r.error.psnr,
             r.error.flip_mean
         );
+    }
+    out
+}
+
+/// The error targets of the equal-error table, RMSE in 8-bit steps.
+pub const ERROR_TARGETS: [f64; 3] = [2.0, 1.0, 0.5];
+
+/// The equal-error table: for each volume and RMSE target, the fastest configuration of each
+/// sample position that meets it, and how much faster the fastest of all is than the fastest
+/// with start-of-segment samples (the rule before midpoint sampling).
+#[must_use]
+pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
+    let mut out = String::from(
+        "| volume | RMSE ≤ (LSB) | fastest, start | fastest, mid | speedup |\n|---|---|---|---|---|\n",
+    );
+    let mut volumes: Vec<&str> = Vec::new();
+    for r in rows {
+        if !volumes.contains(&r.volume.as_str()) {
+            volumes.push(&r.volume);
+        }
+    }
+    let describe = |r: Option<&Row>| {
+        r.map_or_else(
+            || "none meets it".to_string(),
+            |r| {
+                format!(
+                    "{} step {}: {:.1} ms ({:.2} LSB)",
+                    r.method.name(),
+                    r.step,
+                    r.median_ms,
+                    r.error.rmse
+                )
+            },
+        )
+    };
+    for v in volumes {
+        for &target in targets {
+            let fastest = |at: Option<SampleAt>| {
+                rows.iter()
+                    .filter(|r| r.volume == v && r.error.rmse <= target)
+                    .filter(|r| at.is_none_or(|a| r.sample_at == a))
+                    .min_by(|a, b| a.median_ms.total_cmp(&b.median_ms))
+            };
+            let (start, mid, best) = (
+                fastest(Some(SampleAt::Start)),
+                fastest(Some(SampleAt::Mid)),
+                fastest(None),
+            );
+            let speedup = match (start, best) {
+                (Some(s), Some(b)) => format!("{:.2}×", s.median_ms / b.median_ms),
+                _ => "–".to_string(),
+            };
+            let _ = writeln!(
+                out,
+                "| {v} | {target} | {} | {} | {speedup} |",
+                describe(start),
+                describe(mid)
+            );
+        }
     }
     out
 }
@@ -264,25 +352,39 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             RGBColor(44, 160, 44),
         ];
         for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
-            // In step order, coarse to fine.
-            let mut by_step: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
-            if by_step.is_empty() {
-                continue;
+            for at in SampleAt::ALL {
+                // In step order, coarse to fine.
+                let mut by_step: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| r.method == method && r.sample_at == at)
+                    .collect();
+                if by_step.is_empty() {
+                    continue;
+                }
+                by_step.sort_by(|a, b| b.step.total_cmp(&a.step));
+                let pts: Vec<(f64, f64)> = by_step.iter().map(|r| (t(r), e(r))).collect();
+                // Midpoint samples in the method's colour, start-of-segment lighter.
+                let c = if at == SampleAt::Mid {
+                    colours[k]
+                } else {
+                    let RGBColor(r, g, b) = colours[k];
+                    let light = |v: u8| v + (255 - v) / 2;
+                    RGBColor(light(r), light(g), light(b))
+                };
+                let series = chart
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                    .map_err(|e| e.to_string())?;
+                if labels {
+                    series
+                        .label(format!("{} {}", method.name(), at.name()))
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                        });
+                }
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
+                    .map_err(|e| e.to_string())?;
             }
-            by_step.sort_by(|a, b| b.step.total_cmp(&a.step));
-            let pts: Vec<(f64, f64)> = by_step.iter().map(|r| (t(r), e(r))).collect();
-            let c = colours[k];
-            let series = chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-                .map_err(|e| e.to_string())?;
-            if labels {
-                series.label(method.name()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            }
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
-                .map_err(|e| e.to_string())?;
         }
         if labels {
             chart

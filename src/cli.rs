@@ -127,3 +127,19 @@ impl clap::ValueEnum for crate::method::Method {
         Some(clap::builder::PossibleValue::new(self.name()).help(self.help()))
     }
 }
+
+/// Sample positions on the command line.
+impl clap::ValueEnum for crate::render::SampleAt {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(
+            clap::builder::PossibleValue::new(self.name()).help(match self {
+                Self::Start => "each segment at its start: the left Riemann sum, first order",
+                Self::Mid => "each segment at its midpoint: second order",
+            }),
+        )
+    }
+}

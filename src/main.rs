@@ -14,7 +14,7 @@ use voxview::document::Document;
 use voxview::gpu::GpuContext;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings};
+use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
@@ -129,6 +129,9 @@ struct RenderArgs {
     /// Step between samples in voxels (default 0.5)
     #[arg(long, allow_negative_numbers = true)]
     step: Option<f64>,
+    /// Where each segment between samples is sampled (default: the preset's, else mid)
+    #[arg(long, value_enum)]
+    sample_at: Option<SampleAt>,
     /// Image size WxH
     #[arg(long, default_value = "512x512")]
     size: String,
@@ -203,6 +206,9 @@ struct BenchArgs {
     /// Comma-separated steps in voxels
     #[arg(long, default_value = "2,1,0.5,0.25")]
     steps: String,
+    /// Comma-separated sample positions: start (first order), mid (second order)
+    #[arg(long, default_value = "mid")]
+    sample_at: String,
     /// Instead of --steps: 0.01 and 0.001 of each volume's longest side, and table51.md in the
     /// shape of the thesis's Table 5.1
     #[arg(long)]
@@ -378,6 +384,9 @@ fn settings_from(
     if let Some(step) = args.step {
         s.step = step;
     }
+    if let Some(at) = args.sample_at {
+        s.sample_at = at;
+    }
     if args.deterministic {
         s.jitter = false;
     }
@@ -535,6 +544,14 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("--steps: '{s}' is not a positive number"))
         })
         .collect::<anyhow::Result<_>>()?;
+    let sample_at: Vec<SampleAt> = args
+        .sample_at
+        .split(',')
+        .map(|s| {
+            SampleAt::parse(s.trim())
+                .with_context(|| format!("--sample-at: '{s}' is not start or mid"))
+        })
+        .collect::<anyhow::Result<_>>()?;
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
@@ -578,7 +595,12 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 ".".repeat(20 - filled)
             );
         };
-        let rows = bench::run(&ctx, &job, &methods, &steps, size, args.runs, &mut progress)
+        let axes = bench::Axes {
+            methods: &methods,
+            sample_at: &sample_at,
+            steps: &steps,
+        };
+        let rows = bench::run(&ctx, &job, &axes, size, args.runs, &mut progress)
             .map_err(anyhow::Error::msg)?;
         eprintln!();
         let stem: String = volume
@@ -595,7 +617,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         if args.table_5_1 {
             let fps = |m: Method, k: usize| {
                 rows.iter()
-                    .filter(|r| r.method == m)
+                    .filter(|r| r.method == m && r.sample_at == sample_at[0])
                     .nth(k)
                     .map_or_else(|| "–".to_string(), |r| format!("{:.1}", 1e3 / r.median_ms))
             };
@@ -619,10 +641,15 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     };
     write("bench.csv", &bench::csv(&all))?;
     write("bench.md", &bench::markdown(&all))?;
+    write(
+        "equal_error.md",
+        &bench::equal_error(&all, &bench::ERROR_TARGETS),
+    )?;
     if args.table_5_1 {
         write("table51.md", &table)?;
     }
     print!("{}", bench::markdown(&all));
+    print!("\n{}", bench::equal_error(&all, &bench::ERROR_TARGETS));
     eprintln!("written to {}", args.out.display());
     Ok(())
 }

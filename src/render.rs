@@ -7,14 +7,21 @@
 //!   `(i + 0.5) × spacing − half`; texture coordinate u = (p + half) / (2 half).
 //! - The ray is clipped to the box and to t ≥ 0 (the camera may be inside). The interval
 //!   [t0, t1] is cut into n = ⌈(t1 − t0)/Δ⌉ segments of length Δ (the last one shorter); if n
-//!   exceeds `max_steps`, Δ grows to (t1 − t0)/`max_steps`. Segment i is sampled at
-//!   t0 + (i + j)Δ (clamped to t1), j the jitter in [0, 1) (0 in deterministic mode), and its
-//!   opacity is corrected for its real length L: α′ = 1 − (1 − α)^(L / voxel).
+//!   exceeds `max_steps`, Δ grows to (t1 − t0)/`max_steps`. Segment i, [aᵢ, aᵢ + Lᵢ] with
+//!   aᵢ = t0 + iΔ and Lᵢ = min(aᵢ + Δ, t1) − aᵢ, is sampled once ([`SampleAt`]): at its
+//!   midpoint aᵢ + Lᵢ/2 (the midpoint rule, second order; the default), or at
+//!   t0 + (i + j)Δ clamped to t1 (`start`: the left Riemann sum, first order). Jitter moves the
+//!   sample within its segment by a per-pixel offset ([`sample_offset`]). The segment's opacity
+//!   is corrected for its real length: α′ = 1 − (1 − α)^(Lᵢ / voxel).
 //! - Front-to-back compositing with premultiplied colour: C += (1 − A) α′ c; A += (1 − A) α′;
 //!   stop when A ≥ 1 − 0.5/255 (early termination, switchable). The background shows through:
 //!   pixel = C + (1 − A) · background.
-//! - Iso layers: between consecutive samples where `value − iso` changes sign, the hit is refined
+//! - Iso layers: between consecutive samples on opposite sides of the iso value (a value equal to
+//!   it counts as above, so a crossing exactly at a sample is found once), the hit is refined
 //!   by bisection and composited (shaded, with the layer's opacity) before the later sample.
+//!   With midpoint samples the entry t0 and the exit t1 are tested too (t0 against the first
+//!   sample, the last sample against t1 unless the ray terminated early), so no part of the ray
+//!   goes untested.
 //! - Shading (Blinn–Phong, headlight, two-sided): c · (ka + kd |n·l|) + ks |n·h|^shininess,
 //!   with the gradient from central differences of step h voxels (or the analytic gradient in the
 //!   reference). A gradient below 1e-5 (normalized value per voxel) is not normalized: the sample is
@@ -49,6 +56,63 @@ impl BlendMode {
             "average" | "mean" => Self::Average,
             _ => return None,
         })
+    }
+}
+
+/// Where in its segment each sample is taken (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SampleAt {
+    /// At the segment's start, t0 + (i + j)Δ: the left Riemann sum, first order.
+    Start,
+    /// At the segment's midpoint, the shorter last segment included: second order.
+    #[default]
+    Mid,
+}
+
+impl SampleAt {
+    pub const ALL: [Self; 2] = [Self::Start, Self::Mid];
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Start => "start",
+            Self::Mid => "mid",
+        }
+    }
+
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+/// With jitter and midpoint samples, the per-pixel offset spans this fraction of the segment,
+/// centred on the midpoint (1: anywhere in the segment, stratified sampling).
+pub const MID_JITTER_SPREAD: f64 = 1.0;
+
+/// The sample's offset within its segment, as a fraction of the segment: `j` the pixel's jitter
+/// in [0, 1), or `None` in deterministic mode. For [`SampleAt::Start`] it scales Δ; for
+/// [`SampleAt::Mid`] the segment's real length.
+#[must_use]
+pub fn sample_offset(at: SampleAt, j: Option<f64>) -> f64 {
+    match (at, j) {
+        (SampleAt::Start, j) => j.unwrap_or(0.0),
+        (SampleAt::Mid, None) => 0.5,
+        (SampleAt::Mid, Some(j)) => 0.5 + MID_JITTER_SPREAD * (j - 0.5),
+    }
+}
+
+/// Where the sample of segment `i` lies on [t0, t1] cut into segments of `dt`, for an offset from
+/// [`sample_offset`].
+#[must_use]
+pub fn sample_t(at: SampleAt, t0: f64, t1: f64, dt: f64, i: u32, offset: f64) -> f64 {
+    match at {
+        SampleAt::Start => (t0 + (f64::from(i) + offset) * dt).min(t1),
+        SampleAt::Mid => {
+            let a = t0 + f64::from(i) * dt;
+            a + offset * ((a + dt).min(t1) - a)
+        }
     }
 }
 
@@ -87,6 +151,8 @@ pub struct RenderSettings {
     pub blend: BlendMode,
     /// Step between samples in voxels (of the smallest spacing).
     pub step: f64,
+    /// Where in its segment each sample is taken.
+    pub sample_at: SampleAt,
     pub jitter: bool,
     pub early_termination: bool,
     /// Bound on samples per ray.
@@ -117,6 +183,7 @@ impl RenderSettings {
             shading: Shading::default(),
             blend: BlendMode::Composite,
             step: 0.5,
+            sample_at: SampleAt::Mid,
             jitter: true,
             early_termination: true,
             max_steps: DEFAULT_MAX_STEPS,

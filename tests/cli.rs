@@ -156,6 +156,8 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         "phantom:gaussian:24",
         "--steps",
         "2,0.5",
+        "--sample-at",
+        "start,mid",
         "--size",
         "32x32",
         "--runs",
@@ -165,24 +167,39 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(dir.path().join("bench.csv")).expect("csv");
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
     let rows: Vec<Vec<&str>> = csv
         .lines()
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert_eq!(rows.len(), 6, "3 methods × 2 steps:\n{csv}");
+    assert_eq!(
+        rows.len(),
+        12,
+        "3 methods × 2 sample positions × 2 steps:\n{csv}"
+    );
     for method in ["raycast", "slice-view", "slice-object"] {
-        let rmse: Vec<f64> = rows
-            .iter()
-            .filter(|r| r[1] == method)
-            .map(|r| r[6].parse().expect("rmse"))
-            .collect();
-        assert!(
-            rmse[1] <= rmse[0],
-            "{method}: error falls as the step shrinks: {rmse:?}"
-        );
+        for at in ["start", "mid"] {
+            let rmse: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[col("method")] == method && r[col("sample_at")] == at)
+                .map(|r| r[col("rmse_lsb")].parse().expect("rmse"))
+                .collect();
+            assert_eq!(rmse.len(), 2, "{method} {at}:\n{csv}");
+            assert!(
+                rmse[1] <= rmse[0],
+                "{method} {at}: error falls as the step shrinks: {rmse:?}"
+            );
+        }
     }
     assert!(dir.path().join("bench.md").exists());
+    let table = std::fs::read_to_string(dir.path().join("equal_error.md")).expect("table");
+    assert_eq!(
+        table.lines().filter(|l| l.starts_with("| phantom")).count(),
+        3,
+        "one row per error target:\n{table}"
+    );
     let (w, h, _) =
         voxview::metrics::read_png(&dir.path().join("time_vs_error_phantom_gaussian_24.png"))
             .expect("plot");
@@ -198,6 +215,20 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     ]);
     assert!(
         stderr(&bad).contains("--methods: 'splat'"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = voxview(&[
+        "bench",
+        "--volume",
+        "phantom:box:8",
+        "--sample-at",
+        "mid,end",
+        "--out",
+        out,
+    ]);
+    assert!(
+        !bad.status.success() && stderr(&bad).contains("--sample-at: 'end'"),
         "{}",
         stderr(&bad)
     );

@@ -8,7 +8,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::Method;
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings, Shading};
+use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt, Shading};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::{self, Field};
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
@@ -238,48 +238,88 @@ fn blend_modes_agree_with_the_cpu_reference() {
     }
 }
 
+/// Observed orders log2(e_k / e_{k+1}) of the RMS differences of successive alpha images.
+fn orders(imgs: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let e: Vec<f64> = imgs
+        .windows(2)
+        .map(|w| {
+            let sum: f64 = w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).powi(2)).sum();
+            (sum / w[0].len() as f64).sqrt()
+        })
+        .collect();
+    let p = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    (p, e)
+}
+
 #[test]
-fn gpu_images_converge_with_order_one() {
-    // Marschner–Lobb is smooth and non-zero on the box faces, so the first-order error of the
-    // Riemann sum (from where the samples fall against the box) dominates f32 rounding.
-    let v = phantom::from_spec("marschner-lobb:48").expect("phantom");
+fn gpu_images_converge_with_order_one_from_segment_starts_and_two_from_midpoints() {
+    // On a smooth field that is non-zero on the box faces, start-of-segment samples show the
+    // first-order error of the left Riemann sum (from where the samples fall against the box);
+    // midpoint samples, the shorter last segment included, are second order, the GPU as the f64
+    // reference. Measured: start 0.99, 0.99; mid 2.10, 1.66 (reference 2.10, 1.73). The
+    // trilinear interpolant's kinks at voxel planes make the midpoint order scatter about 2
+    // below a voxel and fall towards 1 above one (steps 4 → 0.5: 1.14, 1.35), since a segment
+    // longer than a voxel spans kinks whose error grows with Δ·voxel.
+    let v = common::smooth_volume(64);
     let cam = OrbitCamera {
         azimuth_deg: 23.0,
         elevation_deg: 17.0,
         ..OrbitCamera::default()
     };
-    let imgs: Vec<GpuImage> = [1.0, 0.5, 0.25, 0.125]
-        .iter()
-        .map(|&step| {
-            let s = det(
+    let size = (48, 48);
+    for (at, steps, range) in [
+        (SampleAt::Start, [1.0, 0.5, 0.25, 0.125], 0.8..=1.3),
+        (SampleAt::Mid, [1.0, 0.5, 0.25, 0.125], 1.6..=2.4),
+    ] {
+        let settings = |step: f64| RenderSettings {
+            sample_at: at,
+            ..det(
                 Classification::Absorption {
                     color: [1.0; 3],
                     density: 0.05,
                 },
                 step,
+            )
+        };
+        let gpu: Vec<Vec<f64>> = steps
+            .iter()
+            .map(|&step| {
+                render_gpu(&v, &settings(step), &cam, size)
+                    .pixels
+                    .iter()
+                    .map(|p| f64::from(p[3]))
+                    .collect()
+            })
+            .collect();
+        let reference: Vec<Vec<f64>> = steps
+            .iter()
+            .map(|&step| {
+                let s = settings(step);
+                let scene = Scene {
+                    geometry: BoxGeometry::of(&v),
+                    range: v.range(),
+                    settings: &s,
+                    camera: &cam,
+                };
+                cpu::render(&Trilinear::new(&v), &scene, size.0, size.1)
+                    .pixels
+                    .iter()
+                    .map(|p| p[3])
+                    .collect()
+            })
+            .collect();
+        let (pg, eg) = orders(&gpu);
+        let (pr, er) = orders(&reference);
+        eprintln!("{at:?}: GPU orders {pg:?} (differences {eg:?}); reference {pr:?} ({er:?})");
+        for p in pr {
+            assert!(
+                range.contains(&p),
+                "{at:?}: reference order {p} from {er:?}"
             );
-            render_gpu(&v, &s, &cam, (64, 64))
-        })
-        .collect();
-    let e: Vec<f64> = imgs
-        .windows(2)
-        .map(|w| {
-            let sum: f64 = w[0]
-                .pixels
-                .iter()
-                .zip(&w[1].pixels)
-                .map(|(a, b)| f64::from(a[3] - b[3]).powi(2))
-                .sum();
-            (sum / w[0].pixels.len() as f64).sqrt()
-        })
-        .collect();
-    for k in 0..e.len() - 1 {
-        let p = (e[k] / e[k + 1]).log2();
-        eprintln!("observed order {p:.3} (errors {e:?})");
-        assert!(
-            (0.8..=1.3).contains(&p),
-            "observed order {p} from errors {e:?}"
-        );
+        }
+        for p in pg {
+            assert!(range.contains(&p), "{at:?}: GPU order {p} from {eg:?}");
+        }
     }
 }
 

@@ -7,7 +7,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::{Method, MethodOptions, Plane};
-use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::render::{BoxGeometry, RenderSettings, SampleAt};
 use voxview::transfer::Classification;
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
@@ -231,7 +231,7 @@ fn object_aligned_error_grows_with_the_view_angle_and_path_correction_lowers_it(
 }
 
 #[test]
-fn view_aligned_converges_with_order_one() {
+fn view_aligned_converges_with_order_one_on_slices() {
     let v = phantom::from_spec("marschner-lobb:48").expect("phantom");
     let cam = OrbitCamera {
         azimuth_deg: 23.0,
@@ -240,13 +240,101 @@ fn view_aligned_converges_with_order_one() {
     };
     let imgs: Vec<GpuImage> = [1.0, 0.5, 0.25, 0.125]
         .iter()
-        .map(|&d| render(&v, &absorption(d), &cam, (64, 64), Some(view(true))))
+        .map(|&d| {
+            let s = RenderSettings {
+                sample_at: SampleAt::Start,
+                ..absorption(d)
+            };
+            render(&v, &s, &cam, (64, 64), Some(view(true)))
+        })
         .collect();
     let e: Vec<f64> = imgs.windows(2).map(|w| alpha_rmse(&w[0], &w[1])).collect();
     let p: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     eprintln!("view-aligned: differences {e:?}, observed orders {p:?}");
     for o in p {
         assert!((0.8..=1.3).contains(&o), "observed order {o} from {e:?}");
+    }
+}
+
+#[test]
+fn slab_centres_are_more_accurate_than_slices_sampled_at_their_planes() {
+    // Against ray casting at 1/32 voxel with midpoint samples, on a smooth field, over the
+    // pixels whose ray crosses at least 12 voxels of the box (at the silhouette a ray may cross
+    // no slice at all). The slicing methods accumulate in Rgba16Float where the adapter cannot
+    // blend f32, which floors their error at about 1e-4 in alpha, so the steps are 1 and 0.5
+    // voxels. Measured (RMSE of alpha, start → mid): view-aligned 2.2e-3 → 1.7e-5 and
+    // 8.3e-4 → 3.4e-5; object-aligned 2.3e-3 → 6.0e-4 and 1.3e-3 → 3.4e-4 (its slices at
+    // one-voxel steps lie midway between voxel planes on every ray, a systematic phase).
+    let v = common::smooth_volume(64);
+    let cam = OrbitCamera {
+        azimuth_deg: 23.0,
+        elevation_deg: 17.0,
+        ..OrbitCamera::default()
+    };
+    let size = (48, 48);
+    let geo = BoxGeometry::of(&v);
+    let frame = cam.frame(geo.radius(), size.0, size.1);
+    let inside: Vec<bool> = (0..size.0 * size.1)
+        .map(|i| {
+            let r = frame.ray(
+                f64::from(i % size.0) + 0.5,
+                f64::from(i / size.0) + 0.5,
+                size.0,
+                size.1,
+            );
+            voxview::render::ray_box(r.origin, r.dir, geo.half)
+                .is_some_and(|(a, b)| b - a > 12.0 * geo.voxel())
+        })
+        .collect();
+    let settings = |at: SampleAt, step: f64| RenderSettings {
+        sample_at: at,
+        classification: Classification::Absorption {
+            color: [1.0; 3],
+            density: 0.3,
+        },
+        ..absorption(step)
+    };
+    let error = |a: &GpuImage, b: &GpuImage| {
+        let (mut sum, mut n) = (0.0, 0);
+        for ((p, q), _) in a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .zip(&inside)
+            .filter(|(_, m)| **m)
+        {
+            sum += f64::from(p[3] - q[3]).powi(2);
+            n += 1;
+        }
+        (sum / f64::from(n)).sqrt()
+    };
+    let truth = render(&v, &settings(SampleAt::Mid, 1.0 / 32.0), &cam, size, None);
+    for method in [view(true), object(true)] {
+        for step in [1.0, 0.5] {
+            let start = error(
+                &render(
+                    &v,
+                    &settings(SampleAt::Start, step),
+                    &cam,
+                    size,
+                    Some(method),
+                ),
+                &truth,
+            );
+            let mid = error(
+                &render(&v, &settings(SampleAt::Mid, step), &cam, size, Some(method)),
+                &truth,
+            );
+            eprintln!(
+                "{:?} step {step}: start {start:.2e}, mid {mid:.2e}",
+                method.0
+            );
+            assert!(
+                mid * 3.0 <= start && mid <= 1e-3,
+                "{:?} step {step}: start {start:e}, mid {mid:e}",
+                method.0
+            );
+        }
     }
 }
 

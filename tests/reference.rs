@@ -3,7 +3,8 @@
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
-use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::render::{BoxGeometry, RenderSettings, SampleAt, sample_offset};
+use voxview::transfer::IsoLayer;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::phantom::{Field, GaussianBlob};
 
@@ -185,7 +186,8 @@ fn gaussian_blob_matches_the_erf_closed_form() {
 }
 
 /// Observed orders log2(e_k / e_{k+1}) of the differences between successive halvings.
-fn observed_orders(offset: f64) -> Vec<f64> {
+fn observed_orders(at: SampleAt) -> Vec<f64> {
+    let offset = sample_offset(at, None);
     let n = 48;
     let geometry = BoxGeometry::new([n; 3], DVec3::splat(2.0 / (n - 1) as f64));
     let blob = GaussianBlob {
@@ -204,13 +206,16 @@ fn observed_orders(offset: f64) -> Vec<f64> {
     };
     let (w, h) = (24, 24);
     let render = |step: f64| -> Vec<f64> {
-        let s = settings(
-            Classification::Absorption {
-                color: [1.0; 3],
-                density: 0.1,
-            },
-            step,
-        );
+        let s = RenderSettings {
+            sample_at: at,
+            ..settings(
+                Classification::Absorption {
+                    color: [1.0; 3],
+                    density: 0.1,
+                },
+                step,
+            )
+        };
         let scene = Scene {
             geometry,
             range: [0.0, 1.0],
@@ -243,7 +248,7 @@ fn observed_orders(offset: f64) -> Vec<f64> {
 
 #[test]
 fn riemann_compositing_converges_with_order_one() {
-    let orders = observed_orders(0.0);
+    let orders = observed_orders(SampleAt::Start);
     eprintln!("left-point orders {orders:?}");
     for p in orders {
         assert!(
@@ -255,7 +260,7 @@ fn riemann_compositing_converges_with_order_one() {
 
 #[test]
 fn midpoint_samples_converge_with_order_two() {
-    let orders = observed_orders(0.5);
+    let orders = observed_orders(SampleAt::Mid);
     eprintln!("midpoint orders {orders:?}");
     for p in orders {
         assert!(
@@ -263,4 +268,73 @@ fn midpoint_samples_converge_with_order_two() {
             "midpoint samples: observed order {p}"
         );
     }
+}
+
+/// Value x + 0.5 (0 … 1 across the box [-0.5, 0.5]³): one iso crossing per ray along x.
+struct RampX;
+impl Field for RampX {
+    fn value(&self, p: DVec3) -> f64 {
+        p.x + 0.5
+    }
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::X
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
+#[test]
+fn midpoint_samples_test_the_whole_ray_for_iso_crossings() {
+    // Rays along +x through the ramp cross every iso value in (0, 1) exactly once. With midpoint
+    // samples the half segments at the entry and the exit are tested too, so every layer is
+    // found once, wherever it lies and whatever the step; start-of-segment samples miss a
+    // crossing that lies past the last sample.
+    let geometry = BoxGeometry::new([10; 3], DVec3::splat(0.1));
+    let sampler = Analytic {
+        field: &RampX,
+        exact_gradient: true,
+    };
+    let cam = OrbitCamera {
+        azimuth_deg: 180.0,
+        elevation_deg: 0.0,
+        orthographic: true,
+        distance: 3.0,
+        ..OrbitCamera::default()
+    };
+    let frame = cam.frame(geometry.radius(), 8, 8);
+    let ray = frame.ray(4.5, 4.5, 8, 8);
+    assert!(ray.dir.x > 0.999, "the ray runs along +x: {}", ray.dir);
+    let opacity = 0.6;
+    let layer = |value: f64| IsoLayer {
+        value,
+        color: [1.0, 0.5, 0.25],
+        opacity,
+    };
+    let mut start_missed = 0;
+    for step in [0.3, 1.0, 2.7, 7.0, 20.0] {
+        for value in [0.001, 0.01, 0.04, 0.3, 0.5, 0.77, 0.96, 0.99, 0.999] {
+            let found = |at: SampleAt| {
+                let s = RenderSettings {
+                    sample_at: at,
+                    layers: vec![layer(value)],
+                    ..settings(Classification::Lut(TransferFunction::default()), step)
+                };
+                let scene = Scene {
+                    geometry,
+                    range: [0.0, 1.0],
+                    settings: &s,
+                    camera: &cam,
+                };
+                cpu::trace(&sampler, &scene, &ray, sample_offset(at, None))[3]
+            };
+            let mid = found(SampleAt::Mid);
+            assert!(
+                (mid - opacity).abs() < 1e-12,
+                "step {step}, iso {value}: opacity {mid}, one hit is {opacity}"
+            );
+            start_missed += usize::from(found(SampleAt::Start) == 0.0);
+        }
+    }
+    assert!(start_missed > 0, "the test reaches the exit half segment");
 }

@@ -29,7 +29,7 @@ fn iso_hits(acc: ptr<function, Accum>, r: Ray, t_prev: f32, v_prev: f32, t: f32,
     var n = 0u;
     for (var k = 0u; k < LAYERS; k++) {
         let iso = params.layer_value[k];
-        if ((v_prev - iso) * (v - iso) < 0.0) {
+        if ((v_prev < iso) != (v < iso)) {
             hit_t[n] = refine(r, t_prev, t, iso, v_prev < iso);
             hit_k[n] = k;
             n++;

@@ -51,6 +51,8 @@ struct Params {
 override SHADING: bool = false;
 override LAYERS: u32 = 0u;
 override BLEND: u32 = 0u;
+// Samples at segment midpoints (src/render.rs `SampleAt::Mid`) rather than at their starts.
+override MID: bool = false;
 
 // Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_BISECTIONS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.

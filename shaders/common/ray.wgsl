@@ -40,6 +40,27 @@ fn ray_box(o: vec3<f32>, d: vec3<f32>, half: vec3<f32>) -> vec2<f32> {
     return vec2<f32>(t0, t1);
 }
 
+// The sample of segment i of [t0, t1] cut into segments of dt, `offset` into the segment
+// (src/render.rs `sample_t`): from t0 + i dt by offset × dt (start) or × the segment's length.
+fn sample_t(t0: f32, t1: f32, dt: f32, i: u32, offset: f32) -> f32 {
+    if (MID) {
+        let a = t0 + f32(i) * dt;
+        return a + offset * (min(a + dt, t1) - a);
+    }
+    return min(t0 + (f32(i) + offset) * dt, t1);
+}
+
+// The sample offset of src/render.rs `sample_offset`: `jitter` in [0, 1) or -1 for none.
+fn sample_offset(jitter: f32) -> f32 {
+    if (MID) {
+        if (jitter < 0.0) {
+            return 0.5;
+        }
+        return 0.5 + MID_JITTER_SPREAD * (jitter - 0.5);
+    }
+    return max(jitter, 0.0);
+}
+
 fn pixel_jitter(x: u32, y: u32) -> f32 {
     return fract(52.9829189 * fract(0.06711056 * f32(x) + 0.00583715 * f32(y)));
 }

@@ -8,8 +8,8 @@ use rayon::prelude::*;
 
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
-    BlendMode, BoxGeometry, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, TERMINATION_ALPHA,
-    jitter, ray_box, segments,
+    BlendMode, BoxGeometry, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, SampleAt,
+    TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
 };
 use crate::volume::Volume;
 use crate::volume::phantom::Field;
@@ -140,12 +140,9 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
         .map(|i| {
             let (x, y) = (i % width, i / width);
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
-            let j = if scene.settings.jitter {
-                jitter(x, y)
-            } else {
-                0.0
-            };
-            trace(sampler, scene, &ray, j)
+            let s = scene.settings;
+            let offset = sample_offset(s.sample_at, s.jitter.then(|| jitter(x, y)));
+            trace(sampler, scene, &ray, offset)
         })
         .collect();
     Image {
@@ -155,9 +152,10 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
     }
 }
 
-/// Integrate one ray; returns premultiplied RGB over the background, and the opacity.
+/// Integrate one ray; returns premultiplied RGB over the background, and the opacity. `offset`
+/// places each sample in its segment ([`sample_offset`]: 0 or 0.5 without jitter).
 #[must_use]
-pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f64; 4] {
+pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, offset: f64) -> [f64; 4] {
     let s = scene.settings;
     let bg = s.background;
     let geo = &scene.geometry;
@@ -165,7 +163,7 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f6
         return [bg[0], bg[1], bg[2], 0.0];
     };
     let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
-    let sample_t = |i: u32| (t0 + (f64::from(i) + j) * dt).min(t1);
+    let sample_t = |i: u32| sample_t(s.sample_at, t0, t1, dt, i, offset);
     let seg_len = |i: u32| {
         let a = t0 + f64::from(i) * dt;
         (a + dt).min(t1) - a
@@ -230,18 +228,14 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f6
         }
         *alpha += w;
     };
-    let mut prev: Option<(f64, f64)> = None; // (t, value) of the previous sample
-    for i in 0..n {
-        let t = sample_t(i);
-        let p = at(t);
-        let v = sampler.value(p);
-        if let Some((tp, vp)) = prev {
-            // Iso hits between the previous sample and this one, nearest first.
+    // Iso hits between the samples (tp, vp) and (t, v), nearest first.
+    let iso_hits =
+        |(tp, vp): (f64, f64), (t, v): (f64, f64), col: &mut [f64; 3], alpha: &mut f64| {
             let mut hits: Vec<(f64, usize)> = s
                 .layers
                 .iter()
                 .enumerate()
-                .filter(|(_, l)| (vp - l.value) * (v - l.value) < 0.0)
+                .filter(|(_, l)| (vp < l.value) != (v < l.value))
                 .map(|(k, l)| {
                     let (mut a, mut b) = (tp, t);
                     let below = vp < l.value;
@@ -260,8 +254,19 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f6
             for (th, k) in hits {
                 let l = &s.layers[k];
                 let rgb = shade(l.color, at(th));
-                add(rgb, l.opacity, &mut col, &mut alpha);
+                add(rgb, l.opacity, col, alpha);
             }
+        };
+    // Midpoint samples leave half a segment at each end: the entry and exit values close them.
+    let ends = s.sample_at == SampleAt::Mid && !s.layers.is_empty();
+    let mut prev: Option<(f64, f64)> = ends.then(|| (t0, sampler.value(at(t0))));
+    let mut terminated = false;
+    for i in 0..n {
+        let t = sample_t(i);
+        let p = at(t);
+        let v = sampler.value(p);
+        if let Some(pv) = prev {
+            iso_hits(pv, (t, v), &mut col, &mut alpha);
         }
         prev = Some((t, v));
         let c = s.classification.eval(v, range);
@@ -276,8 +281,12 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, j: f64) -> [f6
             add(rgb, a, &mut col, &mut alpha);
         }
         if s.early_termination && alpha >= TERMINATION_ALPHA {
+            terminated = true;
             break;
         }
+    }
+    if let (true, false, Some(pv)) = (ends, terminated, prev) {
+        iso_hits(pv, (t1, sampler.value(at(t1))), &mut col, &mut alpha);
     }
     [
         col[0] + (1.0 - alpha) * bg[0],

@@ -88,6 +88,7 @@ impl Raycaster {
                     ("SHADING", f64::from(u8::from(v.shading))),
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
+                    ("MID", f64::from(u8::from(v.mid))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                 ];
                 ctx.device

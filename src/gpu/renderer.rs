@@ -9,7 +9,7 @@ use super::params::{Params, SliceParams};
 use super::texture::VolumeTexture;
 use crate::camera::OrbitCamera;
 use crate::method::MethodOptions;
-use crate::render::{BoxGeometry, RenderSettings};
+use crate::render::{BoxGeometry, RenderSettings, SampleAt};
 use crate::transfer::MAX_LAYERS;
 
 /// Everything one rendering reads.
@@ -64,6 +64,8 @@ pub struct Variant {
     pub layers: u32,
     pub blend: u32,
     pub skip: bool,
+    /// Samples at segment midpoints ([`SampleAt::Mid`]).
+    pub mid: bool,
 }
 
 impl Variant {
@@ -74,6 +76,7 @@ impl Variant {
             layers: settings.layers.len().min(MAX_LAYERS) as u32,
             blend: super::params::blend_code(settings.blend),
             skip: false,
+            mid: settings.sample_at == SampleAt::Mid,
         }
     }
 }

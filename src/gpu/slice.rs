@@ -167,6 +167,7 @@ impl Slicer {
                     ("SHADING", f64::from(u8::from(v.shading))),
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
+                    ("MID", f64::from(u8::from(v.mid))),
                     ("SINGLE", f64::from(u8::from(single))),
                 ];
                 let (dst_factor, operation) = match v.blend {

@@ -13,7 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
-use crate::render::{BlendMode, DEFAULT_MAX_STEPS, RenderSettings, Shading};
+use crate::render::{BlendMode, DEFAULT_MAX_STEPS, RenderSettings, SampleAt, Shading};
 use crate::volume::Volume;
 
 /// The preset format version this program reads and writes.
@@ -164,6 +164,8 @@ pub struct RenderSpec {
     pub blend: BlendMode,
     /// Step in voxels.
     pub step: Positive,
+    /// Where each segment is sampled: `mid` (second order, the default) or `start`.
+    pub sample_at: SampleAt,
     pub jitter: bool,
     pub early_termination: bool,
     pub background: [Unit; 3],
@@ -175,6 +177,7 @@ impl Default for RenderSpec {
             method: Method::Raycast.name().into(),
             blend: BlendMode::Composite,
             step: Positive(0.5),
+            sample_at: SampleAt::Mid,
             jitter: true,
             early_termination: true,
             background: [Unit(0.0); 3],
@@ -517,6 +520,7 @@ impl Preset {
             },
             blend: self.render.blend,
             step: self.render.step.0,
+            sample_at: self.render.sample_at,
             jitter: self.render.jitter,
             early_termination: self.render.early_termination,
             max_steps: DEFAULT_MAX_STEPS,
@@ -596,6 +600,7 @@ impl Preset {
                 method: method.name().to_string(),
                 blend: settings.blend,
                 step: Positive(settings.step),
+                sample_at: settings.sample_at,
                 jitter: settings.jitter,
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),

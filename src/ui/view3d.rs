@@ -10,7 +10,7 @@ use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
 use crate::method::{Method, Quality};
-use crate::render::BlendMode;
+use crate::render::{BlendMode, SampleAt};
 
 /// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
 /// in the slice views.
@@ -249,6 +249,17 @@ impl View3d {
                         ui.selectable_value(&mut doc.settings.blend, b, blend_name(b));
                     }
                 });
+            egui::ComboBox::from_id_salt("sample at")
+                .selected_text(format!("sample at {}", doc.settings.sample_at.name()))
+                .show_ui(ui, |ui| {
+                    for at in SampleAt::ALL {
+                        ui.selectable_value(&mut doc.settings.sample_at, at, at.name());
+                    }
+                })
+                .response
+                .on_hover_text(
+                    "where each segment between samples is sampled: mid (second order) or start",
+                );
             ui.checkbox(&mut doc.settings.jitter, "jitter");
             ui.checkbox(&mut doc.settings.early_termination, "early termination");
             ui.checkbox(&mut doc.camera.orthographic, "orthographic");

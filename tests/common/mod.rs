@@ -114,3 +114,23 @@ impl Rng {
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// An f32 volume `n³` of a smooth field, wavelengths of many voxels, non-zero on the box faces:
+/// 0.5 + 0.4 sin(1.3x + 0.7y) cos(0.9z) over [-1, 1]³. For convergence orders.
+#[allow(dead_code)]
+pub fn smooth_volume(n: usize) -> Volume {
+    let data: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            let c = |k: usize| 2.0 * (k as f64 + 0.5) / n as f64 - 1.0;
+            let (x, y, z) = (c(i % n), c(i / n % n), c(i / (n * n)));
+            (0.5 + 0.4 * (1.3 * x + 0.7 * y).sin() * (0.9 * z).cos()) as f32
+        })
+        .collect();
+    Volume::new(
+        "smooth",
+        [n; 3],
+        voxview::volume::VoxelData::F32(data),
+        voxview::volume::ValueMap::IDENTITY,
+        voxview::volume::Placement::default(),
+    )
+}
