@@ -58,6 +58,8 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         var m = 0.0;
         if (BLEND == BLEND_MAXIMUM) { m = -3.0e38; }
         if (BLEND == BLEND_MINIMUM) { m = 3.0e38; }
+        var lo = 3.0e38;
+        var hi = -3.0e38;
         for (var i = 0u; i < n; i++) {
             let t = sample_t(t0, t1, dt, i, j);
             let v = sample_volume(position(r, t));
@@ -68,10 +70,15 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             } else {
                 let a = t0 + f32(i) * dt;
                 m += v * (min(a + dt, t1) - a);
+                lo = min(lo, v);
+                hi = max(hi, v);
             }
         }
         if (BLEND == BLEND_AVERAGE) {
-            m = m / len;
+            // A mean lies within its samples; rounding must not push it out (on a constant
+            // volume the classification domain is one value, and a step past it changes the
+            // colour).
+            m = clamp(m / len, lo, hi);
         }
         let c = classify(m);
         return vec4<f32>(c.rgb * c.a + (1.0 - c.a) * params.background, c.a);

@@ -179,8 +179,10 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, offset: f64) -
                 BlendMode::Minimum => f64::INFINITY,
                 _ => 0.0,
             };
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
             for i in 0..n {
                 let v = sampler.value(at(sample_t(i)));
+                (lo, hi) = (lo.min(v), hi.max(v));
                 acc = match mode {
                     BlendMode::Maximum => acc.max(v),
                     BlendMode::Minimum => acc.min(v),
@@ -188,7 +190,8 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, offset: f64) -
                 };
             }
             if mode == BlendMode::Average {
-                acc /= t1 - t0;
+                // Within its samples, as on the GPU (rounding must not leave the value range).
+                acc = (acc / (t1 - t0)).clamp(lo, hi);
             }
             let c = s.classification.eval(acc, range);
             let a = c[3];

@@ -1,0 +1,191 @@
+//! A seeded random sweep, tried as a new user would: small images of phantoms and a real MRI from
+//! random cameras (inside the volume too), steps from 1/20 to 7 voxels, every blend, shading and
+//! iso layers on and off, both sample positions, each GPU rendering against the f64 CPU reference
+//! at the same settings: 1000 ray-casting cases, each within 2 LSB RMSE, and 300 slicing cases,
+//! checked for finite pixels and reported against a bound.
+
+mod common;
+
+use common::Rng;
+use voxview::camera::OrbitCamera;
+use voxview::cpu::{self, Scene, Trilinear};
+use voxview::gpu::image::GpuImage;
+use voxview::method::Method;
+use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt};
+use voxview::transfer::{Classification, IsoLayer, TransferFunction};
+use voxview::volume::{Volume, phantom};
+
+/// RMSE in 8-bit steps over RGB (each clamped to [0, 1] as displayed), and the largest
+/// difference.
+fn lsb(a: &cpu::Image, b: impl Iterator<Item = [f64; 4]>) -> (f64, f64) {
+    let mut sum = 0.0;
+    let mut max = 0.0f64;
+    for (p, q) in a.pixels.iter().zip(b) {
+        for k in 0..3 {
+            let d = (p[k].clamp(0.0, 1.0) - q[k].clamp(0.0, 1.0)) * 255.0;
+            sum += d * d;
+            max = max.max(d.abs());
+        }
+    }
+    ((sum / (3 * a.pixels.len()) as f64).sqrt(), max)
+}
+
+fn gpu_pixels(img: &GpuImage) -> impl Iterator<Item = [f64; 4]> + '_ {
+    img.pixels.iter().map(|p| p.map(f64::from))
+}
+
+/// The RMSE (8-bit steps) the ray caster must meet against the reference: it follows the
+/// reference's rules exactly, so what is left is f32 against f64 and the texture unit's 8-bit
+/// filter weights.
+const RAYCAST_RMSE: f64 = 2.0;
+
+/// Ray-casting cases, each asserted; then slicing cases, reported.
+const RAYCAST_CASES: usize = 1000;
+const SLICING_CASES: usize = 300;
+
+#[test]
+fn random_cases_agree_with_the_reference() {
+    let volumes: Vec<Volume> = vec![
+        phantom::from_spec("marschner-lobb:20:u8").expect("phantom"),
+        phantom::from_spec("shepp-logan:18").expect("phantom"),
+        phantom::from_spec("sphere:12:u16").expect("phantom"),
+        phantom::from_spec("gaussian:10").expect("phantom"),
+        phantom::from_spec("box:1").expect("phantom"),
+        common::load_data("brainsmall.den"),
+    ];
+    let mut scenes: Vec<_> = volumes.iter().map(common::scene).collect();
+    let size = (40, 32);
+    let mut rng = Rng(0x5eed_2026);
+    let mut worst: Vec<(f64, String)> = Vec::new();
+    let mut failures = Vec::new();
+    let mut slicing_over = Vec::new();
+    for case in 0..RAYCAST_CASES + SLICING_CASES {
+        let k = (rng.f() * volumes.len() as f64) as usize % volumes.len();
+        let v = &volumes[k];
+        let range = v.range();
+        let span = (range[1] - range[0]).max(1e-9);
+        let at = |u: f64| range[0] + u * span;
+        let cam = OrbitCamera {
+            azimuth_deg: 360.0 * rng.f() - 180.0,
+            elevation_deg: 180.0 * rng.f() - 90.0,
+            // 0.001 … 4 bounding radii, the camera inside the box for a third of the cases.
+            distance: 10f64.powf(-3.0 + 3.6 * rng.f()),
+            orthographic: rng.f() < 0.3,
+            ..OrbitCamera::default()
+        };
+        let step = 10f64.powf(-1.3 + 2.145 * rng.f()); // 0.05 … 7 voxels
+        let blend = [
+            BlendMode::Composite,
+            BlendMode::Composite,
+            BlendMode::Maximum,
+            BlendMode::Minimum,
+            BlendMode::Average,
+        ][(rng.f() * 5.0) as usize % 5];
+        let classification = match (rng.f() * 3.0) as usize {
+            0 => Classification::Lut(TransferFunction::from_histogram(v.histogram())),
+            1 => Classification::Lut(TransferFunction::ramp(at(0.2), at(0.9), 0.6 * rng.f())),
+            _ => Classification::Lut(TransferFunction::default()),
+        };
+        let layers = (0..(rng.f() * 3.0) as usize)
+            .map(|_| IsoLayer {
+                value: at(0.05 + 0.9 * rng.f()),
+                color: [rng.f(), rng.f(), rng.f()],
+                opacity: rng.f(),
+            })
+            .collect();
+        let mut s = RenderSettings {
+            blend,
+            step,
+            layers,
+            jitter: false,
+            sample_at: if rng.f() < 0.5 {
+                SampleAt::Mid
+            } else {
+                SampleAt::Start
+            },
+            early_termination: rng.f() < 0.7,
+            ..RenderSettings::new(classification)
+        };
+        s.shading.enabled = rng.f() < 0.5;
+        let method = if case < RAYCAST_CASES {
+            Method::Raycast
+        } else {
+            [Method::SliceView, Method::SliceObject][case % 2]
+        };
+        // Slicing draws the slices in front of the eye; from inside the volume the object-aligned
+        // stack meets rays nearly parallel to it, a limit of the method: the slicing methods are
+        // swept from outside the bounding sphere.
+        let cam = if method == Method::Raycast {
+            cam
+        } else {
+            OrbitCamera {
+                distance: cam.distance.max(1.05),
+                ..cam
+            }
+        };
+        let label = format!(
+            "case {case}: {} {method:?} step {step:.4} {blend:?} shade {} layers {} {:?} \
+             az {:.1} el {:.1} dist {:.4} ortho {}",
+            v.name,
+            s.shading.enabled,
+            s.layers.len(),
+            s.sample_at,
+            cam.azimuth_deg,
+            cam.elevation_deg,
+            cam.distance,
+            cam.orthographic
+        );
+        let reference = |s: &RenderSettings| {
+            let scene = Scene {
+                geometry: BoxGeometry::of(v),
+                range,
+                settings: s,
+                camera: &cam,
+            };
+            cpu::render(&Trilinear::new(v), &scene, size.0, size.1)
+        };
+        let truth = reference(&s);
+        let gpu = common::render_with(&mut scenes[k], method, common::plain(true), &s, &cam, size);
+        assert!(
+            gpu.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
+            "non-finite pixel: {label}"
+        );
+        let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+        // The slicing methods sample where their planes cut the ray, not at the reference's
+        // segment positions; their bound adds twice the reference's own change from the step to a
+        // fifth of it (its discretisation error there).
+        let bound = if method == Method::Raycast {
+            RAYCAST_RMSE
+        } else {
+            let finer = reference(&RenderSettings {
+                step: step / 5.0,
+                ..s.clone()
+            });
+            RAYCAST_RMSE + 2.0 * lsb(&truth, finer.pixels.iter().copied()).0
+        };
+        let line = format!("{label}: RMSE {rmse:.3} LSB (bound {bound:.3}), max {max:.1}");
+        if method == Method::Raycast {
+            worst.push((rmse, line.clone()));
+            if rmse > bound {
+                failures.push(line);
+            }
+        } else if rmse > bound {
+            slicing_over.push(line);
+        }
+    }
+    eprintln!(
+        "slicing: {} of {SLICING_CASES} cases over their bound:\n{}",
+        slicing_over.len(),
+        slicing_over.join("\n")
+    );
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (_, w) in worst.iter().take(5) {
+        eprintln!("ray casting, largest: {w}");
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {RAYCAST_CASES} ray-casting cases off the reference:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
