@@ -12,7 +12,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
-use crate::render::{BoxGeometry, RenderSettings, SampleAt, ray_box, segments};
+use crate::render::{BoxGeometry, Gradients, RenderSettings, SampleAt, ray_box, segments};
 use crate::volume::Volume;
 
 /// One measurement.
@@ -21,6 +21,7 @@ pub struct Row {
     pub volume: String,
     pub method: Method,
     pub sample_at: SampleAt,
+    pub gradients: Gradients,
     /// Step in voxels.
     pub step: f64,
     pub median_ms: f64,
@@ -74,17 +75,35 @@ fn opaque(mut px: Vec<u8>) -> Vec<u8> {
 pub struct Axes<'a> {
     pub methods: &'a [Method],
     pub sample_at: &'a [SampleAt],
+    /// Gradient sources (they matter only to shaded settings).
+    pub gradients: &'a [Gradients],
     pub steps: &'a [f64],
 }
 
+/// One configuration of a run.
+#[derive(Debug, Clone, Copy)]
+struct Config {
+    method: Method,
+    sample_at: SampleAt,
+    gradients: Gradients,
+    step: f64,
+}
+
 impl Axes<'_> {
-    /// Every configuration, in order: method, then sample position, then step.
-    fn configs(&self) -> Vec<(Method, SampleAt, f64)> {
+    /// Every configuration, in order: method, sample position, gradients, then step.
+    fn configs(&self) -> Vec<Config> {
         let mut out = Vec::new();
-        for &m in self.methods {
-            for &a in self.sample_at {
-                for &s in self.steps {
-                    out.push((m, a, s));
+        for &method in self.methods {
+            for &sample_at in self.sample_at {
+                for &gradients in self.gradients {
+                    for &step in self.steps {
+                        out.push(Config {
+                            method,
+                            sample_at,
+                            gradients,
+                            step,
+                        });
+                    }
                 }
             }
         }
@@ -106,13 +125,15 @@ pub fn run(
     let geo = BoxGeometry::of(v);
     let mut gpu = VolumeScene::new(ctx, v)?;
     // Ground truth: the CPU reference at a quarter of the finest step, no jitter, midpoint
-    // samples (second order: the closest to the integral for the samples it takes).
+    // samples (second order: the closest to the integral for the samples it takes), gradients
+    // by central differences at each sample (the rule precomputed gradients approximate).
     let configs = axes.configs();
     let total = configs.len();
     let finest = axes.steps.iter().copied().fold(f64::INFINITY, f64::min);
     let mut truth_settings = job.settings.clone();
     truth_settings.jitter = false;
     truth_settings.sample_at = SampleAt::Mid;
+    truth_settings.shading.gradients = Gradients::OnTheFly;
     truth_settings.step = finest / 4.0;
     progress(0, total, &format!("{}: CPU reference", job.name));
     let scene = Scene {
@@ -123,22 +144,30 @@ pub fn run(
     };
     let truth = opaque(cpu::render(&Trilinear::new(v), &scene, size.0, size.1).to_rgba8());
     let mut rows = Vec::new();
-    for (k, &(method, sample_at, step)) in configs.iter().enumerate() {
+    for (k, c) in configs.iter().enumerate() {
+        let Config {
+            method,
+            sample_at,
+            gradients,
+            step,
+        } = *c;
         {
             progress(
                 k,
                 total,
                 &format!(
-                    "{} {} {} step {step}",
+                    "{} {} {} {} step {step}",
                     job.name,
                     method.name(),
-                    sample_at.name()
+                    sample_at.name(),
+                    gradients.name()
                 ),
             );
             let mut s = job.settings.clone();
             s.jitter = false;
             s.step = step;
             s.sample_at = sample_at;
+            s.shading.gradients = gradients;
             // Every method as it ships: with empty-space skipping (empty cells for the ray
             // caster, empty slices for slicing), slicing with path-corrected opacity.
             let request = RenderRequest {
@@ -167,6 +196,7 @@ pub fn run(
                 volume: job.name.to_string(),
                 method,
                 sample_at,
+                gradients,
                 step,
                 median_ms,
                 samples: sample_count(&geo, job.camera, &s, size),
@@ -182,15 +212,16 @@ pub fn run(
 #[must_use]
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "volume,method,sample_at,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+        "volume,method,sample_at,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            "{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
             r.volume,
             r.method.name(),
             r.sample_at.name(),
+            r.gradients.name(),
             r.step,
             r.median_ms,
             r.samples,
@@ -208,15 +239,16 @@ pub fn csv(rows: &[Row]) -> String {
 #[must_use]
 pub fn markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| volume | method | sample at | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| volume | method | sample at | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
             r.volume,
             r.method.name(),
             r.sample_at.name(),
+            r.gradients.name(),
             r.step,
             r.median_ms,
             r.samples_per_second() / 1e6,
@@ -232,13 +264,14 @@ pub fn markdown(rows: &[Row]) -> String {
 /// The error targets of the equal-error table, RMSE in 8-bit steps.
 pub const ERROR_TARGETS: [f64; 3] = [2.0, 1.0, 0.5];
 
-/// The equal-error table: for each volume and RMSE target, the fastest configuration of each
-/// sample position that meets it, and how much faster the fastest of all is than the fastest
-/// with start-of-segment samples (the rule before midpoint sampling).
+/// The equal-error table: for each volume and RMSE target, the fastest configuration with the
+/// rule before this round's levers (start-of-segment samples, gradients on the fly) and the
+/// fastest of all that meets it, and the speedup between them. A speedup is only meaningful where
+/// the two need different work: timings vary by some ±25 % between runs on a noisy machine.
 #[must_use]
 pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
     let mut out = String::from(
-        "| volume | RMSE ≤ (LSB) | fastest, start | fastest, mid | speedup |\n|---|---|---|---|---|\n",
+        "| volume | RMSE ≤ (LSB) | fastest, start & on-the-fly | fastest | speedup |\n|---|---|---|---|---|\n",
     );
     let mut volumes: Vec<&str> = Vec::new();
     for r in rows {
@@ -251,8 +284,10 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             || "none meets it".to_string(),
             |r| {
                 format!(
-                    "{} step {}: {:.1} ms ({:.2} LSB)",
+                    "{} {} {} step {}: {:.1} ms ({:.2} LSB)",
                     r.method.name(),
+                    r.sample_at.name(),
+                    r.gradients.name(),
                     r.step,
                     r.median_ms,
                     r.error.rmse
@@ -262,26 +297,26 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
     };
     for v in volumes {
         for &target in targets {
-            let fastest = |at: Option<SampleAt>| {
+            let fastest = |baseline: bool| {
                 rows.iter()
                     .filter(|r| r.volume == v && r.error.rmse <= target)
-                    .filter(|r| at.is_none_or(|a| r.sample_at == a))
+                    .filter(|r| {
+                        !baseline
+                            || (r.sample_at == SampleAt::Start
+                                && r.gradients == Gradients::OnTheFly)
+                    })
                     .min_by(|a, b| a.median_ms.total_cmp(&b.median_ms))
             };
-            let (start, mid, best) = (
-                fastest(Some(SampleAt::Start)),
-                fastest(Some(SampleAt::Mid)),
-                fastest(None),
-            );
-            let speedup = match (start, best) {
+            let (base, best) = (fastest(true), fastest(false));
+            let speedup = match (base, best) {
                 (Some(s), Some(b)) => format!("{:.2}×", s.median_ms / b.median_ms),
                 _ => "–".to_string(),
             };
             let _ = writeln!(
                 out,
                 "| {v} | {target} | {} | {} | {speedup} |",
-                describe(start),
-                describe(mid)
+                describe(base),
+                describe(best)
             );
         }
     }

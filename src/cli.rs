@@ -143,3 +143,21 @@ impl clap::ValueEnum for crate::render::SampleAt {
         )
     }
 }
+
+/// Gradient sources on the command line.
+impl clap::ValueEnum for crate::render::Gradients {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(
+            clap::builder::PossibleValue::new(self.name()).help(match self {
+                Self::OnTheFly => "central differences at every sample (six more samples)",
+                Self::Precomputed => {
+                    "central differences once per voxel, interpolated (one more sample)"
+                }
+            }),
+        )
+    }
+}

@@ -14,7 +14,7 @@ use voxview::document::Document;
 use voxview::gpu::GpuContext;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt};
+use voxview::render::{BlendMode, BoxGeometry, Gradients, RenderSettings, SampleAt};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
@@ -159,6 +159,9 @@ struct RenderArgs {
     /// Central-difference step in voxels (default 1)
     #[arg(long, allow_negative_numbers = true)]
     gradient_step: Option<f64>,
+    /// Where shading's gradients come from (default: the preset's, else precomputed)
+    #[arg(long, value_enum)]
+    gradients: Option<Gradients>,
     /// Iso-surface layer VALUE[:R,G,B[:OPACITY]] in data units (up to four; replaces the preset's)
     #[arg(long = "iso", value_name = "LAYER")]
     iso: Vec<String>,
@@ -209,6 +212,10 @@ struct BenchArgs {
     /// Comma-separated sample positions: start (first order), mid (second order)
     #[arg(long, default_value = "mid")]
     sample_at: String,
+    /// Comma-separated gradient sources (shaded presets): on-the-fly, precomputed (default: the
+    /// preset's)
+    #[arg(long)]
+    gradients: Option<String>,
     /// Instead of --steps: 0.01 and 0.001 of each volume's longest side, and table51.md in the
     /// shape of the thesis's Table 5.1
     #[arg(long)]
@@ -381,6 +388,9 @@ fn settings_from(
     if let Some(h) = args.gradient_step {
         s.shading.gradient_step = h;
     }
+    if let Some(g) = args.gradients {
+        s.shading.gradients = g;
+    }
     if let Some(step) = args.step {
         s.step = step;
     }
@@ -552,6 +562,19 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("--sample-at: '{s}' is not start or mid"))
         })
         .collect::<anyhow::Result<_>>()?;
+    let gradients: Option<Vec<Gradients>> = args
+        .gradients
+        .as_deref()
+        .map(|list| {
+            list.split(',')
+                .map(|g| {
+                    Gradients::parse(g.trim()).with_context(|| {
+                        format!("--gradients: '{g}' is not on-the-fly or precomputed")
+                    })
+                })
+                .collect::<anyhow::Result<_>>()
+        })
+        .transpose()?;
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
@@ -595,9 +618,11 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 ".".repeat(20 - filled)
             );
         };
+        let preset_gradients = [settings.shading.gradients];
         let axes = bench::Axes {
             methods: &methods,
             sample_at: &sample_at,
+            gradients: gradients.as_deref().unwrap_or(&preset_gradients),
             steps: &steps,
         };
         let rows = bench::run(&ctx, &job, &axes, size, args.runs, &mut progress)

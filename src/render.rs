@@ -24,7 +24,8 @@
 //!   goes untested.
 //! - Shading (Blinn–Phong, headlight, two-sided): c · (ka + kd |n·l|) + ks |n·h|^shininess,
 //!   with the gradient from central differences of step h voxels (or the analytic gradient in the
-//!   reference). A gradient below 1e-5 (normalized value per voxel) is not normalized: the sample is
+//!   reference) at the sample, or ([`Gradients::Precomputed`]) those of the eight voxel centres
+//!   around it, interpolated trilinearly. A gradient below 1e-5 (normalized value per voxel) is not normalized: the sample is
 //!   shaded as facing the light, c · (ka + kd).
 //! - MIP / MinIP / average: the maximum, minimum or length-weighted mean of the value over the
 //!   samples, classified, and composited once over the background.
@@ -116,6 +117,37 @@ pub fn sample_t(at: SampleAt, t0: f64, t1: f64, dt: f64, i: u32, offset: f64) ->
     }
 }
 
+/// Where shading's gradients come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Gradients {
+    /// Central differences at every sample (six more samples each).
+    OnTheFly,
+    /// Central differences once per voxel centre, interpolated trilinearly at the sample (one
+    /// more sample each; on the GPU a gradient texture built when shading needs it). The
+    /// default: on the CT bone preset it renders the same image (RMSE 0.1 LSB from on-the-fly)
+    /// 1.4–1.5× faster once built (docs/PERFORMANCE.md).
+    #[default]
+    Precomputed,
+}
+
+impl Gradients {
+    pub const ALL: [Self; 2] = [Self::OnTheFly, Self::Precomputed];
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::OnTheFly => "on-the-fly",
+            Self::Precomputed => "precomputed",
+        }
+    }
+
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|g| g.name() == s)
+    }
+}
+
 /// Blinn–Phong parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -127,6 +159,7 @@ pub struct Shading {
     pub shininess: f64,
     /// Central-difference step h in voxels.
     pub gradient_step: f64,
+    pub gradients: Gradients,
 }
 
 impl Default for Shading {
@@ -138,6 +171,7 @@ impl Default for Shading {
             specular: 0.3,
             shininess: 32.0,
             gradient_step: 1.0,
+            gradients: Gradients::Precomputed,
         }
     }
 }

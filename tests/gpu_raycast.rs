@@ -8,7 +8,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::Method;
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt, Shading};
+use voxview::render::{BlendMode, BoxGeometry, Gradients, RenderSettings, SampleAt, Shading};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::{self, Field};
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
@@ -509,4 +509,129 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
         run(k, &s, &cam, &format!("random case {i}: {s:?} {cam:?}"));
     }
     assert!(cases >= 240 + 6 * 3 * (7 * 5 + 4));
+}
+
+#[test]
+fn precomputed_gradients_match_the_reference_and_stay_close_to_central_differences() {
+    // The gradient volume holds central differences at voxel centres, interpolated; the reference
+    // does the same in f64 (cpu::GradientGrid). Against the reference with the same rule the GPU
+    // is within f32 and f16 rounding; against on-the-fly central differences the image moves by
+    // what interpolating gradients changes: measured 1.62 LSB RMSE (max 22) on this
+    // Marschner–Lobb, whose features are a few voxels wide, and 0.097 LSB on the CT bone preset
+    // (256², reference). The bound below is a regression bound on this field.
+    let v = phantom::from_spec("marschner-lobb:40:u16").expect("phantom");
+    let cam = OrbitCamera {
+        azimuth_deg: -35.0,
+        elevation_deg: 25.0,
+        ..OrbitCamera::default()
+    };
+    let mut s = det(
+        Classification::Lut(TransferFunction::ramp(0.3, 0.9, 0.4)),
+        0.5,
+    );
+    s.layers = vec![IsoLayer {
+        value: 0.5,
+        color: [0.9, 0.8, 0.6],
+        opacity: 0.6,
+    }];
+    s.shading.enabled = true;
+    let size = (64, 64);
+    let reference = |g: Gradients| {
+        let s = RenderSettings {
+            shading: Shading {
+                gradients: g,
+                ..s.shading
+            },
+            ..s.clone()
+        };
+        let scene = Scene {
+            geometry: BoxGeometry::of(&v),
+            range: v.range(),
+            settings: &s,
+            camera: &cam,
+        };
+        cpu::render(&Trilinear::new(&v), &scene, size.0, size.1)
+    };
+    let mut scene = common::scene(&v);
+    let mut gpu = |g: Gradients| {
+        let s = RenderSettings {
+            shading: Shading {
+                gradients: g,
+                ..s.shading
+            },
+            ..s.clone()
+        };
+        common::render_with(
+            &mut scene,
+            Method::Raycast,
+            common::plain(false),
+            &s,
+            &cam,
+            size,
+        )
+    };
+    let pre_gpu = gpu(Gradients::Precomputed);
+    let otf_gpu = gpu(Gradients::OnTheFly);
+    let (pre_ref, otf_ref) = (
+        reference(Gradients::Precomputed),
+        reference(Gradients::OnTheFly),
+    );
+    let (pre, pre_max) = lsb(&pre_ref.pixels, &pre_gpu.pixels);
+    let (otf, _) = lsb(&otf_ref.pixels, &otf_gpu.pixels);
+    let as_f32: Vec<[f32; 4]> = otf_ref.pixels.iter().map(|p| p.map(|c| c as f32)).collect();
+    let (moved, moved_max) = lsb(&pre_ref.pixels, &as_f32);
+    eprintln!(
+        "precomputed vs reference: {pre:.3} LSB (max {pre_max:.2}); on-the-fly vs reference \
+         {otf:.3}; precomputed against on-the-fly (reference): {moved:.3} LSB (max {moved_max:.1})"
+    );
+    assert!(
+        pre <= 0.3 && pre_max <= 4.0,
+        "precomputed vs reference: {pre} (max {pre_max})"
+    );
+    assert!(otf <= 0.3, "on-the-fly vs reference: {otf}");
+    assert!(moved > 0.0, "the two rules differ");
+    assert!(
+        moved <= 2.0,
+        "interpolated gradients move the image by {moved} LSB"
+    );
+}
+
+#[test]
+fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
+    let v = phantom::from_spec("sphere:16").expect("phantom");
+    let mut scene = common::scene(&v);
+    let cam = OrbitCamera::default();
+    let mut s = det(
+        Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
+        1.0,
+    );
+    let mut render = |scene: &mut voxview::gpu::scene::VolumeScene, s: &RenderSettings| {
+        common::render_with(
+            scene,
+            Method::Raycast,
+            common::plain(false),
+            s,
+            &cam,
+            (8, 8),
+        )
+    };
+    render(&mut scene, &s);
+    assert!(
+        scene.gradient_volume().is_none(),
+        "unshaded: no gradient volume"
+    );
+    s.shading.enabled = true;
+    s.shading.gradients = Gradients::Precomputed;
+    render(&mut scene, &s);
+    render(&mut scene, &s);
+    assert_eq!(scene.stats.gradient_builds, 1, "built once for two frames");
+    s.shading.gradient_step = 0.5;
+    render(&mut scene, &s);
+    assert_eq!(
+        scene.stats.gradient_builds, 2,
+        "rebuilt for a new gradient step"
+    );
+    s.shading.gradients = Gradients::OnTheFly;
+    render(&mut scene, &s);
+    assert!(scene.gradient_volume().is_none(), "freed when not needed");
 }

@@ -152,6 +152,7 @@ fn skipping_takes_effect() {
         size: (64, 64),
         class: &class,
         occupancy: &empty,
+        gradients: &voxview::gpu::gradients::placeholder(ctx),
         options: &MethodOptions::default(),
     };
     let tex = Raycaster::new(ctx, &classifier.layout).render(&frame);

@@ -4,11 +4,25 @@
 #include "common/params.wgsl"
 #include "common/sampling.wgsl"
 
+// Precomputed gradients (src/render.rs `Gradients::Precomputed`): the gradient volume of
+// shaders/gradients.wgsl, sampled once, instead of six samples of the volume.
+override PRECOMPUTED: bool = false;
+@group(0) @binding(3) var gradient_tex: texture_3d<f32>;
+
+// The gradient at p in texture value per world unit.
+fn surface_gradient(p: vec3<f32>) -> vec3<f32> {
+    if (PRECOMPUTED) {
+        let g = textureSampleLevel(gradient_tex, volume_sampler, texcoord_from_render(p), 0.0).xyz;
+        return g / params.spacing;
+    }
+    return gradient(p);
+}
+
 fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     if (!SHADING) {
         return color;
     }
-    let g = gradient(p);
+    let g = surface_gradient(p);
     let span = max(abs(params.tex_hi - params.tex_lo), 1e-30);
     let g_voxel = g * params.spacing / span;
     var diffuse = 1.0;

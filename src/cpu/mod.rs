@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
-    BlendMode, BoxGeometry, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, SampleAt,
+    BlendMode, BoxGeometry, Gradients, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, SampleAt,
     TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
 };
 use crate::volume::Volume;
@@ -102,6 +102,70 @@ impl Sampler for Analytic<'_> {
     }
 }
 
+/// Gradients at the voxel centres, interpolated trilinearly between them (clamped at the edges
+/// like the volume): what [`Gradients::Precomputed`] shades with, the GPU's gradient texture in
+/// f64.
+pub struct GradientGrid {
+    geometry: BoxGeometry,
+    g: Vec<DVec3>,
+}
+
+impl GradientGrid {
+    /// The sampler's gradient (central differences of step `h`, or exact) at every voxel centre.
+    #[must_use]
+    pub fn build(sampler: &dyn Sampler, geometry: &BoxGeometry, h: DVec3) -> Self {
+        let [nx, ny, nz] = geometry.dims;
+        let g = (0..nx * ny * nz)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y, z) = (i % nx, i / nx % ny, i / (nx * ny));
+                let c = (DVec3::new(x as f64, y as f64, z as f64) + 0.5) * geometry.spacing
+                    - geometry.half;
+                sampler.gradient(c, h)
+            })
+            .collect();
+        Self {
+            geometry: *geometry,
+            g,
+        }
+    }
+
+    /// The interpolated gradient at a render-space point.
+    #[must_use]
+    pub fn at(&self, p: DVec3) -> DVec3 {
+        let [nx, ny, nz] = self.geometry.dims;
+        let v = self.geometry.voxel_from_render(p);
+        let max = DVec3::new((nx - 1) as f64, (ny - 1) as f64, (nz - 1) as f64);
+        let v = v.clamp(DVec3::ZERO, max);
+        let base = v.floor();
+        let f = v - base;
+        let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
+        let (x1, y1, z1) = (
+            (x0 + 1).min(nx - 1),
+            (y0 + 1).min(ny - 1),
+            (z0 + 1).min(nz - 1),
+        );
+        let at = |x: usize, y: usize, z: usize| self.g[x + nx * (y + ny * z)];
+        let c00 = at(x0, y0, z0).lerp(at(x1, y0, z0), f.x);
+        let c10 = at(x0, y1, z0).lerp(at(x1, y1, z0), f.x);
+        let c01 = at(x0, y0, z1).lerp(at(x1, y0, z1), f.x);
+        let c11 = at(x0, y1, z1).lerp(at(x1, y1, z1), f.x);
+        c00.lerp(c10, f.y).lerp(c01.lerp(c11, f.y), f.z)
+    }
+}
+
+/// The gradient grid a scene's settings shade with, if they ask for precomputed gradients.
+fn gradient_grid(sampler: &dyn Sampler, scene: &Scene<'_>) -> Option<GradientGrid> {
+    let sh = &scene.settings.shading;
+    (sh.enabled && sh.gradients == Gradients::Precomputed).then(|| {
+        GradientGrid::build(
+            sampler,
+            &scene.geometry,
+            scene.geometry.spacing * sh.gradient_step,
+        )
+    })
+}
+
 /// An image in linear RGBA, f64, row-major from the top-left.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
@@ -135,6 +199,7 @@ pub struct Scene<'a> {
 #[must_use]
 pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32) -> Image {
     let frame = scene.camera.frame(scene.geometry.radius(), width, height);
+    let grid = gradient_grid(sampler, scene);
     let pixels = (0..width * height)
         .into_par_iter()
         .map(|i| {
@@ -142,7 +207,7 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
             let s = scene.settings;
             let offset = sample_offset(s.sample_at, s.jitter.then(|| jitter(x, y)));
-            trace(sampler, scene, &ray, offset)
+            trace_with(sampler, scene, &ray, offset, grid.as_ref())
         })
         .collect();
     Image {
@@ -154,8 +219,23 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
 
 /// Integrate one ray; returns premultiplied RGB over the background, and the opacity. `offset`
 /// places each sample in its segment ([`sample_offset`]: 0 or 0.5 without jitter).
+/// With precomputed gradients it builds their grid first; [`trace_with`] takes one.
 #[must_use]
 pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, offset: f64) -> [f64; 4] {
+    let grid = gradient_grid(sampler, scene);
+    trace_with(sampler, scene, ray, offset, grid.as_ref())
+}
+
+/// [`trace`] with the gradient grid of precomputed gradients (`None`: central differences at
+/// each sample).
+#[must_use]
+pub fn trace_with(
+    sampler: &dyn Sampler,
+    scene: &Scene<'_>,
+    ray: &Ray,
+    offset: f64,
+    grid: Option<&GradientGrid>,
+) -> [f64; 4] {
     let s = scene.settings;
     let bg = s.background;
     let geo = &scene.geometry;
@@ -211,7 +291,7 @@ pub fn trace(sampler: &dyn Sampler, scene: &Scene<'_>, ray: &Ray, offset: f64) -
             return c;
         }
         // Gradient in normalized value per voxel decides whether it can be normalized.
-        let g = sampler.gradient(p, h);
+        let g = grid.map_or_else(|| sampler.gradient(p, h), |grid| grid.at(p));
         let g_voxel = g * geo.spacing / span;
         let (diffuse, specular) = if g_voxel.length() < MIN_GRADIENT {
             (1.0, 0.0)

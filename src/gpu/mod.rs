@@ -12,6 +12,7 @@
 //! | `slice.rs` | object-aligned, view-aligned and single-slice texture slicing (render pipelines, blending) |
 //! | `classify.rs` | classification: the LUT table and its bind group (group 1), the step correction |
 //! | `occupancy.rs` | per-macrocell occupancy for exact empty-space skipping |
+//! | `gradients.rs` | the gradient volume: central differences once per voxel, for precomputed gradients |
 //! | `params.rs` | the per-frame parameter block (a Pod struct mirrored by WGSL) |
 //! | `image.rs` | render targets, readback, `GpuImage` |
 //! | `texture.rs` | the one volume texture per volume and its texture-value mapping |
@@ -21,6 +22,7 @@
 
 pub mod blit;
 pub mod classify;
+pub mod gradients;
 pub mod image;
 pub mod occupancy;
 pub mod params;
@@ -114,6 +116,21 @@ impl GpuContext {
     pub fn wait(&self) {
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
+}
+
+/// The sampler of the volume (and of textures that live on its grid): trilinear, clamped to the
+/// edge.
+#[must_use]
+pub fn volume_sampler(ctx: &GpuContext, label: &str) -> wgpu::Sampler {
+    ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some(label),
+        address_mode_u: wgpu::AddressMode::ClampToEdge,
+        address_mode_v: wgpu::AddressMode::ClampToEdge,
+        address_mode_w: wgpu::AddressMode::ClampToEdge,
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    })
 }
 
 /// Layout of the bindings every method shares (`shaders/common/params.wgsl`, group 0):

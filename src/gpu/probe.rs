@@ -27,12 +27,7 @@ impl Probe {
                 compilation_options: wgpu::PipelineCompilationOptions::default(),
                 cache: None,
             });
-        let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("probe"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = super::volume_sampler(ctx, "probe");
         Self { pipeline, sampler }
     }
 

@@ -34,6 +34,7 @@ impl Raycaster {
                 e0,
                 e1,
                 e2,
+                super::gradients::layout_entry(wgpu::ShaderStages::COMPUTE),
                 entry(
                     4,
                     wgpu::BindingType::StorageTexture {
@@ -57,15 +58,7 @@ impl Raycaster {
             bind_group_layouts: &[Some(&layout), Some(classification)],
             immediate_size: 0,
         });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("volume"),
-            address_mode_u: wgpu::AddressMode::ClampToEdge,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            address_mode_w: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = super::volume_sampler(ctx, "volume");
         Self {
             module,
             pipeline_layout,
@@ -89,6 +82,7 @@ impl Raycaster {
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
+                    ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                 ];
                 ctx.device
@@ -130,6 +124,10 @@ impl MethodRenderer for Raycaster {
                     a,
                     b,
                     c,
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(f.gradients),
+                    },
                     wgpu::BindGroupEntry {
                         binding: 4,
                         resource: wgpu::BindingResource::TextureView(&out_view),

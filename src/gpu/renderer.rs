@@ -25,6 +25,8 @@ pub struct Frame<'a> {
     pub size: (u32, u32),
     pub class: &'a ClassTable,
     pub occupancy: &'a Occupancy,
+    /// The gradient volume, or a placeholder where the settings do not shade with it.
+    pub gradients: &'a wgpu::TextureView,
     pub options: &'a MethodOptions,
 }
 
@@ -66,6 +68,8 @@ pub struct Variant {
     pub skip: bool,
     /// Samples at segment midpoints ([`SampleAt::Mid`]).
     pub mid: bool,
+    /// Shading samples the gradient volume.
+    pub precomputed: bool,
 }
 
 impl Variant {
@@ -77,6 +81,7 @@ impl Variant {
             blend: super::params::blend_code(settings.blend),
             skip: false,
             mid: settings.sample_at == SampleAt::Mid,
+            precomputed: super::gradients::needed(settings),
         }
     }
 }

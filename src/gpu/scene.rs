@@ -9,6 +9,7 @@ use std::collections::HashMap;
 
 use super::GpuContext;
 use super::classify::{ClassTable, Classifier};
+use super::gradients::{GradientBuilder, GradientVolume};
 use super::image::GpuImage;
 use super::occupancy::Occupancy;
 use super::raycast::Raycaster;
@@ -84,6 +85,8 @@ pub struct SceneStats {
     pub class_uploads: u64,
     /// Occupancies computed.
     pub occupancy_builds: u64,
+    /// Gradient volumes built.
+    pub gradient_builds: u64,
 }
 
 /// A volume on the GPU and everything rendering it needs.
@@ -96,6 +99,10 @@ pub struct VolumeScene {
     classifier: Classifier,
     class: Option<ClassTable>,
     occupancy: Option<Occupancy>,
+    /// The gradient volume, while renderings shade with precomputed gradients.
+    gradients: Option<GradientVolume>,
+    gradient_builder: Option<GradientBuilder>,
+    no_gradients: wgpu::TextureView,
     renderers: HashMap<Method, Box<dyn MethodRenderer>>,
     pub stats: SceneStats,
 }
@@ -130,6 +137,9 @@ impl VolumeScene {
             classifier: Classifier::new(ctx),
             class: None,
             occupancy: None,
+            gradients: None,
+            gradient_builder: None,
+            no_gradients: super::gradients::placeholder(ctx),
             renderers: HashMap::new(),
             stats: SceneStats::default(),
             ctx: ctx.clone(),
@@ -148,8 +158,34 @@ impl VolumeScene {
         self.occupancy.as_ref()
     }
 
-    /// Make the classification table and the occupancy current for these (resolved) settings.
+    /// The gradient volume, if one is held (renderings with precomputed gradients build it;
+    /// others free it).
+    #[must_use]
+    pub fn gradient_volume(&self) -> Option<&GradientVolume> {
+        self.gradients.as_ref()
+    }
+
+    /// Make the classification table, the occupancy and the gradient volume current for these
+    /// (resolved) settings.
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
+        if super::gradients::needed(settings) {
+            let step = settings.shading.gradient_step;
+            if self
+                .gradients
+                .as_ref()
+                .is_none_or(|g| g.step_bits != step.to_bits())
+            {
+                let builder = self
+                    .gradient_builder
+                    .get_or_insert_with(|| GradientBuilder::new(&self.ctx));
+                self.gradients =
+                    Some(builder.build(&self.ctx, &self.texture, &self.geometry, self.range, step));
+                self.stats.gradient_builds += 1;
+            }
+        } else {
+            // Freed when a rendering does not need it: 8 bytes a voxel.
+            self.gradients = None;
+        }
         // Keys are compared against the settings in place: a frame that changes nothing clones
         // nothing.
         if self
@@ -213,6 +249,11 @@ impl VolumeScene {
             size,
             class,
             occupancy,
+            gradients: self
+                .gradients
+                .as_ref()
+                .filter(|_| super::gradients::needed(&settings))
+                .map_or(&self.no_gradients, |g| &g.view),
             options: &req.options,
         };
         Ok((renderer.render(&frame), size))

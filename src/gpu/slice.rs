@@ -61,7 +61,15 @@ impl Slicer {
         let module = super::shaders::module(ctx, "slice.wgsl");
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("slice"),
-            entries: &super::common_layout_entries(wgpu::ShaderStages::VERTEX_FRAGMENT),
+            entries: &{
+                let [a, b, c] = super::common_layout_entries(wgpu::ShaderStages::VERTEX_FRAGMENT);
+                [
+                    a,
+                    b,
+                    c,
+                    super::gradients::layout_entry(wgpu::ShaderStages::VERTEX_FRAGMENT),
+                ]
+            },
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("slice"),
@@ -104,12 +112,7 @@ impl Slicer {
                 bind_group_layouts: &[Some(&resolve_layout), Some(classification)],
                 immediate_size: 0,
             });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("slice volume"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = super::volume_sampler(ctx, "slice volume");
         let format = if ctx.features.contains(wgpu::Features::FLOAT32_BLENDABLE) {
             wgpu::TextureFormat::Rgba32Float
         } else {
@@ -168,6 +171,7 @@ impl Slicer {
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
+                    ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("SINGLE", f64::from(u8::from(single))),
                 ];
                 let (dst_factor, operation) = match v.blend {
@@ -351,7 +355,18 @@ impl MethodRenderer for Slicer {
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
             layout: &self.layout,
-            entries: &super::common_entries(&params, &f.volume.view, &self.sampler),
+            entries: &{
+                let [a, b, c] = super::common_entries(&params, &f.volume.view, &self.sampler);
+                [
+                    a,
+                    b,
+                    c,
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(f.gradients),
+                    },
+                ]
+            },
         });
         let variant = Variant::of(settings);
         let blend = if single { 0 } else { variant.blend };

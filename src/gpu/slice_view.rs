@@ -70,12 +70,7 @@ impl SliceViewRenderer {
             target,
             &[],
         );
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("slice view"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let sampler = super::volume_sampler(ctx, "slice view");
         Self {
             pipeline,
             layout,

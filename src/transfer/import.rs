@@ -167,6 +167,7 @@ pub fn slicer_preset(xml: &str, name: &str) -> Result<Preset, String> {
         specular: unit(num("specular", 0.2)?),
         shininess: Positive(num("specularPower", 10.0)?.max(1e-3)),
         gradient_step: Positive(1.0),
+        ..ShadingSpec::default()
     };
     let gradient = get("gradientOpacity").is_some();
     Ok(Preset {

@@ -13,7 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
-use crate::render::{BlendMode, DEFAULT_MAX_STEPS, RenderSettings, SampleAt, Shading};
+use crate::render::{BlendMode, DEFAULT_MAX_STEPS, Gradients, RenderSettings, SampleAt, Shading};
 use crate::volume::Volume;
 
 /// The preset format version this program reads and writes.
@@ -139,6 +139,8 @@ pub struct ShadingSpec {
     pub specular: Unit,
     pub shininess: Positive,
     pub gradient_step: Positive,
+    /// `on-the-fly` (central differences at each sample) or `precomputed` (once per voxel).
+    pub gradients: Gradients,
 }
 
 impl Default for ShadingSpec {
@@ -151,6 +153,7 @@ impl Default for ShadingSpec {
             specular: Unit(s.specular),
             shininess: Positive(s.shininess),
             gradient_step: Positive(s.gradient_step),
+            gradients: s.gradients,
         }
     }
 }
@@ -517,6 +520,7 @@ impl Preset {
                 specular: s.specular.0,
                 shininess: s.shininess.0,
                 gradient_step: s.gradient_step.0,
+                gradients: s.gradients,
             },
             blend: self.render.blend,
             step: self.render.step.0,
@@ -622,6 +626,7 @@ impl Preset {
                 specular: Unit(sh.specular.clamp(0.0, 1.0)),
                 shininess: Positive(sh.shininess),
                 gradient_step: Positive(sh.gradient_step),
+                gradients: sh.gradients,
             },
             camera: CameraSpec::from(camera),
             slices: None,

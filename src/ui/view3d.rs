@@ -10,7 +10,7 @@ use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
 use crate::method::{Method, Quality};
-use crate::render::{BlendMode, SampleAt};
+use crate::render::{BlendMode, Gradients, SampleAt};
 
 /// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
 /// in the slice views.
@@ -237,6 +237,20 @@ impl View3d {
                     .prefix("h "),
             )
             .on_hover_text("central-difference step for gradients (voxels)");
+            ui.add_enabled_ui(doc.settings.shading.enabled, |ui| {
+                egui::ComboBox::from_id_salt("gradients")
+                    .selected_text(doc.settings.shading.gradients.name())
+                    .show_ui(ui, |ui| {
+                        for g in Gradients::ALL {
+                            ui.selectable_value(&mut doc.settings.shading.gradients, g, g.name());
+                        }
+                    })
+                    .response
+                    .on_hover_text(
+                        "precomputed: a gradient volume built once (8 bytes a voxel), one sample \
+                         a shade; on-the-fly: six samples a shade",
+                    );
+            });
             egui::ComboBox::from_id_salt("blend")
                 .selected_text(blend_name(doc.settings.blend))
                 .show_ui(ui, |ui| {

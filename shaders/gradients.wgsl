@@ -1,0 +1,18 @@
+// The gradient volume (src/gpu/gradients.rs): common/sampling.wgsl's central differences at every
+// voxel centre, stored as texture value per voxel along each axis (the shader divides by the
+// spacing), so one filtered fetch replaces six when shading samples it.
+
+#include "common/params.wgsl"
+#include "common/sampling.wgsl"
+
+@group(0) @binding(4) var gradients_out: texture_storage_3d<rgba16float, write>;
+
+@compute @workgroup_size(4, 4, 4)
+fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let dims = textureDimensions(volume_tex);
+    if (any(id >= dims)) {
+        return;
+    }
+    let p = (vec3<f32>(id) + 0.5) * params.spacing - params.half;
+    textureStore(gradients_out, vec3<i32>(id), vec4<f32>(gradient(p) * params.spacing, 0.0));
+}

@@ -1,0 +1,189 @@
+//! The gradient volume ([`Gradients::Precomputed`](crate::render::Gradients)): central
+//! differences at every voxel centre, computed once on the GPU (`shaders/gradients.wgsl`) into
+//! an `Rgba16Float` 3D texture that shading samples once instead of sampling the volume six
+//! times. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
+//! gradient step stays the same, and frees it when a rendering does not need it.
+
+use super::GpuContext;
+use super::params::Params;
+use super::texture::VolumeTexture;
+use crate::camera::OrbitCamera;
+use crate::render::{BoxGeometry, Gradients, RenderSettings};
+
+/// The texture format: 8 bytes a voxel, filterable everywhere.
+pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+
+/// Whether these settings shade with the gradient volume.
+#[must_use]
+pub fn needed(settings: &RenderSettings) -> bool {
+    settings.shading.enabled && settings.shading.gradients == Gradients::Precomputed
+}
+
+/// A built gradient volume.
+pub struct GradientVolume {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    /// The central-difference step (voxels, f64 bits) it was built with.
+    pub step_bits: u64,
+}
+
+/// The pipeline that builds gradient volumes.
+pub struct GradientBuilder {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+}
+
+impl GradientBuilder {
+    #[must_use]
+    pub fn new(ctx: &GpuContext) -> Self {
+        let device = &ctx.device;
+        let module = super::shaders::module(ctx, "gradients.wgsl");
+        let [e0, e1, e2] = super::common_layout_entries(wgpu::ShaderStages::COMPUTE);
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gradients"),
+            entries: &[
+                e0,
+                e1,
+                e2,
+                wgpu::BindGroupLayoutEntry {
+                    binding: 4,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format: FORMAT,
+                        view_dimension: wgpu::TextureViewDimension::D3,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("gradients"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("gradients"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("cs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            cache: None,
+        });
+        Self {
+            pipeline,
+            layout,
+            sampler: super::volume_sampler(ctx, "gradients"),
+        }
+    }
+
+    /// Build the gradient volume of a volume texture for central differences of
+    /// `gradient_step` voxels (submitted, not waited for).
+    #[must_use]
+    pub fn build(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        gradient_step: f64,
+    ) -> GradientVolume {
+        let device = &ctx.device;
+        let texture = volume_texture(ctx, "gradient volume", volume.dims);
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        // Only the box and the central-difference step of the parameter block are read.
+        let mut settings = RenderSettings::new(crate::transfer::Classification::ThesisGraph);
+        settings.shading.gradient_step = gradient_step;
+        let params = Params::new(
+            volume,
+            geometry,
+            range,
+            &OrbitCamera::default(),
+            &settings,
+            (1, 1),
+            None,
+        );
+        let buffer = {
+            use wgpu::util::DeviceExt;
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("gradient params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+        };
+        let [a, b, c] = super::common_entries(&buffer, &volume.view, &self.sampler);
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("gradients"),
+            layout: &self.layout,
+            entries: &[
+                a,
+                b,
+                c,
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+            ],
+        });
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("gradients"),
+        });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("gradients"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            let [x, y, z] = volume.dims;
+            pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), z.div_ceil(4));
+        }
+        ctx.queue.submit([enc.finish()]);
+        GradientVolume {
+            texture,
+            view,
+            step_bits: gradient_step.to_bits(),
+        }
+    }
+}
+
+/// A gradient-format 3D texture of `dims` that shaders sample and the builder writes.
+fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
+    ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: FORMAT,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+        view_formats: &[],
+    })
+}
+
+/// A 1×1×1 stand-in bound where no gradient volume is needed (the binding always exists).
+#[must_use]
+pub fn placeholder(ctx: &GpuContext) -> wgpu::TextureView {
+    volume_texture(ctx, "no gradient volume", [1, 1, 1])
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+/// The layout entry of the gradient volume (`shaders/common/shading.wgsl`, group 0 binding 3).
+#[must_use]
+pub fn layout_entry(visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 3,
+        visibility,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D3,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
