@@ -100,6 +100,18 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         }
         let t = sample_t(t0, t1, dt, i, j);
         let p = position(r, t);
+        // Iso layers test every sample pair once, before the branch below: one copy of the
+        // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
+        // two (a CPU rasterizer runs every branch any lane takes).
+        var v = 0.0;
+        if (LAYERS > 0u) {
+            v = sample_volume(p);
+            if (i > 0u || MID) {
+                iso_hits(&acc, r, t_prev, v_prev, t, v);
+            }
+            t_prev = t;
+            v_prev = v;
+        }
         if (SKIP) {
             let c = cell_of(p);
             if (textureLoad(occupancy, c, 0).r == 0u) {
@@ -108,25 +120,23 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
                 // leap are taken, so the next crossing test brackets one step as without it.
                 let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
                 if (LAYERS > 0u) {
-                    let v = sample_volume(p);
-                    if (i > 0u || MID) {
-                        iso_hits(&acc, r, t_prev, v_prev, t, v);
-                    }
                     let last = min(next, n) - 1u;
-                    t_prev = sample_t(t0, t1, dt, last, j);
-                    v_prev = sample_volume(position(r, t_prev));
+                    if (last > i) {
+                        t_prev = sample_t(t0, t1, dt, last, j);
+                        v_prev = sample_volume(position(r, t_prev));
+                    }
                 }
                 i = next;
                 continue;
             }
         }
-        let v = sample_volume(p);
-        if (LAYERS > 0u && (i > 0u || MID)) {
-            iso_hits(&acc, r, t_prev, v_prev, t, v);
+        if (LAYERS == 0u) {
+            v = sample_volume(p);
         }
-        t_prev = t;
-        v_prev = v;
-        let c = classify(v);
+        var c = vec4<f32>(0.0);
+        if (CLASSIFY) {
+            c = classify(v);
+        }
         if (c.a > 0.0) {
             let a0 = t0 + f32(i) * dt;
             let seg = min(a0 + dt, t1) - a0;

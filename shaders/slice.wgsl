@@ -105,7 +105,10 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
             }
         }
     }
-    let c = classify(v);
+    var c = vec4<f32>(0.0);
+    if (CLASSIFY) {
+        c = classify(v);
+    }
     if (c.a > 0.0) {
         var a = c.a;
         if (params.correct_path != 0u) {

@@ -605,7 +605,7 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
         Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
         1.0,
     );
-    let mut render = |scene: &mut voxview::gpu::scene::VolumeScene, s: &RenderSettings| {
+    let render = |scene: &mut voxview::gpu::scene::VolumeScene, s: &RenderSettings| {
         common::render_with(
             scene,
             Method::Raycast,

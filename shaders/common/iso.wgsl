@@ -24,6 +24,17 @@ fn refine(r: Ray, t_a: f32, t_b: f32, iso: f32, below: bool) -> f32 {
 
 // Composite the iso hits between samples (t_prev, v_prev) and (t, v), nearest first.
 fn iso_hits(acc: ptr<function, Accum>, r: Ray, t_prev: f32, v_prev: f32, t: f32, v: f32) {
+    // Most sample pairs bracket no crossing: a test of plain comparisons first, so the hit lists
+    // below (private arrays, costly on a CPU rasterizer whose lanes run every branch any lane
+    // takes) are only set up when a lane has a crossing.
+    var any = false;
+    for (var k = 0u; k < LAYERS; k++) {
+        let iso = params.layer_value[k];
+        any = any || ((v_prev < iso) != (v < iso));
+    }
+    if (!any) {
+        return;
+    }
     var hit_t = array<f32, 4>(0.0, 0.0, 0.0, 0.0);
     var hit_k = array<u32, 4>(0u, 0u, 0u, 0u);
     var n = 0u;

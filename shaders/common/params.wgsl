@@ -53,6 +53,9 @@ override LAYERS: u32 = 0u;
 override BLEND: u32 = 0u;
 // Samples at segment midpoints (src/render.rs `SampleAt::Mid`) rather than at their starts.
 override MID: bool = false;
+// Samples are classified; false when the classification is transparent everywhere (iso layers
+// alone), so no LUT lookup is made.
+override CLASSIFY: bool = true;
 
 // Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_BISECTIONS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.

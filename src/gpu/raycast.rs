@@ -83,6 +83,7 @@ impl Raycaster {
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
+                    ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                 ];
                 ctx.device

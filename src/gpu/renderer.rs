@@ -70,6 +70,8 @@ pub struct Variant {
     pub mid: bool,
     /// Shading samples the gradient volume.
     pub precomputed: bool,
+    /// Samples are classified (false: a transparent classification, iso layers alone).
+    pub classify: bool,
 }
 
 impl Variant {
@@ -82,6 +84,7 @@ impl Variant {
             skip: false,
             mid: settings.sample_at == SampleAt::Mid,
             precomputed: super::gradients::needed(settings),
+            classify: !settings.classification.transparent(),
         }
     }
 }

@@ -172,6 +172,7 @@ impl Slicer {
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
+                    ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("SINGLE", f64::from(u8::from(single))),
                 ];
                 let (dst_factor, operation) = match v.blend {

@@ -171,6 +171,13 @@ pub enum Classification {
 }
 
 impl Classification {
+    /// Whether every value is fully transparent (a TF without points, or whose points all have
+    /// opacity 0: iso layers alone). Renderers then skip classifying samples.
+    #[must_use]
+    pub fn transparent(&self) -> bool {
+        matches!(self, Self::Lut(tf) if tf.points.iter().all(|p| p.alpha == 0.0))
+    }
+
     /// Colour and opacity of data value `v` for a volume whose range is `range`.
     #[must_use]
     pub fn eval(&self, v: f64, range: [f64; 2]) -> [f64; 4] {
