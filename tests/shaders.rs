@@ -191,6 +191,24 @@ fn shared_constants_come_from_rust() {
     assert!(generated.contains(&alpha), "{generated}");
 }
 
+/// The iso refinement is written out step by step (no loop: llvmpipe's shared loop budget), so
+/// its step count must be the reference's.
+#[test]
+fn iso_refinement_takes_as_many_bisection_steps_as_the_reference() {
+    let text = voxview::gpu::shaders::SOURCES
+        .iter()
+        .find(|(n, _)| *n == "common/iso.wgsl")
+        .map(|(_, t)| *t)
+        .expect("embedded");
+    let body = &text[text.find("fn refine(").expect("refine")..];
+    let body = &body[..body.find("\n}").expect("end of refine")];
+    assert_eq!(
+        body.matches("ab = halve(").count(),
+        voxview::render::ISO_BISECTIONS as usize,
+        "{body}"
+    );
+}
+
 /// Name, offset and size of every member of a WGSL struct, through naga's layouter.
 fn wgsl_layout(file: &str, struct_name: &str) -> (Vec<(String, usize, usize)>, usize) {
     let src = voxview::gpu::shaders::shader_source(file);

@@ -189,3 +189,56 @@ fn random_cases_agree_with_the_reference() {
         failures.join("\n")
     );
 }
+
+#[test]
+fn long_rays_with_iso_layers_agree_with_the_reference() {
+    // Rays of up to 16384 samples (the camera inside the MRI, tiny steps): llvmpipe ends all of
+    // a shader's loops together after 65535 iterations, so per-sample loops in the iso path cut
+    // such rays short (56–70 LSB off before the iso path ran without loops).
+    let v = common::load_data("brainsmall.den");
+    let mut scene = common::scene(&v);
+    let cam = OrbitCamera {
+        distance: 0.001,
+        elevation_deg: -90.0,
+        azimuth_deg: 143.0,
+        ..OrbitCamera::default()
+    };
+    let size = (40, 32);
+    for layers in [1usize, 4] {
+        for step in [0.003, 0.001] {
+            let s = RenderSettings {
+                step,
+                jitter: false,
+                layers: (0..layers)
+                    .map(|k| IsoLayer {
+                        value: 30.07 + 25.0 * k as f64,
+                        color: [0.9, 0.8, 0.7],
+                        opacity: 0.43,
+                    })
+                    .collect(),
+                ..RenderSettings::new(Classification::Lut(TransferFunction::default()))
+            };
+            let scene_ref = Scene {
+                geometry: BoxGeometry::of(&v),
+                range: v.range(),
+                settings: &s,
+                camera: &cam,
+            };
+            let truth = cpu::render(&Trilinear::new(&v), &scene_ref, size.0, size.1);
+            let gpu = common::render_with(
+                &mut scene,
+                Method::Raycast,
+                common::plain(false),
+                &s,
+                &cam,
+                size,
+            );
+            let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+            eprintln!("{layers} layers, step {step}: RMSE {rmse:.3} LSB, max {max:.1}");
+            assert!(
+                rmse <= RAYCAST_RMSE,
+                "{layers} layers, step {step}: {rmse} LSB"
+            );
+        }
+    }
+}

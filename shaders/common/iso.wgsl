@@ -7,58 +7,116 @@
 #include "common/shading.wgsl"
 #include "common/composite.wgsl"
 
-// Refine an iso crossing between t_a (value on the `below` side) and t_b by bisection.
-fn refine(r: Ray, t_a: f32, t_b: f32, iso: f32, below: bool) -> f32 {
-    var a = t_a;
-    var b = t_b;
-    for (var k = 0u; k < ISO_BISECTIONS; k++) {
-        let m = 0.5 * (a + b);
-        if ((sample_volume(position(r, m)) < iso) == below) {
-            a = m;
-        } else {
-            b = m;
-        }
+// One bisection step of [ab.x, ab.y], ab.x on the `below` side of iso.
+fn halve(r: Ray, iso: f32, below: bool, ab: vec2<f32>) -> vec2<f32> {
+    let m = 0.5 * (ab.x + ab.y);
+    if ((sample_volume(position(r, m)) < iso) == below) {
+        return vec2<f32>(m, ab.y);
     }
-    return 0.5 * (a + b);
+    return vec2<f32>(ab.x, m);
+}
+
+// Refine an iso crossing between t_a (value on the `below` side) and t_b by ISO_BISECTIONS
+// bisection steps, written out: llvmpipe ends a shader's loops after 65535 iterations of all of
+// them together, and a ray of 16384 samples crossing many layers would reach it
+// (tests/shaders.rs checks the count against ISO_BISECTIONS).
+fn refine(r: Ray, t_a: f32, t_b: f32, iso: f32, below: bool) -> f32 {
+    var ab = vec2<f32>(t_a, t_b);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    ab = halve(r, iso, below, ab);
+    return 0.5 * (ab.x + ab.y);
+}
+
+// Whether layer k's iso value lies between two values (a value equal to it counts as above).
+fn crosses(k: u32, a: f32, b: f32) -> bool {
+    let iso = params.layer_value[k];
+    return (a < iso) != (b < iso);
+}
+
+// Layer k's hit between (t_prev, v_prev) and (t, v) as (t, k), or (3e38, 4) for none.
+fn hit(r: Ray, k: u32, t_prev: f32, v_prev: f32, t: f32, v: f32) -> vec2<f32> {
+    if (!crosses(k, v_prev, v)) {
+        return vec2<f32>(3.0e38, 4.0);
+    }
+    let iso = params.layer_value[k];
+    return vec2<f32>(refine(r, t_prev, t, iso, v_prev < iso), f32(k));
+}
+
+// The pair in order of (t, layer).
+fn order(a: vec2<f32>, b: vec2<f32>) -> array<vec2<f32>, 2> {
+    if (a.x > b.x || (a.x == b.x && a.y > b.y)) {
+        return array<vec2<f32>, 2>(b, a);
+    }
+    return array<vec2<f32>, 2>(a, b);
+}
+
+// Composite one hit from `hit` (nothing for none).
+fn composite_hit(acc: ptr<function, Accum>, r: Ray, h: vec2<f32>) {
+    if (h.y > 3.5) {
+        return;
+    }
+    let k = u32(h.y);
+    let rgb = shade(params.layer_color[k].rgb, position(r, h.x), r.dir);
+    composite(acc, rgb, params.layer_opacity[k]);
 }
 
 // Composite the iso hits between samples (t_prev, v_prev) and (t, v), nearest first.
 fn iso_hits(acc: ptr<function, Accum>, r: Ray, t_prev: f32, v_prev: f32, t: f32, v: f32) {
-    // Most sample pairs bracket no crossing: a test of plain comparisons first, so the hit lists
-    // below (private arrays, costly on a CPU rasterizer whose lanes run every branch any lane
-    // takes) are only set up when a lane has a crossing.
-    var any = false;
-    for (var k = 0u; k < LAYERS; k++) {
-        let iso = params.layer_value[k];
-        any = any || ((v_prev < iso) != (v < iso));
+    // Most sample pairs bracket no crossing: a test of plain comparisons first, written out
+    // without a loop, so the hit lists below (private arrays, costly on a CPU rasterizer whose
+    // lanes run every branch any lane takes) are only set up when a lane has a crossing. It also
+    // keeps the loops below from running at every sample: llvmpipe ends a shader's loops after
+    // 65535 iterations of all of them together, which rays of some 15000 samples reached.
+    var any = crosses(0u, v_prev, v);
+    if (LAYERS > 1u) {
+        any = any || crosses(1u, v_prev, v);
+    }
+    if (LAYERS > 2u) {
+        any = any || crosses(2u, v_prev, v);
+    }
+    if (LAYERS > 3u) {
+        any = any || crosses(3u, v_prev, v);
     }
     if (!any) {
         return;
     }
-    var hit_t = array<f32, 4>(0.0, 0.0, 0.0, 0.0);
-    var hit_k = array<u32, 4>(0u, 0u, 0u, 0u);
-    var n = 0u;
-    for (var k = 0u; k < LAYERS; k++) {
-        let iso = params.layer_value[k];
-        if ((v_prev < iso) != (v < iso)) {
-            hit_t[n] = refine(r, t_prev, t, iso, v_prev < iso);
-            hit_k[n] = k;
-            n++;
-        }
+    // Up to four hits, nearest first; a layer without a crossing sorts last (t = 3e38, k = 4).
+    // No loops (see refine) and fixed indices only.
+    var h0 = hit(r, 0u, t_prev, v_prev, t, v);
+    var h1 = vec2<f32>(3.0e38, 4.0);
+    var h2 = vec2<f32>(3.0e38, 4.0);
+    var h3 = vec2<f32>(3.0e38, 4.0);
+    if (LAYERS > 1u) {
+        h1 = hit(r, 1u, t_prev, v_prev, t, v);
     }
-    // Insertion sort by distance (at most four hits).
-    for (var i = 1u; i < n; i++) {
-        var j = i;
-        while (j > 0u && hit_t[j - 1u] > hit_t[j]) {
-            let tt = hit_t[j]; hit_t[j] = hit_t[j - 1u]; hit_t[j - 1u] = tt;
-            let kk = hit_k[j]; hit_k[j] = hit_k[j - 1u]; hit_k[j - 1u] = kk;
-            j--;
-        }
+    if (LAYERS > 2u) {
+        h2 = hit(r, 2u, t_prev, v_prev, t, v);
     }
-    for (var i = 0u; i < n; i++) {
-        let k = hit_k[i];
-        let rgb = shade(params.layer_color[k].rgb, position(r, hit_t[i]), r.dir);
-        composite(acc, rgb, params.layer_opacity[k]);
+    if (LAYERS > 3u) {
+        h3 = hit(r, 3u, t_prev, v_prev, t, v);
     }
+    // A sorting network on (t, layer): equal distances keep the layers' order.
+    var lo = order(h0, h1);
+    h0 = lo[0]; h1 = lo[1];
+    lo = order(h2, h3);
+    h2 = lo[0]; h3 = lo[1];
+    lo = order(h0, h2);
+    h0 = lo[0]; h2 = lo[1];
+    lo = order(h1, h3);
+    h1 = lo[0]; h3 = lo[1];
+    lo = order(h1, h2);
+    h1 = lo[0]; h2 = lo[1];
+    composite_hit(acc, r, h0);
+    composite_hit(acc, r, h1);
+    composite_hit(acc, r, h2);
+    composite_hit(acc, r, h3);
 }
 
