@@ -425,12 +425,17 @@ fn settings_from(
 
 fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let size = parse_size(&args.size).map_err(anyhow::Error::msg)?;
-    if args
-        .out
-        .extension()
-        .is_none_or(|e| !e.eq_ignore_ascii_case("png"))
+    let exr = voxview::metrics::is_exr(&args.out);
+    if !exr
+        && args
+            .out
+            .extension()
+            .is_none_or(|e| !e.eq_ignore_ascii_case("png"))
     {
-        bail!("--out '{}' must name a .png file", args.out.display());
+        bail!(
+            "--out '{}' must name a .png (8-bit) or .exr (32-bit float) file",
+            args.out.display()
+        );
     }
     let volume = args.layout.load(&args.volume)?;
     let (settings, camera, method) = settings_from(args, &volume)?;
@@ -459,14 +464,18 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
         };
     }
     let t0 = Instant::now();
-    let rgba = if method == Method::Reference {
+    // Linear RGBA composited over the background: 8-bit for a PNG (from the f64 reference
+    // directly), float for an EXR.
+    let (rgba, pixels): (Vec<u8>, Vec<[f32; 4]>) = if method == Method::Reference {
         let scene = Scene {
             geometry,
             range: volume.range(),
             settings: &settings,
             camera: &camera,
         };
-        cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1).to_rgba8()
+        let img = cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1);
+        let pixels = img.pixels.iter().map(|p| p.map(|c| c as f32)).collect();
+        (img.to_rgba8(), pixels)
     } else {
         let ctx = GpuContext::headless()?;
         let mut scene = VolumeScene::new(&ctx, &volume).map_err(anyhow::Error::msg)?;
@@ -474,16 +483,21 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             options,
             ..RenderRequest::new(method, settings.clone(), camera, size)
         };
-        scene
-            .render_image(&request)
-            .map_err(anyhow::Error::msg)?
-            .to_rgba8()
+        let img = scene.render_image(&request).map_err(anyhow::Error::msg)?;
+        (img.to_rgba8(), img.pixels)
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     // The image is composited over the background: write it opaque.
-    let mut rgba = rgba;
-    rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
-    voxview::metrics::write_png(&args.out, size.0, size.1, &rgba).map_err(anyhow::Error::msg)?;
+    if exr {
+        let mut pixels = pixels;
+        pixels.iter_mut().for_each(|p| p[3] = 1.0);
+        voxview::metrics::write_exr(&args.out, size.0, size.1, &pixels)
+    } else {
+        let mut rgba = rgba;
+        rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+        voxview::metrics::write_png(&args.out, size.0, size.1, &rgba)
+    }
+    .map_err(anyhow::Error::msg)?;
     eprintln!(
         "{}: {}×{} in {ms:.0} ms",
         args.out.display(),
@@ -757,8 +771,12 @@ fn compare(
     let m = voxview::metrics::compare_files(a, b).map_err(anyhow::Error::msg)?;
     println!("{m}");
     if let Some(d) = diff {
-        let (w, h, pa) = voxview::metrics::read_png(a).map_err(anyhow::Error::msg)?;
-        let (_, _, pb) = voxview::metrics::read_png(b).map_err(anyhow::Error::msg)?;
+        let (w, h, pa) = voxview::metrics::read_float(a).map_err(anyhow::Error::msg)?;
+        let (_, _, pb) = voxview::metrics::read_float(b).map_err(anyhow::Error::msg)?;
+        let (pa, pb) = (
+            voxview::metrics::quantize(&pa),
+            voxview::metrics::quantize(&pb),
+        );
         let img = voxview::metrics::abs_diff_rgba8(w, h, &pa, &pb, 8.0);
         voxview::metrics::write_png(d, w, h, &img).map_err(anyhow::Error::msg)?;
     }

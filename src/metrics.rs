@@ -30,10 +30,21 @@ pub struct Metrics {
 
 impl fmt::Display for Metrics {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // Errors below an 8-bit step (from EXR files) keep their digits.
+        let rmse = if self.rmse > 0.0 && self.rmse < 1e-3 {
+            format!("{:.3e}", self.rmse)
+        } else {
+            format!("{:.3}", self.rmse)
+        };
+        let max = if self.max_abs.fract() == 0.0 {
+            format!("{}", self.max_abs)
+        } else {
+            format!("{:.4}", self.max_abs)
+        };
         write!(
             f,
-            "RMSE {:.3} LSB  max {} LSB  PSNR {:.1} dB  FLIP {:.4}",
-            self.rmse, self.max_abs, self.psnr, self.flip_mean
+            "RMSE {rmse} LSB  max {max} LSB  PSNR {:.1} dB  FLIP {:.4}",
+            self.psnr, self.flip_mean
         )
     }
 }
@@ -196,6 +207,12 @@ pub fn write_png_with_text(
         w.finish().map_err(err)?;
     }
 
+    write_bytes_atomic(path, &encoded)
+}
+
+/// Write `bytes` to `path` through a temporary file in the same folder and a rename, so a
+/// reader never sees a half-written file and a failed write leaves the old one.
+fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     let file_name = path
         .file_name()
         .ok_or_else(|| format!("cannot write {}: not a file name", path.display()))?;
@@ -214,7 +231,7 @@ pub fn write_png_with_text(
 
     let write_tmp = || -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
-        f.write_all(&encoded)?;
+        f.write_all(bytes)?;
         f.sync_all()
     };
     if let Err(e) = write_tmp().and_then(|()| fs::rename(&tmp, path)) {
@@ -249,8 +266,8 @@ pub fn read_png_text(path: &Path) -> Result<Vec<(String, String)>, String> {
 ///
 /// Images of different sizes are an error naming both sizes.
 pub fn compare_files(a: &Path, b: &Path) -> Result<Metrics, String> {
-    let (wa, ha, ra) = read_png(a)?;
-    let (wb, hb, rb) = read_png(b)?;
+    let (wa, ha, fa) = read_float(a)?;
+    let (wb, hb, fb) = read_float(b)?;
     if (wa, ha) != (wb, hb) {
         return Err(format!(
             "image sizes differ: {} is {wa}x{ha}, {} is {wb}x{hb}",
@@ -258,6 +275,90 @@ pub fn compare_files(a: &Path, b: &Path) -> Result<Metrics, String> {
             b.display()
         ));
     }
-    compare_rgba8(wa, ha, &ra, &rb)
-        .map_err(|e| format!("comparing {} with {}: {e}", a.display(), b.display()))
+    let (ra, rb) = (quantize(&fa), quantize(&fb));
+    let mut m = compare_rgba8(wa, ha, &ra, &rb)
+        .map_err(|e| format!("comparing {} with {}: {e}", a.display(), b.display()))?;
+    if is_exr(a) || is_exr(b) {
+        // Full precision: RMSE and max from the float values (in 8-bit steps), FLIP from the
+        // 8-bit images it is defined on.
+        let (mut sum, mut max) = (0.0f64, 0.0f64);
+        for (p, q) in fa.iter().zip(&fb) {
+            for k in 0..3 {
+                let d = (f64::from(p[k]) - f64::from(q[k])).abs() * 255.0;
+                sum += d * d;
+                max = max.max(d);
+            }
+        }
+        m.rmse = (sum / (3 * fa.len()) as f64).sqrt();
+        m.max_abs = max;
+        m.psnr = if m.rmse == 0.0 {
+            f64::INFINITY
+        } else {
+            20.0 * (255.0 / m.rmse).log10()
+        };
+    }
+    Ok(m)
+}
+
+/// Whether a path names an OpenEXR file (by its extension).
+#[must_use]
+pub fn is_exr(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+}
+
+/// RGBA in 0…1 (values outside kept) → RGBA8, clamped and rounded as PNGs are written.
+#[must_use]
+pub fn quantize(pixels: &[[f32; 4]]) -> Vec<u8> {
+    pixels
+        .iter()
+        .flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8))
+        .collect()
+}
+
+/// Read a PNG (8-bit, as 0…1) or an OpenEXR file (32-bit float) as float RGBA.
+pub fn read_float(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
+    if !is_exr(path) {
+        let (w, h, px) = read_png(path)?;
+        let pixels = px
+            .chunks_exact(4)
+            .map(|p| [0, 1, 2, 3].map(|k| f32::from(p[k]) / 255.0))
+            .collect();
+        return Ok((w, h, pixels));
+    }
+    let img = image::ImageReader::open(path)
+        .map_err(|e| format!("cannot open {}: {e}", path.display()))?
+        .with_guessed_format()
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?
+        .decode()
+        .map_err(|e| format!("{} is not a readable OpenEXR image: {e}", path.display()))?
+        .into_rgba32f();
+    let (w, h) = img.dimensions();
+    let pixels = img.pixels().map(|p| p.0).collect();
+    Ok((w, h, pixels))
+}
+
+/// Write float RGBA as a 32-bit float OpenEXR file (atomically, like [`write_png`]).
+pub fn write_exr(path: &Path, width: u32, height: u32, pixels: &[[f32; 4]]) -> Result<(), String> {
+    rgba_len(width, height).map_err(|e| format!("{}: {e}", path.display()))?;
+    if pixels.len() != (width as usize) * (height as usize) {
+        return Err(format!(
+            "{}: {} pixels for a {width}x{height} image",
+            path.display(),
+            pixels.len()
+        ));
+    }
+    let img =
+        image::Rgba32FImage::from_raw(width, height, pixels.iter().flatten().copied().collect())
+            .ok_or_else(|| {
+                format!(
+                    "{}: pixel buffer does not fit {width}x{height}",
+                    path.display()
+                )
+            })?;
+    let mut encoded = std::io::Cursor::new(Vec::new());
+    image::DynamicImage::ImageRgba32F(img)
+        .write_to(&mut encoded, image::ImageFormat::OpenExr)
+        .map_err(|e| format!("cannot encode OpenEXR {}: {e}", path.display()))?;
+    write_bytes_atomic(path, encoded.get_ref())
 }

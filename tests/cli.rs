@@ -259,3 +259,75 @@ fn phantoms_obey_the_memory_limit() {
     let o = voxview(&["info", "phantom:sphere:16", "--max-mib", "1"]);
     assert!(o.status.success(), "16³ fits in 1 MiB: {}", stderr(&o));
 }
+
+/// `render --out x.exr` writes 32-bit float RGBA and `compare` reads it, so errors below one
+/// 8-bit step are measured: the ray caster against the f64 reference.
+#[test]
+fn float_images_measure_errors_below_one_8_bit_step() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = |n: &str| dir.path().join(n).to_str().expect("utf-8").to_string();
+    let render = |method: &str, out: &str| {
+        let o = voxview(&[
+            "render",
+            "--volume",
+            "phantom:gaussian:16",
+            "--size",
+            "24x20",
+            "--step",
+            "0.5",
+            "--deterministic",
+            "--method",
+            method,
+            "--out",
+            out,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    render("raycast", &path("gpu.exr"));
+    render("reference", &path("ref.exr"));
+    let (w, h, gpu) =
+        voxview::metrics::read_float(std::path::Path::new(&path("gpu.exr"))).expect("read exr");
+    assert_eq!((w, h), (24, 20));
+    assert!(
+        gpu.iter()
+            .all(|p| p[3] == 1.0 && p.iter().all(|c| c.is_finite()))
+    );
+    let o = voxview(&["compare", &path("gpu.exr"), &path("ref.exr")]);
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rmse: f64 = out
+        .split_whitespace()
+        .nth(1)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no RMSE in {out}"));
+    // f32 against f64: far below one 8-bit step, and not rounded to zero.
+    assert!(rmse > 0.0 && rmse < 0.05, "{out}");
+    // Written exactly: the file holds the f32 values it was given.
+    let px: Vec<[f32; 4]> = (0..6)
+        .map(|i| [i as f32 / 7.0, 0.123_456_7, -0.5, 1.0])
+        .collect();
+    voxview::metrics::write_exr(std::path::Path::new(&path("x.exr")), 3, 2, &px).expect("write");
+    let (_, _, back) =
+        voxview::metrics::read_float(std::path::Path::new(&path("x.exr"))).expect("read");
+    assert_eq!(back, px);
+    // A broken file is an error naming it, and a wrong extension is refused.
+    std::fs::write(path("bad.exr"), b"not an image").expect("write");
+    let o = voxview(&["compare", &path("bad.exr"), &path("ref.exr")]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("bad.exr"),
+        "{}",
+        stderr(&o)
+    );
+    let o = voxview(&[
+        "render",
+        "--volume",
+        "phantom:box:4",
+        "--out",
+        &path("x.tiff"),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains(".exr"),
+        "{}",
+        stderr(&o)
+    );
+}
