@@ -151,58 +151,56 @@ pub fn run(
             gradients,
             step,
         } = *c;
-        {
-            progress(
-                k,
-                total,
-                &format!(
-                    "{} {} {} {} step {step}",
-                    job.name,
-                    method.name(),
-                    sample_at.name(),
-                    gradients.name()
-                ),
-            );
-            let mut s = job.settings.clone();
-            s.jitter = false;
-            s.step = step;
-            s.sample_at = sample_at;
-            s.shading.gradients = gradients;
-            // Every method as it ships: with empty-space skipping (empty cells for the ray
-            // caster, empty slices for slicing), slicing with path-corrected opacity.
-            let request = RenderRequest {
-                options: MethodOptions {
-                    skip: true,
-                    correct_path: true,
-                    ..MethodOptions::default()
-                },
-                ..RenderRequest::new(method, s.clone(), *job.camera, size)
-            };
-            let mut frame = || -> Result<f64, String> {
-                let t = Instant::now();
-                let _img = gpu.render(&request)?;
-                ctx.wait();
-                Ok(t.elapsed().as_secs_f64() * 1e3)
-            };
-            frame()?;
-            let mut times = (0..runs.max(1))
-                .map(|_| frame())
-                .collect::<Result<Vec<f64>, String>>()?;
-            times.sort_by(f64::total_cmp);
-            let median_ms = times[times.len() / 2];
-            let image = gpu.render_image(&request)?;
-            let error = metrics::compare_rgba8(size.0, size.1, &truth, &opaque(image.to_rgba8()))?;
-            rows.push(Row {
-                volume: job.name.to_string(),
-                method,
-                sample_at,
-                gradients,
-                step,
-                median_ms,
-                samples: sample_count(&geo, job.camera, &s, size),
-                error,
-            });
-        }
+        progress(
+            k,
+            total,
+            &format!(
+                "{} {} {} {} step {step}",
+                job.name,
+                method.name(),
+                sample_at.name(),
+                gradients.name()
+            ),
+        );
+        let mut s = job.settings.clone();
+        s.jitter = false;
+        s.step = step;
+        s.sample_at = sample_at;
+        s.shading.gradients = gradients;
+        // Every method as it ships: with empty-space skipping (empty cells for the ray
+        // caster, empty slices for slicing), slicing with path-corrected opacity.
+        let request = RenderRequest {
+            options: MethodOptions {
+                skip: true,
+                correct_path: true,
+                ..MethodOptions::default()
+            },
+            ..RenderRequest::new(method, s.clone(), *job.camera, size)
+        };
+        let mut frame = || -> Result<f64, String> {
+            let t = Instant::now();
+            let _img = gpu.render(&request)?;
+            ctx.wait();
+            Ok(t.elapsed().as_secs_f64() * 1e3)
+        };
+        frame()?;
+        let mut times = (0..runs.max(1))
+            .map(|_| frame())
+            .collect::<Result<Vec<f64>, String>>()?;
+        times.sort_by(f64::total_cmp);
+        let median_ms = times[times.len() / 2];
+        let image = gpu.render_image(&request)?;
+        let error = metrics::compare_rgba8(size.0, size.1, &truth, &opaque(image.to_rgba8()))?;
+        rows.push(Row {
+            volume: job.name.to_string(),
+            method,
+            sample_at,
+            gradients,
+            step,
+            median_ms,
+            samples: sample_count(&geo, job.camera, &s, size),
+            error,
+        });
     }
     progress(total, total, &format!("{}: done", job.name));
     Ok(rows)
