@@ -45,29 +45,44 @@ impl<'a> Trilinear<'a> {
 
 impl Sampler for Trilinear<'_> {
     fn value(&self, p: DVec3) -> f64 {
-        let [nx, ny, nz] = self.geometry.dims;
-        let v = self.geometry.voxel_from_render(p);
-        let max = DVec3::new((nx - 1) as f64, (ny - 1) as f64, (nz - 1) as f64);
-        let v = v.clamp(DVec3::ZERO, max);
-        let base = v.floor();
-        let f = v - base;
-        let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
-        let (x1, y1, z1) = (
-            (x0 + 1).min(nx - 1),
-            (y0 + 1).min(ny - 1),
-            (z0 + 1).min(nz - 1),
-        );
-        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let c00 = lerp(self.at(x0, y0, z0), self.at(x1, y0, z0), f.x);
-        let c10 = lerp(self.at(x0, y1, z0), self.at(x1, y1, z0), f.x);
-        let c01 = lerp(self.at(x0, y0, z1), self.at(x1, y0, z1), f.x);
-        let c11 = lerp(self.at(x0, y1, z1), self.at(x1, y1, z1), f.x);
-        lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
+        interpolate(
+            &self.geometry,
+            p,
+            |x, y, z| self.at(x, y, z),
+            |a, b, t| a + (b - a) * t,
+        )
     }
 
     fn gradient(&self, p: DVec3, h: DVec3) -> DVec3 {
         central_difference(self, p, h)
     }
+}
+
+/// Trilinear interpolation at a render-space point of values at the voxel centres of
+/// `geometry`, clamped at the edges like a texture sampler: the volume's values, or the
+/// precomputed gradients.
+fn interpolate<T: Copy>(
+    geometry: &BoxGeometry,
+    p: DVec3,
+    at: impl Fn(usize, usize, usize) -> T,
+    lerp: impl Fn(T, T, f64) -> T,
+) -> T {
+    let [nx, ny, nz] = geometry.dims;
+    let max = DVec3::new((nx - 1) as f64, (ny - 1) as f64, (nz - 1) as f64);
+    let v = geometry.voxel_from_render(p).clamp(DVec3::ZERO, max);
+    let base = v.floor();
+    let f = v - base;
+    let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
+    let (x1, y1, z1) = (
+        (x0 + 1).min(nx - 1),
+        (y0 + 1).min(ny - 1),
+        (z0 + 1).min(nz - 1),
+    );
+    let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), f.x);
+    let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), f.x);
+    let c01 = lerp(at(x0, y0, z1), at(x1, y0, z1), f.x);
+    let c11 = lerp(at(x0, y1, z1), at(x1, y1, z1), f.x);
+    lerp(lerp(c00, c10, f.y), lerp(c01, c11, f.y), f.z)
 }
 
 /// Central differences (f(p + h) − f(p − h)) / 2h per axis.
@@ -133,24 +148,13 @@ impl GradientGrid {
     /// The interpolated gradient at a render-space point.
     #[must_use]
     pub fn at(&self, p: DVec3) -> DVec3 {
-        let [nx, ny, nz] = self.geometry.dims;
-        let v = self.geometry.voxel_from_render(p);
-        let max = DVec3::new((nx - 1) as f64, (ny - 1) as f64, (nz - 1) as f64);
-        let v = v.clamp(DVec3::ZERO, max);
-        let base = v.floor();
-        let f = v - base;
-        let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
-        let (x1, y1, z1) = (
-            (x0 + 1).min(nx - 1),
-            (y0 + 1).min(ny - 1),
-            (z0 + 1).min(nz - 1),
-        );
-        let at = |x: usize, y: usize, z: usize| self.g[x + nx * (y + ny * z)];
-        let c00 = at(x0, y0, z0).lerp(at(x1, y0, z0), f.x);
-        let c10 = at(x0, y1, z0).lerp(at(x1, y1, z0), f.x);
-        let c01 = at(x0, y0, z1).lerp(at(x1, y0, z1), f.x);
-        let c11 = at(x0, y1, z1).lerp(at(x1, y1, z1), f.x);
-        c00.lerp(c10, f.y).lerp(c01.lerp(c11, f.y), f.z)
+        let [nx, ny, _] = self.geometry.dims;
+        interpolate(
+            &self.geometry,
+            p,
+            |x, y, z| self.g[x + nx * (y + ny * z)],
+            DVec3::lerp,
+        )
     }
 }
 
