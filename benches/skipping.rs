@@ -90,7 +90,7 @@ fn main() {
             }
         }
         // Share of empty cells for this preset.
-        let occ = cell_occupancy(&s, &skipping.texture, v.range(), &skipping.grid);
+        let occ = cell_occupancy(&s, &skipping.texture, v.range(), &skipping.grid, None);
         let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
         let mut row = format!("| {label} | {:.0} % |", 100.0 * empty);
         for (k, t) in times.iter().enumerate() {

@@ -35,6 +35,57 @@ fn cell_exit(r: Ray, c: vec3<i32>) -> f32 {
     return min(min(tmax.x, tmax.y), tmax.z);
 }
 
+// Pre-integrated segments (src/render.rs): the samples are the segments' ends, t0 + i dt and t1.
+fn trace_pre(r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f32> {
+    var acc = Accum(vec3<f32>(0.0), 0.0);
+    var ta = t0;
+    var va = sample_volume(position(r, t0));
+    var i = 0u;
+    loop {
+        if (i >= n) {
+            break;
+        }
+        if (SKIP) {
+            let c = cell_of(position(r, ta));
+            if (textureLoad(occupancy, c, 0).r == 0u) {
+                // A segment with both ends in an empty cell is transparent (its values lie in
+                // the cell's range) and crosses no iso value: go on from the cell's last
+                // segment start, whose segment leaves the cell and is integrated.
+                let next = max(u32(ceil((cell_exit(r, c) - t0) / dt)), i + 1u);
+                let last = min(next, n) - 1u;
+                if (last > i) {
+                    i = last;
+                    ta = t0 + f32(i) * dt;
+                    va = sample_volume(position(r, ta));
+                    continue;
+                }
+            }
+        }
+        var tb = t1;
+        if (i + 1u < n) {
+            tb = t0 + f32(i + 1u) * dt;
+        }
+        let vb = sample_volume(position(r, tb));
+        if (LAYERS > 0u) {
+            iso_hits(&acc, r, ta, va, tb, vb);
+        }
+        if (CLASSIFY) {
+            let e = preintegrated(va, vb, tb - ta);
+            if (e.a > 0.0) {
+                let rgb = shade(e.rgb / e.a, position(r, 0.5 * (ta + tb)), r.dir);
+                composite(&acc, rgb, e.a);
+            }
+        }
+        if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+            break;
+        }
+        ta = tb;
+        va = vb;
+        i++;
+    }
+    return over_background(acc);
+}
+
 // `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
     let range = ray_box(r.origin, r.dir, params.half);
@@ -84,6 +135,9 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         return vec4<f32>(c.rgb * c.a + (1.0 - c.a) * params.background, c.a);
     }
 
+    if (PRE) {
+        return trace_pre(r, t0, t1, n, dt);
+    }
     var t_prev = 0.0;
     var v_prev = 0.0;
     // Midpoint samples leave half a segment at each end: the entry value opens the first

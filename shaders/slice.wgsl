@@ -89,6 +89,28 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         return vec4<f32>(v, 0.0, 0.0, 1.0);
     }
     var acc = Accum(vec3<f32>(0.0), 0.0);
+    if (PRE) {
+        // The slab's segment, from its front face to its back face (the box's faces for the
+        // first and last), pre-integrated.
+        let a = select(t - 0.5 * seg, range.x, t - seg < range.x - tol);
+        let b = select(t + 0.5 * seg, range.y, t + seg > range.y + tol);
+        let va = sample_volume(position(r, a));
+        let vb = sample_volume(position(r, b));
+        if (LAYERS > 0u) {
+            iso_hits(&acc, r, a, va, b, vb);
+        }
+        if (CLASSIFY) {
+            var l = classification.corrected_step;
+            if (params.correct_path != 0u) {
+                l = b - a;
+            }
+            let e = preintegrated(va, vb, l);
+            if (e.a > 0.0) {
+                composite(&acc, shade(e.rgb / e.a, position(r, 0.5 * (a + b)), r.dir), e.a);
+            }
+        }
+        return vec4<f32>(acc.color, acc.alpha);
+    }
     if (LAYERS > 0u) {
         if (MID) {
             // From the nearer slab's sample (or the entry, for the first slab) to this one.

@@ -12,7 +12,9 @@ use crate::gpu::GpuContext;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
-use crate::render::{BoxGeometry, Gradients, RenderSettings, SampleAt, ray_box, segments};
+use crate::render::{
+    BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, ray_box, segments,
+};
 use crate::volume::Volume;
 
 /// One measurement.
@@ -21,6 +23,7 @@ pub struct Row {
     pub volume: String,
     pub method: Method,
     pub sample_at: SampleAt,
+    pub integration: Integration,
     pub gradients: Gradients,
     /// Step in voxels.
     pub step: f64,
@@ -30,6 +33,16 @@ pub struct Row {
 }
 
 impl Row {
+    /// Where the samples are: `start` or `mid` (post-classified), `ends` (pre-integrated
+    /// segments sample their ends).
+    #[must_use]
+    pub fn samples_at(&self) -> &'static str {
+        match self.integration {
+            Integration::Post => self.sample_at.name(),
+            Integration::Pre => "ends",
+        }
+    }
+
     #[must_use]
     pub fn samples_per_second(&self) -> f64 {
         self.samples as f64 / (self.median_ms * 1e-3)
@@ -75,6 +88,8 @@ fn opaque(mut px: Vec<u8>) -> Vec<u8> {
 pub struct Axes<'a> {
     pub methods: &'a [Method],
     pub sample_at: &'a [SampleAt],
+    /// Post-classified and/or pre-integrated segments (sample positions apply to the first).
+    pub classification: &'a [Integration],
     /// Gradient sources (they matter only to shaded settings).
     pub gradients: &'a [Gradients],
     pub steps: &'a [f64],
@@ -85,24 +100,33 @@ pub struct Axes<'a> {
 struct Config {
     method: Method,
     sample_at: SampleAt,
+    integration: Integration,
     gradients: Gradients,
     step: f64,
 }
 
 impl Axes<'_> {
-    /// Every configuration, in order: method, sample position, gradients, then step.
+    /// Every configuration, in order: method, classification, sample position (post-classified
+    /// only: pre-integrated segments sample their ends), gradients, then step.
     fn configs(&self) -> Vec<Config> {
         let mut out = Vec::new();
         for &method in self.methods {
-            for &sample_at in self.sample_at {
-                for &gradients in self.gradients {
-                    for &step in self.steps {
-                        out.push(Config {
-                            method,
-                            sample_at,
-                            gradients,
-                            step,
-                        });
+            for &integration in self.classification {
+                let positions = match integration {
+                    Integration::Post => self.sample_at,
+                    Integration::Pre => &self.sample_at[..self.sample_at.len().min(1)],
+                };
+                for &sample_at in positions {
+                    for &gradients in self.gradients {
+                        for &step in self.steps {
+                            out.push(Config {
+                                method,
+                                sample_at,
+                                integration,
+                                gradients,
+                                step,
+                            });
+                        }
                     }
                 }
             }
@@ -148,6 +172,7 @@ pub fn run(
         let Config {
             method,
             sample_at,
+            integration,
             gradients,
             step,
         } = *c;
@@ -155,9 +180,10 @@ pub fn run(
             k,
             total,
             &format!(
-                "{} {} {} {} step {step}",
+                "{} {} {} {} {} step {step}",
                 job.name,
                 method.name(),
+                integration.name(),
                 sample_at.name(),
                 gradients.name()
             ),
@@ -166,6 +192,7 @@ pub fn run(
         s.jitter = false;
         s.step = step;
         s.sample_at = sample_at;
+        s.integration = integration;
         s.shading.gradients = gradients;
         // Every method as it ships: with empty-space skipping (empty cells for the ray
         // caster, empty slices for slicing), slicing with path-corrected opacity.
@@ -195,6 +222,7 @@ pub fn run(
             volume: job.name.to_string(),
             method,
             sample_at,
+            integration,
             gradients,
             step,
             median_ms,
@@ -210,15 +238,16 @@ pub fn run(
 #[must_use]
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "volume,method,sample_at,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+        "volume,method,classification,sample_at,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            "{},{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
             r.volume,
             r.method.name(),
-            r.sample_at.name(),
+            r.integration.name(),
+            r.samples_at(),
             r.gradients.name(),
             r.step,
             r.median_ms,
@@ -237,15 +266,16 @@ pub fn csv(rows: &[Row]) -> String {
 #[must_use]
 pub fn markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| volume | method | sample at | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| volume | method | classification | sample at | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            "| {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
             r.volume,
             r.method.name(),
-            r.sample_at.name(),
+            r.integration.name(),
+            r.samples_at(),
             r.gradients.name(),
             r.step,
             r.median_ms,
@@ -263,13 +293,15 @@ pub fn markdown(rows: &[Row]) -> String {
 pub const ERROR_TARGETS: [f64; 3] = [2.0, 1.0, 0.5];
 
 /// The equal-error table: for each volume and RMSE target, the fastest configuration with the
-/// rule before this round's levers (start-of-segment samples, gradients on the fly) and the
-/// fastest of all that meets it, and the speedup between them. A speedup is only meaningful where
-/// the two need different work: timings vary by some ±25 % between runs on a noisy machine.
+/// rule before this round's levers (start-of-segment samples, post-classified, gradients on the
+/// fly), the fastest post-classified and the fastest pre-integrated configuration that meet
+/// it, and the speedup of the faster of those two over the first. A speedup is only meaningful
+/// where the two need different work: timings vary by some ±25 % between runs on a noisy
+/// machine.
 #[must_use]
 pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
     let mut out = String::from(
-        "| volume | RMSE ≤ (LSB) | fastest, start & on-the-fly | fastest | speedup |\n|---|---|---|---|---|\n",
+        "| volume | RMSE ≤ (LSB) | fastest, start & post & on-the-fly | fastest post-classified | fastest pre-integrated | speedup |\n|---|---|---|---|---|---|\n",
     );
     let mut volumes: Vec<&str> = Vec::new();
     for r in rows {
@@ -284,7 +316,7 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
                 format!(
                     "{} {} {} step {}: {:.1} ms ({:.2} LSB)",
                     r.method.name(),
-                    r.sample_at.name(),
+                    r.samples_at(),
                     r.gradients.name(),
                     r.step,
                     r.median_ms,
@@ -295,26 +327,29 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
     };
     for v in volumes {
         for &target in targets {
-            let fastest = |baseline: bool| {
+            let fastest = |keep: &dyn Fn(&Row) -> bool| {
                 rows.iter()
-                    .filter(|r| r.volume == v && r.error.rmse <= target)
-                    .filter(|r| {
-                        !baseline
-                            || (r.sample_at == SampleAt::Start
-                                && r.gradients == Gradients::OnTheFly)
-                    })
+                    .filter(|r| r.volume == v && r.error.rmse <= target && keep(r))
                     .min_by(|a, b| a.median_ms.total_cmp(&b.median_ms))
             };
-            let (base, best) = (fastest(true), fastest(false));
+            let base = fastest(&|r| {
+                r.sample_at == SampleAt::Start
+                    && r.integration == Integration::Post
+                    && r.gradients == Gradients::OnTheFly
+            });
+            let post = fastest(&|r| r.integration == Integration::Post);
+            let pre = fastest(&|r| r.integration == Integration::Pre);
+            let best = fastest(&|_| true);
             let speedup = match (base, best) {
                 (Some(s), Some(b)) => format!("{:.2}×", s.median_ms / b.median_ms),
                 _ => "–".to_string(),
             };
             let _ = writeln!(
                 out,
-                "| {v} | {target} | {} | {} | {speedup} |",
+                "| {v} | {target} | {} | {} | {} | {speedup} |",
                 describe(base),
-                describe(best)
+                describe(post),
+                describe(pre)
             );
         }
     }
@@ -384,39 +419,59 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             RGBColor(214, 39, 40),
             RGBColor(44, 160, 44),
         ];
+        let series: Vec<(SampleAt, Integration)> = vec![
+            (SampleAt::Start, Integration::Post),
+            (SampleAt::Mid, Integration::Post),
+            (SampleAt::Start, Integration::Pre),
+            (SampleAt::Mid, Integration::Pre),
+        ];
         for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
-            for at in SampleAt::ALL {
+            for &(at, integration) in &series {
                 // In step order, coarse to fine.
                 let mut by_step: Vec<&Row> = rows
                     .iter()
-                    .filter(|r| r.method == method && r.sample_at == at)
+                    .filter(|r| {
+                        r.method == method && r.sample_at == at && r.integration == integration
+                    })
                     .collect();
                 if by_step.is_empty() {
                     continue;
                 }
                 by_step.sort_by(|a, b| b.step.total_cmp(&a.step));
                 let pts: Vec<(f64, f64)> = by_step.iter().map(|r| (t(r), e(r))).collect();
-                // Midpoint samples in the method's colour, start-of-segment lighter.
-                let c = if at == SampleAt::Mid {
-                    colours[k]
-                } else {
-                    let RGBColor(r, g, b) = colours[k];
-                    let light = |v: u8| v + (255 - v) / 2;
-                    RGBColor(light(r), light(g), light(b))
+                // Midpoint samples in the method's colour, start-of-segment lighter,
+                // pre-integrated darker (and drawn with squares).
+                let RGBColor(r, g, b) = colours[k];
+                let c = match (integration, at) {
+                    (Integration::Pre, _) => RGBColor(r / 2, g / 2, b / 2),
+                    (Integration::Post, SampleAt::Mid) => colours[k],
+                    (Integration::Post, SampleAt::Start) => {
+                        let light = |v: u8| v + (255 - v) / 2;
+                        RGBColor(light(r), light(g), light(b))
+                    }
                 };
-                let series = chart
+                let name = format!("{} {}", method.name(), by_step[0].samples_at());
+                let drawn = chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                     .map_err(|e| e.to_string())?;
                 if labels {
-                    series
-                        .label(format!("{} {}", method.name(), at.name()))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                        });
+                    drawn.label(name).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
                 }
-                chart
-                    .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
-                    .map_err(|e| e.to_string())?;
+                if integration == Integration::Pre {
+                    chart
+                        .draw_series(
+                            pts.iter().map(|&(x, y)| {
+                                Rectangle::new([(x, y), (x, y)], c.stroke_width(10))
+                            }),
+                        )
+                        .map_err(|e| e.to_string())?;
+                } else {
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
+                        .map_err(|e| e.to_string())?;
+                }
             }
         }
         if labels {

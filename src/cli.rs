@@ -144,6 +144,24 @@ impl clap::ValueEnum for crate::render::SampleAt {
     }
 }
 
+/// Classifications on the command line.
+impl clap::ValueEnum for crate::render::Integration {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(
+            clap::builder::PossibleValue::new(self.name()).help(match self {
+                Self::Post => "each segment classified at its one sample",
+                Self::Pre => {
+                    "each segment's classification integrated, value linear between its ends"
+                }
+            }),
+        )
+    }
+}
+
 /// Gradient sources on the command line.
 impl clap::ValueEnum for crate::render::Gradients {
     fn value_variants<'a>() -> &'a [Self] {

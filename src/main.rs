@@ -14,7 +14,7 @@ use voxview::document::Document;
 use voxview::gpu::GpuContext;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
-use voxview::render::{BlendMode, BoxGeometry, Gradients, RenderSettings, SampleAt};
+use voxview::render::{BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
@@ -132,6 +132,10 @@ struct RenderArgs {
     /// Where each segment between samples is sampled (default: the preset's, else mid)
     #[arg(long, value_enum)]
     sample_at: Option<SampleAt>,
+    /// How segments are classified: post (at their sample) or pre (pre-integrated; default:
+    /// the preset's, else post)
+    #[arg(long, value_enum)]
+    classification: Option<Integration>,
     /// Image size WxH
     #[arg(long, default_value = "512x512")]
     size: String,
@@ -212,6 +216,10 @@ struct BenchArgs {
     /// Comma-separated sample positions: start (first order), mid (second order)
     #[arg(long, default_value = "mid")]
     sample_at: String,
+    /// Comma-separated classifications: post (each segment at its sample), pre (pre-integrated
+    /// segments, sampled at their ends)
+    #[arg(long, default_value = "post")]
+    classification: String,
     /// Comma-separated gradient sources (shaded presets): on-the-fly, precomputed (default: the
     /// preset's)
     #[arg(long)]
@@ -397,6 +405,9 @@ fn settings_from(
     if let Some(at) = args.sample_at {
         s.sample_at = at;
     }
+    if let Some(c) = args.classification {
+        s.integration = c;
+    }
     if args.deterministic {
         s.jitter = false;
     }
@@ -576,6 +587,14 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("--sample-at: '{s}' is not start or mid"))
         })
         .collect::<anyhow::Result<_>>()?;
+    let classification: Vec<Integration> = args
+        .classification
+        .split(',')
+        .map(|s| {
+            Integration::parse(s.trim())
+                .with_context(|| format!("--classification: '{s}' is not post or pre"))
+        })
+        .collect::<anyhow::Result<_>>()?;
     let gradients: Option<Vec<Gradients>> = args
         .gradients
         .as_deref()
@@ -636,6 +655,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         let axes = bench::Axes {
             methods: &methods,
             sample_at: &sample_at,
+            classification: &classification,
             gradients: gradients.as_deref().unwrap_or(&preset_gradients),
             steps: &steps,
         };
@@ -656,7 +676,11 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         if args.table_5_1 {
             let fps = |m: Method, k: usize| {
                 rows.iter()
-                    .filter(|r| r.method == m && r.sample_at == sample_at[0])
+                    .filter(|r| {
+                        r.method == m
+                            && r.sample_at == sample_at[0]
+                            && r.integration == classification[0]
+                    })
                     .nth(k)
                     .map_or_else(|| "–".to_string(), |r| format!("{:.1}", 1e3 / r.median_ms))
             };

@@ -13,6 +13,13 @@
 //!   t0 + (i + j)Δ clamped to t1 (`start`: the left Riemann sum, first order). Jitter moves the
 //!   sample within its segment by a per-pixel offset ([`sample_offset`]). The segment's opacity
 //!   is corrected for its real length: α′ = 1 − (1 − α)^(Lᵢ / voxel).
+//! - Pre-integrated classification ([`Integration::Pre`], compositing only): the samples are
+//!   the segments' ends, aᵢ and aᵢ + Lᵢ (t0 and t1 included; `sample_at` and jitter do not
+//!   apply), and segment i contributes the integral of the classification along it with the
+//!   value linear between them (`crate::transfer::preintegrate`; the reference exactly, the GPU
+//!   from a table for the nominal step, a shorter segment scaling its optical depth). Shading
+//!   uses the gradient at the segment's middle; iso hits inside a segment are composited before
+//!   it.
 //! - Front-to-back compositing with premultiplied colour: C += (1 − A) α′ c; A += (1 − A) α′;
 //!   stop when A ≥ 1 − 0.5/255 (early termination, switchable). The background shows through:
 //!   pixel = C + (1 − A) · background.
@@ -117,6 +124,36 @@ pub fn sample_t(at: SampleAt, t0: f64, t1: f64, dt: f64, i: u32, offset: f64) ->
     }
 }
 
+/// How a segment is classified.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integration {
+    /// Post-classification: the segment takes the classification of its one sample.
+    #[default]
+    Post,
+    /// Pre-integrated classification (`crate::transfer::preintegrate`): the segment takes the
+    /// integral of the classification along it, the value linear between its front and back
+    /// samples. Compositing only (MIP, MinIP and average classify one value).
+    Pre,
+}
+
+impl Integration {
+    pub const ALL: [Self; 2] = [Self::Post, Self::Pre];
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Post => "post",
+            Self::Pre => "pre",
+        }
+    }
+
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
 /// Where shading's gradients come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -185,14 +222,25 @@ pub struct RenderSettings {
     pub blend: BlendMode,
     /// Step between samples in voxels (of the smallest spacing).
     pub step: f64,
-    /// Where in its segment each sample is taken.
+    /// Where in its segment each sample is taken (post-classification).
     pub sample_at: SampleAt,
+    /// Post-classified samples or pre-integrated segments.
+    #[serde(default)]
+    pub integration: Integration,
     pub jitter: bool,
     pub early_termination: bool,
     /// Bound on samples per ray.
     pub max_steps: u32,
     /// Linear RGB behind the volume.
     pub background: [f64; 3],
+}
+
+impl RenderSettings {
+    /// Whether segments are pre-integrated: asked for, and compositing.
+    #[must_use]
+    pub fn pre_integrated(&self) -> bool {
+        self.integration == Integration::Pre && self.blend == BlendMode::Composite
+    }
 }
 
 /// Default bound on samples per ray.
@@ -218,6 +266,7 @@ impl RenderSettings {
             blend: BlendMode::Composite,
             step: 0.5,
             sample_at: SampleAt::Mid,
+            integration: Integration::Post,
             jitter: true,
             early_termination: true,
             max_steps: DEFAULT_MAX_STEPS,

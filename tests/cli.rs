@@ -158,6 +158,8 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         "2,0.5",
         "--sample-at",
         "start,mid",
+        "--classification",
+        "post,pre",
         "--size",
         "32x32",
         "--runs",
@@ -176,17 +178,21 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         .collect();
     assert_eq!(
         rows.len(),
-        12,
-        "3 methods × 2 sample positions × 2 steps:\n{csv}"
+        18,
+        "3 methods × (2 sample positions post-classified + pre-integrated) × 2 steps:\n{csv}"
     );
     for method in ["raycast", "slice-view", "slice-object"] {
-        for at in ["start", "mid"] {
+        for (class, at) in [("post", "start"), ("post", "mid"), ("pre", "ends")] {
             let rmse: Vec<f64> = rows
                 .iter()
-                .filter(|r| r[col("method")] == method && r[col("sample_at")] == at)
+                .filter(|r| {
+                    r[col("method")] == method
+                        && r[col("classification")] == class
+                        && r[col("sample_at")] == at
+                })
                 .map(|r| r[col("rmse_lsb")].parse().expect("rmse"))
                 .collect();
-            assert_eq!(rmse.len(), 2, "{method} {at}:\n{csv}");
+            assert_eq!(rmse.len(), 2, "{method} {class} {at}:\n{csv}");
             assert!(
                 rmse[1] <= rmse[0],
                 "{method} {at}: error falls as the step shrinks: {rmse:?}"

@@ -8,7 +8,9 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::Method;
-use voxview::render::{BlendMode, BoxGeometry, Gradients, RenderSettings, SampleAt, Shading};
+use voxview::render::{
+    BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Shading,
+};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::{self, Field};
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
@@ -634,4 +636,296 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     s.shading.gradients = Gradients::OnTheFly;
     render(&mut scene, &s);
     assert!(scene.gradient_volume().is_none(), "freed when not needed");
+}
+
+/// A value linear along the ray and a TF of constant colour with opacity piecewise linear in
+/// the value, with narrow peaks: pre-integration is exact whatever the step (segment ends on
+/// table nodes), and the whole ray has a closed form; post-classification misses the peaks
+/// between its samples. 128 voxels along x hold 0, 2, 4, …, 254 (u8): trilinear interpolation is
+/// linear between the first and last voxel centres and constant outside; steps of 2.5 voxels
+/// from the face put every segment end on an odd integer value (a table node) and one on the
+/// last voxel centre.
+#[test]
+fn pre_integration_is_exact_on_a_linear_ramp() {
+    let dims = [128, 4, 4];
+    let n: usize = dims.iter().product();
+    let v = Volume::new(
+        "ramp",
+        dims,
+        VoxelData::U8((0..n).map(|i| (2 * (i % 128)) as u8).collect()),
+        ValueMap::IDENTITY,
+        Placement::default(),
+    );
+    let colour = [0.9, 0.6, 0.3];
+    // (value, opacity): transparent below 8, two one-value peaks, a ramp.
+    let points = [
+        (0.0, 0.0),
+        (8.0, 0.0),
+        (60.0, 0.005),
+        (61.0, 0.3),
+        (62.0, 0.0),
+        (150.0, 0.0),
+        (151.0, 0.5),
+        (152.0, 0.01),
+        (254.0, 0.02),
+    ];
+    let tf = Classification::Lut(
+        TransferFunction::new(
+            points
+                .iter()
+                .map(|&(value, alpha)| ControlPoint {
+                    value,
+                    color: colour,
+                    alpha,
+                })
+                .collect(),
+        )
+        .expect("tf"),
+    );
+    // Optical depth: per piece, half a voxel per value (the ramp rises 2 a voxel) times the
+    // mean of −ln(1 − α) over α linear from a0 to a1, ((u0 − u0 ln u0) − (u1 − u1 ln u1)) /
+    // (u0 − u1) with u = 1 − α; plus the half voxel at 254 beyond the last centre.
+    let g = |u: f64| u - u * u.ln();
+    let mean = |a0: f64, a1: f64| {
+        let (u0, u1) = (1.0 - a0, 1.0 - a1);
+        if (u0 - u1).abs() < 1e-15 {
+            -u0.ln()
+        } else {
+            (g(u0) - g(u1)) / (u0 - u1)
+        }
+    };
+    let depth: f64 = points
+        .windows(2)
+        .map(|w| 0.5 * (w[1].0 - w[0].0) * mean(w[0].1, w[1].1))
+        .sum::<f64>()
+        - 0.5 * (1.0f64 - 0.02).ln();
+    let exact = 1.0 - (-depth).exp();
+    let cam = OrbitCamera {
+        azimuth_deg: 180.0,
+        elevation_deg: 0.0,
+        distance: 3.0,
+        orthographic: true,
+        ..OrbitCamera::default()
+    };
+    let mut scene = common::scene(&v);
+    let mut errors = Vec::new();
+    for integration in [Integration::Pre, Integration::Post] {
+        let s = RenderSettings {
+            integration,
+            background: [0.0; 3],
+            early_termination: false,
+            ..det(tf.clone(), 2.5)
+        };
+        let img = common::render_with(
+            &mut scene,
+            Method::Raycast,
+            common::plain(false),
+            &s,
+            &cam,
+            (33, 33),
+        );
+        // The centre pixel's ray runs along +x through the middle of the box (entering at
+        // value 0: 180° looks from −x).
+        let p = img.pixels[16 * 33 + 16];
+        let err = (f64::from(p[3]) - exact)
+            .abs()
+            .max((f64::from(p[0]) - colour[0] * exact).abs());
+        errors.push(err);
+        if integration == Integration::Pre {
+            // And the reference integrates the same segments exactly.
+            let scene = Scene {
+                geometry: BoxGeometry::of(&v),
+                range: v.range(),
+                settings: &s,
+                camera: &cam,
+            };
+            let r = cpu::render(&Trilinear::new(&v), &scene, 33, 33).pixels[16 * 33 + 16];
+            assert!((r[3] - exact).abs() < 1e-9, "reference {} vs {exact}", r[3]);
+        }
+    }
+    eprintln!(
+        "linear ramp, α {exact:.6}: pre-integrated off by {:.2e}, post-classified (midpoint) by \
+         {:.2e}",
+        errors[0], errors[1]
+    );
+    assert!(errors[0] <= 1e-5, "pre-integrated: {:.3e}", errors[0]);
+    assert!(
+        errors[1] > 1e-3,
+        "the peaks fall between post-classified samples"
+    );
+}
+
+/// Pre-integrated ray casting against the reference's exact segment integrals on the CT
+/// presets, phantoms and the MRI: within the table's discretisation (RMSE ≤ 0.5 LSB).
+#[test]
+fn pre_integration_agrees_with_the_exact_reference() {
+    let cases: Vec<(Volume, RenderSettings, OrbitCamera)> = {
+        let mut out = Vec::new();
+        let ct = common::load_data("cranium.nhdr");
+        for name in [
+            "cranium/ct-bone.toml",
+            "cranium/two-iso-surfaces.toml",
+            "cranium/iso-and-tf.toml",
+        ] {
+            let p = common::preset(name);
+            out.push((ct.clone(), p.settings(), p.camera()));
+        }
+        let p = common::preset("brainsmall/mri-brain.toml");
+        out.push((
+            common::load_data("brainsmall.den"),
+            p.settings(),
+            p.camera(),
+        ));
+        let ml = phantom::from_spec("marschner-lobb:40:u8").expect("phantom");
+        let mut s = RenderSettings::new(Classification::ThesisGraph);
+        s.step = 1.5;
+        out.push((ml, s, OrbitCamera::default()));
+        out
+    };
+    for (v, mut s, cam) in cases {
+        s.integration = Integration::Pre;
+        s.jitter = false;
+        let gpu = render_gpu(&v, &s, &cam, (64, 64));
+        let scene = Scene {
+            geometry: BoxGeometry::of(&v),
+            range: v.range(),
+            settings: &s,
+            camera: &cam,
+        };
+        let truth = cpu::render(&Trilinear::new(&v), &scene, 64, 64);
+        let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+        let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
+        eprintln!(
+            "{} pre-integrated: RMSE {rmse:.4} LSB, max {max:.2}, {lit} lit",
+            v.name
+        );
+        assert!(lit > 200, "{}: the scene is visible", v.name);
+        assert!(rmse <= 0.5, "{}: RMSE {rmse} LSB", v.name);
+    }
+}
+
+/// Pre-integration under stress, each case against the reference: a step TF (opacity jumping
+/// 0 → 1 at one value), opacity near 1, a spike, tiny steps (bounded by max_steps, so every
+/// segment has another length than the table's), huge steps, one-voxel and two-voxel volumes,
+/// shading and iso layers.
+#[test]
+fn pre_integration_stress_agrees_with_the_reference() {
+    let vol = |dims: [usize; 3], f: &dyn Fn(usize) -> u8| {
+        let n = dims.iter().product::<usize>();
+        Volume::new(
+            "stress",
+            dims,
+            VoxelData::U8((0..n).map(f).collect()),
+            ValueMap::IDENTITY,
+            Placement::default(),
+        )
+    };
+    let volumes = [
+        phantom::from_spec("marschner-lobb:24:u16").expect("phantom"),
+        phantom::from_spec("shepp-logan:20").expect("phantom"),
+        vol([1, 1, 1], &|_| 200),
+        vol([2, 2, 2], &|i| (i * 30) as u8),
+        vol([1, 9, 1], &|i| (i * 25) as u8),
+    ];
+    let point = |value, color, alpha| ControlPoint {
+        value,
+        color,
+        alpha,
+    };
+    let (mut worst, mut unresolved) = (0.0f64, 0.0f64);
+    let mut cases = 0;
+    for v in &volumes {
+        let [lo, hi] = v.range();
+        let mid = 0.5 * (lo + hi);
+        let d = (hi - lo).max(1e-6) * 1e-3;
+        let tfs = [
+            // Step: transparent below the middle, opaque above.
+            vec![point(mid, [1.0; 3], 0.0), point(mid, [0.2, 0.6, 1.0], 1.0)],
+            // Nearly opaque everywhere, colour varying.
+            vec![
+                point(lo, [1.0, 0.0, 0.0], 0.999_999),
+                point(hi, [0.0, 0.0, 1.0], 0.999_9),
+            ],
+            // A spike.
+            vec![
+                point(mid - d, [1.0; 3], 0.0),
+                point(mid, [1.0, 0.5, 0.0], 1.0),
+                point(mid + d, [1.0; 3], 0.0),
+            ],
+            // A ramp through changing colour.
+            vec![
+                point(lo, [1.0, 0.0, 0.0], 0.0),
+                point(hi, [0.0, 0.0, 1.0], 0.8),
+            ],
+        ];
+        let mut scene = common::scene(v);
+        for (ti, points) in tfs.into_iter().enumerate() {
+            let tf = Classification::Lut(TransferFunction::new(points).expect("tf"));
+            for step in [1e-4, 0.7, 10.0] {
+                for (shade, iso) in [(false, false), (true, true)] {
+                    let mut s = det(tf.clone(), step);
+                    s.integration = Integration::Pre;
+                    s.early_termination = step > 1.0;
+                    s.shading.enabled = shade;
+                    if iso {
+                        s.layers.push(IsoLayer {
+                            value: lo + 0.3 * (hi - lo),
+                            color: [0.3, 1.0, 0.3],
+                            opacity: 0.6,
+                        });
+                    }
+                    for (az, el, dist) in [(20.0, 10.0, 3.0), (45.0, 35.264, 0.3)] {
+                        let cam = OrbitCamera {
+                            azimuth_deg: az,
+                            elevation_deg: el,
+                            distance: dist,
+                            ..OrbitCamera::default()
+                        };
+                        let label =
+                            format!("{} tf {ti} step {step} shade {shade} d {dist}", v.name);
+                        let gpu = common::render_with(
+                            &mut scene,
+                            Method::Raycast,
+                            common::plain(false),
+                            &s,
+                            &cam,
+                            (16, 12),
+                        );
+                        assert!(no_bad_pixels(&gpu), "non-finite pixel: {label}");
+                        let scene_ref = Scene {
+                            geometry: BoxGeometry::of(v),
+                            range: v.range(),
+                            settings: &s,
+                            camera: &cam,
+                        };
+                        let truth = cpu::render(&Trilinear::new(v), &scene_ref, 16, 12);
+                        assert!(
+                            truth.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
+                            "reference non-finite: {label}"
+                        );
+                        let (rmse, _) = lsb(&truth.pixels, &gpu.pixels);
+                        // What the table resolves is asserted: a continuous TF at steps up to
+                        // a voxel. Reported, not asserted: a jump or a spike narrower than a node
+                        // interval is smoothed over one (the table's limit); a nominal step whose
+                        // opacity rounds to 1 in f32 loses a shorter segment's transparency
+                        // (post-classification too); and a 10-voxel step, longer than these
+                        // volumes, makes every ray one shortened segment, which keeps the
+                        // nominal segment's colour weighting.
+                        let resolved = step <= 1.0 && (ti == 3 || ti == 1);
+                        if resolved {
+                            worst = worst.max(rmse);
+                            assert!(rmse <= 2.0, "{label}: RMSE {rmse} LSB");
+                        } else {
+                            unresolved = unresolved.max(rmse);
+                        }
+                        cases += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "pre-integration stress: {cases} cases, worst RMSE {worst:.3} LSB where the table \
+         resolves the TF, {unresolved:.1} LSB where it does not"
+    );
 }

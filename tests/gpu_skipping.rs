@@ -11,7 +11,7 @@ use voxview::gpu::raycast::Raycaster;
 use voxview::gpu::renderer::{Frame, MethodRenderer};
 use voxview::gpu::slice::{Proxy, Slicer};
 use voxview::method::{Method, MethodOptions};
-use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::render::{BoxGeometry, Integration, RenderSettings};
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::Volume;
 use voxview::volume::phantom;
@@ -80,6 +80,20 @@ fn exact_on_the_ct_with_the_bone_preset() {
 }
 
 #[test]
+fn exact_with_pre_integrated_segments() {
+    // A segment is leapt over only with both ends in one empty cell (ray casting), and a slice
+    // dropped only when its slab lies in empty cells: the table has no opacity between their
+    // values.
+    let v = data("cranium.nhdr");
+    for name in ["cranium/ct-bone.toml", "cranium/two-iso-surfaces.toml"] {
+        let mut s = preset(name).settings();
+        s.jitter = false;
+        s.integration = Integration::Pre;
+        check(&format!("{name}, pre-integrated"), &v, &s, &POSES);
+    }
+}
+
+#[test]
 fn exact_on_an_mri_head_with_an_iso_layer() {
     let v = data("ch2.nii.gz");
     let p = preset("ch2/mri-head.toml");
@@ -124,7 +138,7 @@ fn skipping_takes_effect() {
     s.jitter = false;
     let ctx = common::ctx();
     let scene = common::scene(&v);
-    let occ = cell_occupancy(&s, &scene.texture, v.range(), &scene.grid);
+    let occ = cell_occupancy(&s, &scene.texture, v.range(), &scene.grid, None);
     let empty = occ.iter().filter(|&&o| o == 0).count() as f64 / occ.len() as f64;
     eprintln!(
         "CT bone: {:.1} % of {} cells empty",
@@ -139,8 +153,16 @@ fn skipping_takes_effect() {
     // Bone colours, the occupancy of an empty classification.
     let geometry = BoxGeometry::of(&v);
     let classifier = Classifier::new(ctx);
-    let class = classifier.table(ctx, &s, &scene.texture, v.range(), &geometry);
-    let empty = Occupancy::build(ctx, &nothing, true, &scene.texture, v.range(), &scene.grid);
+    let class = classifier.table(ctx, &s, &scene.texture, v.range(), &geometry, 2);
+    let empty = Occupancy::build(
+        ctx,
+        &nothing,
+        true,
+        &scene.texture,
+        v.range(),
+        &scene.grid,
+        None,
+    );
     let cam = p.camera();
     let frame = Frame {
         ctx,
@@ -186,19 +208,33 @@ fn slicing_drops_empty_slices_exactly() {
     let mut plain = common::scene(&v);
     let mut skip = common::scene(&v);
     let geo = BoxGeometry::of(&v);
-    let cells = Occupancy::build(
-        common::ctx(),
-        &s,
-        true,
-        &skip.texture,
-        v.range(),
-        &skip.grid,
-    )
-    .cells;
-    for (method, proxy, correct_path) in [
-        (Method::SliceView, Proxy::ViewAligned, true),
-        (Method::SliceObject, Proxy::ObjectAligned, false),
+    for (integration, method, proxy, correct_path) in [
+        (
+            Integration::Post,
+            Method::SliceView,
+            Proxy::ViewAligned,
+            true,
+        ),
+        (
+            Integration::Post,
+            Method::SliceObject,
+            Proxy::ObjectAligned,
+            false,
+        ),
+        (
+            Integration::Pre,
+            Method::SliceView,
+            Proxy::ViewAligned,
+            true,
+        ),
+        (
+            Integration::Pre,
+            Method::SliceObject,
+            Proxy::ObjectAligned,
+            false,
+        ),
     ] {
+        s.integration = integration;
         let options = MethodOptions {
             correct_path,
             ..MethodOptions::default()
@@ -211,12 +247,6 @@ fn slicing_drops_empty_slices_exactly() {
                 ..OrbitCamera::default()
             };
             let plane = options.plane;
-            let all = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), None, plane)
-                .0
-                .len();
-            let kept = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), cells.as_ref(), plane)
-                .0
-                .len();
             let a = common::render_with(
                 &mut plain,
                 method,
@@ -229,6 +259,13 @@ fn slicing_drops_empty_slices_exactly() {
                 (96, 96),
             );
             let b = common::render_with(&mut skip, method, options, &s, &cam, (96, 96));
+            let cells = skip.occupancy().and_then(|o| o.cells.clone());
+            let all = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), None, plane)
+                .0
+                .len();
+            let kept = Slicer::geometry(proxy, &geo, &cam, &s, (96, 96), cells.as_ref(), plane)
+                .0
+                .len();
             let worst = a
                 .pixels
                 .iter()
@@ -236,7 +273,8 @@ fn slicing_drops_empty_slices_exactly() {
                 .flat_map(|(p, q)| (0..4).map(move |k| (p[k] - q[k]).abs()))
                 .fold(0.0f32, f32::max);
             eprintln!(
-                "{method:?} az {az}: {kept} of {all} vertices kept, max difference {:.4} LSB",
+                "{method:?} {integration:?} az {az}: {kept} of {all} vertices kept, max \
+                 difference {:.4} LSB",
                 worst * 255.0
             );
             assert!(kept < all, "some slices are dropped");

@@ -1,8 +1,9 @@
 //! A seeded random sweep, tried as a new user would: small images of phantoms and a real MRI from
 //! random cameras (inside the volume too), steps from 1/20 to 7 voxels, every blend, shading and
-//! iso layers on and off, both sample positions, each GPU rendering against the f64 CPU reference
-//! at the same settings: 1000 ray-casting cases, each within 2 LSB RMSE, and 300 slicing cases,
-//! checked for finite pixels and reported against a bound.
+//! iso layers on and off, both sample positions, post-classified and pre-integrated segments
+//! (every fourth case), each GPU rendering against the f64 CPU reference at the same settings:
+//! 1000 ray-casting cases, each within 2 LSB RMSE, and 300 slicing cases, checked for finite
+//! pixels and reported against a bound.
 
 mod common;
 
@@ -11,7 +12,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::Method;
-use voxview::render::{BlendMode, BoxGeometry, RenderSettings, SampleAt};
+use voxview::render::{BlendMode, BoxGeometry, Integration, RenderSettings, SampleAt};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::{Volume, phantom};
 
@@ -107,6 +108,11 @@ fn random_cases_agree_with_the_reference() {
             ..RenderSettings::new(classification)
         };
         s.shading.enabled = rng.f() < 0.5;
+        // Every fourth case pre-integrated (drawn from the case number, so the other cases are
+        // the ones drawn before pre-integration existed).
+        if case % 4 == 3 {
+            s.integration = Integration::Pre;
+        }
         let method = if case < RAYCAST_CASES {
             Method::Raycast
         } else {
@@ -124,12 +130,13 @@ fn random_cases_agree_with_the_reference() {
             }
         };
         let label = format!(
-            "case {case}: {} {method:?} step {step:.4} {blend:?} shade {} layers {} {:?} \
+            "case {case}: {} {method:?} step {step:.4} {blend:?} shade {} layers {} {:?} {:?} \
              az {:.1} el {:.1} dist {:.4} ortho {}",
             v.name,
             s.shading.enabled,
             s.layers.len(),
             s.sample_at,
+            s.integration,
             cam.azimuth_deg,
             cam.elevation_deg,
             cam.distance,

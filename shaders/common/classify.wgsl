@@ -1,7 +1,9 @@
 // Classification (src/gpu/classify.rs), its own bind group: the LUT texture over the volume's
 // range (entry i at texel centre (i + 0.5)/N holds the TF at lo + i (hi - lo)/(N - 1); linear
 // filtering interpolates between entries like the CPU's piecewise-linear TF) and the step its
-// opacities are corrected for.
+// opacities are corrected for; and the table of pre-integrated segments (2D, front value along
+// x, back value along y, premultiplied colour; a 1x1 placeholder when segments are
+// post-classified).
 
 struct Classification {
     // Texture values of the LUT's domain ends.
@@ -10,21 +12,53 @@ struct Classification {
     // The segment length (world units) the LUT's opacities are corrected for.
     corrected_step: f32,
     size: u32,
+    // Nodes per axis of the pre-integration table.
+    pre_size: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 };
 
 @group(1) @binding(0) var<uniform> classification: Classification;
 @group(1) @binding(1) var lut_tex: texture_1d<f32>;
 @group(1) @binding(2) var lut_sampler: sampler;
+@group(1) @binding(3) var pre_tex: texture_2d<f32>;
 
-fn classify(t: f32) -> vec4<f32> {
+// Segments are pre-integrated (src/transfer/preintegrate.rs) instead of post-classified.
+override PRE: bool = false;
+
+// The texture coordinate of texture value t in a table of n nodes over the volume's range
+// (node i at texel centre (i + 0.5) / n).
+fn table_coord(t: f32, n: f32) -> f32 {
     let span = classification.tex_hi - classification.tex_lo;
     var u = 0.0;
     if (abs(span) > 0.0) {
         u = clamp((t - classification.tex_lo) / span, 0.0, 1.0);
     }
-    let n = f32(classification.size);
-    let x = (u * (n - 1.0) + 0.5) / n;
-    return textureSampleLevel(lut_tex, lut_sampler, x, 0.0);
+    return (u * (n - 1.0) + 0.5) / n;
+}
+
+fn classify(t: f32) -> vec4<f32> {
+    return textureSampleLevel(lut_tex, lut_sampler, table_coord(t, f32(classification.size)), 0.0);
+}
+
+// The pre-integrated segment from texture value `front` to `back`, `len` world units long:
+// premultiplied colour and opacity. The table holds segments of classification.corrected_step;
+// another length scales the optical depth (exact for opacity) and keeps the mean colour.
+fn preintegrated(front: f32, back: f32, len: f32) -> vec4<f32> {
+    let n = f32(classification.pre_size);
+    let uv = vec2<f32>(table_coord(front, n), table_coord(back, n));
+    let e = textureSampleLevel(pre_tex, lut_sampler, uv, 0.0);
+    let ratio = len / classification.corrected_step;
+    if (abs(ratio - 1.0) <= 1e-4 || e.a <= 0.0 || e.a >= 1.0) {
+        return e;
+    }
+    // Small opacities scale linearly (1 - (1 - a)^r rounds badly in f32 there).
+    var a = e.a * ratio;
+    if (a > 1e-3) {
+        a = 1.0 - exp2(log2(1.0 - e.a) * ratio);
+    }
+    return vec4<f32>(e.rgb * (a / e.a), a);
 }
 
 // The LUT's opacities are already corrected for a segment of classification.corrected_step;

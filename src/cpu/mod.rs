@@ -1,7 +1,8 @@
 //! The f64 CPU reference renderer. It follows the rules of [`crate::render`] exactly, with no
 //! GPU: the same camera, classification, iso layers, shading and compositing. It samples either a
 //! phantom's analytic field (exact values and gradients) or a volume trilinearly, at any step,
-//! in parallel over pixels.
+//! in parallel over pixels. Pre-integrated segments it integrates exactly
+//! (`crate::transfer::preintegrate::segment`), where the GPU looks them up in a table.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -11,6 +12,7 @@ use crate::render::{
     BlendMode, BoxGeometry, Gradients, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, SampleAt,
     TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
 };
+use crate::transfer::preintegrate::{breakpoints, segment};
 use crate::volume::Volume;
 use crate::volume::phantom::Field;
 
@@ -344,6 +346,35 @@ pub fn trace_with(
                 add(rgb, l.opacity, col, alpha);
             }
         };
+    if s.pre_integrated() {
+        // Segments between consecutive samples at their ends, each integrated exactly.
+        let bends = breakpoints(&s.classification, range);
+        let (mut ta, mut va) = (t0, sampler.value(at(t0)));
+        for i in 0..n {
+            let tb = if i + 1 == n {
+                t1
+            } else {
+                t0 + f64::from(i + 1) * dt
+            };
+            let vb = sampler.value(at(tb));
+            iso_hits((ta, va), (tb, vb), &mut col, &mut alpha);
+            let e = segment(&s.classification, range, &bends, va, vb, (tb - ta) / voxel);
+            if e[3] > 0.0 {
+                let rgb = shade([e[0], e[1], e[2]].map(|c| c / e[3]), at(0.5 * (ta + tb)));
+                add(rgb, e[3], &mut col, &mut alpha);
+            }
+            if s.early_termination && alpha >= TERMINATION_ALPHA {
+                break;
+            }
+            (ta, va) = (tb, vb);
+        }
+        return [
+            col[0] + (1.0 - alpha) * bg[0],
+            col[1] + (1.0 - alpha) * bg[1],
+            col[2] + (1.0 - alpha) * bg[2],
+            alpha,
+        ];
+    }
     // Midpoint samples leave half a segment at each end: the entry and exit values close them.
     let ends = s.sample_at == SampleAt::Mid && !s.layers.is_empty();
     let mut prev: Option<(f64, f64)> = ends.then(|| (t0, sampler.value(at(t0))));

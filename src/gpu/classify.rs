@@ -7,6 +7,10 @@
 //! the nominal step, α_Δ = 1 − (1 − α)^(Δ / voxel), so a full segment needs no `pow`; the
 //! table carries that Δ (world units) to the shader, and [`ClassKey`] holds it, so a cache
 //! keyed by it can never pair a table with another step.
+//!
+//! Pre-integrated classification (`crate::transfer::preintegrate`) adds a 2D table (binding 3)
+//! of segment integrals for the nominal step, looked up by `preintegrated(front, back, len)`;
+//! a 1×1 placeholder when segments are post-classified.
 
 use wgpu::util::DeviceExt;
 
@@ -14,6 +18,7 @@ use super::GpuContext;
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, BoxGeometry, RenderSettings};
 use crate::transfer::Classification;
+use crate::transfer::preintegrate::PreTable;
 
 /// LUT entries (over the volume's range).
 pub const LUT_SIZE: usize = 4096;
@@ -27,6 +32,11 @@ super::params::wgsl_struct! {
         /// The segment length (world units) the LUT's opacities are corrected for.
         pub corrected_step: f32,
         pub size: u32,
+        /// Nodes per axis of the pre-integration table (1: none).
+        pub pre_size: u32,
+        pub pad0: u32,
+        pub pad1: u32,
+        pub pad2: u32,
     }
 }
 
@@ -37,6 +47,8 @@ pub struct ClassKey {
     pub classification: Classification,
     pub corrected: bool,
     pub step_bits: u32,
+    /// Whether the table of pre-integrated segments is built.
+    pub pre: bool,
 }
 
 impl ClassKey {
@@ -46,6 +58,7 @@ impl ClassKey {
             classification: settings.classification.clone(),
             corrected: settings.blend == BlendMode::Composite,
             step_bits: corrected_step(settings, geometry).to_bits(),
+            pre: settings.pre_integrated(),
         }
     }
 
@@ -56,6 +69,7 @@ impl ClassKey {
         self.classification == settings.classification
             && self.corrected == (settings.blend == BlendMode::Composite)
             && self.step_bits == corrected_step(settings, geometry).to_bits()
+            && self.pre == settings.pre_integrated()
     }
 }
 
@@ -97,6 +111,8 @@ pub struct ClassTable {
     pub bind_group: wgpu::BindGroup,
     /// The entries as uploaded.
     pub entries: Vec<[f32; 4]>,
+    /// The pre-integration table, when segments are pre-integrated.
+    pub pre: Option<PreTable>,
 }
 
 impl Classifier {
@@ -134,6 +150,14 @@ impl Classifier {
                         2,
                         wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                     ),
+                    entry(
+                        3,
+                        wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                            view_dimension: wgpu::TextureViewDimension::D2,
+                            multisampled: false,
+                        },
+                    ),
                 ],
             });
         let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
@@ -146,8 +170,10 @@ impl Classifier {
     }
 
     /// The table for these settings over the volume's `range`: `LUT_SIZE` × 1 RGBA,
-    /// `Rgba32Float` where float textures filter, else `Rgba16Float`.
+    /// `Rgba32Float` where float textures filter, else `Rgba16Float`; with pre-integrated
+    /// segments also their `pre_size` × `pre_size` table in the same format.
     #[must_use]
+    #[allow(clippy::too_many_arguments)]
     pub fn table(
         &self,
         ctx: &GpuContext,
@@ -155,40 +181,36 @@ impl Classifier {
         volume: &VolumeTexture,
         range: [f64; 2],
         geometry: &BoxGeometry,
+        pre_size: usize,
     ) -> ClassTable {
         let key = ClassKey::of(settings, geometry);
         let entries = lut_entries(settings, range);
-        let f32_ok = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
-        let (format, bytes) = if f32_ok {
-            (
-                wgpu::TextureFormat::Rgba32Float,
-                bytemuck::cast_slice(&entries).to_vec(),
-            )
-        } else {
-            let h: Vec<u16> = entries
-                .iter()
-                .flatten()
-                .map(|&c| super::texture::half_bits(c))
-                .collect();
-            (
-                wgpu::TextureFormat::Rgba16Float,
-                bytemuck::cast_slice(&h).to_vec(),
-            )
-        };
-        let texture = super::image::texture_with_data(
+        let texture = rgba_texture(
             ctx,
             "lut",
-            [LUT_SIZE as u32, 1, 1],
+            [LUT_SIZE as u32, 1],
             wgpu::TextureDimension::D1,
-            format,
-            &bytes,
+            &entries,
         );
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let pre = key
+            .pre
+            .then(|| PreTable::build(&settings.classification, range, pre_size, settings.step));
+        const D2: wgpu::TextureDimension = wgpu::TextureDimension::D2;
+        let pre_view = match &pre {
+            Some(t) => rgba_texture(ctx, "pre-integration", [t.size as u32; 2], D2, &t.entries),
+            None => rgba_texture(ctx, "pre-integration", [1, 1], D2, &[[0.0; 4]]),
+        }
+        .create_view(&wgpu::TextureViewDescriptor::default());
         let params = ClassParams {
             tex_lo: volume.texture_from_data(range[0]) as f32,
             tex_hi: volume.texture_from_data(range[1]) as f32,
             corrected_step: corrected_step(settings, geometry),
             size: LUT_SIZE as u32,
+            pre_size: pre.as_ref().map_or(1, |t| t.size as u32),
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         };
         let buffer = ctx
             .device
@@ -213,6 +235,10 @@ impl Classifier {
                     binding: 2,
                     resource: wgpu::BindingResource::Sampler(&self.sampler),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&pre_view),
+                },
             ],
         });
         ClassTable {
@@ -220,6 +246,36 @@ impl Classifier {
             texture,
             bind_group,
             entries,
+            pre,
         }
     }
+}
+
+/// A 1D (height 1) or 2D RGBA table: `Rgba32Float` where float textures filter, else
+/// `Rgba16Float`.
+fn rgba_texture(
+    ctx: &GpuContext,
+    label: &str,
+    size: [u32; 2],
+    dimension: wgpu::TextureDimension,
+    entries: &[[f32; 4]],
+) -> wgpu::Texture {
+    let f32_ok = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+    let (format, bytes) = if f32_ok {
+        (
+            wgpu::TextureFormat::Rgba32Float,
+            bytemuck::cast_slice(entries).to_vec(),
+        )
+    } else {
+        let h: Vec<u16> = entries
+            .iter()
+            .flatten()
+            .map(|&c| super::texture::half_bits(c))
+            .collect();
+        (
+            wgpu::TextureFormat::Rgba16Float,
+            bytemuck::cast_slice(&h).to_vec(),
+        )
+    };
+    super::image::texture_with_data(ctx, label, [size[0], size[1], 1], dimension, format, &bytes)
 }

@@ -7,20 +7,30 @@ use super::classify::LUT_SIZE;
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, RenderSettings};
 use crate::skipping::MinMaxGrid;
+use crate::transfer::preintegrate::PreTable;
 use crate::transfer::{Classification, IsoLayer};
 
-/// What an occupancy depends on (besides the volume): the classification and the iso layers;
+/// What an occupancy depends on (besides the volume): the classification, the iso layers and
+/// whether segments are pre-integrated (then the table's entries decide, and its step);
 /// `None` when nothing is skipped (skipping off, or a blend mode that sees every sample).
 #[derive(Debug, Clone, PartialEq)]
-pub struct OccupancyKey(pub Option<(Classification, Vec<IsoLayer>)>);
+pub struct OccupancyKey(pub Option<(Classification, Vec<IsoLayer>, Option<u64>)>);
 
 impl OccupancyKey {
     #[must_use]
     pub fn of(settings: &RenderSettings, skip: bool) -> Self {
-        Self(
-            Self::skips(settings, skip)
-                .then(|| (settings.classification.clone(), settings.layers.clone())),
-        )
+        Self(Self::skips(settings, skip).then(|| {
+            (
+                settings.classification.clone(),
+                settings.layers.clone(),
+                Self::pre_step(settings),
+            )
+        }))
+    }
+
+    /// The step of the pre-integration table, if segments are pre-integrated.
+    fn pre_step(settings: &RenderSettings) -> Option<u64> {
+        settings.pre_integrated().then(|| settings.step.to_bits())
     }
 
     /// Whether anything is skipped with these settings.
@@ -34,10 +44,11 @@ impl OccupancyKey {
     pub fn matches(&self, settings: &RenderSettings, skip: bool) -> bool {
         match &self.0 {
             None => !Self::skips(settings, skip),
-            Some((c, layers)) => {
+            Some((c, layers, pre)) => {
                 Self::skips(settings, skip)
                     && *c == settings.classification
                     && *layers == settings.layers
+                    && *pre == Self::pre_step(settings)
             }
         }
     }
@@ -57,25 +68,31 @@ pub struct Occupancy {
 }
 
 /// Per-cell occupancy of `grid` (1 = sample it) for a classification and iso layers, as the
-/// skipping ray caster uses it; computed on the CPU.
+/// skipping ray caster uses it; computed on the CPU. With pre-integrated segments (`pre`, the
+/// table), a cell is empty when no table entry between its values has opacity: then a segment
+/// with both ends in it, or in neighbouring empty cells (whose ranges overlap), is transparent.
 #[must_use]
 pub fn cell_occupancy(
     settings: &RenderSettings,
     volume: &VolumeTexture,
     range: [f64; 2],
     grid: &MinMaxGrid,
+    pre: Option<&PreTable>,
 ) -> Vec<u8> {
-    let alphas: Vec<f32> = settings
-        .classification
-        .lut(range, LUT_SIZE)
-        .iter()
-        .map(|e| e[3])
-        .collect();
+    let alphas: Vec<f32> = match pre {
+        Some(t) => t.visible.iter().map(|&v| f32::from(u8::from(v))).collect(),
+        None => settings
+            .classification
+            .lut(range, LUT_SIZE)
+            .iter()
+            .map(|e| e[3])
+            .collect(),
+    };
     let (t_lo, t_hi) = (
         volume.texture_from_data(range[0]),
         volume.texture_from_data(range[1]),
     );
-    let last = (LUT_SIZE - 1) as f64;
+    let last = (alphas.len() - 1) as f64;
     // Stored value → texture value → LUT coordinate.
     let to_lut = |stored: f64| {
         let t = (stored - volume.bias) / volume.scale;
@@ -104,6 +121,7 @@ impl Occupancy {
         volume: &VolumeTexture,
         range: [f64; 2],
         grid: &MinMaxGrid,
+        pre: Option<&PreTable>,
     ) -> Self {
         let key = OccupancyKey::of(settings, skip);
         if key.0.is_none() {
@@ -114,7 +132,7 @@ impl Occupancy {
                 cells: None,
             };
         }
-        let occ = cell_occupancy(settings, volume, range, grid);
+        let occ = cell_occupancy(settings, volume, range, grid, pre);
         Self {
             key,
             view: texture(ctx, grid.cells.map(|c| c as u32), &occ),

@@ -84,6 +84,7 @@ impl Raycaster {
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
+                    ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                 ];
                 ctx.device

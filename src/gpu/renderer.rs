@@ -72,6 +72,8 @@ pub struct Variant {
     pub precomputed: bool,
     /// Samples are classified (false: a transparent classification, iso layers alone).
     pub classify: bool,
+    /// Segments are pre-integrated ([`RenderSettings::pre_integrated`]).
+    pub pre: bool,
 }
 
 impl Variant {
@@ -85,6 +87,7 @@ impl Variant {
             mid: settings.sample_at == SampleAt::Mid,
             precomputed: super::gradients::needed(settings),
             classify: !settings.classification.transparent(),
+            pre: settings.pre_integrated(),
         }
     }
 }

@@ -96,6 +96,8 @@ pub struct VolumeScene {
     pub grid: MinMaxGrid,
     pub range: [f64; 2],
     pub geometry: BoxGeometry,
+    /// Nodes per axis of pre-integration tables for this volume.
+    pub pre_size: usize,
     classifier: Classifier,
     class: Option<ClassTable>,
     occupancy: Option<Occupancy>,
@@ -134,6 +136,7 @@ impl VolumeScene {
             grid: MinMaxGrid::build(volume),
             range: volume.range(),
             geometry: BoxGeometry::of(volume),
+            pre_size: crate::transfer::preintegrate::table_size(volume),
             classifier: Classifier::new(ctx),
             class: None,
             occupancy: None,
@@ -199,6 +202,7 @@ impl VolumeScene {
                 &self.texture,
                 self.range,
                 &self.geometry,
+                self.pre_size,
             ));
             self.stats.class_uploads += 1;
         }
@@ -214,6 +218,7 @@ impl VolumeScene {
                 &self.texture,
                 self.range,
                 &self.grid,
+                self.class.as_ref().and_then(|c| c.pre.as_ref()),
             ));
             self.stats.occupancy_builds += 1;
         }

@@ -173,6 +173,7 @@ impl Slicer {
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
+                    ("PRE", f64::from(u8::from(v.pre))),
                     ("SINGLE", f64::from(u8::from(single))),
                 ];
                 let (dst_factor, operation) = match v.blend {

@@ -11,6 +11,7 @@
 //! becomes a LUT for the GPU; the CPU reference evaluates it exactly.
 
 pub mod import;
+pub mod preintegrate;
 pub mod preset;
 
 use serde::{Deserialize, Serialize};

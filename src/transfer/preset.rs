@@ -13,7 +13,9 @@ use serde::{Deserialize, Deserializer, Serialize};
 use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
-use crate::render::{BlendMode, DEFAULT_MAX_STEPS, Gradients, RenderSettings, SampleAt, Shading};
+use crate::render::{
+    BlendMode, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt, Shading,
+};
 use crate::volume::Volume;
 
 /// The preset format version this program reads and writes.
@@ -169,9 +171,16 @@ pub struct RenderSpec {
     pub step: Positive,
     /// Where each segment is sampled: `mid` (second order, the default) or `start`.
     pub sample_at: SampleAt,
+    /// `post` (each segment classified at its sample, the default) or `pre` (pre-integrated).
+    #[serde(skip_serializing_if = "is_post")]
+    pub classification: Integration,
     pub jitter: bool,
     pub early_termination: bool,
     pub background: [Unit; 3],
+}
+
+fn is_post(i: &Integration) -> bool {
+    *i == Integration::Post
 }
 
 impl Default for RenderSpec {
@@ -181,6 +190,7 @@ impl Default for RenderSpec {
             blend: BlendMode::Composite,
             step: Positive(0.5),
             sample_at: SampleAt::Mid,
+            classification: Integration::Post,
             jitter: true,
             early_termination: true,
             background: [Unit(0.0); 3],
@@ -525,6 +535,7 @@ impl Preset {
             blend: self.render.blend,
             step: self.render.step.0,
             sample_at: self.render.sample_at,
+            integration: self.render.classification,
             jitter: self.render.jitter,
             early_termination: self.render.early_termination,
             max_steps: DEFAULT_MAX_STEPS,
@@ -605,6 +616,7 @@ impl Preset {
                 blend: settings.blend,
                 step: Positive(settings.step),
                 sample_at: settings.sample_at,
+                classification: settings.integration,
                 jitter: settings.jitter,
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),

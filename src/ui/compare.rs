@@ -12,7 +12,7 @@ use crate::cpu::{self, Scene, Trilinear};
 use crate::gpu::scene::RenderRequest;
 use crate::method::Method;
 use crate::metrics::{Metrics, abs_diff_rgba8, compare_rgba8};
-use crate::render::BoxGeometry;
+use crate::render::{BoxGeometry, Integration};
 
 /// Timed renders per method (after one warm-up); the median is reported.
 pub const TIMED_RUNS: usize = 5;
@@ -34,6 +34,8 @@ pub struct Shot {
 pub struct Compare {
     pub methods: [bool; 3],
     pub with_reference: bool,
+    /// Each method post-classified and pre-integrated, side by side.
+    pub both_classifications: bool,
     pub size: u32,
     /// The size the shots were rendered at.
     shot_size: u32,
@@ -51,6 +53,7 @@ impl Default for Compare {
         Self {
             methods: [true, true, true],
             with_reference: true,
+            both_classifications: false,
             size: 256,
             shot_size: 256,
             gain: 4.0,
@@ -125,15 +128,28 @@ impl Compare {
             (n, n),
         );
         let mut shots = Vec::new();
+        let classifications = if self.both_classifications {
+            vec![Integration::Post, Integration::Pre]
+        } else {
+            vec![cx.doc.settings.integration]
+        };
         {
             let mut g = scene::lock(gpu);
-            for (m, on) in Method::VOLUME_GPU.into_iter().zip(self.methods) {
-                if !on {
-                    continue;
-                }
-                let req = RenderRequest {
+            let runs = Method::VOLUME_GPU
+                .into_iter()
+                .zip(self.methods)
+                .filter(|(_, on)| *on)
+                .flat_map(|(m, _)| classifications.iter().map(move |&c| (m, c)));
+            for (m, c) in runs {
+                let mut req = RenderRequest {
                     method: m,
                     ..base.clone()
+                };
+                req.settings.integration = c;
+                let name = if self.both_classifications {
+                    format!("{} · {}", m.label(), c.name())
+                } else {
+                    m.label().to_string()
                 };
                 let Some((rgba, _)) = g.render_rgba8(&req) else {
                     continue;
@@ -143,7 +159,7 @@ impl Compare {
                     .collect();
                 times.sort_by(f64::total_cmp);
                 shots.push(Shot {
-                    name: m.label().into(),
+                    name,
                     rgba,
                     ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
                     metrics: None,
@@ -186,6 +202,11 @@ impl Compare {
                 ui.checkbox(&mut self.methods[i], m.label());
             }
             ui.checkbox(&mut self.with_reference, "CPU reference");
+            ui.checkbox(&mut self.both_classifications, "post & pre")
+                .on_hover_text(
+                    "each method post-classified and pre-integrated, side by side (the \
+                     reference follows the 3D view's classification)",
+                );
             egui::ComboBox::from_id_salt("compare-size")
                 .selected_text(format!("{0}×{0}", self.size))
                 .show_ui(ui, |ui| {

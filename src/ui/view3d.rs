@@ -10,7 +10,7 @@ use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
 use crate::method::{Method, Quality};
-use crate::render::{BlendMode, Gradients, SampleAt};
+use crate::render::{BlendMode, Gradients, Integration, SampleAt};
 
 /// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
 /// in the slice views.
@@ -273,6 +273,18 @@ impl View3d {
                 .response
                 .on_hover_text(
                     "where each segment between samples is sampled: mid (second order) or start",
+                );
+            egui::ComboBox::from_id_salt("classification")
+                .selected_text(format!("{}-classified", doc.settings.integration.name()))
+                .show_ui(ui, |ui| {
+                    for c in Integration::ALL {
+                        ui.selectable_value(&mut doc.settings.integration, c, c.name());
+                    }
+                })
+                .response
+                .on_hover_text(
+                    "post: each segment classified at its sample; pre: pre-integrated segments, \
+                     the value linear between their ends (compositing)",
                 );
             ui.checkbox(&mut doc.settings.jitter, "jitter");
             ui.checkbox(&mut doc.settings.early_termination, "early termination");
