@@ -332,10 +332,14 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
                     .filter(|r| r.volume == v && r.error.rmse <= target && keep(r))
                     .min_by(|a, b| a.median_ms.total_cmp(&b.median_ms))
             };
+            // Gradients on the fly where they were measured (unshaded scenes run one source).
+            let measured = rows
+                .iter()
+                .any(|r| r.volume == v && r.gradients == Gradients::OnTheFly);
             let base = fastest(&|r| {
                 r.sample_at == SampleAt::Start
                     && r.integration == Integration::Post
-                    && r.gradients == Gradients::OnTheFly
+                    && (r.gradients == Gradients::OnTheFly || !measured)
             });
             let post = fastest(&|r| r.integration == Integration::Post);
             let pre = fastest(&|r| r.integration == Integration::Pre);
