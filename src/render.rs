@@ -25,7 +25,8 @@
 //!   pixel = C + (1 − A) · background.
 //! - Iso layers: between consecutive samples on opposite sides of the iso value (a value equal to
 //!   it counts as above, so a crossing exactly at a sample is found once), the hit is refined
-//!   by bisection and composited (shaded, with the layer's opacity) before the later sample.
+//!   by [`ISO_REFINEMENTS`] Illinois steps (regula falsi on the bracket's values, an end kept
+//!   twice in a row having its value halved) and composited (shaded, with the layer's opacity) before the later sample.
 //!   With midpoint samples the entry t0 and the exit t1 are tested too (t0 against the first
 //!   sample, the last sample against t1 unless the ray terminated early), so no part of the ray
 //!   goes untested.
@@ -249,8 +250,8 @@ pub const DEFAULT_MAX_STEPS: u32 = 16_384;
 /// Opacity at which a ray stops: less than half an 8-bit step of light is left.
 pub const TERMINATION_ALPHA: f64 = 1.0 - 0.5 / 255.0;
 
-/// Bisection steps that refine an iso-surface hit.
-pub const ISO_BISECTIONS: u32 = 10;
+/// Illinois (modified regula falsi) steps that refine an iso-surface hit.
+pub const ISO_REFINEMENTS: u32 = 4;
 
 /// Gradients shorter than this (normalized value per voxel) are not normalized.
 pub const MIN_GRADIENT: f64 = 1e-5;

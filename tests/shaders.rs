@@ -165,7 +165,7 @@ fn shared_constants_come_from_rust() {
     for name in [
         "TERMINATION_ALPHA",
         "MIN_GRADIENT",
-        "ISO_BISECTIONS",
+        "ISO_REFINEMENTS",
         "CELL",
         "BLEND_COMPOSITE",
         "BLEND_AVERAGE",
@@ -194,7 +194,7 @@ fn shared_constants_come_from_rust() {
 /// The iso refinement is written out step by step (no loop: llvmpipe's shared loop budget), so
 /// its step count must be the reference's.
 #[test]
-fn iso_refinement_takes_as_many_bisection_steps_as_the_reference() {
+fn iso_refinement_takes_as_many_steps_as_the_reference() {
     let text = voxview::gpu::shaders::SOURCES
         .iter()
         .find(|(n, _)| *n == "common/iso.wgsl")
@@ -203,8 +203,8 @@ fn iso_refinement_takes_as_many_bisection_steps_as_the_reference() {
     let body = &text[text.find("fn refine(").expect("refine")..];
     let body = &body[..body.find("\n}").expect("end of refine")];
     assert_eq!(
-        body.matches("ab = halve(").count(),
-        voxview::render::ISO_BISECTIONS as usize,
+        body.matches("br = secant(").count(),
+        voxview::render::ISO_REFINEMENTS as usize,
         "{body}"
     );
 }

@@ -1,5 +1,5 @@
 // Iso-surface layers: crossings of value - iso between two samples on a ray, refined by
-// bisection and composited nearest first (src/render.rs rule 5).
+// Illinois steps and composited nearest first (src/render.rs rule 5).
 
 #include "common/params.wgsl"
 #include "common/ray.wgsl"
@@ -7,32 +7,54 @@
 #include "common/shading.wgsl"
 #include "common/composite.wgsl"
 
-// One bisection step of [ab.x, ab.y], ab.x on the `below` side of iso.
-fn halve(r: Ray, iso: f32, below: bool, ab: vec2<f32>) -> vec2<f32> {
-    let m = 0.5 * (ab.x + ab.y);
-    if ((sample_volume(position(r, m)) < iso) == below) {
-        return vec2<f32>(m, ab.y);
+// A bracket [a, b] of an iso crossing with f = value - iso at its ends (fa on the `below` side),
+// the latest estimate m, and which end the last step kept (1: b, -1: a, 0: none yet).
+struct Bracket {
+    a: f32,
+    b: f32,
+    fa: f32,
+    fb: f32,
+    m: f32,
+    kept: i32,
+};
+
+// One Illinois (modified regula falsi) step: the secant point of the bracket replaces the end
+// on its side; an end kept twice in a row has its value halved, so the bracket closes from both
+// sides (src/render.rs rule 5; the reference takes the same steps).
+fn secant(r: Ray, iso: f32, below: bool, br: Bracket) -> Bracket {
+    var o = br;
+    let w = clamp(-o.fa / (o.fb - o.fa), 0.0, 1.0);
+    o.m = o.a + w * (o.b - o.a);
+    let f = sample_volume(position(r, o.m)) - iso;
+    if ((f < 0.0) == below) {
+        o.a = o.m;
+        o.fa = f;
+        if (br.kept == 1) {
+            o.fb = 0.5 * o.fb;
+        }
+        o.kept = 1;
+    } else {
+        o.b = o.m;
+        o.fb = f;
+        if (br.kept == -1) {
+            o.fa = 0.5 * o.fa;
+        }
+        o.kept = -1;
     }
-    return vec2<f32>(ab.x, m);
+    return o;
 }
 
-// Refine an iso crossing between t_a (value on the `below` side) and t_b by ISO_BISECTIONS
-// bisection steps, written out: llvmpipe ends a shader's loops after 65535 iterations of all of
-// them together, and a ray of 16384 samples crossing many layers would reach it
-// (tests/shaders.rs checks the count against ISO_BISECTIONS).
-fn refine(r: Ray, t_a: f32, t_b: f32, iso: f32, below: bool) -> f32 {
-    var ab = vec2<f32>(t_a, t_b);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    ab = halve(r, iso, below, ab);
-    return 0.5 * (ab.x + ab.y);
+// Refine an iso crossing between t_a (value v_a, on the `below` side) and t_b (v_b) by
+// ISO_REFINEMENTS Illinois steps, written out: llvmpipe ends a shader's loops after 65535
+// iterations of all of them together, and a ray of 16384 samples crossing many layers would reach
+// it (tests/shaders.rs checks the count against ISO_REFINEMENTS).
+fn refine(r: Ray, t_a: f32, t_b: f32, v_a: f32, v_b: f32, iso: f32, below: bool) -> f32 {
+    var br = Bracket(t_a, t_b, v_a - iso, v_b - iso, 0.5 * (t_a + t_b), 0);
+    br = secant(r, iso, below, br);
+    br = secant(r, iso, below, br);
+    br = secant(r, iso, below, br);
+    br = secant(r, iso, below, br);
+    return br.m;
 }
 
 // Whether layer k's iso value lies between two values (a value equal to it counts as above).
@@ -47,7 +69,7 @@ fn hit(r: Ray, k: u32, t_prev: f32, v_prev: f32, t: f32, v: f32) -> vec2<f32> {
         return vec2<f32>(3.0e38, 4.0);
     }
     let iso = params.layer_value[k];
-    return vec2<f32>(refine(r, t_prev, t, iso, v_prev < iso), f32(k));
+    return vec2<f32>(refine(r, t_prev, t, v_prev, v, iso, v_prev < iso), f32(k));
 }
 
 // The pair in order of (t, layer).

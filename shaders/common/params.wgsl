@@ -57,7 +57,7 @@ override MID: bool = false;
 // alone), so no LUT lookup is made.
 override CLASSIFY: bool = true;
 
-// Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_BISECTIONS, CELL: generated/constants.wgsl,
+// Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_REFINEMENTS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
-    BlendMode, BoxGeometry, Gradients, ISO_BISECTIONS, MIN_GRADIENT, RenderSettings, SampleAt,
+    BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, RenderSettings, SampleAt,
     TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
 };
 use crate::transfer::preintegrate::{breakpoints, segment};
@@ -172,6 +172,38 @@ fn gradient_grid(sampler: &dyn Sampler, scene: &Scene<'_>) -> Option<GradientGri
     })
 }
 
+/// The iso crossing of `value` between (ta, va) and (tb, vb), which lie on opposite sides of
+/// `iso`: [`ISO_REFINEMENTS`] Illinois (modified regula falsi) steps, the GPU's rule in f64.
+pub fn refine_iso(
+    value: impl Fn(f64) -> f64,
+    iso: f64,
+    (ta, va): (f64, f64),
+    (tb, vb): (f64, f64),
+) -> f64 {
+    let below = va < iso;
+    let (mut a, mut b, mut fa, mut fb) = (ta, tb, va - iso, vb - iso);
+    let (mut m, mut kept) = (0.5 * (a + b), 0);
+    for _ in 0..ISO_REFINEMENTS {
+        let w = (-fa / (fb - fa)).clamp(0.0, 1.0);
+        m = a + w * (b - a);
+        let f = value(m) - iso;
+        if (f < 0.0) == below {
+            (a, fa) = (m, f);
+            if kept == 1 {
+                fb *= 0.5;
+            }
+            kept = 1;
+        } else {
+            (b, fb) = (m, f);
+            if kept == -1 {
+                fa *= 0.5;
+            }
+            kept = -1;
+        }
+    }
+    m
+}
+
 /// An image in linear RGBA, f64, row-major from the top-left.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
@@ -326,17 +358,8 @@ pub fn trace_with(
                 .enumerate()
                 .filter(|(_, l)| (vp < l.value) != (v < l.value))
                 .map(|(k, l)| {
-                    let (mut a, mut b) = (tp, t);
-                    let below = vp < l.value;
-                    for _ in 0..ISO_BISECTIONS {
-                        let m = 0.5 * (a + b);
-                        if (sampler.value(at(m)) < l.value) == below {
-                            a = m;
-                        } else {
-                            b = m;
-                        }
-                    }
-                    (0.5 * (a + b), k)
+                    let th = refine_iso(|t| sampler.value(at(t)), l.value, (tp, vp), (t, v));
+                    (th, k)
                 })
                 .collect();
             hits.sort_by(|x, y| x.0.total_cmp(&y.0));

@@ -3,7 +3,7 @@
 //! the shaders share with the Rust side written from the Rust constants as the virtual file
 //! `generated/constants.wgsl`.
 
-use crate::render::{ISO_BISECTIONS, MID_JITTER_SPREAD, MIN_GRADIENT, TERMINATION_ALPHA};
+use crate::render::{ISO_REFINEMENTS, MID_JITTER_SPREAD, MIN_GRADIENT, TERMINATION_ALPHA};
 
 // `SOURCES` (every file: path under `shaders/`, text) and `ENTRY_SHADERS`, written by build.rs.
 include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
@@ -30,7 +30,7 @@ pub fn constants() -> String {
     out += &f("TERMINATION_ALPHA", TERMINATION_ALPHA);
     out += "// Gradients shorter than this (normalized value per voxel) are not normalized.\n";
     out += &f("MIN_GRADIENT", MIN_GRADIENT);
-    out += &u("ISO_BISECTIONS", ISO_BISECTIONS);
+    out += &u("ISO_REFINEMENTS", ISO_REFINEMENTS);
     out += "// With jitter and midpoint samples: the fraction of the segment the offset spans.\n";
     out += &f("MID_JITTER_SPREAD", MID_JITTER_SPREAD);
     out += "// Macrocell side in voxels (src/skipping.rs).\n";
