@@ -269,12 +269,32 @@ fn gpu_images_converge_with_order_one_from_segment_starts_and_two_from_midpoints
         ..OrbitCamera::default()
     };
     let size = (48, 48);
-    for (at, steps, range) in [
-        (SampleAt::Start, [1.0, 0.5, 0.25, 0.125], 0.8..=1.3),
-        (SampleAt::Mid, [1.0, 0.5, 0.25, 0.125], 1.6..=2.4),
+    // Pre-integrated segments (value linear between the ends) are second order too: measured
+    // 2.03, 1.85 (reference 2.04, 1.92), with differences about 1.5× the midpoint rule's.
+    for (at, integration, steps, range) in [
+        (
+            SampleAt::Start,
+            Integration::Post,
+            [1.0, 0.5, 0.25, 0.125],
+            0.8..=1.3,
+        ),
+        (
+            SampleAt::Mid,
+            Integration::Post,
+            [1.0, 0.5, 0.25, 0.125],
+            1.6..=2.4,
+        ),
+        (
+            SampleAt::Mid,
+            Integration::Pre,
+            [1.0, 0.5, 0.25, 0.125],
+            1.6..=2.4,
+        ),
     ] {
+        let at_label = format!("{at:?} {integration:?}");
         let settings = |step: f64| RenderSettings {
             sample_at: at,
+            integration,
             ..det(
                 Classification::Absorption {
                     color: [1.0; 3],
@@ -312,15 +332,15 @@ fn gpu_images_converge_with_order_one_from_segment_starts_and_two_from_midpoints
             .collect();
         let (pg, eg) = orders(&gpu);
         let (pr, er) = orders(&reference);
-        eprintln!("{at:?}: GPU orders {pg:?} (differences {eg:?}); reference {pr:?} ({er:?})");
+        eprintln!("{at_label}: GPU orders {pg:?} (differences {eg:?}); reference {pr:?} ({er:?})");
         for p in pr {
             assert!(
                 range.contains(&p),
-                "{at:?}: reference order {p} from {er:?}"
+                "{at_label}: reference order {p} from {er:?}"
             );
         }
         for p in pg {
-            assert!(range.contains(&p), "{at:?}: GPU order {p} from {eg:?}");
+            assert!(range.contains(&p), "{at_label}: GPU order {p} from {eg:?}");
         }
     }
 }
