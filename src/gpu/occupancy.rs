@@ -133,11 +133,13 @@ impl Occupancy {
             };
         }
         let occ = cell_occupancy(settings, volume, range, grid, pre);
+        // Nothing to leap over (a dense scene): no cell lookups at every sample either.
+        let skip = occ.contains(&0);
         Self {
             key,
             view: texture(ctx, grid.cells.map(|c| c as u32), &occ),
-            skip: true,
-            cells: Some((grid.cells, occ)),
+            skip,
+            cells: skip.then_some((grid.cells, occ)),
         }
     }
 }
