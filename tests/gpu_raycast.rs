@@ -925,18 +925,25 @@ fn pre_integration_stress_agrees_with_the_reference() {
                         );
                         let (rmse, _) = lsb(&truth.pixels, &gpu.pixels);
                         // What the table resolves is asserted: a continuous TF at steps up to
-                        // a voxel. Reported, not asserted: a jump or a spike narrower than a node
-                        // interval is smoothed over one (the table's limit); a nominal step whose
-                        // opacity rounds to 1 in f32 loses a shorter segment's transparency
+                        // a voxel, and the jump on the phantoms. Reported, not asserted: the jump
+                        // on the one- to nine-voxel volumes from inside (the table smooths it over
+                        // a node interval, one 8-bit value, across which these values run in a
+                        // fraction of a voxel: 7–17 LSB); a spike narrower than a node interval
+                        // (up to 146 LSB at tiny steps there); a nominal step whose opacity
+                        // rounds to 1 in f32 loses a shorter segment's transparency
                         // (post-classification too); and a 10-voxel step, longer than these
-                        // volumes, makes every ray one shortened segment, which keeps the
-                        // nominal segment's colour weighting.
-                        let resolved = step <= 1.0 && (ti == 3 || ti == 1);
+                        // volumes, makes every ray one shortened segment, which keeps the nominal
+                        // segment's colour weighting.
+                        let resolved =
+                            step <= 1.0 && (ti == 3 || ti == 1 || (ti == 0 && v.name != "stress"));
                         if resolved {
                             worst = worst.max(rmse);
                             assert!(rmse <= 2.0, "{label}: RMSE {rmse} LSB");
                         } else {
                             unresolved = unresolved.max(rmse);
+                            if rmse > 2.0 {
+                                eprintln!("not resolved by the table: {label}: RMSE {rmse:.2} LSB");
+                            }
                         }
                         cases += 1;
                     }

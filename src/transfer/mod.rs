@@ -153,6 +153,21 @@ impl TransferFunction {
     }
 }
 
+impl TransferFunction {
+    /// The one-sided limit at `v`: from below (`left`) or from above. They differ only at a jump,
+    /// two points at one value (where [`Self::eval`] gives one of them: the first point's at the
+    /// first value, else the last one's).
+    #[must_use]
+    pub fn eval_side(&self, v: f64, left: bool) -> [f64; 4] {
+        let mut at = self.points.iter().filter(|p| p.value == v);
+        let p = if left { at.next() } else { at.next_back() };
+        p.map_or_else(
+            || self.eval(v),
+            |p| [p.color[0], p.color[1], p.color[2], p.alpha],
+        )
+    }
+}
+
 /// How samples are classified.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
@@ -194,6 +209,16 @@ impl Classification {
             Self::Absorption { color, density } => {
                 [color[0], color[1], color[2], 1.0 - (-density * s).exp()]
             }
+        }
+    }
+
+    /// [`Self::eval`] as a one-sided limit (see [`TransferFunction::eval_side`]; the other
+    /// classifications are continuous).
+    #[must_use]
+    pub fn eval_side(&self, v: f64, range: [f64; 2], left: bool) -> [f64; 4] {
+        match self {
+            Self::Lut(tf) => tf.eval_side(v, left),
+            _ => self.eval(v, range),
         }
     }
 

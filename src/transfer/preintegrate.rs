@@ -219,11 +219,13 @@ pub fn segment(
         cuts.reverse();
     }
     let per_value = len / (back - front).abs();
+    // Each piece takes the one-sided limits from inside it (they differ at a jump of the TF).
+    let rising = back > front;
+    let inner = |v: f64, at_start: bool| c.eval_side(v, range, at_start != rising);
     let mut acc = [0.0; 4];
     let mut s0 = front;
-    let mut e0 = rgba(front);
     for s1 in cuts.into_iter().chain(std::iter::once(back)) {
-        let e1 = rgba(s1);
+        let (e0, e1) = (inner(s0, true), inner(s1, false));
         let p = piece(
             e0[3],
             e1[3],
@@ -235,7 +237,7 @@ pub fn segment(
         if acc[3] >= 1.0 {
             break;
         }
-        (s0, e0) = (s1, e1);
+        s0 = s1;
     }
     acc
 }
@@ -281,15 +283,20 @@ impl Cell {
         let mut pieces: Vec<f64> = vec![a];
         pieces.extend(bends.iter().copied().filter(|&v| v > a && v < b));
         pieces.push(b);
+        // Colour integrals: extinction-weighted, plain, and plain over the opaque pieces.
         let (mut depth, mut weighted, mut plain) = (0.0, [0.0; 3], [0.0; 3]);
-        let mut opaque = false;
+        let (mut opaque, mut opaque_width) = ([0.0; 3], 0.0);
         for w in pieces.windows(2) {
             let (s0, s1) = (w[0], w[1]);
-            let (e0, e1) = (rgba(s0), rgba(s1));
+            // The limits from inside the piece (they differ at a jump of the TF).
+            let (e0, e1) = (c.eval_side(s0, range, false), c.eval_side(s1, range, true));
             let width = s1 - s0;
             let tau = mean_extinction(e0[3], e1[3]);
             if tau.is_infinite() {
-                opaque = true;
+                opaque_width += width;
+                for k in 0..3 {
+                    opaque[k] += 0.5 * (e0[k] + e1[k]) * width;
+                }
             }
             depth += tau * width;
             for k in 0..3 {
@@ -303,7 +310,10 @@ impl Cell {
             }
         }
         let span = b - a;
-        let color = if depth > 0.0 && depth.is_finite() && !opaque {
+        // A cell with an opaque piece shows that piece's colour (it hides the rest).
+        let color = if opaque_width > 0.0 {
+            opaque.map(|p| p / opaque_width)
+        } else if depth > 0.0 && depth.is_finite() {
             weighted.map(|w| (w / depth).clamp(0.0, 1.0))
         } else {
             plain.map(|p| p / span)
@@ -627,6 +637,23 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_jump_of_the_tf_is_taken_from_inside_each_piece() {
+        // Opacity jumps from 0 to 1 at 105: a segment reaching past it is opaque with the colour
+        // above the jump, from either side; one below it is transparent.
+        let c = tf(&[(105.0, [1.0; 3], 0.0), (105.0, [0.2, 0.6, 1.0], 1.0)]);
+        let range = [0.0, 210.0];
+        let bends = breakpoints(&c, range);
+        for (f, b) in [(90.0, 120.0), (120.0, 90.0), (110.0, 120.0)] {
+            assert_eq!(
+                segment(&c, range, &bends, f, b, 0.7),
+                [0.2, 0.6, 1.0, 1.0],
+                "{f}→{b}"
+            );
+        }
+        assert_eq!(segment(&c, range, &bends, 100.0, 104.0, 0.7), [0.0; 4]);
     }
 
     #[test]
