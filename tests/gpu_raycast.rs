@@ -42,6 +42,18 @@ fn no_bad_pixels(img: &GpuImage) -> bool {
     img.pixels.iter().all(|p| p.iter().all(|c| c.is_finite()))
 }
 
+/// A small 8-bit volume named "stress", voxel i holding f(i) (x fastest).
+fn stress_volume(dims: [usize; 3], f: &dyn Fn(usize) -> u8) -> Volume {
+    let n = dims.iter().product::<usize>();
+    Volume::new(
+        "stress",
+        dims,
+        VoxelData::U8((0..n).map(f).collect()),
+        ValueMap::IDENTITY,
+        Placement::default(),
+    )
+}
+
 fn det(c: Classification, step: f64) -> RenderSettings {
     RenderSettings {
         jitter: false,
@@ -347,23 +359,13 @@ fn gpu_images_converge_with_order_one_from_segment_starts_and_two_from_midpoints
 
 #[test]
 fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
-    let vol = |dims: [usize; 3], f: &dyn Fn(usize) -> u8| {
-        let n = dims.iter().product::<usize>();
-        Volume::new(
-            "stress",
-            dims,
-            VoxelData::U8((0..n).map(f).collect()),
-            ValueMap::IDENTITY,
-            Placement::default(),
-        )
-    };
     let volumes = [
         phantom::from_spec("marschner-lobb:24:u16").expect("phantom"),
         phantom::from_spec("shepp-logan:20").expect("phantom"),
-        vol([8, 8, 8], &|_| 77),             // constant
-        vol([1, 1, 1], &|_| 200),            // one voxel
-        vol([1, 9, 1], &|i| (i * 25) as u8), // a line
-        vol([2, 2, 2], &|i| (i * 30) as u8), // 2×2×2
+        stress_volume([8, 8, 8], &|_| 77),             // constant
+        stress_volume([1, 1, 1], &|_| 200),            // one voxel
+        stress_volume([1, 9, 1], &|i| (i * 25) as u8), // a line
+        stress_volume([2, 2, 2], &|i| (i * 30) as u8), // 2×2×2
     ];
     let mut scenes: Vec<_> = volumes.iter().map(common::scene).collect();
     let spike = |range: [f64; 2]| {
@@ -830,22 +832,12 @@ fn pre_integration_agrees_with_the_exact_reference() {
 /// shading and iso layers.
 #[test]
 fn pre_integration_stress_agrees_with_the_reference() {
-    let vol = |dims: [usize; 3], f: &dyn Fn(usize) -> u8| {
-        let n = dims.iter().product::<usize>();
-        Volume::new(
-            "stress",
-            dims,
-            VoxelData::U8((0..n).map(f).collect()),
-            ValueMap::IDENTITY,
-            Placement::default(),
-        )
-    };
     let volumes = [
         phantom::from_spec("marschner-lobb:24:u16").expect("phantom"),
         phantom::from_spec("shepp-logan:20").expect("phantom"),
-        vol([1, 1, 1], &|_| 200),
-        vol([2, 2, 2], &|i| (i * 30) as u8),
-        vol([1, 9, 1], &|i| (i * 25) as u8),
+        stress_volume([1, 1, 1], &|_| 200),
+        stress_volume([2, 2, 2], &|i| (i * 30) as u8),
+        stress_volume([1, 9, 1], &|i| (i * 25) as u8),
     ];
     let point = |value, color, alpha| ControlPoint {
         value,
