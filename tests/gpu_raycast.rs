@@ -755,13 +755,7 @@ fn pre_integration_is_exact_on_a_linear_ramp() {
         errors.push(err);
         if integration == Integration::Pre {
             // And the reference integrates the same segments exactly.
-            let scene = Scene {
-                geometry: BoxGeometry::of(&v),
-                range: v.range(),
-                settings: &s,
-                camera: &cam,
-            };
-            let r = cpu::render(&Trilinear::new(&v), &scene, 33, 33).pixels[16 * 33 + 16];
+            let r = common::reference(&v, &s, &cam, (33, 33)).pixels[16 * 33 + 16];
             assert!((r[3] - exact).abs() < 1e-9, "reference {} vs {exact}", r[3]);
         }
     }
@@ -808,13 +802,7 @@ fn pre_integration_agrees_with_the_exact_reference() {
         s.integration = Integration::Pre;
         s.jitter = false;
         let gpu = render_gpu(&v, &s, &cam, (64, 64));
-        let scene = Scene {
-            geometry: BoxGeometry::of(&v),
-            range: v.range(),
-            settings: &s,
-            camera: &cam,
-        };
-        let truth = cpu::render(&Trilinear::new(&v), &scene, 64, 64);
+        let truth = common::reference(&v, &s, &cam, (64, 64));
         let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
         let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
         eprintln!(
@@ -904,13 +892,7 @@ fn pre_integration_stress_agrees_with_the_reference() {
                             (16, 12),
                         );
                         assert!(no_bad_pixels(&gpu), "non-finite pixel: {label}");
-                        let scene_ref = Scene {
-                            geometry: BoxGeometry::of(v),
-                            range: v.range(),
-                            settings: &s,
-                            camera: &cam,
-                        };
-                        let truth = cpu::render(&Trilinear::new(v), &scene_ref, 16, 12);
+                        let truth = common::reference(v, &s, &cam, (16, 12));
                         assert!(
                             truth.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
                             "reference non-finite: {label}"

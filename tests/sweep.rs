@@ -225,13 +225,7 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
                     .collect(),
                 ..RenderSettings::new(Classification::Lut(TransferFunction::default()))
             };
-            let scene_ref = Scene {
-                geometry: BoxGeometry::of(&v),
-                range: v.range(),
-                settings: &s,
-                camera: &cam,
-            };
-            let truth = cpu::render(&Trilinear::new(&v), &scene_ref, size.0, size.1);
+            let truth = common::reference(&v, &s, &cam, size);
             let gpu = common::render_with(
                 &mut scene,
                 Method::Raycast,

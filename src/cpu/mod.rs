@@ -13,6 +13,7 @@ use crate::render::{
     TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
 };
 use crate::transfer::preintegrate::{breakpoints, segment};
+use crate::transfer::segment_opacity;
 use crate::volume::Volume;
 use crate::volume::phantom::Field;
 
@@ -238,6 +239,7 @@ pub struct Scene<'a> {
 pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32) -> Image {
     let frame = scene.camera.frame(scene.geometry.radius(), width, height);
     let grid = gradient_grid(sampler, scene);
+    let bends = pre_bends(scene);
     let pixels = (0..width * height)
         .into_par_iter()
         .map(|i| {
@@ -245,7 +247,7 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
             let s = scene.settings;
             let offset = sample_offset(s.sample_at, s.jitter.then(|| jitter(x, y)));
-            trace_with(sampler, scene, &ray, offset, grid.as_ref())
+            trace_ray(sampler, scene, &ray, offset, grid.as_ref(), &bends)
         })
         .collect();
     Image {
@@ -273,6 +275,28 @@ pub fn trace_with(
     ray: &Ray,
     offset: f64,
     grid: Option<&GradientGrid>,
+) -> [f64; 4] {
+    trace_ray(sampler, scene, ray, offset, grid, &pre_bends(scene))
+}
+
+/// Where the classification bends, for pre-integrated segments (none otherwise): once a render.
+fn pre_bends(scene: &Scene<'_>) -> Vec<f64> {
+    let s = scene.settings;
+    if s.pre_integrated() {
+        breakpoints(&s.classification, scene.range)
+    } else {
+        Vec::new()
+    }
+}
+
+/// [`trace_with`] with the classification's bends from [`pre_bends`].
+fn trace_ray(
+    sampler: &dyn Sampler,
+    scene: &Scene<'_>,
+    ray: &Ray,
+    offset: f64,
+    grid: Option<&GradientGrid>,
+    bends: &[f64],
 ) -> [f64; 4] {
     let s = scene.settings;
     let bg = s.background;
@@ -371,7 +395,6 @@ pub fn trace_with(
         };
     if s.pre_integrated() {
         // Segments between consecutive samples at their ends, each integrated exactly.
-        let bends = breakpoints(&s.classification, range);
         let (mut ta, mut va) = (t0, sampler.value(at(t0)));
         for i in 0..n {
             let tb = if i + 1 == n {
@@ -381,7 +404,7 @@ pub fn trace_with(
             };
             let vb = sampler.value(at(tb));
             iso_hits((ta, va), (tb, vb), &mut col, &mut alpha);
-            let e = segment(&s.classification, range, &bends, va, vb, (tb - ta) / voxel);
+            let e = segment(&s.classification, range, bends, va, vb, (tb - ta) / voxel);
             if e[3] > 0.0 {
                 let rgb = shade([e[0], e[1], e[2]].map(|c| c / e[3]), at(0.5 * (ta + tb)));
                 add(rgb, e[3], &mut col, &mut alpha);
@@ -413,11 +436,7 @@ pub fn trace_with(
         let c = s.classification.eval(v, range);
         if c[3] > 0.0 {
             let len = seg_len(i);
-            let a = if c[3] >= 1.0 {
-                1.0
-            } else {
-                1.0 - (1.0 - c[3]).powf(len / voxel)
-            };
+            let a = segment_opacity(c[3], len / voxel);
             let rgb = shade([c[0], c[1], c[2]], p);
             add(rgb, a, &mut col, &mut alpha);
         }

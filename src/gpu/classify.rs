@@ -3,7 +3,8 @@
 //! its opacities are corrected for. A method samples `classify(value)` and corrects a segment
 //! of another length with `correct_opacity`; it never builds or keys a table itself.
 //!
-//! The one place of the step rule: for compositing, a table's opacities are pre-corrected for
+//! The one place the GPU applies the step rule (`transfer::segment_opacity`): for compositing,
+//! a table's opacities are pre-corrected for
 //! the nominal step, α_Δ = 1 − (1 − α)^(Δ / voxel), so a full segment needs no `pow`; the
 //! table carries that Δ (world units) to the shader, and [`ClassKey`] holds it, so a cache
 //! keyed by it can never pair a table with another step.
@@ -85,12 +86,7 @@ pub fn lut_entries(settings: &RenderSettings, range: [f64; 2]) -> Vec<[f32; 4]> 
     let mut lut = settings.classification.lut(range, LUT_SIZE);
     if settings.blend == BlendMode::Composite {
         for e in &mut lut {
-            let a = f64::from(e[3]);
-            e[3] = if a >= 1.0 {
-                1.0
-            } else {
-                (1.0 - (1.0 - a).powf(settings.step)) as f32
-            };
+            e[3] = crate::transfer::segment_opacity(f64::from(e[3]), settings.step) as f32;
         }
     }
     lut

@@ -3,7 +3,7 @@
 //! A [`TransferFunction`] is piecewise linear between control points in data units (constant
 //! beyond the first and last point). Opacity is "per voxel": the opacity of a slab one voxel
 //! (the smallest spacing) thick; renderers correct it for their step length Δ as
-//! α′ = 1 − (1 − α)^(Δ / voxel).
+//! α′ = 1 − (1 − α)^(Δ / voxel) ([`segment_opacity`]).
 //!
 //! The thesis's three simple transfer functions are here too (on the value normalized to the
 //! volume's range, s ∈ [0, 1]): Eq. 4.7 `s × colour`, the graph of Fig. 4.6 (colour bands with a
@@ -15,6 +15,18 @@ pub mod preintegrate;
 pub mod preset;
 
 use serde::{Deserialize, Serialize};
+
+/// The opacity of a segment `len` voxels long through a value whose opacity per voxel is
+/// `alpha`: α′ = 1 − (1 − α)^len, opacity 1 kept opaque. The one place of the step rule (the GPU's
+/// LUT, the CPU reference and pre-integration's tables use it).
+#[must_use]
+pub fn segment_opacity(alpha: f64, len: f64) -> f64 {
+    if alpha >= 1.0 {
+        1.0
+    } else {
+        -(len * (-alpha).ln_1p()).exp_m1()
+    }
+}
 
 /// One control point: a data value, an emission colour (linear RGB, 0…1) and an opacity.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

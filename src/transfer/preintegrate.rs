@@ -28,7 +28,7 @@
 
 use rayon::prelude::*;
 
-use super::Classification;
+use super::{Classification, segment_opacity};
 use crate::volume::{Volume, VoxelType};
 
 /// Most nodes along each axis of a table (1024² entries, 16 MiB in f32 RGBA).
@@ -202,11 +202,7 @@ pub fn segment(
     let rgba = |v: f64| c.eval(v, range);
     if front == back || len <= 0.0 {
         let e = rgba(front);
-        let a = if e[3] >= 1.0 {
-            1.0
-        } else {
-            -(len * (-e[3]).ln_1p()).exp_m1()
-        };
+        let a = segment_opacity(e[3], len);
         return [e[0] * a, e[1] * a, e[2] * a, a];
     }
     let (lo, hi) = (front.min(back), front.max(back));
@@ -356,11 +352,7 @@ impl PreTable {
         let mut entries = vec![[0.0f32; 4]; size * size];
         for k in 0..size {
             let e = c.eval(node(k), range);
-            let a = if e[3] >= 1.0 {
-                1.0
-            } else {
-                -(step * (-e[3]).ln_1p()).exp_m1()
-            };
+            let a = segment_opacity(e[3], step);
             entries[k + size * k] = [e[0] * a, e[1] * a, e[2] * a, a].map(|x| x as f32);
         }
         // Segments from node i to node i + k cross k · sub cells, rising (front i, back i + k)
@@ -496,11 +488,7 @@ mod tests {
         for i in 0..n {
             let v = f + (b - f) * (i as f64 + 0.5) / n as f64;
             let e = c.eval(v, range);
-            let a = if e[3] >= 1.0 {
-                1.0
-            } else {
-                -(dl * (-e[3]).ln_1p()).exp_m1()
-            };
+            let a = segment_opacity(e[3], dl);
             acc = over(acc, [e[0] * a, e[1] * a, e[2] * a, a]);
         }
         acc

@@ -6,11 +6,12 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use voxview::camera::OrbitCamera;
+use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::GpuContext;
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions};
-use voxview::render::RenderSettings;
+use voxview::render::{BoxGeometry, RenderSettings};
 use voxview::transfer::preset::Preset;
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
@@ -69,6 +70,22 @@ pub fn render(
         cam,
         size,
     )
+}
+
+/// The f64 CPU reference image of a volume (sampled trilinearly over its own range).
+pub fn reference(
+    volume: &Volume,
+    settings: &RenderSettings,
+    cam: &OrbitCamera,
+    (w, h): (u32, u32),
+) -> cpu::Image {
+    let scene = Scene {
+        geometry: BoxGeometry::of(volume),
+        range: volume.range(),
+        settings,
+        camera: cam,
+    };
+    cpu::render(&Trilinear::new(volume), &scene, w, h)
 }
 
 /// The project's root folder.
