@@ -4,8 +4,8 @@
 //! of another length with `correct_opacity`; it never builds or keys a table itself.
 //!
 //! The one place the GPU applies the step rule (`transfer::segment_opacity`): for compositing,
-//! a table's opacities are pre-corrected for
-//! the nominal step, α_Δ = 1 − (1 − α)^(Δ / voxel), so a full segment needs no `pow`; the
+//! a table's opacities are pre-corrected for the nominal step, α_Δ = 1 − (1 − α)^(Δ / voxel), so
+//! a full segment needs no `pow`; the
 //! table carries that Δ (world units) to the shader, and [`ClassKey`] holds it, so a cache
 //! keyed by it can never pair a table with another step.
 //!
