@@ -5,6 +5,11 @@
 #include "common/params.wgsl"
 #include "common/sampling.wgsl"
 
+// The parameters in a read-only storage buffer: Mesa's lavapipe folds uniform-buffer values
+// that steer branches into the shader and compiles it again for every new value, which made
+// each new camera cost a shader compile (src/gpu/mod.rs `common_layout_entries`).
+@group(0) @binding(0) var<storage, read> params: Params;
+
 @group(0) @binding(4) var gradients_out: texture_storage_3d<rgba16float, write>;
 
 @compute @workgroup_size(4, 4, 4)

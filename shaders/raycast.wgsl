@@ -9,6 +9,11 @@
 #include "common/composite.wgsl"
 #include "common/iso.wgsl"
 
+// The parameters in a read-only storage buffer: Mesa's lavapipe folds uniform-buffer values
+// that steer branches into the shader and compiles it again for every new value, which made
+// each new camera cost a shader compile (src/gpu/mod.rs `common_layout_entries`).
+@group(0) @binding(0) var<storage, read> params: Params;
+
 @group(0) @binding(4) var output: texture_storage_2d<rgba32float, write>;
 // Per-macrocell occupancy (src/skipping.rs): 0 = nothing visible in the cell, skip it.
 @group(0) @binding(5) var occupancy: texture_3d<u32>;
@@ -211,13 +216,15 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
 
 @compute @workgroup_size(8, 8, 1)
 fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.width || id.y >= params.height) {
+    // A dispatch covers whole rows from params.first_row: a pixel is the same in any band.
+    let y = id.y + params.first_row;
+    if (id.x >= params.width || y >= params.height) {
         return;
     }
-    let r = camera_ray(f32(id.x) + 0.5, f32(id.y) + 0.5);
+    let r = camera_ray(f32(id.x) + 0.5, f32(y) + 0.5);
     var j = -1.0;
     if (params.jitter != 0u) {
-        j = pixel_jitter(id.x, id.y);
+        j = pixel_jitter(id.x, y);
     }
-    textureStore(output, vec2<i32>(id.xy), trace(r, sample_offset(j)));
+    textureStore(output, vec2<i32>(i32(id.x), i32(y)), trace(r, sample_offset(j)));
 }

@@ -11,6 +11,8 @@
 #include "common/composite.wgsl"
 #include "common/iso.wgsl"
 
+@group(0) @binding(0) var<uniform> params: Params;
+
 // The single textured slice of thesis Fig. 5.2 (opaque normalized value) instead of a stack.
 override SINGLE: bool = false;
 

@@ -4,6 +4,11 @@
 #include "common/params.wgsl"
 #include "common/classify.wgsl"
 
+// The parameters in a read-only storage buffer: Mesa's lavapipe folds uniform-buffer values
+// that steer branches into the shader and compiles it again for every new value, which made
+// each new camera cost a shader compile (src/gpu/mod.rs `common_layout_entries`).
+@group(0) @binding(0) var<storage, read> params: Params;
+
 @group(0) @binding(4) var accumulated: texture_2d<f32>;
 @group(0) @binding(5) var output: texture_storage_2d<rgba32float, write>;
 

@@ -7,6 +7,7 @@ use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
+use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::Method;
 use voxview::render::{
     BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Shading,
@@ -929,4 +930,72 @@ fn pre_integration_stress_agrees_with_the_reference() {
         "pre-integration stress: {cases} cases, worst RMSE {worst:.3} LSB where the table \
          resolves the TF, {unresolved:.1} LSB where it does not"
     );
+}
+
+/// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
+/// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
+/// iso layers, skipping, the CT and its presets where the scans are present.
+#[test]
+fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
+    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
+    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.4)));
+    s.shading.enabled = true;
+    s.layers.push(IsoLayer {
+        value: 0.5,
+        color: [0.9, 0.8, 0.7],
+        opacity: 0.6,
+    });
+    cases.push(("ml shaded iso jittered".into(), ml, s));
+    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
+        let ct = common::load_data("cranium.nhdr");
+        for p in ["cranium/ct-bone.toml", "cranium/two-iso-surfaces.toml"] {
+            let preset = common::preset(p);
+            cases.push((p.into(), ct.clone(), preset.settings()));
+        }
+    }
+    let cam = OrbitCamera {
+        azimuth_deg: 33.3,
+        elevation_deg: 21.0,
+        ..OrbitCamera::default()
+    };
+    let size = (61, 47);
+    for (name, volume, settings) in &cases {
+        let mut scene = common::scene(volume);
+        let req = RenderRequest::new(Method::Raycast, settings.clone(), cam, size);
+        let one = scene.render_image(&req).expect("render");
+        let target = scene.band_target(size);
+        let mut row = 0;
+        for band in [1, 7, 8, 13, 100] {
+            assert!(
+                scene
+                    .render_rows(&req, &target, row..row + band)
+                    .expect("band"),
+                "ray casting renders in bands"
+            );
+            row += band;
+        }
+        let banded = GpuImage::read(common::ctx(), &target, size);
+        let differ = one
+            .pixels
+            .iter()
+            .zip(&banded.pixels)
+            .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
+            .count();
+        assert_eq!(differ, 0, "{name}: {differ} pixels differ");
+        assert!(
+            one.pixels.iter().any(|p| p[3] > 0.0),
+            "{name}: the image shows something"
+        );
+    }
+    // Methods that render whole images only say so and leave the target alone.
+    let mut scene = common::scene(&phantom::from_spec("box:8").expect("phantom"));
+    let req = RenderRequest::new(Method::SliceView, cases[0].2.clone(), cam, size);
+    let target = scene.band_target(size);
+    assert!(!scene.render_rows(&req, &target, 0..8).expect("band"));
+    assert!(!VolumeScene::renders_in_bands(Method::SliceView));
+    // A target of another size is refused.
+    let req = RenderRequest::new(Method::Raycast, cases[0].2.clone(), cam, size);
+    let wrong = scene.band_target((8, 8));
+    assert!(scene.render_rows(&req, &wrong, 0..8).is_err());
 }

@@ -148,14 +148,68 @@ fn every_shader_file_is_embedded_and_entries_are_the_top_level_files() {
 }
 
 /// Each shared file includes what it uses: expanded alone, it validates.
+/// A shared file with the parameter binding an entry shader declares (params.wgsl declares the
+/// struct; each entry shader binds it as its stage reads it best).
+fn validated_shared(name: &str) {
+    let mut src = voxview::gpu::shaders::shader_source(name);
+    if src.contains("struct Params") {
+        src += "\n@group(0) @binding(0) var<storage, read> params: Params;\n";
+    }
+    let module = naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+}
+
 #[test]
 fn each_shared_file_validates_on_its_own() {
     let mut checked = 0;
     for name in voxview::gpu::shaders::all().filter(|n| n.starts_with("common/")) {
-        validated(name);
+        validated_shared(name);
         checked += 1;
     }
     assert!(checked >= 8, "{checked} shared files");
+}
+
+/// Compute shaders read the parameters from a read-only storage buffer, the rasterizer's from
+/// a uniform buffer, as `voxview::gpu::params_binding` binds them: lavapipe compiles a compute
+/// shader again for every new value of a uniform that steers a branch (every new camera).
+#[test]
+fn compute_shaders_bind_the_parameters_as_storage() {
+    let mut seen = 0;
+    for name in voxview::gpu::shaders::ENTRY_SHADERS {
+        let module = validated(name);
+        let Some((_, var)) = module
+            .global_variables
+            .iter()
+            .find(|(_, v)| v.name.as_deref() == Some("params"))
+        else {
+            continue;
+        };
+        let compute = module
+            .entry_points
+            .iter()
+            .all(|e| e.stage == naga::ShaderStage::Compute);
+        let stages = if compute {
+            wgpu::ShaderStages::COMPUTE
+        } else {
+            wgpu::ShaderStages::VERTEX_FRAGMENT
+        };
+        let expected = match voxview::gpu::params_binding(stages) {
+            wgpu::BufferBindingType::Storage { read_only: true } => naga::AddressSpace::Storage {
+                access: naga::StorageAccess::LOAD,
+            },
+            wgpu::BufferBindingType::Uniform => naga::AddressSpace::Uniform,
+            other => panic!("parameters bound as {other:?}"),
+        };
+        assert_eq!(var.space, expected, "{name}");
+        seen += 1;
+    }
+    assert!(seen >= 4, "{seen} entry shaders bind the parameters");
 }
 
 /// The constants both sides use are written from Rust: no WGSL file declares them itself.

@@ -34,13 +34,28 @@ fn harness(shots: &std::path::Path) -> Harness<'static, App> {
     harness_with(launch(None, shots))
 }
 
-/// Step until no interaction is pending (the coarse image replaced by the full one), and
-/// render (kittest paints, and so runs the GPU callbacks, only when asked to render).
+/// Step until no interaction is pending (the coarse image replaced by the full one) and the
+/// full-quality image is refined to its last row, rendering each frame (kittest paints, and so
+/// runs the GPU callbacks, only when asked to render).
 fn settle(h: &mut Harness<'static, App>) {
     h.run();
     h.step();
     h.step();
     h.run();
+    let _ = h.render().expect("render");
+    for _ in 0..400 {
+        if h.state().render_stats().refining.is_none() {
+            break;
+        }
+        h.step();
+        let _ = h.render().expect("render");
+    }
+    assert!(
+        h.state().render_stats().refining.is_none(),
+        "the refinement did not finish"
+    );
+    // The frame whose last band finished still drew the progress bar: one more.
+    h.step();
     let _ = h.render().expect("render");
 }
 
@@ -138,9 +153,16 @@ fn an_unchanged_frame_renders_nothing_and_a_change_renders_once() {
         "frames that changed nothing re-rendered the volume"
     );
     h.state_mut().document_mut().camera.azimuth_deg += 20.0;
-    h.run();
-    let _ = h.render();
-    assert_eq!(h.state().render_stats().renders, before.renders + 1);
+    settle(&mut h);
+    for _ in 0..3 {
+        h.step();
+        let _ = h.render().expect("render");
+    }
+    assert_eq!(
+        h.state().render_stats().renders,
+        before.renders + 1,
+        "a change makes one finished image (refined in bands)"
+    );
 }
 
 #[test]
@@ -727,4 +749,90 @@ fn dragging_a_value_that_changes_the_rendering_renders_coarse() {
     h.drop_at(step + egui::vec2(40.0, 0.0));
     settle(&mut h);
     assert_eq!(h.state().render_stats().last_size, full);
+}
+
+/// A full-quality image is refined in bands across frames; an input during the refinement is
+/// answered in the next frame (the camera moves, a coarse image of the new view shows) and
+/// abandons the refinement, which starts again when the input ends; the finished image is the
+/// one-shot image of the same view, pixel for pixel on screen.
+#[test]
+fn an_input_during_refinement_is_answered_next_frame_and_restarts_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    // A fine step, shading and an iso layer: many bands at the kittest view's size.
+    {
+        let doc = h.state_mut().document_mut();
+        doc.settings.step = 0.05;
+        doc.settings.shading.enabled = true;
+        doc.settings.layers.push(voxview::transfer::IsoLayer {
+            value: 0.3,
+            color: [0.9, 0.8, 0.7],
+            opacity: 0.5,
+        });
+    }
+    settle(&mut h);
+    let r = h.state().view3d_rect().expect("3D view");
+    let full = (r.width().round() as u32, r.height().round() as u32);
+    h.state_mut().document_mut().camera.azimuth_deg += 15.0;
+    h.step();
+    let _ = h.render().expect("render");
+    let first = h.state().render_stats();
+    let Some((done, rows)) = first.refining else {
+        panic!("a changed view at full quality is refined in bands: {first:?}");
+    };
+    assert!(
+        done < rows,
+        "one frame refines part of the image: {done}/{rows}"
+    );
+    assert_eq!(rows, full.1);
+    // The next frame refines further, the rows already done stay done.
+    h.step();
+    let _ = h.render().expect("render");
+    let second = h.state().render_stats();
+    assert!(
+        second.refining.is_some_and(|(d, _)| d > done) || second.renders > first.renders,
+        "the refinement goes on: {second:?}"
+    );
+    // A drag now: answered in the very next frame by a coarse image of the turned view.
+    let az0 = h.state().document().camera.azimuth_deg;
+    let start = r.center();
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    h.hover_at(start + egui::vec2(30.0, 0.0));
+    h.step();
+    let _ = h.render().expect("render");
+    let dragged = h.state().render_stats();
+    assert!(
+        (h.state().document().camera.azimuth_deg - az0).abs() > 5.0,
+        "the drag turned the camera"
+    );
+    assert!(
+        dragged.last_size.0 < full.0 && dragged.refining.is_none(),
+        "the drag's frame shows a coarse image and the refinement is abandoned: {dragged:?}"
+    );
+    assert_eq!(
+        dragged.renders,
+        second.renders + 1,
+        "the abandoned refinement never finished an image; the coarse one did"
+    );
+    h.drop_at(start + egui::vec2(30.0, 0.0));
+    settle(&mut h);
+    let refined = h.state().render_stats();
+    assert_eq!(refined.last_size, full);
+    assert!(refined.bands > dragged.bands + 1, "refined again, in bands");
+    let banded = h.render().expect("render");
+    // The same view in one shot: the same pixels in the 3D view.
+    h.state_mut().set_progressive(false);
+    h.state_mut().document_mut().camera.azimuth_deg += 1.0;
+    settle(&mut h);
+    h.state_mut().document_mut().camera.azimuth_deg -= 1.0;
+    settle(&mut h);
+    let one_shot = h.render().expect("render");
+    // Less the bottom strip, where the render time is written.
+    let inner = egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, r.max.y - 24.0)).shrink(2.0);
+    assert!(
+        crop(&banded, inner) == crop(&one_shot, inner),
+        "the refined image is the one-shot image"
+    );
 }

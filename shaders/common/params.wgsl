@@ -44,6 +44,12 @@ struct Params {
     // classic methods do).
     slice_normal: vec3<f32>,
     correct_path: u32,
+    // Ray casting: the image row of the dispatch's first row (a band of a progressive rendering;
+    // 0 for the whole image).
+    first_row: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software
@@ -60,6 +66,8 @@ override CLASSIFY: bool = true;
 // Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_REFINEMENTS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.
 
-@group(0) @binding(0) var<uniform> params: Params;
+// `params` itself (group 0, binding 0) is declared by each entry shader: compute shaders read it
+// from a read-only storage buffer, the slicing rasterizer from a uniform buffer
+// (src/gpu/mod.rs `common_layout_entries`).
 @group(0) @binding(1) var volume_tex: texture_3d<f32>;
 @group(0) @binding(2) var volume_sampler: sampler;

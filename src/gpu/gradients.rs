@@ -109,7 +109,7 @@ impl GradientBuilder {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("gradient params"),
                 contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
+                usage: wgpu::BufferUsages::STORAGE,
             })
         };
         let [a, b, c] = super::common_entries(&buffer, &volume.view, &self.sampler);

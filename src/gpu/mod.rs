@@ -133,8 +133,24 @@ pub fn volume_sampler(ctx: &GpuContext, label: &str) -> wgpu::Sampler {
     })
 }
 
+/// How the parameters are bound for shaders of these stages: a read-only storage buffer for
+/// compute shaders, a uniform buffer for the rasterizer's. Mesa's lavapipe (the software Vulkan
+/// driver) folds uniform-buffer values that steer branches into a compute shader and compiles
+/// it again whenever one changes: with the parameters in a uniform buffer every new camera cost
+/// the ray caster an LLVM compile (0.3 s for a 64² image with two iso-surfaces, against 10 ms;
+/// docs/PERFORMANCE.md). The rasterizer's slicing shaders read them per fragment, where a
+/// uniform buffer is the cheaper (10–15 % on CT bone) and new cameras cost no compile.
+#[must_use]
+pub fn params_binding(visibility: wgpu::ShaderStages) -> wgpu::BufferBindingType {
+    if visibility == wgpu::ShaderStages::COMPUTE {
+        wgpu::BufferBindingType::Storage { read_only: true }
+    } else {
+        wgpu::BufferBindingType::Uniform
+    }
+}
+
 /// Layout of the bindings every method shares (`shaders/common/params.wgsl`, group 0):
-/// parameters, the volume, its sampler.
+/// parameters (bound as [`params_binding`] says), the volume, its sampler.
 #[must_use]
 pub fn common_layout_entries(visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 3] {
     let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
@@ -152,7 +168,7 @@ pub fn common_layout_entries(visibility: wgpu::ShaderStages) -> [wgpu::BindGroup
         entry(
             0,
             wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
+                ty: params_binding(visibility),
                 has_dynamic_offset: false,
                 min_binding_size: None,
             },

@@ -65,6 +65,12 @@ wgsl_struct! {
         pub layer_color: [[f32; 4]; 4],
         pub slice_normal: [f32; 3],
         pub correct_path: u32,
+        /// Ray casting: the image row of the dispatch's first row (a band of a progressive
+        /// rendering; 0 for the whole image).
+        pub first_row: u32,
+        pub pad0: u32,
+        pub pad1: u32,
+        pub pad2: u32,
     }
 }
 
@@ -149,6 +155,10 @@ impl Params {
             }),
             slice_normal: v3(sp.normal),
             correct_path: u32::from(sp.correct_path),
+            first_row: 0,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         }
     }
 }

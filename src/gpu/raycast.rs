@@ -2,7 +2,8 @@
 //! image. Entry shader `shaders/raycast.wgsl`.
 
 use super::GpuContext;
-use super::renderer::{Frame, MethodRenderer, Variant};
+use super::params::Params;
+use super::renderer::{Frame, MethodRenderer, Variant, band_target};
 use crate::render::BlendMode;
 
 /// The ray-casting pipelines: one shader module, a pipeline per variant made on first use and
@@ -106,17 +107,28 @@ impl Raycaster {
 
 impl MethodRenderer for Raycaster {
     fn render(&self, f: &Frame<'_>) -> wgpu::Texture {
-        let (width, height) = f.size;
+        let output = band_target(f.ctx, f.size);
+        self.render_rows(f, &output, 0..f.size.1);
+        output
+    }
+
+    fn render_rows(
+        &self,
+        f: &Frame<'_>,
+        target: &wgpu::Texture,
+        rows: std::ops::Range<u32>,
+    ) -> bool {
+        let width = f.size.0;
+        let rows = rows.start.min(f.size.1)..rows.end.min(f.size.1);
+        if rows.is_empty() {
+            return true;
+        }
         let device = &f.ctx.device;
-        let params = f.params_buffer(None);
-        let output = super::image::image_target(
-            f.ctx,
-            "raycast output",
-            f.size,
-            wgpu::TextureFormat::Rgba32Float,
-            wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
-        );
-        let out_view = output.create_view(&wgpu::TextureViewDescriptor::default());
+        let params = f.buffer_of(&Params {
+            first_row: rows.start,
+            ..f.params(None)
+        });
+        let out_view = target.create_view(&wgpu::TextureViewDescriptor::default());
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast"),
             layout: &self.layout,
@@ -156,9 +168,9 @@ impl MethodRenderer for Raycaster {
             pass.set_pipeline(&self.pipeline(f.ctx, variant));
             pass.set_bind_group(0, &bind, &[]);
             pass.set_bind_group(1, &f.class.bind_group, &[]);
-            pass.dispatch_workgroups(width.div_ceil(8), height.div_ceil(8), 1);
+            pass.dispatch_workgroups(width.div_ceil(8), rows.len().div_ceil(8) as u32, 1);
         }
         f.ctx.queue.submit([enc.finish()]);
-        output
+        true
     }
 }

@@ -45,16 +45,22 @@ impl Frame<'_> {
         )
     }
 
-    /// The parameter block in a uniform buffer.
+    /// The parameter block in a buffer (bound as `super::params_binding` says).
     #[must_use]
     pub fn params_buffer(&self, slices: Option<SliceParams>) -> wgpu::Buffer {
+        self.buffer_of(&self.params(slices))
+    }
+
+    /// A parameter block in a buffer.
+    #[must_use]
+    pub fn buffer_of(&self, params: &Params) -> wgpu::Buffer {
         use wgpu::util::DeviceExt;
         self.ctx
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("params"),
-                contents: bytemuck::bytes_of(&self.params(slices)),
-                usage: wgpu::BufferUsages::UNIFORM,
+                contents: bytemuck::bytes_of(params),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::STORAGE,
             })
     }
 }
@@ -98,4 +104,29 @@ pub trait MethodRenderer: Send + Sync {
     /// must blend and f32 does not), composited over the background, alpha the accumulated
     /// opacity. The work is submitted, not waited for.
     fn render(&self, frame: &Frame<'_>) -> wgpu::Texture;
+
+    /// Render image rows `rows` of the frame into `target` (an image of the frame's size from
+    /// [`band_target`]), each pixel exactly as [`MethodRenderer::render`] makes it: a
+    /// rendering in bands, one band a frame, ends as the one-shot image. `false` (nothing
+    /// rendered) for a method that renders whole images only.
+    fn render_rows(
+        &self,
+        _frame: &Frame<'_>,
+        _target: &wgpu::Texture,
+        _rows: std::ops::Range<u32>,
+    ) -> bool {
+        false
+    }
+}
+
+/// The image a method that renders in bands writes: `Rgba32Float`, storage and sampled.
+#[must_use]
+pub fn band_target(ctx: &GpuContext, size: (u32, u32)) -> wgpu::Texture {
+    super::image::image_target(
+        ctx,
+        "raycast output",
+        size,
+        wgpu::TextureFormat::Rgba32Float,
+        wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+    )
 }

@@ -13,7 +13,7 @@ use super::gradients::{GradientBuilder, GradientVolume};
 use super::image::GpuImage;
 use super::occupancy::Occupancy;
 use super::raycast::Raycaster;
-use super::renderer::{Frame, MethodRenderer};
+use super::renderer::{Frame, MethodRenderer, band_target};
 use super::slice::{Proxy, Slicer};
 use super::texture::{Precision, VolumeTexture};
 use crate::camera::OrbitCamera;
@@ -227,6 +227,52 @@ impl VolumeScene {
     /// Render into a new texture (submitted, not waited for) and the size it has. Errors for
     /// the CPU reference, which is no GPU method.
     pub fn render(&mut self, req: &RenderRequest) -> Result<(wgpu::Texture, (u32, u32)), String> {
+        self.with_frame(req, |renderer, frame| renderer.render(frame))
+    }
+
+    /// Whether `method` renders in bands ([`Self::render_rows`]).
+    #[must_use]
+    pub fn renders_in_bands(method: Method) -> bool {
+        method == Method::Raycast
+    }
+
+    /// Render rows `rows` of `req` into `target` (a [`band_target`] of the request's resolved
+    /// size; submitted, not waited for): the rows as [`Self::render`] makes them. `Ok(false)`
+    /// (nothing rendered) for a method that renders whole images only.
+    pub fn render_rows(
+        &mut self,
+        req: &RenderRequest,
+        target: &wgpu::Texture,
+        rows: std::ops::Range<u32>,
+    ) -> Result<bool, String> {
+        let (size, _) = req.resolved();
+        if (target.width(), target.height()) != size {
+            return Err(format!(
+                "band target {}×{} is not the image's {}×{}",
+                target.width(),
+                target.height(),
+                size.0,
+                size.1
+            ));
+        }
+        self.with_frame(req, |renderer, frame| {
+            renderer.render_rows(frame, target, rows)
+        })
+        .map(|(done, _)| done)
+    }
+
+    /// An image for [`Self::render_rows`] of `size`.
+    #[must_use]
+    pub fn band_target(&self, size: (u32, u32)) -> wgpu::Texture {
+        band_target(&self.ctx, size)
+    }
+
+    /// Prepare what `req` needs and run `f` on its method and frame.
+    fn with_frame<R>(
+        &mut self,
+        req: &RenderRequest,
+        f: impl FnOnce(&dyn MethodRenderer, &Frame<'_>) -> R,
+    ) -> Result<(R, (u32, u32)), String> {
         let (size, settings) = req.resolved();
         if size.0 == 0 || size.1 == 0 {
             return Err(format!("image size {}×{} is empty", size.0, size.1));
@@ -261,7 +307,7 @@ impl VolumeScene {
                 .map_or(&self.no_gradients, |g| &g.view),
             options: &req.options,
         };
-        Ok((renderer.render(&frame), size))
+        Ok((f(renderer.as_ref(), &frame), size))
     }
 
     /// Render and read the image back (blocking).

@@ -338,6 +338,13 @@ impl App {
         self.interacting_last_frame = dragging;
     }
 
+    /// Refine full-quality 3D images across frames (the default), or render them in one shot.
+    pub fn set_progressive(&mut self, on: bool) {
+        if let Some(g) = &self.gpu {
+            scene::lock(g).progressive = on;
+        }
+    }
+
     /// The adapter's name and the features the renderer got, if there is a GPU.
     #[must_use]
     pub fn adapter(&self) -> Option<String> {

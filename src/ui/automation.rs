@@ -41,17 +41,22 @@ impl eframe::App for Scripted {
 enum Phase {
     Settle,
     Drag,
+    Refine,
     Full,
     Idle,
     Done,
 }
+
+/// Refinements timed in the refining phase.
+const REFINEMENTS: usize = 5;
 
 impl Phase {
     fn name(self) -> &'static str {
         match self {
             Self::Settle => "settle",
             Self::Drag => "dragging (coarse)",
-            Self::Full => "full quality",
+            Self::Refine => "refining (after one turn of the camera)",
+            Self::Full => "full quality in one shot",
             Self::Idle => "idle (nothing changed)",
             Self::Done => "done",
         }
@@ -84,6 +89,15 @@ struct Runner {
     renders_before: u64,
     samples: Vec<Sample>,
     last_ui_ms: f64,
+    /// A fraction of a degree added to the camera's azimuth when the benchmark starts, new each
+    /// run, so no two runs see the same cameras: a driver that caches work by the values it
+    /// renders with (a shader cache on disk) cannot make a second run look faster than a
+    /// user's first drag.
+    azimuth_offset: f64,
+    /// Refining phase: when the camera last turned, the images finished by then, and the
+    /// time from each turn to its finished image (ms).
+    turned: Option<(Instant, u64)>,
+    refine_ms: Vec<f64>,
 }
 
 impl Runner {
@@ -101,6 +115,11 @@ impl Runner {
             renders_before: 0,
             samples: Vec::new(),
             last_ui_ms: 0.0,
+            azimuth_offset: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| f64::from(d.subsec_nanos() % 1_000_000) / 1e6),
+            turned: None,
+            refine_ms: Vec::new(),
         }
     }
 
@@ -129,11 +148,30 @@ impl Runner {
                     app.document_mut().camera.azimuth_deg += 1.5;
                     app.set_dragging(true);
                 }
+                Phase::Refine => {
+                    // Turn once, then hold still until the refined image is finished.
+                    app.set_dragging(false);
+                    match self.turned {
+                        None => {
+                            app.document_mut().camera.azimuth_deg += 1.5;
+                            self.turned = Some((now, stats.renders));
+                        }
+                        Some((t, renders)) if stats.renders > renders => {
+                            self.refine_ms.push((now - t).as_secs_f64() * 1e3);
+                            self.turned = None;
+                        }
+                        Some(_) => {}
+                    }
+                }
                 Phase::Full => {
                     app.document_mut().camera.azimuth_deg += 1.5;
                     app.set_dragging(false);
+                    app.set_progressive(false);
                 }
-                _ => app.set_dragging(false),
+                _ => {
+                    app.set_dragging(false);
+                    app.set_progressive(true);
+                }
             }
             ctx.request_repaint();
         }
@@ -235,10 +273,16 @@ impl Runner {
                     }
                 }
                 if self.in_phase >= 30 {
+                    app.document_mut().camera.azimuth_deg += self.azimuth_offset;
                     self.next_phase(Phase::Drag);
                 }
             }
-            Phase::Drag if self.in_phase >= frames => self.next_phase(Phase::Full),
+            Phase::Drag if self.in_phase >= frames => self.next_phase(Phase::Refine),
+            Phase::Refine
+                if self.refine_ms.len() >= REFINEMENTS || self.in_phase >= 50 * frames =>
+            {
+                self.next_phase(Phase::Full);
+            }
             Phase::Full if self.in_phase >= frames => self.next_phase(Phase::Idle),
             Phase::Idle if self.in_phase >= frames => {
                 self.phase = Phase::Done;
@@ -276,19 +320,21 @@ impl Runner {
         let ppp = ctx.pixels_per_point();
         let window = ctx.content_rect().size() * ppp;
         println!(
-            "window {:.0}×{:.0} px; 3D view {:.0}×{:.0} px; volume {}; method {}",
+            "window {:.0}×{:.0} px; 3D view {:.0}×{:.0} px; volume {}; method {}; azimuth offset {:.6}°",
             window.x,
             window.y,
             rect.width() * ppp,
             rect.height() * ppp,
             app.document().volume.name,
-            app.document().method.label()
+            app.document().method.label(),
+            self.azimuth_offset
         );
         println!(
-            "| phase | frames | median frame ms | p90 frame ms | median ms building the UI | 3D renders | median 3D render ms | 3D image |"
+            "| phase | frames | median frame ms | p90 frame ms | max frame ms | median ms building the UI | 3D images | median 3D render ms | 3D image |"
         );
-        println!("|---|---|---|---|---|---|---|---|");
-        for phase in [Phase::Drag, Phase::Full, Phase::Idle] {
+        println!("|---|---|---|---|---|---|---|---|---|");
+        let mut one_shot = f64::NAN;
+        for phase in [Phase::Drag, Phase::Refine, Phase::Full, Phase::Idle] {
             // The first two frames of a phase still carry the previous one.
             let s: Vec<&Sample> = self
                 .samples
@@ -304,17 +350,30 @@ impl Runner {
                 .rev()
                 .find(|x| x.render_ms.is_some())
                 .map_or_else(|| "—".to_string(), |x| format!("{}×{}", x.size.0, x.size.1));
+            let max = frame.iter().copied().fold(f64::NAN, f64::max);
+            if phase == Phase::Full {
+                one_shot = median(render.clone());
+            }
             println!(
-                "| {} | {} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {size} |",
+                "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {size} |",
                 phase.name(),
                 frame.len(),
                 median(frame.clone()),
                 p90(frame),
+                max,
                 median(ui_ms),
                 render.len(),
                 median(render),
             );
         }
+        let refine = median(self.refine_ms.clone());
+        let lo = self.refine_ms.iter().copied().fold(f64::NAN, f64::min);
+        let hi = self.refine_ms.iter().copied().fold(f64::NAN, f64::max);
+        println!(
+            "refined images: {}; from the camera's turn to the finished image {refine:.1} ms median ({lo:.1}–{hi:.1}); the one-shot rendering {one_shot:.1} ms; ratio {:.2}",
+            self.refine_ms.len(),
+            refine / one_shot
+        );
         if let Some(path) = out {
             let mut csv = String::from("phase,frame_ms,ui_ms,render_ms,width,height\n");
             for s in &self.samples {

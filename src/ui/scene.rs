@@ -3,6 +3,12 @@
 //! `egui_wgpu` callbacks that render offscreen in `prepare` and composite in `paint`. A 3D
 //! rendering is redone only when what it depends on (the request) changed; otherwise the last
 //! image is composited again.
+//!
+//! A full-quality image of a method that renders in bands (ray casting) is refined across
+//! frames: a quick preview first where the last image shows another view, then bands of rows,
+//! each sized from the last band's measured time so a frame's rendering stays within
+//! [`BAND_BUDGET_MS`], drawn over the preview as they finish. The finished image is the one-shot
+//! image bit for bit; any other request (a drag's coarse image, a new camera) abandons it.
 
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
@@ -14,18 +20,36 @@ use crate::gpu::blit::{Blit, BlitSource};
 use crate::gpu::image::GpuImage;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
+use crate::method::Quality;
 use crate::volume::Volume;
+
+/// What a frame's share of a refinement may take (wall time, GPU work included): with the
+/// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
+/// one-shot time.
+pub const BAND_BUDGET_MS: f64 = 80.0;
+/// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
+/// last image does not show.
+pub const PREVIEW_SCALE: f32 = 0.125;
 
 /// Counters for the status bar, the tests and the UI benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RenderStats {
-    /// 3D renderings done (a frame that changed nothing adds none).
+    /// 3D images finished (a frame that changed nothing adds none; a refined image counts once,
+    /// when its last band is done).
     pub renders: u64,
+    /// Bands of refinements rendered, and previews.
+    pub bands: u64,
+    pub previews: u64,
+    /// The refinement under way: rows done and rows.
+    pub refining: Option<(u32, u32)>,
+    /// Wall time from a refinement's start to its last band (its frames included).
+    pub last_refine_ms: f64,
     /// Classification table uploads.
     pub lut_uploads: u64,
     /// Slice images drawn (a slice view redraws only when it changed).
     pub slice_renders: u64,
-    /// Wall time of the last 3D rendering, GPU work included.
+    /// Wall time of the last 3D rendering, GPU work included (a refined image: its bands'
+    /// and preview's sum).
     pub last_ms: f64,
     pub last_size: (u32, u32),
 }
@@ -37,12 +61,39 @@ pub struct Request3d {
     pub render: RenderRequest,
 }
 
+/// A full-quality image being rendered in bands.
+struct Refinement {
+    req: Request3d,
+    texture: wgpu::Texture,
+    source: BlitSource,
+    rows: u32,
+    rows_done: u32,
+    /// Rows of the last band and its wall time per row (ms).
+    last_rows: u32,
+    ms_per_row: f64,
+    /// Each row's cost (ms, its band's time shared evenly), to size the next image's bands.
+    row_ms: Vec<f64>,
+    /// The last image's row costs (same height), and how this image's bands compare with it
+    /// so far (measured / predicted).
+    profile: Option<Vec<f64>>,
+    drift: f64,
+    /// Measured and predicted time of this image's bands so far (ms).
+    measured: f64,
+    expected: f64,
+    /// Rendering time so far (ms), and when it started.
+    render_ms: f64,
+    started: Instant,
+}
+
 /// The open volume on the GPU.
 struct Scene {
     id: u64,
     volume: VolumeScene,
     /// The last 3D image and what it shows.
     image: Option<(Request3d, wgpu::Texture, BlitSource)>,
+    refining: Option<Refinement>,
+    /// The row costs of the last refined image.
+    profile: Option<Vec<f64>>,
     slices: [SliceViewBinding; 3],
     /// Each slice view's last image and what it shows.
     slice_images: [Option<(SliceViewParams, SliceImage, BlitSource)>; 3],
@@ -55,6 +106,8 @@ pub struct Gpu {
     slice_view: SliceViewRenderer,
     scene: Option<Scene>,
     pub stats: RenderStats,
+    /// Refine full-quality images across frames (off: one shot, the window waits).
+    pub progressive: bool,
 }
 
 /// The shared handle.
@@ -81,6 +134,7 @@ impl Gpu {
             ctx,
             scene: None,
             stats: RenderStats::default(),
+            progressive: true,
         }
     }
 
@@ -92,21 +146,37 @@ impl Gpu {
             id,
             volume,
             image: None,
+            refining: None,
+            profile: None,
             slices,
             slice_images: [None, None, None],
         });
         Ok(())
     }
 
-    /// Render the 3D view unless its last image already shows `req`.
+    /// Render the 3D view unless its last image already shows `req`: in one shot, or the next
+    /// band of its refinement.
     pub fn render_3d(&mut self, req: &Request3d) {
         let Some(scene) = self.scene.as_mut() else {
             return;
         };
         let fresh = scene.image.as_ref().is_some_and(|(r, _, _)| r == req);
         if fresh || scene.id != req.volume_id || req.render.size.0 == 0 || req.render.size.1 == 0 {
+            if fresh {
+                scene.refining = None;
+                self.stats.refining = None;
+            }
             return;
         }
+        if self.progressive
+            && req.render.quality == Quality::Full
+            && VolumeScene::renders_in_bands(req.render.method)
+        {
+            self.refine(req);
+            return;
+        }
+        scene.refining = None;
+        self.stats.refining = None;
         // The time of this rendering alone: earlier frames' work (egui's painting) first.
         self.ctx.wait();
         let t0 = Instant::now();
@@ -120,6 +190,154 @@ impl Gpu {
         self.stats.last_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.stats.last_size = size;
         scene.image = Some((req.clone(), texture, source));
+    }
+
+    /// The next band of the refinement of `req` (started, with a preview, when it is new).
+    fn refine(&mut self, req: &Request3d) {
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        self.ctx.wait();
+        let t0 = Instant::now();
+        if scene.refining.as_ref().is_none_or(|r| r.req != *req) {
+            let (size, _) = req.render.resolved();
+            // Where the last image shows another view (not only a coarser one of this), a
+            // quick preview first, so the bands refine the right picture.
+            let shows_view = scene.image.as_ref().is_some_and(|(r, _, _)| {
+                r.render.method == req.render.method
+                    && r.render.camera == req.render.camera
+                    && r.render.settings == req.render.settings
+                    && r.render.size == req.render.size
+            });
+            let mut spent = 0.0;
+            if !shows_view {
+                let preview = Request3d {
+                    volume_id: req.volume_id,
+                    render: RenderRequest {
+                        quality: Quality::Coarse {
+                            scale: PREVIEW_SCALE,
+                        },
+                        ..req.render.clone()
+                    },
+                };
+                if let Ok((texture, size)) = scene.volume.render(&preview.render) {
+                    self.ctx.wait();
+                    let source = self.blit.source(&self.ctx, &texture, size);
+                    scene.image = Some((preview, texture, source));
+                    self.stats.previews += 1;
+                    spent = t0.elapsed().as_secs_f64() * 1e3;
+                }
+            }
+            // The row costs of the last image of this height, if any, size the bands: a view
+            // turned a little costs about the same row by row.
+            let profile = scene
+                .refining
+                .as_ref()
+                .map(|r| r.profile.clone())
+                .unwrap_or_else(|| scene.profile.clone())
+                .filter(|p| p.len() == size.1 as usize);
+            let texture = scene.volume.band_target(size);
+            let source = self.blit.source(&self.ctx, &texture, size);
+            scene.refining = Some(Refinement {
+                req: req.clone(),
+                texture,
+                source,
+                rows: size.1,
+                rows_done: 0,
+                last_rows: 0,
+                ms_per_row: 0.0,
+                row_ms: vec![0.0; size.1 as usize],
+                profile,
+                drift: 1.0,
+                measured: 0.0,
+                expected: 0.0,
+                render_ms: spent,
+                started: t0,
+            });
+        }
+        // Bands until the frame's budget is spent, each a few rows of whole workgroups (8)
+        // predicted to take at most a third of the budget: from the last image's row costs
+        // where there is one (scaled by how this image's bands compare with it so far), else
+        // from this image's last band, growing at most twofold. A band measured before the
+        // next is planned keeps a misprediction to one short band.
+        loop {
+            let Some(r) = scene.refining.as_mut() else {
+                return;
+            };
+            let spent = t0.elapsed().as_secs_f64() * 1e3;
+            let left = BAND_BUDGET_MS - spent;
+            if r.last_rows > 0 && left < BAND_BUDGET_MS / 6.0 {
+                return;
+            }
+            let target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
+            let raw = |r: &Refinement, rows: u32| -> Option<f64> {
+                let p = r.profile.as_ref()?;
+                let (a, b) = (
+                    r.rows_done as usize,
+                    ((r.rows_done + rows).min(r.rows)) as usize,
+                );
+                Some(p[a..b].iter().sum::<f64>())
+            };
+            let rows = if r.profile.is_some() {
+                let mut rows = 8;
+                while r.rows_done + rows < r.rows
+                    && raw(r, rows + 8).is_some_and(|ms| ms * r.drift <= target)
+                {
+                    rows += 8;
+                }
+                rows
+            } else if r.ms_per_row > 0.0 {
+                ((target / r.ms_per_row) as u32 / 8 * 8).clamp(8, 2 * r.last_rows.max(4))
+            } else {
+                8
+            };
+            let band = r.rows_done..(r.rows_done + rows).min(r.rows);
+            let expected = raw(r, rows);
+            let t1 = Instant::now();
+            if !matches!(
+                scene
+                    .volume
+                    .render_rows(&req.render, &r.texture, band.clone()),
+                Ok(true)
+            ) {
+                scene.refining = None;
+                self.stats.refining = None;
+                return;
+            }
+            self.ctx.wait();
+            let ms = t1.elapsed().as_secs_f64() * 1e3;
+            let n = band.end - band.start;
+            r.ms_per_row = ms / f64::from(n);
+            for c in &mut r.row_ms[band.start as usize..band.end as usize] {
+                *c = r.ms_per_row;
+            }
+            if let Some(e) = expected {
+                r.measured += ms;
+                r.expected += e;
+                // Bands long enough to measure (not a few rows of background, where a band's
+                // fixed cost dominates) set the scale, within a factor of two.
+                if r.expected >= BAND_BUDGET_MS / 6.0 {
+                    r.drift = (r.measured / r.expected).clamp(0.5, 2.0);
+                }
+            }
+            r.last_rows = n;
+            r.rows_done = band.end;
+            r.render_ms += ms;
+            self.stats.bands += 1;
+            self.stats.refining = Some((r.rows_done, r.rows));
+            if r.rows_done >= r.rows {
+                let done = scene.refining.take().expect("refinement");
+                scene.profile = Some(done.row_ms.clone());
+                self.stats.renders += 1;
+                self.stats.lut_uploads = scene.volume.stats.class_uploads;
+                self.stats.last_ms = done.render_ms;
+                self.stats.last_refine_ms = done.started.elapsed().as_secs_f64() * 1e3;
+                self.stats.last_size = (done.texture.width(), done.texture.height());
+                self.stats.refining = None;
+                scene.image = Some((done.req, done.texture, done.source));
+                return;
+            }
+        }
     }
 
     /// Render `req` and read it back as 8-bit RGBA (opaque), for the compare tab; also the
@@ -227,9 +445,40 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
         let Some(scene) = g.scene.as_ref() else {
             return;
         };
+        let v = info.viewport_in_pixels();
+        let size = (v.width_px.max(0) as u32, v.height_px.max(0) as u32);
         let source = match &self.kind {
             ViewKind::View3d(r) if scene.id == r.volume_id => {
-                scene.image.as_ref().map(|(_, _, s)| s)
+                let last = scene.image.as_ref().map(|(_, _, s)| s);
+                if let Some(refining) = scene.refining.as_ref().filter(|f| f.req == *r) {
+                    // The preview (or last image), then the finished rows over it.
+                    if let Some(s) = last {
+                        g.blit.draw(pass, s, size);
+                    }
+                    let clip = info.clip_rect_in_pixels();
+                    let bottom = v.top_px as i64
+                        + i64::from(refining.rows_done) * v.height_px.max(0) as i64
+                            / i64::from(refining.rows.max(1));
+                    let (x0, x1) = (
+                        clip.left_px.max(0) as i64,
+                        (clip.left_px + clip.width_px) as i64,
+                    );
+                    let (y0, y1) = (
+                        clip.top_px.max(v.top_px).max(0) as i64,
+                        bottom.min((clip.top_px + clip.height_px) as i64),
+                    );
+                    if x1 > x0 && y1 > y0 {
+                        pass.set_scissor_rect(
+                            x0 as u32,
+                            y0 as u32,
+                            (x1 - x0) as u32,
+                            (y1 - y0) as u32,
+                        );
+                        g.blit.draw(pass, &refining.source, size);
+                    }
+                    return;
+                }
+                last
             }
             ViewKind::Slice {
                 volume_id, slot, ..
@@ -240,8 +489,6 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             _ => None,
         };
         if let Some(source) = source {
-            let v = info.viewport_in_pixels();
-            let size = (v.width_px.max(0) as u32, v.height_px.max(0) as u32);
             g.blit.draw(pass, source, size);
         }
     }

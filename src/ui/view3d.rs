@@ -80,13 +80,31 @@ impl View3d {
             draw_planes(cx.doc, ui.painter_at(rect), rect);
         }
         let stats = cx.render_stats();
+        let refining = stats.refining.filter(|_| !coarse);
+        if let Some((done, rows)) = refining {
+            // A thin bar along the bottom edge: the fraction of rows refined.
+            let f = done as f32 / rows.max(1) as f32;
+            let bar = egui::Rect::from_min_max(
+                rect.left_bottom() - egui::vec2(0.0, 3.0),
+                egui::pos2(rect.left() + rect.width() * f, rect.bottom()),
+            );
+            ui.painter_at(rect)
+                .rect_filled(bar, 0.0, egui::Color32::from_rgb(90, 170, 255));
+        }
+        let state = match refining {
+            _ if coarse => " (coarse)".to_string(),
+            Some((done, rows)) => format!(
+                " (refining {:.0} %)",
+                100.0 * f64::from(done) / f64::from(rows.max(1))
+            ),
+            None => String::new(),
+        };
         ui.painter_at(rect).text(
             rect.left_bottom() + egui::vec2(6.0, -6.0),
             egui::Align2::LEFT_BOTTOM,
             format!(
-                "{}{}  {}×{}  {:.1} ms",
+                "{}{state}  {}×{}  {:.1} ms",
                 cx.doc.method.label(),
-                if coarse { " (coarse)" } else { "" },
                 stats.last_size.0,
                 stats.last_size.1,
                 stats.last_ms
@@ -179,6 +197,14 @@ impl View3d {
                 ..RenderRequest::new(cx.doc.method, cx.doc.settings.clone(), cx.doc.camera, full)
             },
         };
+        // A new full-quality image, or one being refined, needs the frames that come after this
+        // one (the window otherwise paints only on input).
+        if !coarse
+            && (self.last_request.as_ref() != Some(&request)
+                || cx.render_stats().refining.is_some())
+        {
+            ui.ctx().request_repaint();
+        }
         if let Some(gpu) = cx.gpu {
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                 rect,
