@@ -318,9 +318,11 @@ fn workstation(args: OpenArgs) -> anyhow::Result<()> {
     }
     launch.screenshot_dir = args.screenshot_dir.clone();
     launch.recent_file = recent_file();
+    launch.session_file = voxview::ui::default_session_path();
     if let Some(dir) = args.screenshots {
         launch.automation = Some(voxview::ui::Automation::Screenshots { dir });
         launch.recent_file = None;
+        launch.session_file = None;
     }
     if let Some(frames) = args.ui_bench {
         if frames < 5 {
@@ -333,6 +335,7 @@ fn workstation(args: OpenArgs) -> anyhow::Result<()> {
             target,
         });
         launch.recent_file = None;
+        launch.session_file = None;
     }
     voxview::ui::run(launch)
 }
@@ -484,7 +487,12 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             settings: &settings,
             camera: &camera,
         };
-        let img = cpu::render(&Trilinear::new(&volume), &scene, size.0, size.1);
+        let bar = progress_bar(u64::from(size.0) * u64::from(size.1), "reference", "px");
+        let img =
+            cpu::render_with_progress(&Trilinear::new(&volume), &scene, size.0, size.1, &|done| {
+                bar.set_position(done)
+            });
+        bar.finish_and_clear();
         let pixels = img.pixels.iter().map(|p| p.map(|c| c as f32)).collect();
         (img.to_rgba8(), pixels)
     } else {
@@ -643,13 +651,11 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             settings: &settings,
             camera: &camera,
         };
+        let bar = progress_bar(0, "", "runs");
         let mut progress = |done: usize, total: usize, label: &str| {
-            let filled = (20 * done).checked_div(total).unwrap_or(20);
-            eprint!(
-                "\r[{}{}] {done}/{total} {label:<50}",
-                "#".repeat(filled),
-                ".".repeat(20 - filled)
-            );
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_message(label.to_string());
         };
         let preset_gradients = [settings.shading.gradients];
         let axes = bench::Axes {
@@ -661,7 +667,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         };
         let rows = bench::run(&ctx, &job, &axes, size, args.runs, &mut progress)
             .map_err(anyhow::Error::msg)?;
-        eprintln!();
+        bar.finish_and_clear();
         let stem: String = volume
             .name
             .chars()
@@ -880,4 +886,17 @@ fn info_text(v: &Volume, load_ms: f64) -> String {
     );
     out += &format!("  load time    {load_ms:.1} ms\n");
     out
+}
+
+/// A progress bar on stderr (rate and ETA), drawn only when stderr is a terminal.
+fn progress_bar(len: u64, message: &str, unit: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    let template = format!(
+        "{{msg}} [{{bar:30}}] {{human_pos}}/{{human_len}} {unit} · {{per_sec:0}} · ETA {{eta}}"
+    );
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        bar.set_style(style.progress_chars("#>."));
+    }
+    bar.set_message(message.to_string());
+    bar
 }

@@ -836,3 +836,97 @@ fn an_input_during_refinement_is_answered_next_frame_and_restarts_it() {
         "the refined image is the one-shot image"
     );
 }
+
+/// The layout, the last volume and its view state come back on the next start; a corrupted,
+/// truncated or old-version stored state is ignored with a message naming the file, and the
+/// workstation starts as on a first run; a volume named on the command line keeps its own view.
+#[test]
+fn the_workstation_remembers_its_state_and_ignores_a_broken_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let state = dir.path().join("state").join("workstation.json");
+    let start = |source: Option<&str>| {
+        let mut l = launch(source, dir.path());
+        l.session_file = Some(state.clone());
+        let mut h = harness_with(l);
+        h.run();
+        h
+    };
+    let mut h = start(None);
+    let default_step = h.state().document().settings.step;
+    assert!(
+        h.state().tab_rect(Tab::View3d).is_some() && h.state().tab_rect(Tab::Compare).is_none(),
+        "the default layout shows the 3D view over the compare tab"
+    );
+    {
+        let doc = h.state_mut().document_mut();
+        doc.settings.step = 0.77;
+        doc.camera.azimuth_deg = 42.0;
+        doc.settings.shading.enabled = !doc.settings.shading.enabled;
+    }
+    let shading = h.state().document().settings.shading.enabled;
+    h.state_mut().focus_tab(Tab::Compare);
+    h.run();
+    h.state_mut().save_session();
+    assert!(state.exists(), "the state is written");
+    drop(h);
+
+    let h = start(None);
+    let doc = h.state().document();
+    assert_eq!(doc.source, voxview::ui::BUILT_IN);
+    assert!(
+        (doc.settings.step - 0.77).abs() < 1e-12,
+        "step {}",
+        doc.settings.step
+    );
+    assert!((doc.camera.azimuth_deg - 42.0).abs() < 1e-9);
+    assert_eq!(doc.settings.shading.enabled, shading);
+    assert!(
+        h.state().tab_rect(Tab::Compare).is_some() && h.state().tab_rect(Tab::View3d).is_none(),
+        "the layout comes back with the compare tab in front"
+    );
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    drop(h);
+
+    // A volume on the command line: the layout comes back, the view is that volume's own.
+    let h = start(Some("phantom:sphere:24"));
+    assert_eq!(h.state().document().source, "phantom:sphere:24");
+    assert!((h.state().document().settings.step - 0.77).abs() > 1e-6);
+    assert!(h.state().tab_rect(Tab::Compare).is_some());
+    drop(h);
+
+    let good = std::fs::read_to_string(&state).expect("state");
+    for (what, text) in [
+        ("corrupted", "{ this is not json".to_string()),
+        ("truncated", good[..good.len() / 2].to_string()),
+        (
+            "old version",
+            good.replacen("\"version\": 1", "\"version\": 0", 1),
+        ),
+        (
+            "a bad view state",
+            // The preset text is a JSON string: its line break is written "\n".
+            good.replacen("version = 1", "version = 1\\nnonsense = [", 1),
+        ),
+    ] {
+        assert_ne!(text, good, "{what}: the case changes the file");
+        std::fs::write(&state, &text).expect("write");
+        let h = start(None);
+        let errors = h.state().errors();
+        assert!(
+            errors
+                .iter()
+                .any(|e| e.contains("stored workstation state was ignored")
+                    && e.contains("workstation.json")),
+            "{what}: {errors:?}"
+        );
+        assert_eq!(h.state().document().source, voxview::ui::BUILT_IN, "{what}");
+        assert!(
+            (h.state().document().settings.step - default_step).abs() < 1e-12,
+            "{what}: nothing of it is applied"
+        );
+        assert!(
+            h.state().tab_rect(Tab::View3d).is_some(),
+            "{what}: the default layout"
+        );
+    }
+}

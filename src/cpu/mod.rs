@@ -237,6 +237,19 @@ pub struct Scene<'a> {
 /// Render a `width × height` image.
 #[must_use]
 pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32) -> Image {
+    render_with_progress(sampler, scene, width, height, &|_| {})
+}
+
+/// [`render`], calling `progress(pixels done)` as rows finish (from the worker threads).
+#[must_use]
+pub fn render_with_progress(
+    sampler: &dyn Sampler,
+    scene: &Scene<'_>,
+    width: u32,
+    height: u32,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Image {
+    let done = std::sync::atomic::AtomicU64::new(0);
     let frame = scene.camera.frame(scene.geometry.radius(), width, height);
     let grid = gradient_grid(sampler, scene);
     let bends = pre_bends(scene);
@@ -247,7 +260,12 @@ pub fn render(sampler: &dyn Sampler, scene: &Scene<'_>, width: u32, height: u32)
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
             let s = scene.settings;
             let offset = sample_offset(s.sample_at, s.jitter.then(|| jitter(x, y)));
-            trace_ray(sampler, scene, &ray, offset, grid.as_ref(), &bends)
+            let px = trace_ray(sampler, scene, &ray, offset, grid.as_ref(), &bends);
+            if x + 1 == width {
+                let n = u64::from(width);
+                progress(done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n);
+            }
+            px
         })
         .collect();
     Image {

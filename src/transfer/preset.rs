@@ -372,10 +372,16 @@ impl Preset {
         Self::parse(&text, path)
     }
 
+    /// The preset as the text of a preset file.
+    pub fn to_toml(&self) -> Result<String, String> {
+        toml::to_string(self).map_err(|e| e.to_string())
+    }
+
     /// Write the preset atomically.
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
-        let text = toml::to_string(self)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+        let text = self
+            .to_toml()
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
         crate::volume::io::write_atomic(path, |w| w.write_all(text.as_bytes()))
     }
 

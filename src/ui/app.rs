@@ -74,6 +74,8 @@ pub struct App {
     /// When the last frame started, and how long the one before took (ms).
     pub(super) frame_start: Option<std::time::Instant>,
     pub(super) last_frame_ms: f64,
+    /// Where the workstation's state is remembered between runs.
+    pub(super) session_file: Option<PathBuf>,
 }
 
 impl App {
@@ -93,10 +95,26 @@ impl App {
             errors
                 .push("no wgpu render state: the workstation needs eframe's wgpu renderer".into());
         }
+        // What the last run left: the layout always; the volume and its view state when this
+        // run names neither a volume nor a preset. A broken file is ignored, with a message.
+        let restored = launch.session_file.as_deref().and_then(|path| {
+            super::session::Session::load(path)
+                .map_err(|e| errors.push(format!("the stored workstation state was ignored: {e}")))
+                .ok()
+                .flatten()
+        });
+        let (restored_dock, restored_view) = match restored {
+            Some(r) if launch.source.is_none() && launch.preset.is_none() => {
+                (Some(r.dock), Some((r.source, r.preset)))
+            }
+            Some(r) => (Some(r.dock), None),
+            None => (None, None),
+        };
         // The volume to start on; the built-in one when the given file fails (its error shown).
         let source = launch
             .source
             .clone()
+            .or_else(|| restored_view.as_ref().map(|(s, _)| s.clone()))
             .unwrap_or_else(|| BUILT_IN.to_string());
         let volume = match crate::volume::io::load(&source, &launch.load) {
             Ok(v) => Ok((v, source.clone())),
@@ -137,7 +155,7 @@ impl App {
         {
             all_visible_layout()
         } else {
-            default_layout()
+            restored_dock.unwrap_or_else(default_layout)
         };
         let tabs = Tabs::new(&doc);
         let launch_preset = launch.preset.clone();
@@ -166,11 +184,44 @@ impl App {
             frame_start: None,
             last_frame_ms: 0.0,
             history: History::default(),
+            session_file: launch.session_file,
         };
         if let Some(p) = &launch_preset {
             app.load_preset(p);
         }
+        // The last run's view state, on the volume it was made for (not on the built-in volume
+        // when that one failed to open).
+        if let Some((s, p)) = restored_view
+            && s == app.doc.source
+        {
+            app.doc.apply_preset(&p);
+            app.preset_name_edit = p.name.clone();
+            app.tabs.tf = tf_editor::TfEditor::new(&app.doc);
+            app.history.reset(&app.doc);
+        }
         app
+    }
+
+    /// Remember the layout, the volume and its view state for the next run (atomically; a
+    /// failure is shown, the old file stays).
+    pub fn save_session(&mut self) {
+        let Some(path) = self.session_file.clone() else {
+            return;
+        };
+        let session =
+            self.doc
+                .to_preset("last session")
+                .to_toml()
+                .map(|preset| super::session::Session {
+                    version: super::session::SESSION_VERSION,
+                    dock: self.dock.clone(),
+                    source: self.doc.source.clone(),
+                    preset,
+                });
+        if let Err(e) = session.and_then(|s| s.save(&path)) {
+            self.errors
+                .push(format!("cannot remember the workstation state: {e}"));
+        }
     }
 
     /// The open document.
@@ -824,6 +875,10 @@ impl TabViewer for Viewer<'_> {
 }
 
 impl eframe::App for App {
+    fn on_exit(&mut self) {
+        self.save_session();
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
         let settings_before = self.doc.settings.clone();
@@ -878,8 +933,10 @@ impl eframe::App for App {
         self.windows(&ctx);
         self.files.drop_overlay(&ctx);
 
-        // Edits made after the 3D view was drawn this frame show in the next one.
+        // Edits made after the 3D view was drawn this frame show in the next one (a 3D view
+        // behind another tab shows them when it is drawn again).
         if let Some(req) = &self.tabs.view3d.last_request
+            && self.tabs.view3d.rect.is_some()
             && (req.render.settings != self.doc.settings
                 || req.render.camera != self.doc.camera
                 || req.render.method != self.doc.method

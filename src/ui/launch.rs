@@ -24,6 +24,9 @@ pub struct Launch {
     pub window_size: Option<[f32; 2]>,
     /// A preset to apply after opening.
     pub preset: Option<PathBuf>,
+    /// Where the layout, the last volume and its view state are remembered between runs
+    /// (`super::session`); `None` remembers nothing.
+    pub session_file: Option<PathBuf>,
 }
 
 /// The built-in volume: the 3D Shepp–Logan head phantom, generated at start.
@@ -42,6 +45,7 @@ impl Launch {
             automation: None,
             window_size: None,
             preset: None,
+            session_file: None,
         }
     }
 }

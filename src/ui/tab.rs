@@ -6,7 +6,7 @@ use eframe::egui;
 use crate::inspect::Axis;
 
 /// The dock tabs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Tab {
     View3d,
     Slice(Axis),
