@@ -21,7 +21,7 @@ source scripts/lib.sh
 ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
 for preset in ct-bone two-iso-surfaces; do
     xvfb-run -a -s "-screen 0 1920x1200x24" target/release/voxview data/cranium.nhdr \
-        --preset "presets/cranium/$preset.toml" --ui-bench 60 --bench-csv "$out/ui-$preset.csv" \
+        --preset "presets/cranium/$preset.toml" --ui-bench 30 --bench-csv "$out/ui-$preset.csv" \
         2>/dev/null | tee "$out/ui-$preset.md"
 done
 echo "tables in $out; plots copied to docs/images/"

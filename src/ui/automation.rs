@@ -193,7 +193,12 @@ impl Runner {
 
     fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &std::path::Path) {
         ctx.request_repaint();
-        if self.frame < 12 || app.loading() || self.frame < self.wait_until {
+        // The 3D image finished (refined to its last row) before anything is written.
+        if self.frame < 12
+            || app.loading()
+            || self.frame < self.wait_until
+            || (app.view3d_rect().is_some() && app.render_stats().refining.is_some())
+        {
             return;
         }
         match self.step {
