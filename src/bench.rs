@@ -135,8 +135,12 @@ impl Axes<'_> {
     }
 }
 
+/// The error a cancelled [`run`] returns.
+pub const CANCELLED: &str = "cancelled";
+
 /// Run every configuration for one volume. `progress(done, total, label)` is called before each
-/// measurement.
+/// measurement; once `cancel` is set the run stops (the reference part way, or between
+/// measurements) with the error [`CANCELLED`].
 pub fn run(
     ctx: &GpuContext,
     job: &Job<'_>,
@@ -144,7 +148,9 @@ pub fn run(
     size: (u32, u32),
     runs: usize,
     progress: &mut dyn FnMut(usize, usize, &str),
+    cancel: &std::sync::atomic::AtomicBool,
 ) -> Result<Vec<Row>, String> {
+    let cancelled = || cancel.load(std::sync::atomic::Ordering::Relaxed);
     let v = job.volume;
     let geo = BoxGeometry::of(v);
     let mut gpu = VolumeScene::new(ctx, v)?;
@@ -166,9 +172,15 @@ pub fn run(
         settings: &truth_settings,
         camera: job.camera,
     };
-    let truth = opaque(cpu::render(&Trilinear::new(v), &scene, size.0, size.1).to_rgba8());
+    let truth =
+        cpu::render_cancellable(&Trilinear::new(v), &scene, size.0, size.1, &|_| {}, cancel)
+            .ok_or_else(|| CANCELLED.to_string())?;
+    let truth = opaque(truth.to_rgba8());
     let mut rows = Vec::new();
     for (k, c) in configs.iter().enumerate() {
+        if cancelled() {
+            return Err(CANCELLED.into());
+        }
         let Config {
             method,
             sample_at,

@@ -665,7 +665,8 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             gradients: gradients.as_deref().unwrap_or(&preset_gradients),
             steps: &steps,
         };
-        let rows = bench::run(&ctx, &job, &axes, size, args.runs, &mut progress)
+        let never = std::sync::atomic::AtomicBool::new(false);
+        let rows = bench::run(&ctx, &job, &axes, size, args.runs, &mut progress, &never)
             .map_err(anyhow::Error::msg)?;
         bar.finish_and_clear();
         let stem: String = volume

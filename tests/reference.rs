@@ -338,3 +338,62 @@ fn midpoint_samples_test_the_whole_ray_for_iso_crossings() {
     }
     assert!(start_missed > 0, "the test reaches the exit half segment");
 }
+
+/// The reference with progress is the reference; it counts every pixel; once cancelled it stops
+/// and returns nothing.
+#[test]
+fn the_reference_reports_progress_and_can_be_cancelled() {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    let volume = voxview::volume::phantom::from_spec("marschner-lobb:21").expect("phantom");
+    let settings = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.3)));
+    let camera = OrbitCamera::default();
+    let scene = Scene {
+        geometry: BoxGeometry::of(&volume),
+        range: volume.range(),
+        settings: &settings,
+        camera: &camera,
+    };
+    let sampler = cpu::Trilinear::new(&volume);
+    let (w, h) = (23, 17);
+    let plain = cpu::render(&sampler, &scene, w, h);
+    let most = AtomicU64::new(0);
+    let tracked = cpu::render_with_progress(&sampler, &scene, w, h, &|done| {
+        most.fetch_max(done, Ordering::Relaxed);
+    });
+    assert_eq!(plain.pixels, tracked.pixels);
+    assert_eq!(most.load(Ordering::Relaxed), u64::from(w * h));
+    let cancel = AtomicBool::new(true);
+    let calls = AtomicU64::new(0);
+    let none = cpu::render_cancellable(
+        &sampler,
+        &scene,
+        w,
+        h,
+        &|_| {
+            calls.fetch_add(1, Ordering::Relaxed);
+        },
+        &cancel,
+    );
+    assert!(none.is_none(), "a cancelled reference returns nothing");
+    assert_eq!(calls.load(Ordering::Relaxed), 0, "and traces no row");
+    // Cancelled part way (from the progress callback): it stops, nothing is returned.
+    let cancel = AtomicBool::new(false);
+    let rows = AtomicU64::new(0);
+    let part = cpu::render_cancellable(
+        &sampler,
+        &scene,
+        w,
+        h,
+        &|_| {
+            if rows.fetch_add(1, Ordering::Relaxed) >= 2 {
+                cancel.store(true, Ordering::Relaxed);
+            }
+        },
+        &cancel,
+    );
+    assert!(part.is_none());
+    assert!(
+        rows.load(Ordering::Relaxed) < u64::from(h),
+        "stopped before the last row"
+    );
+}

@@ -930,3 +930,108 @@ fn the_workstation_remembers_its_state_and_ignores_a_broken_one() {
         );
     }
 }
+
+/// The compare tab's CPU reference shows its progress and can be cancelled: the GPU shots stay.
+#[test]
+fn the_compare_reference_shows_progress_and_cancels() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    // A finer step than the default: the reference takes long enough to be seen working.
+    h.state_mut().document_mut().settings.step = 0.2;
+    h.state_mut().focus_tab(Tab::Compare);
+    h.run();
+    h.state_mut().run_compare();
+    assert!(
+        h.state().compare_busy(),
+        "the reference is computed in the background"
+    );
+    h.step();
+    h.step();
+    // The checkbox, and the progress bar's "CPU reference N %".
+    assert_eq!(
+        h.query_all_by_label_contains("CPU reference").count(),
+        2,
+        "its progress is shown"
+    );
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert!(!h.state().compare_busy(), "cancelled");
+    h.step();
+    assert!(h.query_by_label("Cancel").is_none());
+}
+
+/// The compare tab's sweep runs in the background (the window keeps drawing frames), and its
+/// table is what `voxview bench` measures on the same settings: the same rows, the same errors
+/// to the last digit (the same code, deterministic), times that are real medians.
+#[test]
+fn the_compare_sweep_matches_bench_and_runs_in_the_background() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    h.state_mut().focus_tab(Tab::Compare);
+    h.run();
+    h.state_mut().run_sweep([true, false, false], 128);
+    assert!(h.state().sweep_busy());
+    let mut frames = 0;
+    while h.state().sweep_busy() && frames < 20_000 {
+        h.step();
+        frames += 1;
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(!h.state().sweep_busy(), "the sweep finished");
+    assert!(frames > 3, "frames went on while it ran: {frames}");
+    let csv = h.state().sweep_csv().expect("a table");
+    // The same measurement by `voxview bench`'s code on its own device.
+    let doc = h.state().document();
+    let ctx = voxview::gpu::GpuContext::headless().expect("device");
+    let job = voxview::bench::Job {
+        name: &doc.volume.name,
+        volume: &doc.volume,
+        settings: &doc.settings,
+        camera: &doc.camera,
+    };
+    let axes = voxview::bench::Axes {
+        methods: &[voxview::method::Method::Raycast],
+        sample_at: &[doc.settings.sample_at],
+        classification: &[doc.settings.integration],
+        gradients: &[doc.settings.shading.gradients],
+        steps: &[2.0, 1.0, 0.5, 0.25],
+    };
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let rows = voxview::bench::run(&ctx, &job, &axes, (128, 128), 3, &mut |_, _, _| {}, &never)
+        .expect("bench");
+    let bench_csv = voxview::bench::csv(&rows);
+    let cols = |text: &str, keep: &[usize]| -> Vec<Vec<String>> {
+        text.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                keep.iter().map(|&k| f[k].to_string()).collect()
+            })
+            .collect()
+    };
+    let header: Vec<&str> = bench_csv
+        .lines()
+        .next()
+        .expect("header")
+        .split(',')
+        .collect();
+    let idx = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let same = [
+        idx("method"),
+        idx("step_voxels"),
+        idx("samples"),
+        idx("rmse_lsb"),
+        idx("max_lsb"),
+        idx("flip_mean"),
+    ];
+    assert_eq!(
+        cols(&csv, &same),
+        cols(&bench_csv, &same),
+        "{csv}\n{bench_csv}"
+    );
+    let ms = idx("median_ms");
+    for l in csv.lines().skip(1) {
+        let t: f64 = l.split(',').nth(ms).expect("ms").parse().expect("number");
+        assert!(t > 0.0 && t.is_finite(), "{l}");
+    }
+    assert_eq!(csv.lines().count(), 5, "a header and four steps");
+}

@@ -249,6 +249,23 @@ pub fn render_with_progress(
     height: u32,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Image {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    render_cancellable(sampler, scene, width, height, progress, &never)
+        .expect("a rendering nobody cancels finishes")
+}
+
+/// [`render_with_progress`] that stops early once `cancel` is set (the pixels not yet begun
+/// are skipped), returning `None` then.
+#[must_use]
+pub fn render_cancellable(
+    sampler: &dyn Sampler,
+    scene: &Scene<'_>,
+    width: u32,
+    height: u32,
+    progress: &(dyn Fn(u64) + Sync),
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Option<Image> {
+    use std::sync::atomic::Ordering;
     let done = std::sync::atomic::AtomicU64::new(0);
     let frame = scene.camera.frame(scene.geometry.radius(), width, height);
     let grid = gradient_grid(sampler, scene);
@@ -256,6 +273,9 @@ pub fn render_with_progress(
     let pixels = (0..width * height)
         .into_par_iter()
         .map(|i| {
+            if cancel.load(Ordering::Relaxed) {
+                return [0.0; 4];
+            }
             let (x, y) = (i % width, i / width);
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
             let s = scene.settings;
@@ -263,16 +283,16 @@ pub fn render_with_progress(
             let px = trace_ray(sampler, scene, &ray, offset, grid.as_ref(), &bends);
             if x + 1 == width {
                 let n = u64::from(width);
-                progress(done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n);
+                progress(done.fetch_add(n, Ordering::Relaxed) + n);
             }
             px
         })
         .collect();
-    Image {
+    (!cancel.load(Ordering::Relaxed)).then_some(Image {
         width,
         height,
         pixels,
-    }
+    })
 }
 
 /// Integrate one ray; returns premultiplied RGB over the background, and the opacity. `offset`

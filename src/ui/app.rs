@@ -384,6 +384,37 @@ impl App {
         self.tabs.compare.busy()
     }
 
+    /// Start the compare tab's time-against-error sweep of these methods (ray casting,
+    /// view-aligned, object-aligned slicing) at `size`² (scripted runs and tests; the tab's
+    /// "Sweep steps" button does the same with its own choices).
+    pub fn run_sweep(&mut self, methods: [bool; 3], size: u32) {
+        let (cx, tabs) = self.context();
+        let c = &mut tabs.compare;
+        c.methods = methods;
+        c.size = size;
+        let chosen = crate::method::Method::VOLUME_GPU
+            .into_iter()
+            .zip(methods)
+            .filter(|(_, on)| *on)
+            .map(|(m, _)| m)
+            .collect();
+        c.sweep.start(&cx, chosen, c.both_classifications, size);
+    }
+
+    /// Whether the sweep is still running.
+    #[must_use]
+    pub fn sweep_busy(&self) -> bool {
+        self.tabs.compare.sweep.busy()
+    }
+
+    /// The last sweep's table as CSV (`voxview bench`'s columns), and its note (an error, a
+    /// cancel); `None` before a sweep has finished.
+    #[must_use]
+    pub fn sweep_csv(&self) -> Option<String> {
+        let s = &self.tabs.compare.sweep;
+        (!s.rows.is_empty()).then(|| s.csv())
+    }
+
     /// Render coarse as if the pointer were dragging the 3D view (scripted runs).
     pub fn set_dragging(&mut self, dragging: bool) {
         self.interacting_last_frame = dragging;

@@ -224,6 +224,11 @@ impl Runner {
                 self.step = 2;
             }
             2 if !app.compare_busy() => {
+                // The time-against-error sweep of every method at the tab's size too.
+                app.run_sweep([true, true, true], 256);
+                self.step = 5;
+            }
+            5 if !app.sweep_busy() => {
                 // Let the results show for a few frames.
                 self.wait_until = self.frame + 6;
                 self.step = 3;

@@ -2,6 +2,8 @@
 //! by side, with each method's median frame time, its error against the f64 CPU reference (on
 //! request; computed in the background) and an absolute-difference image.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, channel};
 
 use eframe::egui;
@@ -44,8 +46,14 @@ pub struct Compare {
     /// The CPU reference, once computed.
     pub reference: Option<Shot>,
     job: Option<Receiver<(Vec<u8>, f64)>>,
+    /// The reference's pixels done, of how many, and its cancel flag.
+    job_progress: Arc<AtomicU64>,
+    job_pixels: u64,
+    job_cancel: Arc<AtomicBool>,
     /// The request the shots were made for.
     made_for: Option<(u64, RenderRequest)>,
+    /// Time against error over steps.
+    pub sweep: super::sweep::Sweep,
 }
 
 impl Default for Compare {
@@ -60,7 +68,11 @@ impl Default for Compare {
             shots: Vec::new(),
             reference: None,
             job: None,
+            job_progress: Arc::new(AtomicU64::new(0)),
+            job_pixels: 0,
+            job_cancel: Arc::new(AtomicBool::new(false)),
             made_for: None,
+            sweep: super::sweep::Sweep::default(),
         }
     }
 }
@@ -70,6 +82,20 @@ impl Compare {
     #[must_use]
     pub fn busy(&self) -> bool {
         self.job.is_some()
+    }
+
+    /// The reference's fraction done, while it is computed.
+    #[must_use]
+    pub fn progress(&self) -> Option<f32> {
+        self.busy().then(|| {
+            self.job_progress.load(Ordering::Relaxed) as f32 / self.job_pixels.max(1) as f32
+        })
+    }
+
+    /// Stop computing the reference (the shots stay, unscored against it).
+    pub fn cancel(&mut self) {
+        self.job_cancel.store(true, Ordering::Relaxed);
+        self.job = None;
     }
 
     /// Collect a finished reference.
@@ -171,12 +197,20 @@ impl Compare {
         self.shots = shots;
         self.shot_size = n;
         self.reference = None;
-        self.job = None;
+        // A reference still being computed for an earlier request stops.
+        self.cancel();
         if self.with_reference {
             let (tx, rx) = channel();
             let volume = cx.doc.volume.clone();
             let settings = cx.doc.settings.clone();
             let camera = cx.doc.camera;
+            let (progress, cancel) = (
+                Arc::new(AtomicU64::new(0)),
+                Arc::new(AtomicBool::new(false)),
+            );
+            self.job_progress = progress.clone();
+            self.job_cancel = cancel.clone();
+            self.job_pixels = u64::from(n) * u64::from(n);
             std::thread::spawn(move || {
                 let t0 = std::time::Instant::now();
                 let scene = Scene {
@@ -185,9 +219,19 @@ impl Compare {
                     settings: &settings,
                     camera: &camera,
                 };
-                let mut rgba = cpu::render(&Trilinear::new(&volume), &scene, n, n).to_rgba8();
-                rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
-                let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
+                let img = cpu::render_cancellable(
+                    &Trilinear::new(&volume),
+                    &scene,
+                    n,
+                    n,
+                    &|done| progress.store(done, Ordering::Relaxed),
+                    &cancel,
+                );
+                if let Some(img) = img {
+                    let mut rgba = img.to_rgba8();
+                    rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+                    let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
+                }
             });
             self.job = Some(rx);
         }
@@ -221,12 +265,24 @@ impl Compare {
                 self.run(cx);
             }
             ui.add(egui::Slider::new(&mut self.gain, 1.0..=32.0).text("difference gain"));
-            if self.busy() {
-                ui.spinner();
-                ui.label("computing the CPU reference…");
+            if let Some(f) = self.progress() {
+                ui.add(
+                    egui::ProgressBar::new(f)
+                        .desired_width(160.0)
+                        .text(format!("CPU reference {:.0} %", 100.0 * f)),
+                );
+                if ui
+                    .button("Cancel")
+                    .on_hover_text("stop computing the reference")
+                    .clicked()
+                {
+                    self.cancel();
+                }
             }
             cx.screenshot_button(ui, super::tab::Tab::Compare, tab_rect);
         });
+        let (methods, both, size) = (self.methods, self.both_classifications, self.size);
+        self.sweep.ui(ui, cx, &methods, both, size);
         let stale = self.made_for.as_ref().is_some_and(|(id, r)| {
             r.settings != cx.doc.settings || r.camera != cx.doc.camera || *id != cx.doc.id
         });

@@ -27,6 +27,7 @@ mod scene;
 mod screenshot;
 mod session;
 mod slices;
+mod sweep;
 mod tab;
 mod tf_editor;
 mod view3d;
