@@ -192,7 +192,11 @@ impl Runner {
     }
 
     fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &std::path::Path) {
-        ctx.request_repaint();
+        // While the sweep measures, the window repaints only as the sweep asks (its progress),
+        // as it would for a user.
+        if !app.sweep_busy() {
+            ctx.request_repaint();
+        }
         // The 3D image finished (refined to its last row) before anything is written.
         if self.frame < 12
             || app.loading()
@@ -243,6 +247,9 @@ impl Runner {
             4 if app.screenshots_done() >= self.expected => {
                 for p in app.screenshots_written() {
                     eprintln!("wrote {}", p.display());
+                }
+                if let Some(csv) = app.sweep_csv() {
+                    eprintln!("the compare tab's sweep:\n{csv}");
                 }
                 if !app.errors().is_empty() {
                     eprintln!("errors shown: {:?}", app.errors());

@@ -134,7 +134,9 @@ impl Sweep {
                 self.job = None;
             }
             Err(std::sync::mpsc::TryRecvError::Empty) => {
-                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+                // Twice a second: the window's frames share the processor with the sweep's
+                // renders on a software rasterizer, and would slow what it measures.
+                ctx.request_repaint_after(std::time::Duration::from_millis(500));
             }
             Err(std::sync::mpsc::TryRecvError::Disconnected) => {
                 self.note = Some("the sweep stopped".into());
@@ -295,7 +297,7 @@ fn plot(ui: &mut egui::Ui, rows: &[Row]) {
         painter.text(
             egui::pos2(x, inner.bottom() + 2.0),
             egui::Align2::CENTER_TOP,
-            format!("{}", 10f64.powi(d)),
+            decade(d),
             font.clone(),
             text,
         );
@@ -309,7 +311,7 @@ fn plot(ui: &mut egui::Ui, rows: &[Row]) {
         painter.text(
             egui::pos2(inner.left() - 4.0, y),
             egui::Align2::RIGHT_CENTER,
-            format!("{}", 10f64.powi(d)),
+            decade(d),
             font.clone(),
             text,
         );
@@ -346,6 +348,15 @@ fn plot(ui: &mut egui::Ui, rows: &[Row]) {
             font.clone(),
             c,
         );
+    }
+}
+
+/// A decade's tick label: 0.1, 1, 10, 100, 1k, 10k…
+fn decade(d: i32) -> String {
+    if d >= 3 {
+        format!("{}k", 10i64.pow((d - 3) as u32))
+    } else {
+        format!("{}", 10f64.powi(d))
     }
 }
 
