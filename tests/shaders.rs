@@ -2,9 +2,13 @@
 
 /// A shader file with its includes expanded, parsed and validated.
 fn validated(name: &str) -> naga::Module {
-    let src = voxview::gpu::shaders::shader_source(name);
-    let module = naga::front::wgsl::parse_str(&src)
-        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+    validated_source(name, &voxview::gpu::shaders::shader_source(name))
+}
+
+/// WGSL source parsed and validated; `name` names it in failures.
+fn validated_source(name: &str, src: &str) -> naga::Module {
+    let module = naga::front::wgsl::parse_str(src)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
     naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
         naga::valid::Capabilities::all(),
@@ -155,14 +159,7 @@ fn validated_shared(name: &str) {
     if src.contains("struct Params") {
         src += "\n@group(0) @binding(0) var<storage, read> params: Params;\n";
     }
-    let module = naga::front::wgsl::parse_str(&src)
-        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::all(),
-    )
-    .validate(&module)
-    .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    validated_source(name, &src);
 }
 
 #[test]
