@@ -8,10 +8,11 @@ cd "$root"
 source scripts/lib.sh
 
 # Mesa's software Vulkan driver (lavapipe) for the GPU tests, the window's libraries and Xvfb for
-# the test that opens the real window.
-ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
+# the test that opens the real window; dcm2niix for the DICOM geometry cross-check.
+ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth dcm2niix
 
 # The real scans (a no-op when they are present and verified).
 scripts/fetch-datasets.sh
+scripts/fetch-dicom-testfiles.sh
 
 cargo test --locked "$@"

@@ -24,6 +24,9 @@ pub struct LayoutArgs {
     /// Raw files: bytes to skip before the voxels
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub header_bytes: u64,
+    /// DICOM folders: which series to load, N (as `info` lists them) or a Series Instance UID
+    #[arg(long, value_name = "N|UID")]
+    pub series: Option<String>,
     /// Refuse volumes that need more memory than this many MiB
     #[arg(long, value_name = "MiB", default_value_t = io::DEFAULT_MAX_BYTES >> 20)]
     pub max_mib: u64,
@@ -77,6 +80,7 @@ impl LayoutArgs {
         Ok(LoadOptions {
             max_bytes: self.max_mib.saturating_mul(1 << 20),
             raw,
+            series: self.series.clone(),
         })
     }
 
@@ -90,7 +94,8 @@ impl LayoutArgs {
 /// A volume given as the positional argument.
 #[derive(Debug, Clone, Args)]
 pub struct VolumeArgs {
-    /// Volume file (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw) or phantom:NAME[:SIZE[:TYPE]]
+    /// Volume file (.nrrd .nhdr .mhd .mha .nii .nii.gz .dat .den .raw), a DICOM folder, DICOMDIR
+    /// or .dcm file, or phantom:NAME[:SIZE[:TYPE]]
     pub volume: String,
     #[command(flatten)]
     pub layout: LayoutArgs,

@@ -54,7 +54,9 @@ impl Document {
             camera: OrbitCamera::default(),
             method: Method::Raycast,
             crosshair: [d[0] / 2, d[1] / 2, d[2] / 2],
-            window: if inspect::looks_like_ct(&volume) {
+            window: if let Some([level, window]) = volume.display_window() {
+                WindowLevel { window, level }
+            } else if inspect::looks_like_ct(&volume) {
                 WindowLevel {
                     window: inspect::CT_WINDOWS[1].1,
                     level: inspect::CT_WINDOWS[1].2,

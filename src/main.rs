@@ -815,6 +815,22 @@ fn compare(
 }
 
 fn info(args: &VolumeArgs, json: bool) -> anyhow::Result<()> {
+    let path = std::path::Path::new(&args.volume);
+    // A DICOM folder with several series and none chosen: list them.
+    if args.layout.series.is_none() && !args.volume.starts_with("phantom:") && path.exists() {
+        let is_dicom = args.layout.dims.is_none() && voxview::volume::io::dicom::applies(path);
+        if is_dicom {
+            let scan = voxview::volume::io::dicom::scan(path)?;
+            if scan.series.len() != 1 {
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&series_json(&scan))?);
+                } else {
+                    print!("{}", series_text(&args.volume, &scan));
+                }
+                return Ok(());
+            }
+        }
+    }
     let t0 = Instant::now();
     let v = args.load()?;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -825,6 +841,67 @@ fn info(args: &VolumeArgs, json: bool) -> anyhow::Result<()> {
     }
     Ok(())
 }
+/// The series of a DICOM folder, as a table.
+fn series_text(source: &str, scan: &voxview::volume::io::dicom::Scan) -> String {
+    let mut out = format!("{source}: {} DICOM series\n", scan.series.len());
+    out += "  N  modality  slices  dims            spacing (mm)          description / Series Instance UID\n";
+    for (i, s) in scan.series.iter().enumerate() {
+        let [x, y, z] = s.dims();
+        let spacing = match (s.pixel_spacing, s.slice_spacing) {
+            (Some([a, b]), Some(c)) => format!("{a:.4} × {b:.4} × {c:.4}"),
+            (Some([a, b]), None) => format!("{a:.4} × {b:.4} × ?"),
+            _ => "not stated".into(),
+        };
+        out += &format!(
+            "  {:<2} {:<9} {:<7} {:<15} {:<21} '{}' {}\n",
+            i + 1,
+            s.modality,
+            s.slices,
+            format!("{x}×{y}×{z}"),
+            spacing,
+            s.description,
+            s.label()
+        );
+    }
+    let ignored = scan.ignored_summary();
+    if !ignored.is_empty() {
+        out += &format!("  ({ignored})\n");
+    }
+    if scan.series.len() > 1 {
+        out += "  choose one with --series N or --series UID\n";
+    }
+    out
+}
+
+fn series_json(scan: &voxview::volume::io::dicom::Scan) -> serde_json::Value {
+    let series: Vec<serde_json::Value> = scan
+        .series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            serde_json::json!({
+                "n": i + 1,
+                "uid": s.uid,
+                "part": s.part,
+                "modality": s.modality,
+                "description": s.description,
+                "series_number": s.number,
+                "files": s.files,
+                "slices": s.slices,
+                "dims": s.dims(),
+                "pixel_spacing": s.pixel_spacing,
+                "slice_spacing": s.slice_spacing,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "series": series,
+        "not_dicom": scan.not_dicom,
+        "without_image": scan.without_image,
+        "unreadable": scan.unreadable.len(),
+    })
+}
+
 fn info_json(v: &Volume, load_ms: f64) -> serde_json::Value {
     let s = v.spacing();
     let m = v.world_from_voxel();
@@ -844,6 +921,7 @@ fn info_json(v: &Volume, load_ms: f64) -> serde_json::Value {
         "histogram": v.histogram().summary(),
         "load_ms": load_ms,
         "fingerprint": preset::fingerprint(v),
+        "display_window": v.display_window(),
     })
 }
 
@@ -875,6 +953,9 @@ fn info_text(v: &Volume, load_ms: f64) -> String {
         );
     }
     out += &format!("  range        {lo} … {hi}\n");
+    if let Some([c, w]) = v.display_window() {
+        out += &format!("  window       centre {c}, width {w} (from the file)\n");
+    }
     if v.non_finite_count() > 0 {
         out += &format!(
             "  non-finite   {} voxels (NaN/Inf, excluded from range and histogram)\n",

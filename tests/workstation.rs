@@ -1035,3 +1035,60 @@ fn the_compare_sweep_matches_bench_and_runs_in_the_background() {
     }
     assert_eq!(csv.lines().count(), 5, "a header and four steps");
 }
+
+#[test]
+fn a_dicom_folder_with_two_series_opens_the_series_picker_and_loads_the_chosen_one() {
+    use voxview::volume::io::dicom_export::{Export, write_series};
+    use voxview::volume::io::{self, LoadOptions};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let folder = dir.path().join("study");
+    for (uid, number, name, source) in [
+        ("1.2.3.9.1", 1, "sphere", "phantom:sphere:20"),
+        ("1.2.3.9.2", 2, "blob", "phantom:gaussian:16"),
+    ] {
+        let v = io::load(source, &LoadOptions::default()).expect("phantom");
+        let ex = Export {
+            series_uid: uid.into(),
+            series_number: number,
+            description: name.into(),
+            shuffle: Some(number as u64),
+            ..Export::default()
+        };
+        write_series(&v, &folder, &ex).expect("write");
+    }
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let id0 = h.state().document().id;
+    let wait = |h: &mut Harness<'static, App>| {
+        for _ in 0..400 {
+            h.step();
+            if !h.state().loading() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        h.run();
+    };
+    h.state_mut().open(&folder.display().to_string());
+    wait(&mut h);
+    assert_eq!(
+        h.state().series_offered(),
+        Some(vec!["sphere".to_string(), "blob".to_string()]),
+        "{:?}",
+        h.state().errors()
+    );
+    assert_eq!(
+        h.state().document().id,
+        id0,
+        "nothing loads before a choice"
+    );
+    // The picker is a window with the series in it.
+    let _ = h.get_by_label("Choose a DICOM series");
+    h.state_mut().choose_series(1);
+    wait(&mut h);
+    settle(&mut h);
+    assert_eq!(h.state().series_offered(), None);
+    let doc = h.state().document();
+    assert_ne!(doc.id, id0);
+    assert_eq!(doc.volume.dims(), [16, 16, 16], "{:?}", h.state().errors());
+}

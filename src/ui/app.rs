@@ -339,7 +339,24 @@ impl App {
     /// Whether a volume is being loaded.
     #[must_use]
     pub fn loading(&self) -> bool {
-        self.files.loading.is_some()
+        self.files.loading.is_some() || self.files.scanning.is_some()
+    }
+
+    /// Open series `n` (0-based) from the DICOM series picker, as its Open button does.
+    pub fn choose_series(&mut self, n: usize) {
+        self.files.open_series(n);
+    }
+
+    /// The series the DICOM series picker offers (their labels), when it is open.
+    #[must_use]
+    pub fn series_offered(&self) -> Option<Vec<String>> {
+        self.files.picker.as_ref().map(|p| {
+            p.scan
+                .series
+                .iter()
+                .map(|s| s.description.clone())
+                .collect()
+        })
     }
 
     /// Take a screenshot of a tab (the whole window for `None`) into the screenshot folder;
@@ -550,6 +567,13 @@ impl App {
                     .clicked()
                 {
                     self.files.pick_and_open();
+                }
+                if ui
+                    .button("Open DICOM folder…")
+                    .on_hover_text("A folder of DICOM files (searched recursively); several series open a picker")
+                    .clicked()
+                {
+                    self.files.pick_folder_and_open();
                 }
                 if ui.button("Open path or phantom…").clicked() {
                     self.files.show_path_dialog = true;

@@ -9,6 +9,7 @@ use eframe::egui;
 use glam::DVec3;
 
 use crate::volume::Volume;
+use crate::volume::io::dicom::{self, Scan};
 use crate::volume::io::{self, Endian, LoadOptions, RawSpec};
 
 /// Most files kept in the recent list.
@@ -107,11 +108,27 @@ impl RawDialog {
     }
 }
 
+/// A DICOM folder being searched for its series, in the background.
+pub struct Scanning {
+    pub source: String,
+    rx: Receiver<Result<Scan, String>>,
+}
+
+/// The series picker: a DICOM folder with more than one series.
+pub struct SeriesPicker {
+    pub source: String,
+    pub scan: Scan,
+    /// The chosen row (0-based).
+    pub choice: usize,
+}
+
 /// Files, dialogs and the background loader.
 pub struct Files {
     pub recent: Vec<String>,
     recent_file: Option<PathBuf>,
     pub loading: Option<Loading>,
+    pub scanning: Option<Scanning>,
+    pub picker: Option<SeriesPicker>,
     pub show_path_dialog: bool,
     pub path_edit: String,
     pub raw: Option<RawDialog>,
@@ -136,6 +153,8 @@ impl Files {
             recent,
             recent_file,
             loading: None,
+            scanning: None,
+            picker: None,
             show_path_dialog: false,
             path_edit: String::new(),
             raw: None,
@@ -163,7 +182,7 @@ impl Files {
             .add_filter(
                 "Volumes",
                 &[
-                    "nrrd", "nhdr", "mhd", "mha", "nii", "gz", "dat", "den", "raw",
+                    "nrrd", "nhdr", "mhd", "mha", "nii", "gz", "dat", "den", "raw", "dcm",
                 ],
             )
             .add_filter("All files", &["*"])
@@ -176,12 +195,95 @@ impl Files {
         }
     }
 
-    /// Open a path, asking for the layout first when it is a raw file.
+    /// The system folder dialog, for a DICOM folder.
+    pub fn pick_folder_and_open(&mut self) {
+        if let Some(p) = rfd::FileDialog::new().pick_folder() {
+            self.open_guess(p.display().to_string());
+        } else {
+            self.show_path_dialog = true;
+        }
+    }
+
+    /// Open a path, asking for the layout first when it is a raw file and for the series when
+    /// it is a DICOM folder (or DICOMDIR) with more than one.
     pub fn open_guess(&mut self, source: String) {
+        let path = Path::new(&source);
         if source.to_ascii_lowercase().ends_with(".raw") {
             self.raw = Some(RawDialog::new(source));
+        } else if !source.starts_with("phantom:")
+            && (path.is_dir()
+                || path
+                    .file_name()
+                    .is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR")))
+        {
+            self.scan(source);
         } else {
             self.open(source, LoadOptions::default());
+        }
+    }
+
+    /// Search a DICOM folder for its series in the background; one series opens at once, more
+    /// show the picker.
+    pub fn scan(&mut self, source: String) {
+        let (tx, rx) = channel();
+        let s = source.clone();
+        std::thread::spawn(move || {
+            let _ = tx.send(dicom::scan(Path::new(&s)).map_err(|e| e.to_string()));
+        });
+        self.picker = None;
+        self.scanning = Some(Scanning { source, rx });
+    }
+
+    /// Open series `n` (0-based) of the picker's folder.
+    pub fn open_series(&mut self, n: usize) {
+        if let Some(p) = self.picker.take() {
+            let opts = LoadOptions {
+                series: Some((n + 1).to_string()),
+                ..LoadOptions::default()
+            };
+            self.open(p.source, opts);
+        }
+    }
+
+    /// A finished scan: one series loads, several open the picker, none is an error.
+    fn poll_scan(&mut self, ctx: &egui::Context, errors: &mut Vec<String>) {
+        let Some(scanning) = &self.scanning else {
+            return;
+        };
+        match scanning.rx.try_recv() {
+            Ok(Ok(scan)) => {
+                let source = scanning.source.clone();
+                self.scanning = None;
+                match scan.series.len() {
+                    0 => {
+                        let mut m = format!("{source}: no DICOM image series found");
+                        let ignored = scan.ignored_summary();
+                        if !ignored.is_empty() {
+                            m += &format!(" ({ignored})");
+                        }
+                        errors.push(m + "; the open volume stays");
+                    }
+                    1 => self.open(source, LoadOptions::default()),
+                    _ => {
+                        self.picker = Some(SeriesPicker {
+                            source,
+                            scan,
+                            choice: 0,
+                        });
+                    }
+                }
+            }
+            Ok(Err(e)) => {
+                errors.push(format!("{e}; the open volume stays"));
+                self.scanning = None;
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                ctx.request_repaint_after(std::time::Duration::from_millis(50));
+            }
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                errors.push(format!("{}: the folder search stopped", scanning.source));
+                self.scanning = None;
+            }
         }
     }
 
@@ -201,6 +303,7 @@ impl Files {
         ctx: &egui::Context,
         errors: &mut Vec<String>,
     ) -> Option<(Volume, String)> {
+        self.poll_scan(ctx, errors);
         let loading = self.loading.as_ref()?;
         match loading.rx.try_recv() {
             Ok(Ok(v)) => {
@@ -247,14 +350,74 @@ impl Files {
         painter.text(
             rect.center(),
             egui::Align2::CENTER_CENTER,
-            "Drop a volume file to open it",
+            "Drop a volume file or DICOM folder to open it",
             egui::FontId::proportional(24.0),
             egui::Color32::WHITE,
         );
     }
 
-    /// The path and raw-layout dialogs.
+    /// The series picker window.
+    fn series_dialog(&mut self, ctx: &egui::Context) {
+        let Some(picker) = &mut self.picker else {
+            return;
+        };
+        let mut open = true;
+        let mut cancel = false;
+        let mut go = None;
+        egui::Window::new("Choose a DICOM series")
+            .open(&mut open)
+            .collapsible(false)
+            .show(ctx, |ui| {
+                ui.label(format!(
+                    "{}: {} series",
+                    picker.source,
+                    picker.scan.series.len()
+                ));
+                egui::Grid::new("series")
+                    .num_columns(5)
+                    .striped(true)
+                    .show(ui, |ui| {
+                        for h in ["", "Modality", "Slices", "Dimensions", "Description"] {
+                            ui.strong(h);
+                        }
+                        ui.end_row();
+                        for (i, s) in picker.scan.series.iter().enumerate() {
+                            let r =
+                                ui.selectable_value(&mut picker.choice, i, format!("{}", i + 1));
+                            if r.double_clicked() {
+                                go = Some(i);
+                            }
+                            ui.label(&s.modality);
+                            ui.label(s.slices.to_string());
+                            let [x, y, z] = s.dims();
+                            ui.label(format!("{x} × {y} × {z}"));
+                            ui.label(&s.description).on_hover_text(s.label());
+                            ui.end_row();
+                        }
+                    });
+                let ignored = picker.scan.ignored_summary();
+                if !ignored.is_empty() {
+                    ui.small(ignored);
+                }
+                ui.horizontal(|ui| {
+                    if ui.button("Open").clicked() {
+                        go = Some(picker.choice);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        cancel = true;
+                    }
+                });
+            });
+        if let Some(n) = go {
+            self.open_series(n);
+        } else if !open || cancel {
+            self.picker = None;
+        }
+    }
+
+    /// The path, raw-layout and series dialogs.
     pub fn dialogs(&mut self, ctx: &egui::Context) {
+        self.series_dialog(ctx);
         if self.show_path_dialog {
             let mut open = true;
             let mut go = false;

@@ -95,6 +95,7 @@ pub struct Volume {
     range: [f64; 2],
     non_finite: usize,
     histogram: Histogram,
+    display_window: Option<[f64; 2]>,
 }
 
 impl Volume {
@@ -127,7 +128,22 @@ impl Volume {
             range,
             non_finite,
             histogram,
+            display_window: None,
         }
+    }
+
+    /// The display window the file recommends, `[centre, width]` in data units (DICOM's Window
+    /// Center/Width); slice views start with it.
+    #[must_use]
+    pub fn with_display_window(mut self, window: Option<[f64; 2]>) -> Self {
+        self.display_window = window.filter(|[c, w]| c.is_finite() && w.is_finite() && *w > 0.0);
+        self
+    }
+
+    /// The file's recommended display window, `[centre, width]` in data units.
+    #[must_use]
+    pub fn display_window(&self) -> Option<[f64; 2]> {
+        self.display_window
     }
 
     #[must_use]

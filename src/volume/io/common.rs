@@ -23,6 +23,9 @@ pub struct LoadOptions {
     pub max_bytes: u64,
     /// Read the file as headerless raw data with this layout (required for `.raw` files).
     pub raw: Option<RawSpec>,
+    /// DICOM: which series of a folder to load (`N`, 1-based as `info` lists them, or a Series
+    /// Instance UID); needed when a folder holds more than one.
+    pub series: Option<String>,
 }
 
 impl Default for LoadOptions {
@@ -30,6 +33,7 @@ impl Default for LoadOptions {
         Self {
             max_bytes: DEFAULT_MAX_BYTES,
             raw: None,
+            series: None,
         }
     }
 }

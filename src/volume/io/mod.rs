@@ -8,6 +8,8 @@
 
 pub mod common;
 pub mod den;
+pub mod dicom;
+pub mod dicom_export;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
@@ -35,6 +37,7 @@ pub enum Format {
     Nrrd,
     MetaImage,
     Nifti,
+    Dicom,
 }
 
 impl Format {
@@ -47,17 +50,22 @@ impl Format {
             Self::Nrrd => "NRRD",
             Self::MetaImage => "MetaImage",
             Self::Nifti => "NIfTI-1",
+            Self::Dicom => "DICOM",
         }
     }
 }
 
 const SUPPORTED: &str = "supported: .raw (with --dims and --type), .dat (QVIS), .den (VolPack), \
-                         .nrrd/.nhdr, .mhd/.mha, .nii/.nii.gz, or phantom:NAME[:SIZE]";
+                         .nrrd/.nhdr, .mhd/.mha, .nii/.nii.gz, DICOM (a folder, a DICOMDIR or a .dcm file), \
+                         or phantom:NAME[:SIZE]";
 
 /// Decide the format from the extension, then from the first bytes.
 pub fn detect(path: &Path, opts: &LoadOptions) -> Result<Format, LoadError> {
     if opts.raw.is_some() {
         return Ok(Format::Raw);
+    }
+    if dicom::applies(path) {
+        return Ok(Format::Dicom);
     }
     let name = path
         .file_name()
@@ -154,5 +162,6 @@ pub fn load_path(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         Format::Nrrd => nrrd::load(path, opts),
         Format::MetaImage => metaimage::load(path, opts),
         Format::Nifti => nifti::load(path, opts),
+        Format::Dicom => dicom::load(path, opts),
     }
 }
