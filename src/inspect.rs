@@ -271,6 +271,9 @@ pub struct Readout {
     pub voxel: [usize; 3],
     /// Position of the voxel centre in the scan's world coordinates (mm for scans).
     pub world: [f64; 3],
+    /// Position of the voxel centre in patient coordinates, LPS mm, when the file places the
+    /// grid in the patient.
+    pub patient: Option<[f64; 3]>,
     /// The value in data units.
     pub value: f64,
 }
@@ -284,12 +287,79 @@ pub fn readout(volume: &Volume, voxel: [usize; 3]) -> Readout {
         voxel[1].min(d[1] - 1),
         voxel[2].min(d[2] - 1),
     ];
-    let w = volume.world_from_voxel() * DVec4::new(v[0] as f64, v[1] as f64, v[2] as f64, 1.0);
+    let h = DVec4::new(v[0] as f64, v[1] as f64, v[2] as f64, 1.0);
+    let w = volume.world_from_voxel() * h;
     Readout {
         voxel: v,
         world: [w.x, w.y, w.z],
+        patient: volume.patient_from_voxel().map(|m| {
+            let p = m * h;
+            [p.x, p.y, p.z]
+        }),
         value: volume.value(v[0], v[1], v[2]),
     }
+}
+
+/// The patient directions at the edges of a slice view, as the view shows the slice (voxel
+/// axes across and down, `Axis::plane_axes`): the letter of the patient axis nearest to each
+/// screen direction (L/R, P/A, S/I).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EdgeLabels {
+    pub left: &'static str,
+    pub right: &'static str,
+    pub top: &'static str,
+    pub bottom: &'static str,
+    /// The plane is more than [`OBLIQUE_DEGREES`] off the nearest patient plane: the view shows
+    /// the nearest voxel plane, not a true axial/coronal/sagittal one.
+    pub oblique: bool,
+}
+
+/// How far (degrees) a voxel axis may be from a patient axis before a view counts as oblique.
+pub const OBLIQUE_DEGREES: f64 = 1.0;
+
+/// The letter of the patient axis nearest to an LPS direction, and the cosine of the angle.
+fn patient_letter(d: DVec3) -> (&'static str, f64) {
+    let d = d.normalize();
+    let a = d.abs();
+    let (i, c) = if a.x >= a.y && a.x >= a.z {
+        (0, a.x)
+    } else if a.y >= a.z {
+        (1, a.y)
+    } else {
+        (2, a.z)
+    };
+    let positive = d[i] > 0.0;
+    let letter = match (i, positive) {
+        (0, true) => "L",
+        (0, false) => "R",
+        (1, true) => "P",
+        (1, false) => "A",
+        (2, true) => "S",
+        _ => "I",
+    };
+    (letter, c)
+}
+
+/// The edge labels of a slice view of `axis`; `None` when the volume is in no patient frame.
+#[must_use]
+pub fn edge_labels(volume: &Volume, axis: Axis) -> Option<EdgeLabels> {
+    let m = volume.patient_from_voxel()?;
+    let (a, b, flip_down) = axis.plane_axes();
+    let col = |i: usize| m.col(i).truncate();
+    let across = col(a);
+    let down = if flip_down { -col(b) } else { col(b) };
+    let (right, ca) = patient_letter(across);
+    let (left, _) = patient_letter(-across);
+    let (bottom, cb) = patient_letter(down);
+    let (top, _) = patient_letter(-down);
+    let limit = OBLIQUE_DEGREES.to_radians().cos();
+    Some(EdgeLabels {
+        left,
+        right,
+        top,
+        bottom,
+        oblique: ca < limit || cb < limit,
+    })
 }
 
 /// The outline of the plane through a voxel's centre perpendicular to `axis`, in render space

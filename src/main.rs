@@ -922,6 +922,10 @@ fn info_json(v: &Volume, load_ms: f64) -> serde_json::Value {
         "load_ms": load_ms,
         "fingerprint": preset::fingerprint(v),
         "display_window": v.display_window(),
+        "patient_frame": v.placement().patient,
+        "patient_from_voxel": v
+            .patient_from_voxel()
+            .map(|m| (0..4).map(|r| m.row(r).to_array()).collect::<Vec<_>>()),
     })
 }
 
@@ -945,6 +949,33 @@ fn info_text(v: &Volume, load_ms: f64) -> String {
         v.placement().unit.suffix()
     );
     out += &format!("  extent       {:.3} × {:.3} × {:.3}\n", e.x, e.y, e.z);
+    out += &match v.patient_from_voxel() {
+        Some(m) => {
+            let letter = |i: usize| {
+                let d = m.col(i).truncate().normalize();
+                let a = d.abs();
+                let k = if a.x >= a.y && a.x >= a.z {
+                    0
+                } else if a.y >= a.z {
+                    1
+                } else {
+                    2
+                };
+                ["RL", "AP", "IS"][k]
+                    .chars()
+                    .nth(usize::from(d[k] > 0.0))
+                    .unwrap_or('?')
+            };
+            format!(
+                "  patient      stored {}; voxel axes x, y, z point to {}, {}, {}\n",
+                v.placement().patient.name(),
+                letter(0),
+                letter(1),
+                letter(2)
+            )
+        }
+        None => "  patient      not placed in a patient frame by the file\n".to_string(),
+    };
     out += &format!("  voxel type   {}\n", v.voxel_type());
     if !map.is_identity() {
         out += &format!(

@@ -50,7 +50,12 @@ fn volumes() -> Vec<Volume> {
 
 fn assert_same(a: &Volume, b: &Volume, what: &str) {
     assert_same_voxels(a, b, what);
-    let (oa, ob) = (a.placement().origin, b.placement().origin);
+    // In the frame the file stores (NIfTI converts LPS to RAS).
+    let pa = a
+        .placement()
+        .in_frame(b.placement().patient)
+        .unwrap_or(*a.placement());
+    let (oa, ob) = (pa.origin, b.placement().origin);
     assert!(
         (oa - ob).abs().max_element() <= 1e-6,
         "{what}: origin {oa} vs {ob}"
@@ -198,6 +203,7 @@ fn oriented_placement_round_trips_through_nrrd_metaimage_and_nifti() {
             origin: DVec3::new(-120.0, 30.5, 7.25),
             axes: rot,
             unit: SpacingUnit::Millimetre,
+            patient: voxview::volume::PatientFrame::Lps,
         },
     );
     for name in ["o.nrrd", "o.mha", "o.nii"] {
@@ -210,9 +216,18 @@ fn oriented_placement_round_trips_through_nrrd_metaimage_and_nifti() {
         .expect("save");
         let back = load(&p);
         assert_same(&v, &back, name);
-        let (a, b) = (v.world_from_voxel(), back.world_from_voxel());
+        // Each format keeps the patient position of every voxel (NIfTI stores RAS, the
+        // others LPS).
+        let (a, b) = (
+            v.patient_from_voxel().expect("LPS"),
+            back.patient_from_voxel()
+                .unwrap_or_else(|| panic!("{name}: the patient frame is lost")),
+        );
         let probe = DVec3::new(3.0, 2.0, 1.0);
         let d = a.transform_point3(probe) - b.transform_point3(probe);
-        assert!(d.length() < 1e-4, "{name}: world_from_voxel differs by {d}");
+        assert!(
+            d.length() < 1e-4,
+            "{name}: patient_from_voxel differs by {d}"
+        );
     }
 }

@@ -363,6 +363,45 @@ impl SliceView {
                 colour,
             );
         }
+        // The patient's directions at the edges (where the file places the grid).
+        if let Some(l) = inspect::edge_labels(&cx.doc.volume, axis) {
+            let big = egui::FontId::proportional(15.0);
+            let colour = egui::Color32::from_rgb(120, 220, 255);
+            let c = rect.center();
+            for (pos, align, text) in [
+                (
+                    egui::pos2(rect.left() + 6.0, c.y),
+                    egui::Align2::LEFT_CENTER,
+                    l.left,
+                ),
+                (
+                    egui::pos2(rect.right() - 6.0, c.y),
+                    egui::Align2::RIGHT_CENTER,
+                    l.right,
+                ),
+                (
+                    egui::pos2(c.x, rect.top() + 4.0),
+                    egui::Align2::CENTER_TOP,
+                    l.top,
+                ),
+                (
+                    egui::pos2(c.x, rect.bottom() - 20.0),
+                    egui::Align2::CENTER_BOTTOM,
+                    l.bottom,
+                ),
+            ] {
+                painter.text(pos, align, text, big.clone(), colour);
+            }
+            if l.oblique {
+                painter.text(
+                    rect.left_top() + egui::vec2(6.0, 20.0),
+                    egui::Align2::LEFT_TOP,
+                    "oblique: nearest voxel plane",
+                    egui::FontId::monospace(11.0),
+                    colour,
+                );
+            }
+        }
         // Slice index, and the readout under the pointer.
         let font = egui::FontId::monospace(12.0);
         painter.text(
@@ -383,17 +422,22 @@ impl SliceView {
         if let Some(v) = hover {
             let r = inspect::readout(&cx.doc.volume, v);
             let unit = cx.doc.volume.placement().unit.suffix();
+            // Patient coordinates (LPS) where the file places the grid in the patient.
+            let (frame, pos) = match r.patient {
+                Some(p) => ("LPS ", p),
+                None => ("", r.world),
+            };
             painter.text(
                 rect.left_bottom() + egui::vec2(6.0, -4.0),
                 egui::Align2::LEFT_BOTTOM,
                 format!(
-                    "i {} j {} k {}  ({:.1}, {:.1}, {:.1}) {unit}  value {}",
+                    "i {} j {} k {}  {frame}({:.1}, {:.1}, {:.1}){unit}  value {}",
                     r.voxel[0],
                     r.voxel[1],
                     r.voxel[2],
-                    r.world[0],
-                    r.world[1],
-                    r.world[2],
+                    pos[0],
+                    pos[1],
+                    pos[2],
                     fmt_value(r.value)
                 ),
                 font,

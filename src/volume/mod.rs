@@ -32,6 +32,31 @@ pub struct Placement {
     pub axes: DMat3,
     /// What the spacing is measured in.
     pub unit: SpacingUnit,
+    /// Which patient frame world coordinates are in, when the file says.
+    pub patient: PatientFrame,
+}
+
+/// The patient frame a volume's world coordinates are given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum PatientFrame {
+    /// DICOM's: +x towards the patient's left, +y posterior, +z superior (head).
+    Lps,
+    /// NIfTI's (and RAS+ NRRD's): +x right, +y anterior, +z superior.
+    Ras,
+    /// The file does not place the grid in a patient frame (raw, QVIS, VolPack, phantoms,
+    /// NRRD without `space`).
+    Unknown,
+}
+
+impl PatientFrame {
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lps => "LPS",
+            Self::Ras => "RAS",
+            Self::Unknown => "none",
+        }
+    }
 }
 
 /// The unit of a volume's spacing and world coordinates.
@@ -65,6 +90,7 @@ impl Default for Placement {
             origin: DVec3::ZERO,
             axes: DMat3::IDENTITY,
             unit: SpacingUnit::Unspecified,
+            patient: PatientFrame::Unknown,
         }
     }
 }
@@ -77,6 +103,25 @@ impl Placement {
             unit: SpacingUnit::Millimetre,
             ..Self::default()
         }
+    }
+
+    /// The same placement in another patient frame (LPS ↔ RAS: x and y negated); `None` when
+    /// either frame is unknown and they differ.
+    #[must_use]
+    pub fn in_frame(&self, frame: PatientFrame) -> Option<Self> {
+        if frame == self.patient {
+            return Some(*self);
+        }
+        if frame == PatientFrame::Unknown || self.patient == PatientFrame::Unknown {
+            return None;
+        }
+        let flip = DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0));
+        Some(Self {
+            origin: flip * self.origin,
+            axes: flip * self.axes,
+            patient: frame,
+            ..*self
+        })
     }
 }
 
@@ -223,6 +268,20 @@ impl Volume {
             linear.z_axis.extend(0.0),
             p.origin.extend(1.0),
         )
+    }
+
+    /// Voxel indices to patient coordinates, LPS millimetres (DICOM's frame), when the file
+    /// places the grid in a patient frame.
+    #[must_use]
+    pub fn patient_from_voxel(&self) -> Option<DMat4> {
+        let p = self.placement.in_frame(PatientFrame::Lps)?;
+        let linear = p.axes * DMat3::from_diagonal(p.spacing);
+        Some(DMat4::from_cols(
+            linear.x_axis.extend(0.0),
+            linear.y_axis.extend(0.0),
+            linear.z_axis.extend(0.0),
+            p.origin.extend(1.0),
+        ))
     }
 
     /// Physical extent of the sampled grid (centre of the first to centre of the last voxel).

@@ -351,6 +351,7 @@ impl Phantom {
             origin: DVec3::new(coord(0, nx), coord(0, ny), coord(0, nz)),
             axes: DMat3::IDENTITY,
             unit: SpacingUnit::Phantom,
+            patient: crate::volume::PatientFrame::Unknown,
         };
         Volume::new(name, dims, data, map, placement)
     }

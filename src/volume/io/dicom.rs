@@ -35,7 +35,7 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use super::common::{ErrorKind, LoadError, LoadOptions, MAX_DIM};
-use crate::volume::{Placement, SpacingUnit, ValueMap, Volume, VoxelData};
+use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData};
 
 /// Directory records' SOP class: a DICOMDIR is an index, not an image.
 const MEDIA_STORAGE_DIRECTORY: &str = "1.2.840.10008.1.3.10";
@@ -662,6 +662,8 @@ struct Geometry {
     axes: DMat3,
     /// Slice spacing, when the positions give it.
     spacing: Option<f64>,
+    /// Whether orientation and position place the grid in the patient.
+    oriented: bool,
 }
 
 /// Sort the slices along the normal and check the spacing. An error is a message for the user.
@@ -695,6 +697,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             origin: DVec3::ZERO,
             axes: DMat3::IDENTITY,
             spacing: None,
+            oriented: false,
         });
     };
     let row = DVec3::new(o[0], o[1], o[2]);
@@ -718,6 +721,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             origin: DVec3::ZERO,
             axes: DMat3::from_cols(row, col, n),
             spacing: None,
+            oriented: false,
         });
     }
     let mut placed: Vec<(f64, DVec3, SliceRef)> = slices
@@ -743,6 +747,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             origin,
             axes: DMat3::from_cols(row, col, n),
             spacing: None,
+            oriented: true,
         });
     }
     for w in placed.windows(2) {
@@ -802,6 +807,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
         origin,
         axes: DMat3::from_cols(row, col, n),
         spacing: Some(dz),
+        oriented: true,
     })
 }
 
@@ -1102,6 +1108,12 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
         origin: geometry.origin,
         axes: geometry.axes,
         unit: SpacingUnit::Unspecified,
+        // Without Image Orientation (Patient) the grid is not placed in the patient.
+        patient: if geometry.oriented {
+            PatientFrame::Lps
+        } else {
+            PatientFrame::Unknown
+        },
     };
     if let Some([row_spacing, col_spacing]) = first.pixel_spacing {
         placement.spacing = DVec3::new(

@@ -16,7 +16,7 @@ use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     check_spacing, display_name, read_payload,
 };
-use crate::volume::{Placement, SpacingUnit, ValueMap, Volume, VoxelType};
+use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelType};
 
 const MAX_HEADER: u64 = 1 << 20;
 
@@ -214,6 +214,10 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         placement.spacing = check_spacing(path, Some(line), "ElementSpacing", sp)?;
         placement.unit = SpacingUnit::Millimetre;
     }
+    // ITK's physical space, which MetaImage's geometry is given in, is LPS.
+    if origin.is_some() || matrix.is_some() {
+        placement.patient = PatientFrame::Lps;
+    }
     if let Some((line, key, o)) = origin {
         if o.len() != ndims {
             return Err(LoadError::header(
@@ -339,7 +343,9 @@ pub fn save(volume: &Volume, path: &Path, compress: bool) -> io::Result<()> {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("mha"));
     let [x, y, z] = volume.dims();
-    let p = volume.placement();
+    // MetaImage (ITK) geometry is LPS: a RAS placement is converted.
+    let placement = volume.placement();
+    let p = &placement.in_frame(PatientFrame::Lps).unwrap_or(*placement);
     let m = p.axes;
     let mut text = format!(
         "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\nCompressedData = {}\n",

@@ -17,7 +17,7 @@ use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     display_name, read_payload,
 };
-use crate::volume::{Placement, SpacingUnit, ValueMap, Volume, VoxelType};
+use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelType};
 
 pub const HEADER_BYTES: usize = 348;
 
@@ -260,6 +260,7 @@ fn placement(r: &Reader<'_>, to_mm: f64) -> Placement {
             p.spacing = lens * to_mm;
             p.origin = origin * to_mm;
             p.unit = SpacingUnit::Millimetre;
+            p.patient = PatientFrame::Ras;
             true
         } else {
             false
@@ -328,7 +329,10 @@ pub fn save(volume: &Volume, path: &Path) -> io::Result<()> {
     }
     put(&mut h, 70, &code.to_le_bytes());
     put(&mut h, 72, &bitpix.to_le_bytes());
-    let p = volume.placement();
+    // NIfTI's world is RAS: a grid placed in LPS is converted; one in no patient frame is
+    // written as it is (and read back as RAS).
+    let placement = volume.placement();
+    let p = &placement.in_frame(PatientFrame::Ras).unwrap_or(*placement);
     // qform: a rotation and qfac = ±1.
     let mut rot = p.axes;
     let qfac: f32 = if rot.determinant() < 0.0 {

@@ -16,7 +16,7 @@ use super::common::{
     DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, Payload, check_dims,
     display_name, read_payload,
 };
-use crate::volume::{Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
+use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
 
 /// Largest header we read.
 const MAX_HEADER: u64 = 1 << 20;
@@ -31,6 +31,8 @@ struct Header {
     spacings: Option<Vec<Option<f64>>>,
     directions: Option<Vec<Option<DVec3>>>,
     origin: Option<DVec3>,
+    /// `space`, lower-case.
+    space: Option<String>,
     data_file: Option<PathBuf>,
     byte_skip: i64,
     line_skip: u64,
@@ -245,7 +247,8 @@ fn parse_header(path: &Path) -> Result<Header, LoadError> {
                     .parse()
                     .map_err(|_| bad(format!("expected a non-negative integer, got '{value}'")))?;
             }
-            _ => {} // content, kinds, units, space, centers, ...: not needed to load
+            "space" => h.space = Some(value.trim().to_ascii_lowercase()),
+            _ => {} // content, kinds, units, centers, ...: not needed to load
         }
     }
     let offset = lines.offset;
@@ -486,6 +489,20 @@ fn placement(
     if let Some(o) = h.origin {
         p.origin = o;
     }
+    // The anatomical spaces; others (scanner-xyz, 3D-right-handed, …) place the grid in no
+    // patient frame.
+    p.patient = match h.space.as_deref() {
+        Some("left-posterior-superior" | "lps") => PatientFrame::Lps,
+        Some("right-anterior-superior" | "ras") => PatientFrame::Ras,
+        Some("left-anterior-superior" | "las") => {
+            // LAS to LPS: y negated.
+            let flip = DMat3::from_diagonal(DVec3::new(1.0, -1.0, 1.0));
+            p.axes = flip * p.axes;
+            p.origin = flip * p.origin;
+            PatientFrame::Lps
+        }
+        _ => PatientFrame::Unknown,
+    };
     Ok(p)
 }
 
@@ -606,7 +623,7 @@ fn header_text(volume: &Volume, data: &VoxelData, encoding: &str) -> String {
         "NRRD0004\n# written by voxview\ntype: {}\ndimension: 3\nsizes: {x} {y} {z}\nendian: little\nencoding: {encoding}\n",
         type_name(data.voxel_type())
     );
-    if p.axes == DMat3::IDENTITY && p.origin == DVec3::ZERO {
+    if p.axes == DMat3::IDENTITY && p.origin == DVec3::ZERO && p.patient == PatientFrame::Unknown {
         if p.unit != SpacingUnit::Unspecified {
             s += &format!(
                 "spacings: {} {} {}\n",
@@ -617,7 +634,12 @@ fn header_text(volume: &Volume, data: &VoxelData, encoding: &str) -> String {
         let v = |c: DVec3| format!("({},{},{})", c.x, c.y, c.z);
         let linear = p.axes * DMat3::from_diagonal(p.spacing);
         s += &format!(
-            "space: 3D-right-handed\nspace directions: {} {} {}\nspace origin: {}\n",
+            "space: {}\nspace directions: {} {} {}\nspace origin: {}\n",
+            match p.patient {
+                PatientFrame::Lps => "left-posterior-superior",
+                PatientFrame::Ras => "right-anterior-superior",
+                PatientFrame::Unknown => "3D-right-handed",
+            },
             v(linear.x_axis),
             v(linear.y_axis),
             v(linear.z_axis),
