@@ -5,6 +5,7 @@
 //! bytes into memory (`std::fs::read`), or for gzip files, reading and inflating them with the same
 //! flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
 //! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
+//! The CT is also written as a DICOM series (one file a slice) and loaded from its folder.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -121,6 +122,34 @@ fn main() {
             );
         }
     }
+    // The CT written as a DICOM series (one file a slice, shuffled, a rescale per slice): the
+    // floor is reading every file's bytes.
+    let dicom_dir = tempfile::tempdir().expect("tempdir");
+    let mut dicom_scan_ms = None;
+    if let Ok(ct) = io::load_path(&data.join("cranium.nhdr"), &LoadOptions::default()) {
+        let ex = io::dicom_export::Export {
+            vary_rescale: true,
+            shuffle: Some(1),
+            ..io::dicom_export::Export::default()
+        };
+        let files = io::dicom_export::write_series(&ct, dicom_dir.path(), &ex).expect("write");
+        let mut r = bench(
+            "CT head 256×256×108 as a DICOM series (108 files)",
+            dicom_dir.path(),
+            &LoadOptions::default(),
+            false,
+        );
+        r.floor_what = "read every file";
+        r.floor_ms = time(|| {
+            for f in &files {
+                std::hint::black_box(std::fs::read(f).expect("read"));
+            }
+        });
+        rows.push(r);
+        dicom_scan_ms = Some(time(|| {
+            std::hint::black_box(io::dicom::scan(dicom_dir.path()).expect("scan"));
+        }));
+    }
     // A generated 512³ u16 raw file (256 MiB).
     let dir = tempfile::tempdir().expect("tempdir");
     let big = dir.path().join("big_512_u16.raw");
@@ -179,6 +208,11 @@ fn main() {
             r.load_ms,
             r.hist_ms,
             r.load_ms / r.floor_ms
+        );
+    }
+    if let Some(ms) = dicom_scan_ms {
+        println!(
+            "\nDICOM series: finding the series (reading every header, no pixels) takes {ms:.1} ms of its load."
         );
     }
 }

@@ -16,7 +16,8 @@ struct SliceView {
     inv_width: f32,
     nearest: u32,
     background: vec4<f32>,
-    pad3: u32,
+    // 1 when the view shows the slice mirrored across (the display convention)
+    flip_across: u32,
     pad0: u32,
     pad1: u32,
     pad2: u32,
@@ -34,7 +35,7 @@ fn fs_slice(v: FullscreenOut) -> @location(0) vec4<f32> {
     }
     let down = select(f.y, 1.0 - f.y, view.axes.w != 0u);
     var t = vec3<f32>(0.0);
-    t[view.axes.x] = f.x;
+    t[view.axes.x] = select(f.x, 1.0 - f.x, view.flip_across != 0u);
     t[view.axes.y] = down;
     t[view.axes.z] = view.slice_t;
     var value: f32;

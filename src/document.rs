@@ -30,6 +30,8 @@ pub struct Document {
     pub crosshair: [usize; 3],
     /// Window and level of the slice views.
     pub window: WindowLevel,
+    /// How the slice views put a patient-placed volume on the screen.
+    pub convention: inspect::Convention,
     /// The preset last applied or saved.
     pub preset_name: Option<String>,
     /// The voxels' fingerprint (computed on first use: it reads every voxel).
@@ -64,6 +66,7 @@ impl Document {
             } else {
                 WindowLevel::auto(volume.histogram())
             },
+            convention: inspect::Convention::default(),
             preset_name: None,
             fingerprint: std::sync::OnceLock::new(),
             volume,

@@ -340,14 +340,94 @@ fn patient_letter(d: DVec3) -> (&'static str, f64) {
     (letter, c)
 }
 
-/// The edge labels of a slice view of `axis`; `None` when the volume is in no patient frame.
+/// How slice views put the patient on the screen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Convention {
+    /// Radiological: the patient's left on the screen's right (as if facing the patient, or
+    /// looking up from the feet); sagittal with anterior on the left.
+    #[default]
+    Radiological,
+    /// Neurological: the patient's left on the screen's left (looking down from above).
+    Neurological,
+}
+
+/// Mirroring of a slice view beyond the voxel order (`Axis::plane_axes`): the view shows the
+/// fraction `1 − f` across (and/or down) where a flag is set. Applied to slice fractions both
+/// ways (it is its own inverse), so pixels, voxels and the image agree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ViewFlip {
+    pub across: bool,
+    pub down: bool,
+}
+
+impl ViewFlip {
+    /// A voxel-order slice fraction as the view shows it, or back.
+    #[must_use]
+    pub fn apply(self, f: [f64; 2]) -> [f64; 2] {
+        [
+            if self.across { 1.0 - f[0] } else { f[0] },
+            if self.down { 1.0 - f[1] } else { f[1] },
+        ]
+    }
+}
+
+/// The patient axis index and sign nearest to an LPS direction.
+fn nearest_axis(d: DVec3) -> (usize, bool) {
+    let a = d.abs();
+    let i = if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    };
+    (i, d[i] > 0.0)
+}
+
+/// The mirroring that puts a view of a patient-placed volume in `convention`: screen right the
+/// patient's left (radiological) or right (neurological) in axial and coronal views, anterior on
+/// the left in sagittal ones, and posterior (axial) or inferior (coronal, sagittal) down. A view
+/// whose voxel axes are not the anatomical ones the name promises (e.g. a sagittal acquisition in
+/// the "axial" view) is left in voxel order, labelled as it is. No patient frame: voxel order.
 #[must_use]
-pub fn edge_labels(volume: &Volume, axis: Axis) -> Option<EdgeLabels> {
-    let m = volume.patient_from_voxel()?;
+pub fn view_flip(volume: &Volume, axis: Axis, convention: Convention) -> ViewFlip {
+    let Some(m) = volume.patient_from_voxel() else {
+        return ViewFlip::default();
+    };
     let (a, b, flip_down) = axis.plane_axes();
     let col = |i: usize| m.col(i).truncate();
     let across = col(a);
     let down = if flip_down { -col(b) } else { col(b) };
+    // Wanted screen-right and screen-down directions: (LPS axis, positive?).
+    let left_on_right = convention == Convention::Radiological;
+    let (want_right, want_down) = match axis {
+        Axis::Axial => ((0, left_on_right), (1, true)),
+        Axis::Coronal => ((0, left_on_right), (2, false)),
+        Axis::Sagittal => ((1, true), (2, false)),
+    };
+    let flip = |d: DVec3, (i, positive): (usize, bool)| {
+        let (j, s) = nearest_axis(d);
+        j == i && s != positive
+    };
+    ViewFlip {
+        across: flip(across, want_right),
+        down: flip(down, want_down),
+    }
+}
+
+/// The edge labels of a slice view of `axis` shown with `flip`; `None` when the volume is in
+/// no patient frame.
+#[must_use]
+pub fn edge_labels(volume: &Volume, axis: Axis, flip: ViewFlip) -> Option<EdgeLabels> {
+    let m = volume.patient_from_voxel()?;
+    let (a, b, flip_down) = axis.plane_axes();
+    let col = |i: usize| m.col(i).truncate();
+    let across = if flip.across { -col(a) } else { col(a) };
+    let down = if flip_down != flip.down {
+        -col(b)
+    } else {
+        col(b)
+    };
     let (right, ca) = patient_letter(across);
     let (left, _) = patient_letter(-across);
     let (bottom, cb) = patient_letter(down);

@@ -5,7 +5,7 @@
 
 use super::GpuContext;
 use super::texture::VolumeTexture;
-use crate::inspect::{Axis, ViewMap, WindowLevel};
+use crate::inspect::{Axis, ViewFlip, ViewMap, WindowLevel};
 
 /// Words in the uniform block (`SliceView` in the shader).
 const WORDS: usize = 20;
@@ -18,6 +18,8 @@ pub struct SliceViewParams {
     pub index: usize,
     /// The map from view pixels to slice fractions, and the view's size in pixels.
     pub map: ViewMap,
+    /// The view's mirroring of the voxel order (the display convention).
+    pub flip: ViewFlip,
     pub view_px: [f64; 2],
     pub window: WindowLevel,
     pub nearest: bool,
@@ -180,7 +182,8 @@ fn words(volume: &VolumeTexture, p: &SliceViewParams) -> [u32; WORDS] {
         a as u32,
         b as u32,
         n as u32,
-        u32::from(flip),
+        // Down runs against its axis for z-up views, and again when the view is mirrored.
+        u32::from(flip != p.flip.down),
         f((index + 0.5) / dims[n]),
         f(lo),
         f(inv_width),
@@ -189,7 +192,7 @@ fn words(volume: &VolumeTexture, p: &SliceViewParams) -> [u32; WORDS] {
         p.background[1].to_bits(),
         p.background[2].to_bits(),
         1f32.to_bits(),
-        0,
+        u32::from(p.flip.across),
         0,
         0,
         0,

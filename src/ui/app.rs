@@ -485,7 +485,9 @@ impl App {
         if !source.starts_with("phantom:") {
             self.files.remember(&source);
         }
+        let convention = self.doc.convention;
         self.doc = Document::new(volume, id, source.clone(), &self.presets);
+        self.doc.convention = convention;
         self.history.reset(&self.doc);
         self.tabs = Tabs {
             view3d: std::mem::take(&mut self.tabs.view3d),
@@ -692,6 +694,18 @@ impl App {
                 ui.checkbox(
                     &mut self.tabs.view3d.show_planes,
                     "Crosshair planes in the 3D view",
+                );
+                ui.separator();
+                ui.label("Slice views of patient-placed scans");
+                ui.radio_value(
+                    &mut self.doc.convention,
+                    crate::inspect::Convention::Radiological,
+                    "Radiological (patient's left on the right)",
+                );
+                ui.radio_value(
+                    &mut self.doc.convention,
+                    crate::inspect::Convention::Neurological,
+                    "Neurological (patient's left on the left)",
                 );
             });
             ui.menu_button("Help", |ui| {

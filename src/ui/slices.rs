@@ -96,8 +96,10 @@ impl SliceView {
         }
         self.pointer(ui, &response, rect, cx);
         let map = self.framing.view_map(axis, dims, spacing, view);
+        let flip = inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention);
         let hover = response.hover_pos().and_then(|p| {
-            inspect::voxel_at(axis, dims, cx.doc.crosshair[n], map.to_fraction(local(p)))
+            let f = flip.apply(map.to_fraction(local(p)));
+            inspect::voxel_at(axis, dims, cx.doc.crosshair[n], f)
         });
         if let Some(v) = hover {
             Self::context_menu(&response, v, cx);
@@ -217,8 +219,13 @@ impl SliceView {
             && !measuring
             && !shift
             && let Some(p) = response.interact_pointer_pos()
-            && let Some(v) =
-                inspect::voxel_at(axis, dims, cx.doc.crosshair[n], map.to_fraction(local(p)))
+            && let Some(v) = inspect::voxel_at(
+                axis,
+                dims,
+                cx.doc.crosshair[n],
+                inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention)
+                    .apply(map.to_fraction(local(p))),
+            )
         {
             cx.doc.crosshair = v;
         }
@@ -283,6 +290,7 @@ impl SliceView {
                             axis,
                             index: cx.doc.crosshair[n],
                             map,
+                            flip: inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention),
                             view_px: view,
                             window: cx.doc.window,
                             nearest: self.nearest,
@@ -314,7 +322,8 @@ impl SliceView {
         let spacing = cx.doc.volume.spacing();
         // Crosshair: the lines of the other two planes.
         let painter = ui.painter_at(rect);
-        let c = inspect::fraction_of(axis, dims, cx.doc.crosshair);
+        let flip = inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention);
+        let c = flip.apply(inspect::fraction_of(axis, dims, cx.doc.crosshair));
         let p = map.to_pixel(c);
         let (a, b, _) = axis.plane_axes();
         let colour_of = |voxel_axis: usize| {
@@ -364,7 +373,7 @@ impl SliceView {
             );
         }
         // The patient's directions at the edges (where the file places the grid).
-        if let Some(l) = inspect::edge_labels(&cx.doc.volume, axis) {
+        if let Some(l) = inspect::edge_labels(&cx.doc.volume, axis, flip) {
             let big = egui::FontId::proportional(15.0);
             let colour = egui::Color32::from_rgb(120, 220, 255);
             let c = rect.center();
