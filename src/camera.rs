@@ -187,6 +187,48 @@ impl ViewPreset {
     }
 }
 
+impl ViewPreset {
+    /// The side the camera looks from, in LPS patient coordinates.
+    #[must_use]
+    pub fn side_lps(self) -> DVec3 {
+        match self {
+            Self::Anterior => DVec3::NEG_Y,
+            Self::Posterior => DVec3::Y,
+            Self::Left => DVec3::X,
+            Self::Right => DVec3::NEG_X,
+            Self::Superior => DVec3::Z,
+            Self::Inferior => DVec3::NEG_Z,
+        }
+    }
+
+    /// Azimuth and elevation of a camera looking from this side of the *patient*, for a volume
+    /// whose voxel axes point along the columns of `lps_axes` (unit LPS directions of voxel x,
+    /// y, z; render space is voxel-axis aligned). Views from above and below put anterior at the
+    /// top of the image. `None` axes (no patient frame): the voxel-order [`Self::angles`].
+    #[must_use]
+    pub fn patient_angles(self, lps_axes: Option<glam::DMat3>) -> (f64, f64) {
+        let Some(a) = lps_axes else {
+            return self.angles();
+        };
+        // Patient directions in render space (the axes are orthonormal: the inverse is the
+        // transpose).
+        let to_render = |d: DVec3| (a.transpose() * d).normalize();
+        let e = to_render(self.side_lps());
+        let el = e.z.clamp(-1.0, 1.0).asin();
+        if e.z.abs() > 1.0 - 1e-9 {
+            // Straight above or below: the azimuth sets which way is up; anterior up.
+            let ant = to_render(DVec3::NEG_Y);
+            let az = if e.z > 0.0 {
+                (-ant.y).atan2(-ant.x)
+            } else {
+                ant.y.atan2(ant.x)
+            };
+            return (az.to_degrees(), el.to_degrees());
+        }
+        (e.y.atan2(e.x).to_degrees(), el.to_degrees())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,6 +278,55 @@ mod tests {
         let f = c.frame(1.0, 10, 10);
         assert!((f.forward - DVec3::Y).length() < 1e-12);
         assert!((f.up.normalize() - DVec3::Z).length() < 1e-12);
+    }
+
+    #[test]
+    fn patient_views_look_from_the_patient_side_whatever_the_voxel_order() {
+        // Voxel order LPS (identity), RAS (x and y reversed), and a rotated stack.
+        let rot = glam::DMat3::from_rotation_z(0.4);
+        for axes in [
+            glam::DMat3::IDENTITY,
+            glam::DMat3::from_diagonal(DVec3::new(-1.0, -1.0, 1.0)),
+            rot,
+        ] {
+            for preset in [
+                ViewPreset::Anterior,
+                ViewPreset::Posterior,
+                ViewPreset::Left,
+                ViewPreset::Right,
+                ViewPreset::Superior,
+                ViewPreset::Inferior,
+            ] {
+                let (az, el) = preset.patient_angles(Some(axes));
+                let c = OrbitCamera {
+                    azimuth_deg: az,
+                    elevation_deg: el,
+                    ..OrbitCamera::default()
+                };
+                let f = c.frame(1.0, 10, 10);
+                // The camera looks towards the patient from that side: forward (in LPS) is the
+                // opposite of the side.
+                let forward_lps = axes * f.forward;
+                assert!(
+                    (forward_lps + preset.side_lps()).length() < 1e-9,
+                    "{preset:?} {axes:?}: {forward_lps}"
+                );
+                let up_lps = axes * f.up.normalize();
+                let want_up = if matches!(preset, ViewPreset::Superior | ViewPreset::Inferior) {
+                    DVec3::NEG_Y // anterior
+                } else {
+                    DVec3::Z // superior
+                };
+                assert!(
+                    (up_lps - want_up).length() < 1e-9,
+                    "{preset:?}: up {up_lps}"
+                );
+            }
+        }
+        assert_eq!(
+            ViewPreset::Left.patient_angles(None),
+            ViewPreset::Left.angles()
+        );
     }
 
     #[test]

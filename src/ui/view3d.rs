@@ -79,6 +79,7 @@ impl View3d {
         if self.show_planes {
             draw_planes(cx.doc, ui.painter_at(rect), rect);
         }
+        draw_orientation_marker(cx.doc, &ui.painter_at(rect), rect);
         let stats = cx.render_stats();
         let refining = stats.refining.filter(|_| !coarse);
         if let Some((done, rows)) = refining {
@@ -241,7 +242,15 @@ impl View3d {
                     .on_hover_text(format!("view from the {tip} side"))
                     .clicked()
                 {
-                    let (az, el) = preset.angles();
+                    // The patient's side where the file places the grid in the patient.
+                    let axes = doc.volume.patient_from_voxel().map(|m| {
+                        glam::DMat3::from_cols(
+                            m.x_axis.truncate().normalize(),
+                            m.y_axis.truncate().normalize(),
+                            m.z_axis.truncate().normalize(),
+                        )
+                    });
+                    let (az, el) = preset.patient_angles(axes);
                     doc.camera.azimuth_deg = az;
                     doc.camera.elevation_deg = el;
                 }
@@ -346,6 +355,57 @@ fn draw_planes(doc: &crate::document::Document, painter: egui::Painter, rect: eg
                 egui::Stroke::new(1.5, PLANE_COLOURS[slot(axis)]),
             ));
         }
+    }
+}
+
+/// The patient's axes in the 3D view's top-right corner (L red, P green, S blue), projected
+/// with the camera; a volume in no patient frame shows its voxel axes (x, y, z).
+fn draw_orientation_marker(
+    doc: &crate::document::Document,
+    painter: &egui::Painter,
+    rect: egui::Rect,
+) {
+    let frame = doc.camera.frame(1.0, 100, 100);
+    let (right, up) = (frame.right.normalize(), frame.up.normalize());
+    let lps = doc.volume.patient_from_voxel().map(|m| {
+        glam::DMat3::from_cols(
+            m.x_axis.truncate().normalize(),
+            m.y_axis.truncate().normalize(),
+            m.z_axis.truncate().normalize(),
+        )
+        .transpose()
+    });
+    let centre = egui::pos2(rect.right() - 40.0, rect.top() + 40.0);
+    let colours = [
+        egui::Color32::from_rgb(235, 90, 80),
+        egui::Color32::from_rgb(110, 210, 110),
+        egui::Color32::from_rgb(100, 150, 255),
+    ];
+    let (names, dirs): ([&str; 3], [glam::DVec3; 3]) = match lps {
+        // Patient directions L, P, S in render space.
+        Some(to_render) => (
+            ["L", "P", "S"],
+            [
+                to_render * glam::DVec3::X,
+                to_render * glam::DVec3::Y,
+                to_render * glam::DVec3::Z,
+            ],
+        ),
+        None => (
+            ["x", "y", "z"],
+            [glam::DVec3::X, glam::DVec3::Y, glam::DVec3::Z],
+        ),
+    };
+    for ((name, d), colour) in names.iter().zip(dirs).zip(colours) {
+        let tip = centre + egui::vec2(d.dot(right) as f32, -d.dot(up) as f32) * 26.0;
+        painter.line_segment([centre, tip], egui::Stroke::new(2.0, colour));
+        painter.text(
+            tip,
+            egui::Align2::CENTER_CENTER,
+            *name,
+            egui::FontId::proportional(13.0),
+            colour,
+        );
     }
 }
 
