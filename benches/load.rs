@@ -72,6 +72,21 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
     });
     let (floor_what, floor_ms) = if gz {
         ("read + gunzip", floor_gunzip(path))
+    } else if path.is_dir() {
+        // A DICOM folder: reading every file's bytes.
+        let files: Vec<PathBuf> = std::fs::read_dir(path)
+            .expect("dir")
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        (
+            "read every file",
+            time(|| {
+                for f in &files {
+                    std::hint::black_box(std::fs::read(f).expect("read"));
+                }
+            }),
+        )
     } else {
         ("read", floor_read(path))
     };
@@ -132,20 +147,13 @@ fn main() {
             shuffle: Some(1),
             ..io::dicom_export::Export::default()
         };
-        let files = io::dicom_export::write_series(&ct, dicom_dir.path(), &ex).expect("write");
-        let mut r = bench(
+        io::dicom_export::write_series(&ct, dicom_dir.path(), &ex).expect("write");
+        rows.push(bench(
             "CT head 256×256×108 as a DICOM series (108 files)",
             dicom_dir.path(),
             &LoadOptions::default(),
             false,
-        );
-        r.floor_what = "read every file";
-        r.floor_ms = time(|| {
-            for f in &files {
-                std::hint::black_box(std::fs::read(f).expect("read"));
-            }
-        });
-        rows.push(r);
+        ));
         dicom_scan_ms = Some(time(|| {
             std::hint::black_box(io::dicom::scan(dicom_dir.path()).expect("scan"));
         }));
