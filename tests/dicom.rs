@@ -391,6 +391,12 @@ fn bad_dicom_input_gets_a_clear_error() {
         e.contains("truncated") || e.contains("cannot read") || e.contains("cannot decode"),
         "{e}"
     );
+    // 12-bit JPEG (extended process): the decoder says which feature it lacks.
+    let e = load(&pydicom("JPGExtended.dcm")).expect_err("12-bit JPEG");
+    assert!(
+        e.contains("unsupported") && e.contains("SamplePrecision(12)") && !e.contains("corrupt"),
+        "{e}"
+    );
     // Colour is not a scalar volume.
     let e = load(&pydicom("SC_rgb_rle.dcm")).expect_err("rgb");
     assert!(e.contains("colour"), "{e}");

@@ -1022,7 +1022,15 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
                 }
                 Ok(data)
             })
-            .map_err(|m| LoadError::new(&h.path, ErrorKind::Decompress(m)))?;
+            .map_err(|m| {
+                // A decoder that does not support a feature says so: not corruption.
+                let kind = if m.contains("unsupported") {
+                    ErrorKind::Unsupported(m)
+                } else {
+                    ErrorKind::Decompress(m)
+                };
+                LoadError::new(&h.path, kind)
+            })?;
             slots
                 .iter()
                 .map(|&(z, s)| {
