@@ -317,18 +317,12 @@ pub struct EdgeLabels {
 /// How far (degrees) a voxel axis may be from a patient axis before a view counts as oblique.
 pub const OBLIQUE_DEGREES: f64 = 1.0;
 
-/// The letter of the patient axis nearest to an LPS direction, and the cosine of the angle.
-fn patient_letter(d: DVec3) -> (&'static str, f64) {
+/// The letter of the patient axis nearest to an LPS direction (L/R, P/A, S/I), and the cosine of
+/// the angle between them.
+#[must_use]
+pub fn patient_letter(d: DVec3) -> (&'static str, f64) {
     let d = d.normalize();
-    let a = d.abs();
-    let (i, c) = if a.x >= a.y && a.x >= a.z {
-        (0, a.x)
-    } else if a.y >= a.z {
-        (1, a.y)
-    } else {
-        (2, a.z)
-    };
-    let positive = d[i] > 0.0;
+    let (i, positive) = nearest_axis(d);
     let letter = match (i, positive) {
         (0, true) => "L",
         (0, false) => "R",
@@ -337,7 +331,7 @@ fn patient_letter(d: DVec3) -> (&'static str, f64) {
         (2, true) => "S",
         _ => "I",
     };
-    (letter, c)
+    (letter, d[i].abs())
 }
 
 /// How slice views put the patient on the screen.

@@ -951,21 +951,7 @@ fn info_text(v: &Volume, load_ms: f64) -> String {
     out += &format!("  extent       {:.3} × {:.3} × {:.3}\n", e.x, e.y, e.z);
     out += &match v.patient_from_voxel() {
         Some(m) => {
-            let letter = |i: usize| {
-                let d = m.col(i).truncate().normalize();
-                let a = d.abs();
-                let k = if a.x >= a.y && a.x >= a.z {
-                    0
-                } else if a.y >= a.z {
-                    1
-                } else {
-                    2
-                };
-                ["RL", "AP", "IS"][k]
-                    .chars()
-                    .nth(usize::from(d[k] > 0.0))
-                    .unwrap_or('?')
-            };
+            let letter = |i: usize| voxview::inspect::patient_letter(m.col(i).truncate()).0;
             format!(
                 "  patient      stored {}; voxel axes x, y, z point to {}, {}, {}\n",
                 v.placement().patient.name(),

@@ -34,6 +34,18 @@ fn harness(shots: &std::path::Path) -> Harness<'static, App> {
     harness_with(launch(None, shots))
 }
 
+/// Step until a background load (or DICOM folder search) has finished.
+fn wait_loaded(h: &mut Harness<'static, App>) {
+    for _ in 0..400 {
+        h.step();
+        if !h.state().loading() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    h.run();
+}
+
 /// Step until no interaction is pending (the coarse image replaced by the full one) and the
 /// full-quality image is refined to its last row, rendering each frame (kittest paints, and so
 /// runs the GPU callbacks, only when asked to render).
@@ -392,22 +404,12 @@ fn presets_save_and_load_the_whole_view_and_bad_ones_change_nothing() {
 fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut h = harness(dir.path());
-    let wait = |h: &mut Harness<'static, App>| {
-        for _ in 0..400 {
-            h.step();
-            if !h.state().loading() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-        h.run();
-    };
     settle(&mut h);
     let id0 = h.state().document().id;
     let renders0 = h.state().render_stats().renders;
     let missing = dir.path().join("missing.nrrd");
     h.state_mut().open(&missing.display().to_string());
-    wait(&mut h);
+    wait_loaded(&mut h);
     assert!(
         h.state()
             .errors()
@@ -425,7 +427,7 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
     )
     .expect("write");
     h.state_mut().open(&bad.display().to_string());
-    wait(&mut h);
+    wait_loaded(&mut h);
     assert_eq!(h.state().document().id, id0);
     assert!(
         h.state()
@@ -434,7 +436,7 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
             .any(|e| e.contains("bad.nhdr") || e.contains("nope.raw"))
     );
     h.state_mut().open("phantom:sphere:24");
-    wait(&mut h);
+    wait_loaded(&mut h);
     settle(&mut h);
     let doc = h.state().document();
     assert_ne!(doc.id, id0);
@@ -1059,18 +1061,8 @@ fn a_dicom_folder_with_two_series_opens_the_series_picker_and_loads_the_chosen_o
     let mut h = harness(dir.path());
     settle(&mut h);
     let id0 = h.state().document().id;
-    let wait = |h: &mut Harness<'static, App>| {
-        for _ in 0..400 {
-            h.step();
-            if !h.state().loading() {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-        h.run();
-    };
     h.state_mut().open(&folder.display().to_string());
-    wait(&mut h);
+    wait_loaded(&mut h);
     assert_eq!(
         h.state().series_offered(),
         Some(vec!["sphere".to_string(), "blob".to_string()]),
@@ -1085,7 +1077,7 @@ fn a_dicom_folder_with_two_series_opens_the_series_picker_and_loads_the_chosen_o
     // The picker is a window with the series in it.
     let _ = h.get_by_label("Choose a DICOM series");
     h.state_mut().choose_series(1);
-    wait(&mut h);
+    wait_loaded(&mut h);
     settle(&mut h);
     assert_eq!(h.state().series_offered(), None);
     let doc = h.state().document();

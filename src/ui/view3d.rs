@@ -243,14 +243,7 @@ impl View3d {
                     .clicked()
                 {
                     // The patient's side where the file places the grid in the patient.
-                    let axes = doc.volume.patient_from_voxel().map(|m| {
-                        glam::DMat3::from_cols(
-                            m.x_axis.truncate().normalize(),
-                            m.y_axis.truncate().normalize(),
-                            m.z_axis.truncate().normalize(),
-                        )
-                    });
-                    let (az, el) = preset.patient_angles(axes);
+                    let (az, el) = preset.patient_angles(doc.volume.patient_axes());
                     doc.camera.azimuth_deg = az;
                     doc.camera.elevation_deg = el;
                 }
@@ -367,14 +360,7 @@ fn draw_orientation_marker(
 ) {
     let frame = doc.camera.frame(1.0, 100, 100);
     let (right, up) = (frame.right.normalize(), frame.up.normalize());
-    let lps = doc.volume.patient_from_voxel().map(|m| {
-        glam::DMat3::from_cols(
-            m.x_axis.truncate().normalize(),
-            m.y_axis.truncate().normalize(),
-            m.z_axis.truncate().normalize(),
-        )
-        .transpose()
-    });
+    let lps = doc.volume.patient_axes().map(|a| a.transpose());
     let centre = egui::pos2(rect.right() - 40.0, rect.top() + 40.0);
     let colours = [
         egui::Color32::from_rgb(235, 90, 80),

@@ -284,6 +284,13 @@ impl Volume {
         ))
     }
 
+    /// The unit LPS directions of the voxel axes x, y, z (columns), when the file places the
+    /// grid in the patient.
+    #[must_use]
+    pub fn patient_axes(&self) -> Option<DMat3> {
+        self.placement.in_frame(PatientFrame::Lps).map(|p| p.axes)
+    }
+
     /// Physical extent of the sampled grid (centre of the first to centre of the last voxel).
     #[must_use]
     pub fn extent(&self) -> DVec3 {
