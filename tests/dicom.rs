@@ -304,13 +304,20 @@ fn a_dicomdir_lists_its_series_and_splits_a_series_by_orientation() {
     let by_folder = scan(&pydicom("dicomdirtests"));
     let total_folder: usize = by_folder.series.iter().map(|x| x.files).sum();
     assert_eq!(total_folder, total);
-    // Every series loads or says clearly why not; none panics.
+    // Every series loads with its listed dimensions, except the one "Routine Brain" CT whose
+    // four files are two pairs 200 mm apart (the test tree keeps only some of its slices): it
+    // is refused as missing slices.
+    let mut refused = Vec::new();
     for (i, series) in s.series.iter().enumerate() {
-        let r = load_series(&pydicom("dicomdirtests/DICOMDIR"), &(i + 1).to_string());
-        if let Err(e) = r {
-            assert!(!e.is_empty(), "{}", series.label());
+        match load_series(&pydicom("dicomdirtests/DICOMDIR"), &(i + 1).to_string()) {
+            Ok(v) => assert_eq!(v.dims(), series.dims(), "{}", series.label()),
+            Err(e) => {
+                assert!(e.contains("missing slices"), "{}: {e}", series.label());
+                refused.push(series.description.clone());
+            }
         }
     }
+    assert_eq!(refused, ["Routine Brain"]);
 }
 
 #[test]

@@ -105,6 +105,18 @@ impl Placement {
         }
     }
 
+    /// `origin + axes * diag(spacing) * index` as a homogeneous matrix.
+    #[must_use]
+    pub fn voxel_to_world(&self) -> DMat4 {
+        let linear = self.axes * DMat3::from_diagonal(self.spacing);
+        DMat4::from_cols(
+            linear.x_axis.extend(0.0),
+            linear.y_axis.extend(0.0),
+            linear.z_axis.extend(0.0),
+            self.origin.extend(1.0),
+        )
+    }
+
     /// The same placement in another patient frame (LPS ↔ RAS: x and y negated); `None` when
     /// either frame is unknown and they differ.
     #[must_use]
@@ -260,28 +272,16 @@ impl Volume {
     /// coordinates: `origin + axes * diag(spacing) * index`.
     #[must_use]
     pub fn world_from_voxel(&self) -> DMat4 {
-        let p = &self.placement;
-        let linear = p.axes * DMat3::from_diagonal(p.spacing);
-        DMat4::from_cols(
-            linear.x_axis.extend(0.0),
-            linear.y_axis.extend(0.0),
-            linear.z_axis.extend(0.0),
-            p.origin.extend(1.0),
-        )
+        self.placement.voxel_to_world()
     }
 
     /// Voxel indices to patient coordinates, LPS millimetres (DICOM's frame), when the file
     /// places the grid in a patient frame.
     #[must_use]
     pub fn patient_from_voxel(&self) -> Option<DMat4> {
-        let p = self.placement.in_frame(PatientFrame::Lps)?;
-        let linear = p.axes * DMat3::from_diagonal(p.spacing);
-        Some(DMat4::from_cols(
-            linear.x_axis.extend(0.0),
-            linear.y_axis.extend(0.0),
-            linear.z_axis.extend(0.0),
-            p.origin.extend(1.0),
-        ))
+        self.placement
+            .in_frame(PatientFrame::Lps)
+            .map(|p| p.voxel_to_world())
     }
 
     /// The unit LPS directions of the voxel axes x, y, z (columns), when the file places the
