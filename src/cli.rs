@@ -27,6 +27,9 @@ pub struct LayoutArgs {
     /// DICOM folders: which series to load, N (as `info` lists them) or a Series Instance UID
     #[arg(long, value_name = "N|UID")]
     pub series: Option<String>,
+    /// 4D NIfTI files: which volume of the series to load, from 1 (default: the first)
+    #[arg(long, value_name = "N")]
+    pub timepoint: Option<usize>,
     /// Refuse volumes that need more memory than this many MiB
     #[arg(long, value_name = "MiB", default_value_t = io::DEFAULT_MAX_BYTES >> 20)]
     pub max_mib: u64,
@@ -81,13 +84,18 @@ impl LayoutArgs {
             max_bytes: self.max_mib.saturating_mul(1 << 20),
             raw,
             series: self.series.clone(),
+            timepoint: self.timepoint,
         })
     }
 
     /// Load a volume file or phantom address with these options.
     pub fn load(&self, source: &str) -> anyhow::Result<Volume> {
         let opts = self.options().map_err(anyhow::Error::msg)?;
-        io::load(source, &opts).map_err(|e: LoadError| anyhow::Error::new(e))
+        let volume = io::load(source, &opts).map_err(|e: LoadError| anyhow::Error::new(e))?;
+        if let Some(note) = volume.note() {
+            eprintln!("{source}: {note}");
+        }
+        Ok(volume)
     }
 }
 

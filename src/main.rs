@@ -922,6 +922,7 @@ fn info_json(v: &Volume, load_ms: f64) -> serde_json::Value {
         "load_ms": load_ms,
         "fingerprint": preset::fingerprint(v),
         "display_window": v.display_window(),
+        "note": v.note(),
         "patient_frame": v.placement().patient,
         "patient_from_voxel": v
             .patient_from_voxel()

@@ -337,3 +337,22 @@ fn float_images_measure_errors_below_one_8_bit_step() {
         stderr(&o)
     );
 }
+
+#[test]
+fn timepoint_picks_a_volume_of_a_4d_nifti_and_says_so() {
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/nifti/n1-4d.nii");
+    let o = voxview(&["info", "--json", "--timepoint", "3", file]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    // Volume 3 holds i + 10 j + 100 k + 2000 over a 7 × 5 × 4 grid.
+    assert_eq!(j["range"], serde_json::json!([2000.0, 2346.0]));
+    let note = j["note"].as_str().expect("note");
+    assert!(
+        note.contains("3 volumes") && note.contains("volume 3"),
+        "{note}"
+    );
+    assert!(stderr(&o).contains("volume 3 is shown"), "{}", stderr(&o));
+    let o = voxview(&["info", "--timepoint", "4", file]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("holds 3"), "{}", stderr(&o));
+}

@@ -396,6 +396,17 @@ fn mutated_headers_never_panic() {
     add("s.nii", &|p| io::nifti::save(&v16, p).expect("save"));
     add("s.nii.gz", &|p| io::nifti::save(&vf, p).expect("save"));
     add("s.den", &|p| io::den::save(&v8, p).expect("save"));
+    // NIfTI-2, a 4D file and a .hdr/.img pair, as nibabel writes them.
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nifti");
+    for name in ["n2.nii", "n2-4d.nii", "pair1.hdr", "pair2.hdr"] {
+        seeds.push((
+            name.to_string(),
+            fs::read(fixtures.join(name)).expect("fixture"),
+        ));
+    }
+    for img in ["pair1.img", "pair2.img"] {
+        fs::copy(fixtures.join(img), dir.path().join(format!("m-{img}"))).expect("copy");
+    }
     let opts = LoadOptions {
         max_bytes: 1 << 20,
         ..LoadOptions::default()
@@ -405,7 +416,10 @@ fn mutated_headers_never_panic() {
     let mut loads = 0;
     for (name, seed) in &seeds {
         // Mutate within the header region (the first ~400 bytes) where the parsers work.
-        let span = seed.len().min(400);
+        // (NIfTI-2's header is 540 bytes.)
+        let span = seed
+            .len()
+            .min(if name.starts_with("n2") { 560 } else { 400 });
         for _ in 0..300 {
             let mut b = seed.clone();
             match rng.below(4) {

@@ -231,3 +231,143 @@ fn oriented_placement_round_trips_through_nrrd_metaimage_and_nifti() {
         );
     }
 }
+
+/// The NIfTI-1, NIfTI-2, pair, 4D and Analyze files nibabel wrote
+/// (`scripts/make-nifti-fixtures.py`) read with nibabel's shape, voxels and affine.
+#[test]
+fn nifti_variants_read_as_nibabel_reads_them() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nifti");
+    let expected: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("expected.json")).expect("expected.json"),
+    )
+    .expect("json");
+    let expected = expected.as_object().expect("object");
+    let with_timepoint = |t: Option<usize>| LoadOptions {
+        timepoint: t,
+        ..LoadOptions::default()
+    };
+    let mut checked = 0;
+    for (name, e) in expected {
+        if name == "n1-5d.nii" {
+            continue;
+        }
+        let shape: Vec<usize> = e["shape"]
+            .as_array()
+            .expect("shape")
+            .iter()
+            .map(|v| v.as_u64().expect("int") as usize)
+            .collect();
+        let affine: Vec<Vec<f64>> = e["affine"]
+            .as_array()
+            .expect("affine")
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .expect("row")
+                    .iter()
+                    .map(|x| x.as_f64().expect("f"))
+                    .collect()
+            })
+            .collect();
+        let times = shape.get(3).copied().unwrap_or(1);
+        // A pair opens from either half.
+        let mut paths = vec![dir.join(name)];
+        if let Some(stem) = name.strip_suffix(".hdr") {
+            paths.push(dir.join(format!("{stem}.img")));
+        }
+        if let Some(stem) = name.strip_suffix(".img.gz") {
+            paths.push(dir.join(format!("{stem}.hdr.gz")));
+        }
+        for path in &paths {
+            for t in 1..=times {
+                let v = io::load_path(path, &with_timepoint(Some(t)))
+                    .unwrap_or_else(|err| panic!("{}: {err}", path.display()));
+                let what = format!("{} volume {t}", path.display());
+                assert_eq!(v.dims().to_vec(), shape[..3].to_vec(), "{what}: dims");
+                for (x, y, z) in [
+                    (0, 0, 0),
+                    (6, 0, 0),
+                    (0, 4, 0),
+                    (0, 0, 3),
+                    (6, 4, 3),
+                    (3, 2, 1),
+                ] {
+                    let want = (x + 10 * y + 100 * z + 1000 * (t - 1)) as f64;
+                    assert_eq!(v.value(x, y, z), want, "{what}: voxel ({x}, {y}, {z})");
+                }
+                if name.starts_with("analyze") {
+                    // No orientation: spacing only (nibabel's affine is its own guess).
+                    assert!(v.patient_from_voxel().is_none(), "{what}: no patient frame");
+                    for (i, row) in affine.iter().take(3).enumerate() {
+                        let s = v.spacing()[i];
+                        assert!((s - row[i].abs()).abs() < 1e-6, "{what}: spacing {i}");
+                    }
+                    assert!(
+                        v.note().is_some_and(|n| n.contains("Analyze")),
+                        "{what}: note"
+                    );
+                    continue;
+                }
+                // nibabel's affine is RAS; voxview's patient frame is LPS.
+                let m = v.patient_from_voxel().expect("patient frame");
+                for (r, row) in affine.iter().take(3).enumerate() {
+                    let flip = if r < 2 { -1.0 } else { 1.0 };
+                    for (c, a) in row.iter().enumerate() {
+                        let (got, want) = (m.col(c)[r], flip * a);
+                        assert!(
+                            (got - want).abs() < 1e-5,
+                            "{what}: patient_from_voxel[{r}][{c}] {got} vs {want}"
+                        );
+                    }
+                }
+                if times > 1 {
+                    let note = v.note().expect("a 4D file has a note");
+                    assert!(note.contains(&format!("{times} volumes")), "{what}: {note}");
+                }
+            }
+            checked += 1;
+        }
+        if times > 1 {
+            // The first volume by default; one past the last is refused, naming the count.
+            let v = io::load_path(&dir.join(name), &with_timepoint(None)).expect("default");
+            assert_eq!(
+                v.value(1, 1, 1),
+                111.0,
+                "{name}: the first volume by default"
+            );
+            for bad in [0, times + 1] {
+                let err = io::load_path(&dir.join(name), &with_timepoint(Some(bad)))
+                    .expect_err("out of range")
+                    .to_string();
+                assert!(err.contains(&format!("holds {times}")), "{name}: {err}");
+            }
+        }
+    }
+    assert_eq!(checked, 13, "files and halves checked");
+    // A 5D file (a component axis) is refused, naming the axis.
+    let err = io::load_path(&dir.join("n1-5d.nii"), &LoadOptions::default())
+        .expect_err("5D")
+        .to_string();
+    assert!(err.contains("dim[5] = 2"), "{err}");
+    // --timepoint on a format with one volume is an error, not ignored.
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let nrrd = tmp.path().join("v.nrrd");
+    io::nrrd::save(&volumes()[0], &nrrd, false).expect("save");
+    let err = io::load_path(&nrrd, &with_timepoint(Some(2)))
+        .expect_err("timepoint on NRRD")
+        .to_string();
+    assert!(err.contains("--timepoint"), "{err}");
+    // Half a pair is an error naming what is missing.
+    for (keep, missing) in [("pair1.hdr", "pair1.img"), ("pair1.img", "pair1.hdr")] {
+        std::fs::copy(dir.join(keep), tmp.path().join(keep)).expect("copy");
+        let err = io::load_path(&tmp.path().join(keep), &LoadOptions::default())
+            .expect_err("half a pair")
+            .to_string();
+        let ext = &missing[missing.len() - 4..];
+        assert!(
+            err.contains(ext) && err.contains("missing"),
+            "{keep}: {err}"
+        );
+        std::fs::remove_file(tmp.path().join(keep)).expect("rm");
+    }
+}

@@ -186,6 +186,9 @@ impl App {
             history: History::default(),
             session_file: launch.session_file,
         };
+        if let Some(note) = app.doc.volume.note() {
+            app.status.text = format!("{}: {note}", app.doc.source);
+        }
         if let Some(p) = &launch_preset {
             app.load_preset(p);
         }
@@ -501,6 +504,9 @@ impl App {
         if let Some(p) = &self.doc.preset_name {
             self.status.text += &format!(" with preset '{p}'");
             self.preset_name_edit = p.clone();
+        }
+        if let Some(note) = self.doc.volume.note() {
+            self.status.text += &format!(": {note}");
         }
     }
 

@@ -182,7 +182,8 @@ impl Files {
             .add_filter(
                 "Volumes",
                 &[
-                    "nrrd", "nhdr", "mhd", "mha", "nii", "gz", "dat", "den", "raw", "dcm",
+                    "nrrd", "nhdr", "mhd", "mha", "nii", "gz", "hdr", "img", "dat", "den", "raw",
+                    "dcm",
                 ],
             )
             .add_filter("All files", &["*"])

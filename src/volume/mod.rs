@@ -153,6 +153,7 @@ pub struct Volume {
     non_finite: usize,
     histogram: Histogram,
     display_window: Option<[f64; 2]>,
+    note: Option<String>,
 }
 
 impl Volume {
@@ -186,6 +187,7 @@ impl Volume {
             non_finite,
             histogram,
             display_window: None,
+            note: None,
         }
     }
 
@@ -201,6 +203,20 @@ impl Volume {
     #[must_use]
     pub fn display_window(&self) -> Option<[f64; 2]> {
         self.display_window
+    }
+
+    /// What the reader wants the user to know about how the file was read (one volume of a
+    /// 4D series was picked, a header without orientation…); shown when the volume opens.
+    #[must_use]
+    pub fn with_note(mut self, note: impl Into<String>) -> Self {
+        self.note = Some(note.into());
+        self
+    }
+
+    /// The reader's note, if any.
+    #[must_use]
+    pub fn note(&self) -> Option<&str> {
+        self.note.as_deref()
     }
 
     #[must_use]

@@ -26,6 +26,8 @@ pub struct LoadOptions {
     /// DICOM: which series of a folder to load (`N`, 1-based as `info` lists them, or a Series
     /// Instance UID); needed when a folder holds more than one.
     pub series: Option<String>,
+    /// 4D files (NIfTI): which volume of the series to load, from 1; the first when `None`.
+    pub timepoint: Option<usize>,
 }
 
 impl Default for LoadOptions {
@@ -34,6 +36,7 @@ impl Default for LoadOptions {
             max_bytes: DEFAULT_MAX_BYTES,
             raw: None,
             series: None,
+            timepoint: None,
         }
     }
 }
@@ -78,9 +81,11 @@ impl fmt::Display for LoadError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}: ", self.path.display())?;
         match &self.kind {
-            ErrorKind::Io(e) if e.kind() == io::ErrorKind::NotFound => {
-                write!(f, "file not found")
-            }
+            ErrorKind::Io(e) if e.kind() == io::ErrorKind::NotFound => match e.get_ref() {
+                // A reader's own account of what is missing (the other half of a pair).
+                Some(why) => write!(f, "file not found: {why}"),
+                None => write!(f, "file not found"),
+            },
             ErrorKind::Io(e) => write!(f, "cannot read: {e}"),
             ErrorKind::UnknownFormat(m) => write!(f, "unknown format: {m}"),
             ErrorKind::Header {

@@ -49,14 +49,14 @@ impl Format {
             Self::Den => "VolPack .den",
             Self::Nrrd => "NRRD",
             Self::MetaImage => "MetaImage",
-            Self::Nifti => "NIfTI-1",
+            Self::Nifti => "NIfTI",
             Self::Dicom => "DICOM",
         }
     }
 }
 
 const SUPPORTED: &str = "supported: .raw (with --dims and --type), .dat (QVIS), .den (VolPack), \
-                         .nrrd/.nhdr, .mhd/.mha, .nii/.nii.gz, DICOM (a folder, a DICOMDIR or a .dcm file), \
+                         .nrrd/.nhdr, .mhd/.mha, .nii/.nii.gz, .hdr/.img (NIfTI or Analyze pairs), DICOM (a folder, a DICOMDIR or a .dcm file), \
                          or phantom:NAME[:SIZE]";
 
 /// Decide the format from the extension, then from the first bytes.
@@ -74,6 +74,10 @@ pub fn detect(path: &Path, opts: &LoadOptions) -> Result<Format, LoadError> {
     let by_ext = [
         (".nii.gz", Format::Nifti),
         (".nii", Format::Nifti),
+        (".hdr", Format::Nifti),
+        (".hdr.gz", Format::Nifti),
+        (".img", Format::Nifti),
+        (".img.gz", Format::Nifti),
         (".nrrd", Format::Nrrd),
         (".nhdr", Format::Nrrd),
         (".mhd", Format::MetaImage),
@@ -146,10 +150,20 @@ pub fn load_path(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if !path.exists() {
         return Err(LoadError::io(
             path,
-            io::Error::new(io::ErrorKind::NotFound, "not found"),
+            io::Error::from(io::ErrorKind::NotFound),
         ));
     }
-    match detect(path, opts)? {
+    let format = detect(path, opts)?;
+    if format != Format::Nifti && opts.timepoint.is_some_and(|t| t != 1) {
+        return Err(LoadError::new(
+            path,
+            ErrorKind::Unsupported(format!(
+                "--timepoint picks a volume of a 4D NIfTI file; a {} file holds one volume",
+                format.name()
+            )),
+        ));
+    }
+    match format {
         Format::Raw => match &opts.raw {
             Some(spec) => raw::load(path, spec, opts),
             None => Err(LoadError::new(
