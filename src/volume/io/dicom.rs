@@ -811,14 +811,17 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
     })
 }
 
-/// The stored values of one decoded frame, each mapped to data units.
+/// The stored values of one decoded frame, each mapped to data units: integers when the
+/// rescale is integral and every result fits an `i32` (the common CT case, computed without
+/// floating point), else `stored × slope + intercept` in f64, kept as integers when every value
+/// is one.
 fn frame_values(
     h: &Header,
     data: &[u8],
     frame: usize,
     slope: f64,
     intercept: f64,
-) -> Result<Vec<f64>, ErrorKind> {
+) -> Result<SliceValues, ErrorKind> {
     let n = h.rows as usize * h.cols as usize;
     let bytes = usize::from(h.bits_allocated / 8);
     let start = frame * n * bytes;
@@ -830,32 +833,54 @@ fn frame_values(
         });
     };
     let shift = u32::from(h.high_bit + 1 - h.bits_stored);
-    let bits = u32::from(h.bits_stored);
-    let mask: u64 = if bits >= 64 {
-        u64::MAX
-    } else {
-        (1 << bits) - 1
-    };
-    let value = |word: u64| -> f64 {
+    let bits = u32::from(h.bits_stored).min(32);
+    let mask: u64 = (1u64 << bits) - 1;
+    let signed = h.signed;
+    let stored = move |word: u64| -> i64 {
         let v = (word >> shift) & mask;
-        let v = if h.signed && bits < 64 && v & (1 << (bits - 1)) != 0 {
+        if signed && v & (1 << (bits - 1)) != 0 {
             v as i64 - (1i64 << bits)
         } else {
             v as i64
-        };
-        v as f64 * slope + intercept
+        }
     };
-    Ok(match bytes {
-        1 => raw.iter().map(|&b| value(u64::from(b))).collect(),
+    // The stored range Bits Stored allows, and where the rescale takes it.
+    let (smin, smax) = if signed {
+        (-(1i64 << (bits - 1)), (1i64 << (bits - 1)) - 1)
+    } else {
+        (0, (1i64 << bits) - 1)
+    };
+    let ends = [
+        smin as f64 * slope + intercept,
+        smax as f64 * slope + intercept,
+    ];
+    let integral = slope.fract() == 0.0
+        && intercept.fract() == 0.0
+        && ends
+            .iter()
+            .all(|&e| e >= f64::from(i32::MIN) && e <= f64::from(i32::MAX));
+    if integral {
+        let (s, b) = (slope as i64, intercept as i64);
+        let map = |w: u64| (stored(w) * s + b) as i32;
+        return Ok(SliceValues::Int(words(raw, bytes, map)));
+    }
+    let values = words(raw, bytes, |w| stored(w) as f64 * slope + intercept);
+    Ok(compact(values))
+}
+
+/// Each little-endian sample of `bytes` bytes (1, 2 or 4) through `f`.
+fn words<T>(raw: &[u8], bytes: usize, f: impl Fn(u64) -> T) -> Vec<T> {
+    match bytes {
+        1 => raw.iter().map(|&b| f(u64::from(b))).collect(),
         2 => raw
             .chunks_exact(2)
-            .map(|c| value(u64::from(u16::from_le_bytes([c[0], c[1]]))))
+            .map(|c| f(u64::from(u16::from_le_bytes([c[0], c[1]]))))
             .collect(),
         _ => raw
             .chunks_exact(4)
-            .map(|c| value(u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]]))))
+            .map(|c| f(u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]]))))
             .collect(),
-    })
+    }
 }
 
 /// Values of one slice, compactly: integers when every value is one.
@@ -872,6 +897,27 @@ fn compact(v: Vec<f64>) -> SliceValues {
     } else {
         SliceValues::Float(v.into_iter().map(|x| x as f32).collect())
     }
+}
+
+/// Every integer slice's values through `f`, in slice order, into one buffer (slices in
+/// parallel).
+fn gather<T: Copy + Default + Send>(
+    slices: &[SliceValues],
+    total: usize,
+    f: impl Fn(i32) -> T + Sync,
+) -> Vec<T> {
+    let mut out = vec![T::default(); total];
+    let n = total / slices.len().max(1);
+    out.par_chunks_mut(n.max(1))
+        .zip(slices.par_iter())
+        .for_each(|(dst, s)| {
+            if let SliceValues::Int(v) = s {
+                for (d, &x) in dst.iter_mut().zip(v) {
+                    *d = f(x);
+                }
+            }
+        });
+    out
 }
 
 /// An error and its sources, one line.
@@ -1035,7 +1081,7 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
                 .iter()
                 .map(|&(z, s)| {
                     frame_values(h, &data, s.frame, s.slope, s.intercept)
-                        .map(|v| (z, compact(v)))
+                        .map(|v| (z, v))
                         .map_err(|k| LoadError::new(&h.path, k))
                 })
                 .collect::<Result<Vec<_>, _>>()
@@ -1049,55 +1095,54 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
     }
     let slices: Vec<SliceValues> = slices.into_iter().flatten().collect();
     let all_int = slices.iter().all(|s| matches!(s, SliceValues::Int(_)));
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for s in &slices {
-        let (a, b) = match s {
-            SliceValues::Int(v) => v
-                .iter()
-                .fold((i32::MAX, i32::MIN), |(a, b), &x| (a.min(x), b.max(x))),
+    let (lo, hi) = slices
+        .par_iter()
+        .map(|s| match s {
+            SliceValues::Int(v) => {
+                let (a, b) = v
+                    .iter()
+                    .fold((i32::MAX, i32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+                (f64::from(a), f64::from(b))
+            }
             SliceValues::Float(v) => {
                 let (a, b) = v
                     .iter()
                     .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
                         (a.min(x), b.max(x))
                     });
-                lo = lo.min(f64::from(a));
-                hi = hi.max(f64::from(b));
-                continue;
+                (f64::from(a), f64::from(b))
             }
-        };
-        lo = lo.min(f64::from(a));
-        hi = hi.max(f64::from(b));
-    }
+        })
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |(a, b), (c, d)| (a.min(c), b.max(d)),
+        );
     // MONOCHROME1: low values are bright; invert so that high is bright, as everywhere else.
     let invert = first.photometric == "MONOCHROME1";
     let flip = lo + hi;
+    let total = dims.iter().product();
     let data = if all_int {
-        let ints = slices.into_iter().flat_map(|s| match s {
-            SliceValues::Int(v) => v,
-            SliceValues::Float(_) => Vec::new(),
-        });
-        let ints: Vec<i64> = ints
-            .map(|x| {
-                if invert {
-                    flip as i64 - i64::from(x)
-                } else {
-                    i64::from(x)
-                }
-            })
-            .collect();
+        // Inverting maps [lo, hi] onto itself, so the type chosen from the range holds it.
+        let flip = flip as i64;
+        let value = |x: i32| {
+            if invert {
+                flip - i64::from(x)
+            } else {
+                i64::from(x)
+            }
+        };
         let (lo, hi) = (lo as i64, hi as i64);
         if lo >= 0 && hi <= 255 && first.bits_allocated == 8 {
-            VoxelData::U8(ints.into_iter().map(|x| x as u8).collect())
+            VoxelData::U8(gather(&slices, total, |x| value(x) as u8))
         } else if lo >= i64::from(i16::MIN) && hi <= i64::from(i16::MAX) {
-            VoxelData::I16(ints.into_iter().map(|x| x as i16).collect())
+            VoxelData::I16(gather(&slices, total, |x| value(x) as i16))
         } else if lo >= 0 && hi <= i64::from(u16::MAX) {
-            VoxelData::U16(ints.into_iter().map(|x| x as u16).collect())
+            VoxelData::U16(gather(&slices, total, |x| value(x) as u16))
         } else {
-            VoxelData::F32(ints.into_iter().map(|x| x as f32).collect())
+            VoxelData::F32(gather(&slices, total, |x| value(x) as f32))
         }
     } else {
-        let mut out = Vec::with_capacity(dims.iter().product());
+        let mut out = Vec::with_capacity(total);
         for s in slices {
             match s {
                 SliceValues::Int(v) => out.extend(v.into_iter().map(|x| x as f32)),
