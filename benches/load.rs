@@ -5,14 +5,16 @@
 //! bytes into memory (`std::fs::read`), or for gzip files, reading and inflating them with the same
 //! flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
 //! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
-//! The CT is also written as a DICOM series (one file a slice) and loaded from its folder.
+//! The CT is also written as a DICOM series (one file a slice) and loaded from its folder, as it
+//! is and upsampled to a clinical 512 × 512 × 300.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
-use voxview::volume::{Histogram, VoxelData};
+use glam::DVec3;
+use voxview::volume::{Histogram, Placement, ValueMap, Volume, VoxelData};
 
 const RUNS: usize = 9;
 
@@ -59,6 +61,35 @@ struct Row {
     floor_ms: f64,
     load_ms: f64,
     hist_ms: f64,
+}
+
+/// `v` resampled to `dims` by nearest voxel, over the same extent.
+fn upsampled(v: &Volume, dims: [usize; 3]) -> Volume {
+    let src = v.dims();
+    let pick = |i: usize, axis: usize| i * src[axis] / dims[axis];
+    let mut out = Vec::with_capacity(dims.iter().product());
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                out.push(v.value(pick(x, 0), pick(y, 1), pick(z, 2)) as i16);
+            }
+        }
+    }
+    let scale = DVec3::new(
+        src[0] as f64 / dims[0] as f64,
+        src[1] as f64 / dims[1] as f64,
+        src[2] as f64 / dims[2] as f64,
+    );
+    Volume::new(
+        "upsampled",
+        dims,
+        VoxelData::I16(out),
+        ValueMap::IDENTITY,
+        Placement {
+            spacing: v.spacing() * scale,
+            ..*v.placement()
+        },
+    )
 }
 
 fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
@@ -157,6 +188,16 @@ fn main() {
         dicom_scan_ms = Some(time(|| {
             std::hint::black_box(io::dicom::scan(dicom_dir.path()).expect("scan"));
         }));
+        // A clinical-size series: the CT upsampled (nearest voxel) to 512 × 512 × 300.
+        let big = upsampled(&ct, [512, 512, 300]);
+        let big_dir = tempfile::tempdir().expect("tempdir");
+        io::dicom_export::write_series(&big, big_dir.path(), &ex).expect("write");
+        rows.push(bench(
+            "CT upsampled to 512×512×300 as a DICOM series (300 files)",
+            big_dir.path(),
+            &LoadOptions::default(),
+            false,
+        ));
     }
     // A generated 512³ u16 raw file (256 MiB).
     let dir = tempfile::tempdir().expect("tempdir");

@@ -836,10 +836,12 @@ fn frame_values(
     let bits = u32::from(h.bits_stored).min(32);
     let mask: u64 = (1u64 << bits) - 1;
     let signed = h.signed;
+    // Sign extension by shifting the sign bit to the top and back (no branch per sample).
+    let ext = 64 - bits;
     let stored = move |word: u64| -> i64 {
         let v = (word >> shift) & mask;
-        if signed && v & (1 << (bits - 1)) != 0 {
-            v as i64 - (1i64 << bits)
+        if signed {
+            ((v << ext) as i64) >> ext
         } else {
             v as i64
         }
@@ -861,6 +863,16 @@ fn frame_values(
             .all(|&e| e >= f64::from(i32::MIN) && e <= f64::from(i32::MAX));
     if integral {
         let (s, b) = (slope as i64, intercept as i64);
+        // The slice's own range decides how small its integers can be kept.
+        let (a, z) = fold_words(raw, bytes, (i64::MAX, i64::MIN), |(a, z), w| {
+            let v = stored(w);
+            (a.min(v), z.max(v))
+        });
+        let (lo, hi) = ((a * s + b).min(z * s + b), (a * s + b).max(z * s + b));
+        if lo >= i64::from(i16::MIN) && hi <= i64::from(i16::MAX) {
+            let map = |w: u64| (stored(w) * s + b) as i16;
+            return Ok(SliceValues::I16(words(raw, bytes, map)));
+        }
         let map = |w: u64| (stored(w) * s + b) as i32;
         return Ok(SliceValues::Int(words(raw, bytes, map)));
     }
@@ -883,8 +895,22 @@ fn words<T>(raw: &[u8], bytes: usize, f: impl Fn(u64) -> T) -> Vec<T> {
     }
 }
 
-/// Values of one slice, compactly: integers when every value is one.
+/// `f` folded over each little-endian sample of `bytes` bytes (1, 2 or 4).
+fn fold_words<A>(raw: &[u8], bytes: usize, init: A, f: impl Fn(A, u64) -> A) -> A {
+    match bytes {
+        1 => raw.iter().fold(init, |a, &b| f(a, u64::from(b))),
+        2 => raw
+            .chunks_exact(2)
+            .fold(init, |a, c| f(a, u64::from(u16::from_le_bytes([c[0], c[1]])))),
+        _ => raw.chunks_exact(4).fold(init, |a, c| {
+            f(a, u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+        }),
+    }
+}
+
+/// Values of one slice, compactly: integers when every value is one, 16-bit when they fit.
 enum SliceValues {
+    I16(Vec<i16>),
     Int(Vec<i32>),
     Float(Vec<f32>),
 }
@@ -911,10 +937,18 @@ fn gather<T: Copy + Default + Send>(
     out.par_chunks_mut(n.max(1))
         .zip(slices.par_iter())
         .for_each(|(dst, s)| {
-            if let SliceValues::Int(v) = s {
-                for (d, &x) in dst.iter_mut().zip(v) {
-                    *d = f(x);
+            match s {
+                SliceValues::I16(v) => {
+                    for (d, &x) in dst.iter_mut().zip(v) {
+                        *d = f(i32::from(x));
+                    }
                 }
+                SliceValues::Int(v) => {
+                    for (d, &x) in dst.iter_mut().zip(v) {
+                        *d = f(x);
+                    }
+                }
+                SliceValues::Float(_) => {}
             }
         });
     out
@@ -1094,10 +1128,18 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
         }
     }
     let slices: Vec<SliceValues> = slices.into_iter().flatten().collect();
-    let all_int = slices.iter().all(|s| matches!(s, SliceValues::Int(_)));
+    let all_int = slices
+        .iter()
+        .all(|s| matches!(s, SliceValues::I16(_) | SliceValues::Int(_)));
     let (lo, hi) = slices
         .par_iter()
         .map(|s| match s {
+            SliceValues::I16(v) => {
+                let (a, b) = v
+                    .iter()
+                    .fold((i16::MAX, i16::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+                (f64::from(a), f64::from(b))
+            }
             SliceValues::Int(v) => {
                 let (a, b) = v
                     .iter()
@@ -1145,6 +1187,7 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
         let mut out = Vec::with_capacity(total);
         for s in slices {
             match s {
+                SliceValues::I16(v) => out.extend(v.into_iter().map(f32::from)),
                 SliceValues::Int(v) => out.extend(v.into_iter().map(|x| x as f32)),
                 SliceValues::Float(v) => out.extend(v),
             }
