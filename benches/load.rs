@@ -12,8 +12,8 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
 use glam::DVec3;
+use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
 use voxview::volume::{Histogram, Placement, ValueMap, Volume, VoxelData};
 
 const RUNS: usize = 9;

@@ -93,7 +93,7 @@ fn trace_pre(r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f32> {
 
 // `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
-    let range = ray_box(r.origin, r.dir, params.half);
+    let range = ray_crop(r);
     let t0 = range.x;
     let t1 = range.y;
     var acc = Accum(vec3<f32>(0.0), 0.0);

@@ -67,11 +67,15 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     var len = seg;
     var first = false;
     var last = false;
-    let range = ray_box(r.origin, r.dir, params.half);
+    let range = ray_crop(r);
     // A neighbouring slice within `tol` of a face counts as inside: a slice on a face (the
     // object-aligned stack has them) is drawn, and rounding must not make its neighbour claim
     // the same half slab.
     let tol = 1e-3 * seg;
+    // Outside the crop box: nothing (the proxies span the whole box).
+    if (params.crop_active != 0u && (t < range.x - tol || t > range.y + tol)) {
+        discard;
+    }
     if (MID) {
         first = t - seg < range.x - tol;
         last = t + seg > range.y + tol;
@@ -124,7 +128,11 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         } else {
             let t_prev = t - seg;
             let uvw = texcoord_from_render(position(r, t_prev));
-            if (t_prev >= 0.0 && all(uvw >= vec3<f32>(0.0)) && all(uvw <= vec3<f32>(1.0))) {
+            var inside = all(uvw >= vec3<f32>(0.0)) && all(uvw <= vec3<f32>(1.0));
+            if (params.crop_active != 0u) {
+                inside = t_prev >= range.x - tol;
+            }
+            if (t_prev >= 0.0 && inside) {
                 iso_hits(&acc, r, t_prev, sample_volume(position(r, t_prev)), t, v);
             }
         }

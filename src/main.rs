@@ -14,7 +14,9 @@ use voxview::document::Document;
 use voxview::gpu::GpuContext;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
-use voxview::render::{BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt};
+use voxview::render::{
+    BlendMode, BoxGeometry, Crop, Gradients, Integration, RenderSettings, SampleAt,
+};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
@@ -189,6 +191,10 @@ struct RenderArgs {
     /// slice-single: position along the axis, −1 … 1 across the box
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     slice_position: f64,
+    /// Crop box X0,X1,Y0,Y1,Z0,Z1: the kept part of each volume axis, fractions 0 … 1
+    /// (default: the preset's, else the whole box)
+    #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1")]
+    crop: Option<String>,
     /// Also save the settings used as a preset file
     #[arg(long)]
     save_preset: Option<PathBuf>,
@@ -231,6 +237,10 @@ struct BenchArgs {
     /// Image size WxH
     #[arg(long, default_value = "256x256")]
     size: String,
+    /// Crop box X0,X1,Y0,Y1,Z0,Z1 (fractions 0 … 1 of each volume axis) for every volume
+    /// (default: the preset's, else the whole box)
+    #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1")]
+    crop: Option<String>,
     /// Timed runs per measurement (after one warm-up)
     #[arg(long, default_value_t = 3)]
     runs: usize,
@@ -416,6 +426,9 @@ fn settings_from(
     }
     if args.no_early_termination {
         s.early_termination = false;
+    }
+    if let Some(c) = &args.crop {
+        s.crop = Crop::parse(c).map_err(|m| anyhow::anyhow!("--crop: {m}"))?;
     }
     if let Some(m) = args.method {
         method = m;
@@ -619,6 +632,12 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
+    let crop = args
+        .crop
+        .as_deref()
+        .map(Crop::parse)
+        .transpose()
+        .map_err(|m| anyhow::anyhow!("--crop: {m}"))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let ctx = GpuContext::headless()?;
@@ -629,7 +648,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     for source in &args.volumes {
         let volume = args.layout.load(source)?;
         let p = preset_for(args.preset.as_deref(), &volume)?;
-        let (settings, camera) = match &p {
+        let (mut settings, camera) = match &p {
             Some(p) => (p.settings(), p.camera()),
             None => (
                 RenderSettings::new(Classification::Lut(TransferFunction::from_histogram(
@@ -638,6 +657,9 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 OrbitCamera::default(),
             ),
         };
+        if let Some(c) = crop {
+            settings.crop = c;
+        }
         let geo = BoxGeometry::of(&volume);
         let steps = if args.table_5_1 {
             let longest = 2.0 * geo.half.max_element();

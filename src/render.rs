@@ -5,7 +5,8 @@
 //! - Render space is the volume's box, axis-aligned and centred on the origin, in world units:
 //!   half-extents `dims × spacing / 2`. Voxel (i, j, k) has its centre at
 //!   `(i + 0.5) × spacing − half`; texture coordinate u = (p + half) / (2 half).
-//! - The ray is clipped to the box and to t ≥ 0 (the camera may be inside). The interval
+//! - The ray is clipped to the box — the crop box ([`Crop`]) when one is set — and to t ≥ 0
+//!   (the camera may be inside). The interval
 //!   [t0, t1] is cut into n = ⌈(t1 − t0)/Δ⌉ segments of length Δ (the last one shorter); if n
 //!   exceeds `max_steps`, Δ grows to (t1 − t0)/`max_steps`. Segment i, [aᵢ, aᵢ + Lᵢ] with
 //!   aᵢ = t0 + iΔ and Lᵢ = min(aᵢ + Δ, t1) − aᵢ, is sampled once ([`SampleAt`]): at its
@@ -234,6 +235,75 @@ pub struct RenderSettings {
     pub max_steps: u32,
     /// Linear RGB behind the volume.
     pub background: [f64; 3],
+    /// The part of the box that is rendered.
+    #[serde(default)]
+    pub crop: Crop,
+}
+
+/// An axis-aligned crop box: per volume axis, the kept interval as fractions of the box (0 the
+/// first voxel's outer face, 1 the last one's). Rays are clipped to it exactly as to the box, so
+/// what lies outside is never sampled; the full box, the default, renders bit for bit as no crop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Crop {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+impl Default for Crop {
+    fn default() -> Self {
+        Self::FULL
+    }
+}
+
+impl Crop {
+    pub const FULL: Self = Self {
+        lo: [0.0; 3],
+        hi: [1.0; 3],
+    };
+
+    #[must_use]
+    pub fn is_full(&self) -> bool {
+        *self == Self::FULL
+    }
+
+    /// `X0,X1,Y0,Y1,Z0,Z1`, fractions of each axis; the message names what is wrong.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("crop '{s}' is not six numbers like 0,1,0,1,0.5,1"))?;
+        let [x0, x1, y0, y1, z0, z1] = v[..] else {
+            return Err(format!(
+                "crop '{s}' has {} numbers; it needs six, X0,X1,Y0,Y1,Z0,Z1",
+                v.len()
+            ));
+        };
+        let c = Self {
+            lo: [x0, y0, z0],
+            hi: [x1, y1, z1],
+        };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Each axis's interval inside [0, 1] and not empty.
+    pub fn validate(&self) -> Result<(), String> {
+        for (a, name) in ["x", "y", "z"].iter().enumerate() {
+            let (lo, hi) = (self.lo[a], self.hi[a]);
+            if !(lo.is_finite() && hi.is_finite() && (0.0..=1.0).contains(&lo) && hi <= 1.0) {
+                return Err(format!(
+                    "crop along {name}: {lo} … {hi} must lie within 0 … 1 (fractions of the axis)"
+                ));
+            }
+            if hi <= lo {
+                return Err(format!(
+                    "crop along {name}: {lo} … {hi} keeps nothing (the second must be larger)"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl RenderSettings {
@@ -272,6 +342,7 @@ impl RenderSettings {
             early_termination: true,
             max_steps: DEFAULT_MAX_STEPS,
             background: [0.0; 3],
+            crop: Crop::FULL,
         }
     }
 
@@ -312,7 +383,7 @@ impl RenderSettings {
         {
             return Err("shading coefficients must be finite and non-negative".into());
         }
-        Ok(())
+        self.crop.validate()
     }
 }
 
@@ -353,6 +424,16 @@ impl BoxGeometry {
         self.spacing.min_element()
     }
 
+    /// The crop box in render space, `(lo, hi)`; the box itself, bit for bit, for the full crop.
+    #[must_use]
+    pub fn crop_bounds(&self, crop: &Crop) -> (DVec3, DVec3) {
+        let size = 2.0 * self.half;
+        (
+            -self.half + size * DVec3::from_array(crop.lo),
+            -self.half + size * DVec3::from_array(crop.hi),
+        )
+    }
+
     /// Continuous voxel coordinate (voxel centres at integers) of a render-space point.
     #[must_use]
     pub fn voxel_from_render(&self, p: DVec3) -> DVec3 {
@@ -365,6 +446,12 @@ impl BoxGeometry {
 /// the same sign, so no division by zero occurs (the slab test stays finite).
 #[must_use]
 pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
+    ray_aabb(origin, dir, -half, half)
+}
+
+/// Entry and exit of a ray through the axis-aligned box `[lo, hi]`, as [`ray_box`].
+#[must_use]
+pub fn ray_aabb(origin: DVec3, dir: DVec3, lo: DVec3, hi: DVec3) -> Option<(f64, f64)> {
     const EPS: f64 = 1e-12;
     let safe = |d: f64| {
         if d.abs() < EPS {
@@ -374,8 +461,8 @@ pub fn ray_box(origin: DVec3, dir: DVec3, half: DVec3) -> Option<(f64, f64)> {
         }
     };
     let inv = DVec3::new(1.0 / safe(dir.x), 1.0 / safe(dir.y), 1.0 / safe(dir.z));
-    let ta = (-half - origin) * inv;
-    let tb = (half - origin) * inv;
+    let ta = (lo - origin) * inv;
+    let tb = (hi - origin) * inv;
     let t0 = ta.min(tb).max_element().max(0.0);
     let t1 = ta.max(tb).min_element();
     (t1 > t0).then_some((t0, t1))

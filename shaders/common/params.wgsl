@@ -47,9 +47,15 @@ struct Params {
     // Ray casting: the image row of the dispatch's first row (a band of a progressive rendering;
     // 0 for the whole image).
     first_row: u32,
-    pad0: u32,
+    // Whether a crop box smaller than the volume's box is set: slicing discards fragments outside
+    // it (rays are clipped to crop_lo … crop_hi either way; the box itself when nothing is cropped).
+    crop_active: u32,
     pad1: u32,
     pad2: u32,
+    crop_lo: vec3<f32>,
+    pad3: u32,
+    crop_hi: vec3<f32>,
+    pad4: u32,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software

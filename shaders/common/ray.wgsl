@@ -25,14 +25,20 @@ fn camera_ray(x: f32, y: f32) -> Ray {
     return r;
 }
 
+// The ray's span inside the crop box (the volume's box when nothing is cropped).
+fn ray_crop(r: Ray) -> vec2<f32> {
+    return ray_aabb(r.origin, r.dir, params.crop_lo, params.crop_hi);
+}
+
 // Slab test with direction components kept away from zero (same sign), so nothing divides by
 // zero: WGSL may assume no Inf/NaN. Returns (t0, t1) clipped to t >= 0; t1 <= t0 is a miss.
-fn ray_box(o: vec3<f32>, d: vec3<f32>, half: vec3<f32>) -> vec2<f32> {
+// The box is [lo, hi] (src/render.rs `ray_aabb`).
+fn ray_aabb(o: vec3<f32>, d: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
     let eps = 1e-12;
     let sd = select(d, select(vec3<f32>(eps), vec3<f32>(-eps), d < vec3<f32>(0.0)), abs(d) < vec3<f32>(eps));
     let inv = 1.0 / sd;
-    let ta = (-half - o) * inv;
-    let tb = (half - o) * inv;
+    let ta = (lo - o) * inv;
+    let tb = (hi - o) * inv;
     let tmin = min(ta, tb);
     let tmax = max(ta, tb);
     let t0 = max(max(max(tmin.x, tmin.y), tmin.z), 0.0);

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
     BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, RenderSettings, SampleAt,
-    TERMINATION_ALPHA, jitter, ray_box, sample_offset, sample_t, segments,
+    TERMINATION_ALPHA, jitter, ray_aabb, sample_offset, sample_t, segments,
 };
 use crate::transfer::preintegrate::{breakpoints, segment};
 use crate::transfer::segment_opacity;
@@ -339,7 +339,8 @@ fn trace_ray(
     let s = scene.settings;
     let bg = s.background;
     let geo = &scene.geometry;
-    let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) else {
+    let (lo, hi) = geo.crop_bounds(&s.crop);
+    let Some((t0, t1)) = ray_aabb(ray.origin, ray.dir, lo, hi) else {
         return [bg[0], bg[1], bg[2], 0.0];
     };
     let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);

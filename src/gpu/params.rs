@@ -68,9 +68,16 @@ wgsl_struct! {
         /// Ray casting: the image row of the dispatch's first row (a band of a progressive
         /// rendering; 0 for the whole image).
         pub first_row: u32,
-        pub pad0: u32,
+        /// Whether a crop box smaller than the volume's box is set (slicing discards what lies
+        /// outside it; rays are clipped to `crop_lo`…`crop_hi` either way).
+        pub crop_active: u32,
         pub pad1: u32,
         pub pad2: u32,
+        /// The crop box in render space (the box itself when nothing is cropped).
+        pub crop_lo: [f32; 3],
+        pub pad3: u32,
+        pub crop_hi: [f32; 3],
+        pub pad4: u32,
     }
 }
 
@@ -118,6 +125,7 @@ impl Params {
             correct_path: false,
         });
         let f32_of = |v: f64| v as f32;
+        let crop = geometry.crop_bounds(&s.crop);
         Self {
             eye: v3(f.eye),
             orthographic: u32::from(f.orthographic),
@@ -156,7 +164,11 @@ impl Params {
             slice_normal: v3(sp.normal),
             correct_path: u32::from(sp.correct_path),
             first_row: 0,
-            pad0: 0,
+            crop_active: u32::from(!s.crop.is_full()),
+            crop_lo: v3(crop.0),
+            crop_hi: v3(crop.1),
+            pad3: 0,
+            pad4: 0,
             pad1: 0,
             pad2: 0,
         }

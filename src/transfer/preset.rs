@@ -14,7 +14,7 @@ use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
 use crate::render::{
-    BlendMode, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt, Shading,
+    BlendMode, Crop, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt, Shading,
 };
 use crate::volume::Volume;
 
@@ -177,6 +177,9 @@ pub struct RenderSpec {
     pub jitter: bool,
     pub early_termination: bool,
     pub background: [Unit; 3],
+    /// The crop box, `lo` and `hi` per axis as fractions of the box; absent: the whole box.
+    #[serde(skip_serializing_if = "Crop::is_full")]
+    pub crop: Crop,
 }
 
 fn is_post(i: &Integration) -> bool {
@@ -194,6 +197,7 @@ impl Default for RenderSpec {
             jitter: true,
             early_termination: true,
             background: [Unit(0.0); 3],
+            crop: Crop::FULL,
         }
     }
 }
@@ -402,6 +406,10 @@ impl Preset {
                 Method::names(&Method::IN_PRESETS)
             ));
         }
+        self.render
+            .crop
+            .validate()
+            .map_err(|m| format!("field 'render.crop': {m}"))?;
         Ok(())
     }
 
@@ -546,6 +554,7 @@ impl Preset {
             early_termination: self.render.early_termination,
             max_steps: DEFAULT_MAX_STEPS,
             background: self.render.background.map(|u| u.0),
+            crop: self.render.crop,
         }
     }
 
@@ -626,6 +635,7 @@ impl Preset {
                 jitter: settings.jitter,
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),
+                crop: settings.crop,
             },
             transfer,
             layers: settings

@@ -396,7 +396,7 @@ impl Gpu {
 /// What a view's paint callback draws.
 pub enum ViewKind {
     /// The 3D view's rendering.
-    View3d(Request3d),
+    View3d(Box<Request3d>),
     /// Slice view `slot` (0, 1, 2) showing `params` at `size` pixels.
     Slice {
         volume_id: u64,
@@ -450,7 +450,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
         let source = match &self.kind {
             ViewKind::View3d(r) if scene.id == r.volume_id => {
                 let last = scene.image.as_ref().map(|(_, _, s)| s);
-                if let Some(refining) = scene.refining.as_ref().filter(|f| f.req == *r) {
+                if let Some(refining) = scene.refining.as_ref().filter(|f| f.req == **r) {
                     // The preview (or last image), then the finished rows over it.
                     if let Some(s) = last {
                         g.blit.draw(pass, s, size);

@@ -211,7 +211,7 @@ impl View3d {
                 rect,
                 ViewCallback {
                     gpu: gpu.clone(),
-                    kind: ViewKind::View3d(request.clone()),
+                    kind: ViewKind::View3d(Box::new(request.clone())),
                 },
             ));
         }

@@ -899,9 +899,9 @@ fn words<T>(raw: &[u8], bytes: usize, f: impl Fn(u64) -> T) -> Vec<T> {
 fn fold_words<A>(raw: &[u8], bytes: usize, init: A, f: impl Fn(A, u64) -> A) -> A {
     match bytes {
         1 => raw.iter().fold(init, |a, &b| f(a, u64::from(b))),
-        2 => raw
-            .chunks_exact(2)
-            .fold(init, |a, c| f(a, u64::from(u16::from_le_bytes([c[0], c[1]])))),
+        2 => raw.chunks_exact(2).fold(init, |a, c| {
+            f(a, u64::from(u16::from_le_bytes([c[0], c[1]])))
+        }),
         _ => raw.chunks_exact(4).fold(init, |a, c| {
             f(a, u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]])))
         }),
@@ -936,20 +936,18 @@ fn gather<T: Copy + Default + Send>(
     let n = total / slices.len().max(1);
     out.par_chunks_mut(n.max(1))
         .zip(slices.par_iter())
-        .for_each(|(dst, s)| {
-            match s {
-                SliceValues::I16(v) => {
-                    for (d, &x) in dst.iter_mut().zip(v) {
-                        *d = f(i32::from(x));
-                    }
+        .for_each(|(dst, s)| match s {
+            SliceValues::I16(v) => {
+                for (d, &x) in dst.iter_mut().zip(v) {
+                    *d = f(i32::from(x));
                 }
-                SliceValues::Int(v) => {
-                    for (d, &x) in dst.iter_mut().zip(v) {
-                        *d = f(x);
-                    }
-                }
-                SliceValues::Float(_) => {}
             }
+            SliceValues::Int(v) => {
+                for (d, &x) in dst.iter_mut().zip(v) {
+                    *d = f(x);
+                }
+            }
+            SliceValues::Float(_) => {}
         });
     out
 }
