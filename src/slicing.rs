@@ -70,6 +70,41 @@ pub fn plane_box_polygon(half: DVec3, n: DVec3, d: f64) -> Vec<DVec3> {
     pts
 }
 
+/// The part of a convex polygon inside the box `[lo, hi]`, its vertices in the same order
+/// (Sutherland–Hodgman, one axis-aligned plane at a time); fewer than three points: nothing.
+#[must_use]
+pub fn clip_to_box(poly: &[DVec3], lo: DVec3, hi: DVec3) -> Vec<DVec3> {
+    let mut pts = poly.to_vec();
+    for axis in 0..3 {
+        for (bound, keep_below) in [(lo[axis], false), (hi[axis], true)] {
+            if pts.len() < 3 {
+                return Vec::new();
+            }
+            // Signed distance inside the plane: ≥ 0 is kept.
+            let inside = |p: DVec3| {
+                if keep_below {
+                    bound - p[axis]
+                } else {
+                    p[axis] - bound
+                }
+            };
+            let mut out = Vec::with_capacity(pts.len() + 1);
+            for i in 0..pts.len() {
+                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+                let (da, db) = (inside(a), inside(b));
+                if da >= 0.0 {
+                    out.push(a);
+                }
+                if (da >= 0.0) != (db >= 0.0) {
+                    out.push(a + (b - a) * (da / (da - db)));
+                }
+            }
+            pts = out;
+        }
+    }
+    if pts.len() < 3 { Vec::new() } else { pts }
+}
+
 /// View-aligned slices for a view direction `forward` (unit), spaced `spacing` apart, ordered
 /// back to front (farthest first). Planes sit at depths `k · spacing` from the box centre, so the
 /// set does not shift when the camera moves by less than a slice.
@@ -194,6 +229,39 @@ mod tests {
             a += poly[i].cross(poly[(i + 1) % poly.len()]);
         }
         a * 0.5
+    }
+
+    #[test]
+    fn clipping_a_slice_to_a_box_keeps_the_part_inside() {
+        let square = [
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(1.0, -1.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(-1.0, 1.0, 0.0),
+        ];
+        let area = |p: &[DVec3]| {
+            (1..p.len() - 1)
+                .map(|i| (p[i] - p[0]).cross(p[i + 1] - p[0]).z * 0.5)
+                .sum::<f64>()
+        };
+        let c = clip_to_box(
+            &square,
+            DVec3::new(0.0, -2.0, -1.0),
+            DVec3::new(2.0, 0.5, 1.0),
+        );
+        assert!((area(&c) - 1.5).abs() < 1e-12, "area {}", area(&c));
+        assert!(c.iter().all(|p| p.x >= 0.0 && p.y <= 0.5));
+        // A box that contains the polygon keeps it; one beside it keeps nothing; a plane in
+        // the box's face is kept.
+        assert_eq!(
+            clip_to_box(&square, DVec3::splat(-2.0), DVec3::splat(2.0)),
+            square
+        );
+        assert!(clip_to_box(&square, DVec3::new(1.5, -2.0, -1.0), DVec3::splat(2.0)).is_empty());
+        assert_eq!(
+            clip_to_box(&square, DVec3::new(-2.0, -2.0, 0.0), DVec3::splat(2.0)).len(),
+            4
+        );
     }
 
     #[test]

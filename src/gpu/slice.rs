@@ -274,8 +274,23 @@ impl Slicer {
                 Some((lo, hi)) => depth >= lo - 1.01 * spacing && depth <= hi + 1.01 * spacing,
             }
         };
+        // A crop box: the slices are cut to it (a hundredth of a slice beyond, so no fragment
+        // the shader's tolerance keeps at a crop face is lost), the slice positions unchanged.
+        let crop = (!settings.crop.is_full()).then(|| {
+            let (lo, hi) = geometry.crop_bounds(&settings.crop);
+            let margin = DVec3::splat(0.01 * spacing);
+            (lo - margin, hi + margin)
+        });
         let mut tris = Vec::new();
         let mut fan = |poly: &[DVec3]| {
+            let clipped;
+            let poly = match crop {
+                Some((lo, hi)) if proxy != Proxy::Single => {
+                    clipped = slicing::clip_to_box(poly, lo, hi);
+                    &clipped[..]
+                }
+                _ => poly,
+            };
             for i in 1..poly.len().saturating_sub(1) {
                 for p in [poly[0], poly[i], poly[i + 1]] {
                     tris.push(p.as_vec3().to_array());
