@@ -6,6 +6,7 @@
 
 use glam::{DVec3, DVec4};
 
+use crate::render::Crop;
 use crate::volume::{Histogram, Volume};
 
 /// The three axis-aligned slice orientations, named as for a patient scanned head first
@@ -460,6 +461,74 @@ pub struct Ruler {
     pub to: [f64; 2],
     /// The slice it was drawn on.
     pub slice: usize,
+}
+
+/// One end of the crop box: the volume axis and whether it is the upper end.
+pub type CropBound = (usize, bool);
+
+/// The crop box in a slice view of `axis`, as slice fractions before the view flip: across and
+/// down, each end's fraction and the bound it is.
+#[must_use]
+pub fn crop_edges(axis: Axis, crop: &Crop) -> [[(f64, CropBound); 2]; 2] {
+    let (a, b, flip) = axis.plane_axes();
+    let across = [(crop.lo[a], (a, false)), (crop.hi[a], (a, true))];
+    let down = if flip {
+        [
+            (1.0 - crop.hi[b], (b, true)),
+            (1.0 - crop.lo[b], (b, false)),
+        ]
+    } else {
+        [(crop.lo[b], (b, false)), (crop.hi[b], (b, true))]
+    };
+    [across, down]
+}
+
+/// Move one crop bound to where slice fraction `f` (before the view flip) lies on it, keeping
+/// at least one voxel between the ends and the box inside 0…1.
+pub fn set_crop_bound(
+    crop: &mut Crop,
+    axis: Axis,
+    bound: CropBound,
+    f: [f64; 2],
+    dims: [usize; 3],
+) {
+    let (a, _, flip) = axis.plane_axes();
+    let (i, upper) = bound;
+    let v = if i == a {
+        f[0]
+    } else if flip {
+        1.0 - f[1]
+    } else {
+        f[1]
+    };
+    let gap = 1.0 / dims[i].max(1) as f64;
+    if upper {
+        crop.hi[i] = v.clamp((crop.lo[i] + gap).min(1.0), 1.0);
+    } else {
+        crop.lo[i] = v.clamp(0.0, (crop.hi[i] - gap).max(0.0));
+    }
+}
+
+/// The crop box's twelve edges in render space (the box's own when nothing is cropped).
+#[must_use]
+pub fn crop_box_edges(dims: [usize; 3], spacing: DVec3, crop: &Crop) -> Vec<[DVec3; 2]> {
+    let (lo, hi) = crate::render::BoxGeometry::new(dims, spacing).crop_bounds(crop);
+    let corner = |i: usize| {
+        DVec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    };
+    let mut out = Vec::with_capacity(12);
+    for i in 0..8usize {
+        for bit in [1, 2, 4] {
+            if i & bit == 0 {
+                out.push([corner(i), corner(i | bit)]);
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -1084,3 +1084,71 @@ fn a_dicom_folder_with_two_series_opens_the_series_picker_and_loads_the_chosen_o
     assert_ne!(doc.id, id0);
     assert_eq!(doc.volume.dims(), [16, 16, 16], "{:?}", h.state().errors());
 }
+
+#[test]
+fn dragging_a_crop_edge_in_a_slice_view_cuts_the_3d_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let before_img = crop(&h.render().expect("render"), r3d);
+    let doc = h.state().document().clone();
+    assert!(doc.settings.crop.is_full());
+    h.state_mut().slice_view_mut(Axis::Axial).crop_edit = true; // axial: x across, y down
+    h.run();
+    let dims = doc.volume.dims();
+    let img = h.state().slice_rect(Axis::Axial).expect("axial");
+    let map = h.state().slice_view(Axis::Axial).framing.view_map(
+        Axis::Axial,
+        dims,
+        doc.volume.spacing(),
+        [f64::from(img.width()), f64::from(img.height())],
+    );
+    let flip = inspect::view_flip(&doc.volume, Axis::Axial, doc.convention);
+    let at = |f: [f64; 2]| {
+        let p = map.to_pixel(flip.apply(f));
+        img.min + egui::vec2(p[0] as f32, p[1] as f32)
+    };
+    // The box's right edge (x's upper end), dragged to the middle.
+    let (start, end) = (at([1.0, 0.5]), at([0.5, 0.5]));
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    let mut pos = start;
+    for k in 1..=6 {
+        pos = start + (end - start) * (k as f32 / 6.0);
+        h.hover_at(pos);
+        h.step();
+    }
+    h.drop_at(pos);
+    settle(&mut h);
+    let c = h.state().document().settings.crop;
+    let one_point = map.scale[0];
+    assert!(
+        (c.hi[0] - 0.5).abs() <= 1.5 * one_point && c.lo == [0.0; 3] && c.hi[1..] == [1.0, 1.0],
+        "crop after the drag: {c:?}"
+    );
+    assert_eq!(
+        h.state().document().crosshair,
+        doc.crosshair,
+        "the crosshair stays"
+    );
+    let after_img = crop(&h.render().expect("render"), r3d);
+    let d = mean_abs_diff(&before_img, &after_img);
+    assert!(d > 0.5, "3D image changed by {d:.3} levels on average");
+    // A drag away from every edge moves the crosshair, not the crop.
+    let inside = at([0.25, 0.3]);
+    h.hover_at(inside);
+    h.drag_at(inside);
+    h.step();
+    h.hover_at(inside + egui::vec2(3.0, 3.0));
+    h.step();
+    h.drop_at(inside + egui::vec2(3.0, 3.0));
+    h.run();
+    assert_eq!(h.state().document().settings.crop, c, "the crop stays");
+    assert_ne!(
+        h.state().document().crosshair,
+        doc.crosshair,
+        "the crosshair moved"
+    );
+}

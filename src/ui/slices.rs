@@ -55,7 +55,14 @@ pub struct SliceView {
     pub measure: bool,
     /// The last measurement.
     pub ruler: Option<Ruler>,
+    /// The crop box's edges can be dragged (and are drawn even when nothing is cropped).
+    pub crop_edit: bool,
+    /// The crop bound being dragged.
+    crop_drag: Option<inspect::CropBound>,
 }
+
+/// How near (points) to a crop edge a drag must start to move it.
+pub const CROP_GRAB: f64 = 8.0;
 
 impl SliceView {
     #[must_use]
@@ -67,6 +74,8 @@ impl SliceView {
             nearest: false,
             measure: false,
             ruler: None,
+            crop_edit: false,
+            crop_drag: None,
         }
     }
 
@@ -199,10 +208,31 @@ impl SliceView {
         } = place;
         let local = |p: egui::Pos2| place.local(rect, p);
         let map = self.framing.view_map(axis, dims, spacing, view);
+        let shift = ui.input(|i| i.modifiers.shift);
+        let flip = inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention);
+        // Crop editing: a drag that starts on a crop edge moves that edge.
+        if self.crop_edit
+            && !shift
+            && response.drag_started_by(egui::PointerButton::Primary)
+            && let Some(o) = ui.input(|i| i.pointer.press_origin())
+        {
+            self.crop_drag = nearest_crop_edge(axis, &cx.doc.settings.crop, map, flip, local(o));
+        }
+        if let Some(bound) = self.crop_drag {
+            if response.dragged_by(egui::PointerButton::Primary)
+                && let Some(p) = response.interact_pointer_pos()
+            {
+                let f = flip.apply(map.to_fraction(local(p)));
+                inspect::set_crop_bound(&mut cx.doc.settings.crop, axis, bound, f, dims);
+            }
+            if !response.dragged() {
+                self.crop_drag = None;
+            }
+            return;
+        }
         // Click or drag: crosshair.
         let primary = response.dragged_by(egui::PointerButton::Primary)
             || response.clicked_by(egui::PointerButton::Primary);
-        let shift = ui.input(|i| i.modifiers.shift);
         let measuring = self.measure;
         if measuring && response.dragged_by(egui::PointerButton::Primary) && !shift {
             if let (Some(o), Some(p)) = (
@@ -241,6 +271,51 @@ impl SliceView {
             let f = &mut self.framing;
             f.pan_mm[0] += f64::from(d.x) * map.scale[0] * w_mm;
             f.pan_mm[1] += f64::from(d.y) * map.scale[1] * h_mm;
+        }
+    }
+
+    /// The crop box's outline (and the edges' handles while editing).
+    fn draw_crop(
+        &self,
+        painter: &egui::Painter,
+        rect: egui::Rect,
+        map: inspect::ViewMap,
+        cx: &TabContext<'_>,
+    ) {
+        let crop = &cx.doc.settings.crop;
+        if !self.crop_edit && crop.is_full() {
+            return;
+        }
+        let flip = inspect::view_flip(&cx.doc.volume, self.axis, cx.doc.convention);
+        let [across, down] = inspect::crop_edges(self.axis, crop);
+        let corner = |fa: f64, fd: f64| {
+            let [x, y] = map.to_pixel(flip.apply([fa, fd]));
+            rect.min + egui::vec2(x as f32, y as f32)
+        };
+        let (a0, a1, d0, d1) = (across[0].0, across[1].0, down[0].0, down[1].0);
+        let pts = vec![
+            corner(a0, d0),
+            corner(a1, d0),
+            corner(a1, d1),
+            corner(a0, d1),
+            corner(a0, d0),
+        ];
+        let colour = super::view3d::CROP_COLOUR;
+        painter.add(egui::Shape::line(pts, egui::Stroke::new(1.5, colour)));
+        if self.crop_edit {
+            let (am, dm) = (0.5 * (a0 + a1), 0.5 * (d0 + d1));
+            for p in [
+                corner(a0, dm),
+                corner(a1, dm),
+                corner(am, d0),
+                corner(am, d1),
+            ] {
+                painter.rect_filled(
+                    egui::Rect::from_center_size(p, egui::vec2(7.0, 7.0)),
+                    1.0,
+                    colour,
+                );
+            }
         }
     }
 
@@ -322,6 +397,7 @@ impl SliceView {
         let spacing = cx.doc.volume.spacing();
         // Crosshair: the lines of the other two planes.
         let painter = ui.painter_at(rect);
+        self.draw_crop(&painter, rect, map, cx);
         let flip = inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention);
         let c = flip.apply(inspect::fraction_of(axis, dims, cx.doc.crosshair));
         let p = map.to_pixel(c);
@@ -476,6 +552,8 @@ impl SliceView {
                 .on_hover_text("nearest-neighbour sampling (off: trilinear)");
             ui.checkbox(&mut self.measure, "ruler")
                 .on_hover_text("drag to measure a distance (off: drag moves the crosshair)");
+            ui.checkbox(&mut self.crop_edit, "crop")
+                .on_hover_text("drag an edge of the crop box (yellow) to cut the volume");
             let ct = inspect::looks_like_ct(&cx.doc.volume);
             egui::ComboBox::from_id_salt(("wl", s))
                 .selected_text("W/L")
@@ -507,4 +585,30 @@ impl SliceView {
             cx.screenshot_button(ui, Tab::Slice(axis), tab_rect);
         });
     }
+}
+
+/// The crop edge within [`CROP_GRAB`] points of view pixel `p`, the nearest one.
+fn nearest_crop_edge(
+    axis: Axis,
+    crop: &crate::render::Crop,
+    map: inspect::ViewMap,
+    flip: inspect::ViewFlip,
+    p: [f64; 2],
+) -> Option<inspect::CropBound> {
+    let [across, down] = inspect::crop_edges(axis, crop);
+    let mut best: Option<(f64, inspect::CropBound)> = None;
+    let mut consider = |d: f64, bound| {
+        if d <= CROP_GRAB && best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, bound));
+        }
+    };
+    for (f, bound) in across {
+        let x = map.to_pixel(flip.apply([f, 0.5]))[0];
+        consider((x - p[0]).abs(), bound);
+    }
+    for (f, bound) in down {
+        let y = map.to_pixel(flip.apply([0.5, f]))[1];
+        consider((y - p[1]).abs(), bound);
+    }
+    best.map(|(_, b)| b)
 }

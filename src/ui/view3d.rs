@@ -79,6 +79,9 @@ impl View3d {
         if self.show_planes {
             draw_planes(cx.doc, ui.painter_at(rect), rect);
         }
+        if !cx.doc.settings.crop.is_full() {
+            draw_crop_box(cx.doc, &ui.painter_at(rect), rect);
+        }
         draw_orientation_marker(cx.doc, &ui.painter_at(rect), rect);
         let stats = cx.render_stats();
         let refining = stats.refining.filter(|_| !coarse);
@@ -316,12 +319,75 @@ impl View3d {
                 );
             ui.checkbox(&mut doc.settings.jitter, "jitter");
             ui.checkbox(&mut doc.settings.early_termination, "early termination");
+            crop_menu(ui, doc);
             ui.checkbox(&mut doc.camera.orthographic, "orthographic");
             ui.checkbox(&mut self.show_planes, "planes");
             cx.screenshot_button(ui, Tab::View3d, tab_rect);
         });
     }
 }
+
+/// The crop box numerically: per volume axis the kept interval as fractions of the box (the
+/// slice views' "crop" handles drag the same bounds).
+fn crop_menu(ui: &mut egui::Ui, doc: &mut crate::document::Document) {
+    let label = if doc.settings.crop.is_full() {
+        "crop".to_string()
+    } else {
+        "crop (on)".to_string()
+    };
+    ui.menu_button(label, |ui| {
+        let dims = doc.volume.dims();
+        let crop = &mut doc.settings.crop;
+        egui::Grid::new("crop").num_columns(3).show(ui, |ui| {
+            for (i, name) in ["x", "y", "z"].iter().enumerate() {
+                let gap = 1.0 / dims[i].max(1) as f64;
+                ui.label(*name);
+                let hi = crop.hi[i];
+                ui.add(
+                    egui::DragValue::new(&mut crop.lo[i])
+                        .range(0.0..=(hi - gap).max(0.0))
+                        .speed(0.002)
+                        .fixed_decimals(3),
+                );
+                let lo = crop.lo[i];
+                ui.add(
+                    egui::DragValue::new(&mut crop.hi[i])
+                        .range((lo + gap).min(1.0)..=1.0)
+                        .speed(0.002)
+                        .fixed_decimals(3),
+                );
+                ui.end_row();
+            }
+        });
+        ui.label("fractions of each volume axis; the slice views' \"crop\" drags the edges");
+        if ui.button("Reset crop").clicked() {
+            *crop = crate::render::Crop::FULL;
+        }
+    })
+    .response
+    .on_hover_text("the crop box: what lies outside is not rendered");
+}
+
+/// The crop box's edges, projected with the view's camera.
+fn draw_crop_box(doc: &crate::document::Document, painter: &egui::Painter, rect: egui::Rect) {
+    let v = &doc.volume;
+    let radius = crate::render::BoxGeometry::of(v).radius();
+    let (w, h) = (rect.width().max(1.0) as u32, rect.height().max(1.0) as u32);
+    let frame = doc.camera.frame(radius, w, h);
+    let to_screen = |p: glam::DVec3| {
+        frame
+            .project(p, w, h)
+            .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
+    };
+    for [a, b] in inspect::crop_box_edges(v.dims(), v.spacing(), &doc.settings.crop) {
+        if let (Some(a), Some(b)) = (to_screen(a), to_screen(b)) {
+            painter.line_segment([a, b], egui::Stroke::new(1.0, CROP_COLOUR));
+        }
+    }
+}
+
+/// The crop box's colour in every view.
+pub const CROP_COLOUR: egui::Color32 = egui::Color32::from_rgb(255, 200, 60);
 
 /// The outlines of the three crosshair planes, projected with the view's camera.
 fn draw_planes(doc: &crate::document::Document, painter: egui::Painter, rect: egui::Rect) {
