@@ -11,22 +11,7 @@ use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, Crop, RenderSettings, ray_aabb};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
-use voxview::volume::phantom::Field;
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
-
-/// Value 1 everywhere: the homogeneous box.
-struct Constant;
-impl Field for Constant {
-    fn value(&self, _p: DVec3) -> f64 {
-        1.0
-    }
-    fn gradient(&self, _p: DVec3) -> DVec3 {
-        DVec3::ZERO
-    }
-    fn value_range(&self) -> [f64; 2] {
-        [1.0, 1.0]
-    }
-}
 
 /// Chord of a line through the box [lo, hi] for t ≥ 0 (Liang–Barsky, apart from the renderer's
 /// slab test on purpose).
@@ -81,7 +66,7 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
     let (c, alpha) = ([0.9, 0.6, 0.3], 0.02);
     let sigma = -(1.0f64 - alpha).ln() / geometry.voxel();
     let sampler = Analytic {
-        field: &Constant,
+        field: &common::Constant,
         exact_gradient: true,
     };
     let (w, h) = (24, 18);
@@ -180,19 +165,6 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
     );
 }
 
-fn lsb(a: &[[f64; 4]], b: &[[f32; 4]]) -> (f64, f64) {
-    let (mut sum, mut max, mut n) = (0.0f64, 0.0f64, 0usize);
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            let d = (p[k] - f64::from(q[k])).abs() * 255.0;
-            sum += d * d;
-            max = max.max(d);
-            n += 1;
-        }
-    }
-    ((sum / n as f64).sqrt(), max)
-}
-
 #[test]
 fn the_gpu_ray_caster_crops_a_constant_box_as_the_closed_form() {
     let dims = [24, 20, 16];
@@ -235,7 +207,7 @@ fn the_gpu_ray_caster_crops_a_constant_box_as_the_closed_form() {
             ]
         })
         .collect();
-    let (rmse, max) = lsb(&exact, &img.pixels);
+    let (rmse, max) = common::lsb(&exact, &img.pixels);
     eprintln!("cropped constant box on the GPU vs closed form: RMSE {rmse:.4} LSB, max {max:.3}");
     assert!(rmse <= 1.0, "RMSE {rmse} LSB (max {max})");
 }
@@ -290,7 +262,7 @@ fn every_gpu_method_crops_as_the_reference_does() {
                 "{name} {crop:?}: {lit} lit, {moved} changed"
             );
             let gpu = common::render(&v, Method::Raycast, &cropped, &cam, size);
-            let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+            let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
             eprintln!("{name} {crop:?} raycast: RMSE {rmse:.4} LSB, max {max:.2}");
             assert!(rmse <= 1.0, "{name} {crop:?} raycast: RMSE {rmse} LSB");
             // Slicing is held to the sweep's bound (tests/sweep.rs): 2 LSB plus twice the
@@ -307,14 +279,14 @@ fn every_gpu_method_crops_as_the_reference_does() {
             let own = {
                 let as_f32: Vec<[f32; 4]> =
                     finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
-                lsb(&truth.pixels, &as_f32).0
+                common::lsb(&truth.pixels, &as_f32).0
             };
             let bound = 2.0 + 2.0 * own;
             for method in [Method::SliceView, Method::SliceObject] {
                 let gpu_full = common::render(&v, method, &s, &cam, size);
-                let (full_rmse, _) = lsb(&uncropped.pixels, &gpu_full.pixels);
+                let (full_rmse, _) = common::lsb(&uncropped.pixels, &gpu_full.pixels);
                 let gpu = common::render(&v, method, &cropped, &cam, size);
-                let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+                let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
                 eprintln!(
                     "{name} {crop:?} {}: RMSE {rmse:.4} LSB (uncropped {full_rmse:.4}; bound {bound:.3}), max {max:.2}",
                     method.name()

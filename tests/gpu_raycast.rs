@@ -25,20 +25,6 @@ fn render_gpu(
     common::render(volume, Method::Raycast, settings, cam, size)
 }
 
-/// RMSE and max abs error in 8-bit steps over the RGB channels.
-fn lsb(a: &[[f64; 4]], b: &[[f32; 4]]) -> (f64, f64) {
-    let mut sum = 0.0;
-    let mut max = 0.0f64;
-    for (p, q) in a.iter().zip(b) {
-        for k in 0..3 {
-            let d = (p[k] - f64::from(q[k])) * 255.0;
-            sum += d * d;
-            max = max.max(d.abs());
-        }
-    }
-    ((sum / (3 * a.len()) as f64).sqrt(), max)
-}
-
 fn no_bad_pixels(img: &GpuImage) -> bool {
     img.pixels.iter().all(|p| p.iter().all(|c| c.is_finite()))
 }
@@ -112,7 +98,7 @@ fn constant_box_matches_the_closed_form_within_one_lsb() {
                 ]
             })
             .collect();
-        let (rmse, max) = lsb(&exact, &img.pixels);
+        let (rmse, max) = common::lsb(&exact, &img.pixels);
         eprintln!("constant box vs closed form: RMSE {rmse:.4} LSB, max {max:.3} LSB");
         assert!(rmse <= 1.0, "RMSE {rmse} LSB (max {max})");
     }
@@ -145,7 +131,7 @@ fn gaussian_blob_agrees_with_the_cpu_reference() {
         camera: &cam,
     };
     let reference = cpu::render(&Trilinear::new(&v), &scene, w, h);
-    let (rmse, max) = lsb(&reference.pixels, &img.pixels);
+    let (rmse, max) = common::lsb(&reference.pixels, &img.pixels);
     eprintln!("gaussian: RMSE {rmse:.3} LSB, max {max:.2} LSB");
     assert!(rmse <= 0.5, "RMSE {rmse} LSB, max {max}");
     // And against the exact field: the trilinear reconstruction error of a 48³ grid.
@@ -159,7 +145,7 @@ fn gaussian_blob_agrees_with_the_cpu_reference() {
         w,
         h,
     );
-    let (rmse, max) = lsb(&exact.pixels, &img.pixels);
+    let (rmse, max) = common::lsb(&exact.pixels, &img.pixels);
     eprintln!("gaussian vs analytic field: RMSE {rmse:.3} LSB, max {max:.2} LSB");
     assert!(rmse <= 1.0, "against the analytic field: RMSE {rmse} LSB");
 }
@@ -195,7 +181,7 @@ fn shaded_iso_surfaces_agree_with_the_cpu_reference() {
         camera: &cam,
     };
     let reference = cpu::render(&Trilinear::new(&v), &scene, w, h);
-    let (rmse, max) = lsb(&reference.pixels, &img.pixels);
+    let (rmse, max) = common::lsb(&reference.pixels, &img.pixels);
     eprintln!("ML iso vs trilinear reference: RMSE {rmse:.3} LSB, max {max:.2} LSB");
     let ml = phantom::MarschnerLobb::default();
     let exact = cpu::render(
@@ -207,7 +193,7 @@ fn shaded_iso_surfaces_agree_with_the_cpu_reference() {
         w,
         h,
     );
-    let (rmse_exact, max_exact) = lsb(&exact.pixels, &img.pixels);
+    let (rmse_exact, max_exact) = common::lsb(&exact.pixels, &img.pixels);
     eprintln!("ML iso vs analytic reference: RMSE {rmse_exact:.3} LSB, max {max_exact:.2} LSB");
     let m =
         voxview::metrics::compare_rgba8(w, h, &exact.to_rgba8(), &img.to_rgba8()).expect("metrics");
@@ -247,7 +233,7 @@ fn blend_modes_agree_with_the_cpu_reference() {
             camera: &cam,
         };
         let reference = cpu::render(&Trilinear::new(&v), &scene, 48, 48);
-        let (rmse, max) = lsb(&reference.pixels, &img.pixels);
+        let (rmse, max) = common::lsb(&reference.pixels, &img.pixels);
         eprintln!("{blend:?} vs reference: RMSE {rmse:.3} LSB, max {max:.2} LSB");
         assert!(rmse <= 1.0, "{blend:?}: RMSE {rmse} LSB, max {max}");
     }
@@ -601,10 +587,10 @@ fn precomputed_gradients_match_the_reference_and_stay_close_to_central_differenc
         reference(Gradients::Precomputed),
         reference(Gradients::OnTheFly),
     );
-    let (pre, pre_max) = lsb(&pre_ref.pixels, &pre_gpu.pixels);
-    let (otf, _) = lsb(&otf_ref.pixels, &otf_gpu.pixels);
+    let (pre, pre_max) = common::lsb(&pre_ref.pixels, &pre_gpu.pixels);
+    let (otf, _) = common::lsb(&otf_ref.pixels, &otf_gpu.pixels);
     let as_f32: Vec<[f32; 4]> = otf_ref.pixels.iter().map(|p| p.map(|c| c as f32)).collect();
-    let (moved, moved_max) = lsb(&pre_ref.pixels, &as_f32);
+    let (moved, moved_max) = common::lsb(&pre_ref.pixels, &as_f32);
     eprintln!(
         "precomputed vs reference: {pre:.3} LSB (max {pre_max:.2}); on-the-fly vs reference \
          {otf:.3}; precomputed against on-the-fly (reference): {moved:.3} LSB (max {moved_max:.1})"
@@ -804,7 +790,7 @@ fn pre_integration_agrees_with_the_exact_reference() {
         s.jitter = false;
         let gpu = render_gpu(&v, &s, &cam, (64, 64));
         let truth = common::reference(&v, &s, &cam, (64, 64));
-        let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+        let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
         let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
         eprintln!(
             "{} pre-integrated: RMSE {rmse:.4} LSB, max {max:.2}, {lit} lit",
@@ -898,7 +884,7 @@ fn pre_integration_stress_agrees_with_the_reference() {
                             truth.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
                             "reference non-finite: {label}"
                         );
-                        let (rmse, _) = lsb(&truth.pixels, &gpu.pixels);
+                        let (rmse, _) = common::lsb(&truth.pixels, &gpu.pixels);
                         // What the table resolves is asserted: a continuous TF at steps up to
                         // a voxel, and the jump on the phantoms. Reported, not asserted: the jump
                         // on the one- to nine-voxel volumes from inside (the table smooths it over

@@ -1,5 +1,7 @@
 //! The CPU reference renderer against closed-form integrals of the emission–absorption model.
 
+mod common;
+
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
@@ -7,20 +9,6 @@ use voxview::render::{BoxGeometry, RenderSettings, SampleAt, sample_offset};
 use voxview::transfer::IsoLayer;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::phantom::{Field, GaussianBlob};
-
-/// Value 1 everywhere: the homogeneous box is the volume's whole box.
-struct Constant;
-impl Field for Constant {
-    fn value(&self, _p: DVec3) -> f64 {
-        1.0
-    }
-    fn gradient(&self, _p: DVec3) -> DVec3 {
-        DVec3::ZERO
-    }
-    fn value_range(&self) -> [f64; 2] {
-        [1.0, 1.0]
-    }
-}
 
 /// Chord length of a line through an axis-aligned box, clipped to t ≥ 0 (Liang–Barsky; written
 /// apart from the renderer's slab test on purpose).
@@ -85,7 +73,7 @@ fn homogeneous_box_matches_the_closed_form() {
     }])
     .expect("tf");
     let sigma = -(1.0 - alpha).ln() / geometry.voxel();
-    let field = Constant;
+    let field = common::Constant;
     let sampler = Analytic {
         field: &field,
         exact_gradient: true,

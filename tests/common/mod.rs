@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
+use glam::DVec3;
+
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::GpuContext;
@@ -15,6 +17,7 @@ use voxview::render::{BoxGeometry, RenderSettings};
 use voxview::transfer::preset::Preset;
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
+use voxview::volume::phantom::Field;
 
 /// The headless device, made once per test binary.
 pub fn ctx() -> &'static GpuContext {
@@ -86,6 +89,34 @@ pub fn reference(
         camera: cam,
     };
     cpu::render(&Trilinear::new(volume), &scene, w, h)
+}
+
+/// RMSE and max abs error in 8-bit steps over the RGB channels.
+pub fn lsb(a: &[[f64; 4]], b: &[[f32; 4]]) -> (f64, f64) {
+    let mut sum = 0.0;
+    let mut max = 0.0f64;
+    for (p, q) in a.iter().zip(b) {
+        for k in 0..3 {
+            let d = (p[k] - f64::from(q[k])) * 255.0;
+            sum += d * d;
+            max = max.max(d.abs());
+        }
+    }
+    ((sum / (3 * a.len()) as f64).sqrt(), max)
+}
+
+/// Value 1 everywhere: the homogeneous box is the volume's whole box (closed-form tests).
+pub struct Constant;
+impl Field for Constant {
+    fn value(&self, _p: DVec3) -> f64 {
+        1.0
+    }
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::ZERO
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [1.0, 1.0]
+    }
 }
 
 /// The project's root folder.
