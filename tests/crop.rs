@@ -45,16 +45,6 @@ fn lut(c: [f64; 3], alpha: f64, value: f64) -> Classification {
     )
 }
 
-fn det(c: Classification, step: f64) -> RenderSettings {
-    RenderSettings {
-        jitter: false,
-        early_termination: false,
-        step,
-        background: [0.1, 0.2, 0.3],
-        ..RenderSettings::new(c)
-    }
-}
-
 /// The optical depth a pixel of colour `px` implies for colour `c` over background `bg`.
 fn depth(px: f64, c: f64, bg: f64, sigma: f64) -> f64 {
     -((px - c) / (bg - c)).ln() / sigma
@@ -96,7 +86,7 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
     let mut worst_half = 0.0f64;
     for step in [1.0, 0.37, 3.0] {
         for cam in [down, oblique] {
-            let full_s = det(lut(c, alpha, 1.0), step);
+            let full_s = common::deterministic(lut(c, alpha, 1.0), step);
             let full = cpu::render(
                 &sampler,
                 &Scene {
@@ -135,9 +125,9 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
                         hits += usize::from(len > 0.0);
                         let tr = (-sigma * len).exp();
                         let px = img.pixels[i];
-                        for k in 0..3 {
-                            let exact = c[k] * (1.0 - tr) + s.background[k] * tr;
-                            worst = worst.max((px[k] - exact).abs() / exact);
+                        let exact = common::over_background(c, s.background, tr);
+                        for (p, e) in px.iter().zip(&exact).take(3) {
+                            worst = worst.max((p - e).abs() / e);
                         }
                         if crop == half_z && cam == down {
                             let whole = full.pixels[i];
@@ -181,7 +171,7 @@ fn the_gpu_ray_caster_crops_a_constant_box_as_the_closed_form() {
             lo: [0.2, 0.0, 0.5],
             hi: [1.0, 0.8, 1.0],
         },
-        ..det(lut(c, alpha, 0.0), 0.25)
+        ..common::deterministic(lut(c, alpha, 0.0), 0.25)
     };
     let geo = BoxGeometry::of(&v);
     let (lo, hi) = geo.crop_bounds(&s.crop);
@@ -198,13 +188,7 @@ fn the_gpu_ray_caster_crops_a_constant_box_as_the_closed_form() {
         .map(|i| {
             let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
             let tr = (-sigma * chord(ray.origin, ray.dir, lo, hi)).exp();
-            let bg = s.background;
-            [
-                c[0] * (1.0 - tr) + bg[0] * tr,
-                c[1] * (1.0 - tr) + bg[1] * tr,
-                c[2] * (1.0 - tr) + bg[2] * tr,
-                1.0 - tr,
-            ]
+            common::over_background(c, s.background, tr)
         })
         .collect();
     let (rmse, max) = common::lsb(&exact, &img.pixels);

@@ -41,16 +41,6 @@ fn stress_volume(dims: [usize; 3], f: &dyn Fn(usize) -> u8) -> Volume {
     )
 }
 
-fn det(c: Classification, step: f64) -> RenderSettings {
-    RenderSettings {
-        jitter: false,
-        early_termination: false,
-        step,
-        background: [0.1, 0.2, 0.3],
-        ..RenderSettings::new(c)
-    }
-}
-
 #[test]
 fn constant_box_matches_the_closed_form_within_one_lsb() {
     let dims = [24, 20, 16];
@@ -68,7 +58,7 @@ fn constant_box_matches_the_closed_form_within_one_lsb() {
         alpha,
     }])
     .expect("tf");
-    let s = det(Classification::Lut(tf.clone()), 0.25);
+    let s = common::deterministic(Classification::Lut(tf.clone()), 0.25);
     let geo = BoxGeometry::of(&v);
     let sigma = -(1.0f64 - alpha).ln() / geo.voxel();
     for cam in [
@@ -88,14 +78,7 @@ fn constant_box_matches_the_closed_form_within_one_lsb() {
                 let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
                 let len = voxview::render::ray_box(ray.origin, ray.dir, geo.half)
                     .map_or(0.0, |(a, b)| b - a);
-                let tr = (-sigma * len).exp();
-                let bg = s.background;
-                [
-                    c[0] * (1.0 - tr) + bg[0] * tr,
-                    c[1] * (1.0 - tr) + bg[1] * tr,
-                    c[2] * (1.0 - tr) + bg[2] * tr,
-                    1.0 - tr,
-                ]
+                common::over_background(c, s.background, (-sigma * len).exp())
             })
             .collect();
         let (rmse, max) = common::lsb(&exact, &img.pixels);
@@ -107,7 +90,7 @@ fn constant_box_matches_the_closed_form_within_one_lsb() {
 #[test]
 fn gaussian_blob_agrees_with_the_cpu_reference() {
     let v = phantom::from_spec("gaussian:48").expect("phantom");
-    let s = det(
+    let s = common::deterministic(
         Classification::Absorption {
             color: [1.0, 0.8, 0.5],
             density: 0.1,
@@ -153,7 +136,7 @@ fn gaussian_blob_agrees_with_the_cpu_reference() {
 #[test]
 fn shaded_iso_surfaces_agree_with_the_cpu_reference() {
     let v = phantom::from_spec("marschner-lobb:41").expect("phantom");
-    let mut s = det(
+    let mut s = common::deterministic(
         Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.0)),
         0.25,
     );
@@ -219,7 +202,7 @@ fn shaded_iso_surfaces_agree_with_the_cpu_reference() {
 fn blend_modes_agree_with_the_cpu_reference() {
     let v = phantom::from_spec("shepp-logan:40:u8").expect("phantom");
     for blend in [BlendMode::Maximum, BlendMode::Minimum, BlendMode::Average] {
-        let mut s = det(
+        let mut s = common::deterministic(
             Classification::Lut(TransferFunction::ramp(0.0, 1.0, 1.0)),
             0.5,
         );
@@ -294,7 +277,7 @@ fn gpu_images_converge_with_order_one_from_segment_starts_and_two_from_midpoints
         let settings = |step: f64| RenderSettings {
             sample_at: at,
             integration,
-            ..det(
+            ..common::deterministic(
                 Classification::Absorption {
                     color: [1.0; 3],
                     density: 0.05,
@@ -401,7 +384,7 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
     };
     // Fixed hard cases.
     let ramp = Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.5));
-    let base = det(ramp, 0.5);
+    let base = common::deterministic(ramp, 0.5);
     for (k, volume) in volumes.iter().enumerate() {
         let range = volume.range();
         let tfs = vec![
@@ -483,7 +466,7 @@ fn stress_poses_settings_and_degenerate_volumes_give_finite_pixels() {
         let k = (rng.f() * volumes.len() as f64) as usize % volumes.len();
         let range = volumes[k].range();
         let step = 10f64.powf(rng.f() * 5.0 - 4.0); // 1e-4 … 10 voxels
-        let mut s = det(
+        let mut s = common::deterministic(
             Classification::Lut(TransferFunction::ramp(
                 range[0],
                 range[1].max(range[0] + 1.0),
@@ -536,7 +519,7 @@ fn precomputed_gradients_match_the_reference_and_stay_close_to_central_differenc
         elevation_deg: 25.0,
         ..OrbitCamera::default()
     };
-    let mut s = det(
+    let mut s = common::deterministic(
         Classification::Lut(TransferFunction::ramp(0.3, 0.9, 0.4)),
         0.5,
     );
@@ -612,7 +595,7 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     let v = phantom::from_spec("sphere:16").expect("phantom");
     let mut scene = common::scene(&v);
     let cam = OrbitCamera::default();
-    let mut s = det(
+    let mut s = common::deterministic(
         Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
         1.0,
     );
@@ -723,7 +706,7 @@ fn pre_integration_is_exact_on_a_linear_ramp() {
             integration,
             background: [0.0; 3],
             early_termination: false,
-            ..det(tf.clone(), 2.5)
+            ..common::deterministic(tf.clone(), 2.5)
         };
         let img = common::render_with(
             &mut scene,
@@ -850,7 +833,7 @@ fn pre_integration_stress_agrees_with_the_reference() {
             let tf = Classification::Lut(TransferFunction::new(points).expect("tf"));
             for step in [1e-4, 0.7, 10.0] {
                 for (shade, iso) in [(false, false), (true, true)] {
-                    let mut s = det(tf.clone(), step);
+                    let mut s = common::deterministic(tf.clone(), step);
                     s.integration = Integration::Pre;
                     s.early_termination = step > 1.0;
                     s.shading.enabled = shade;

@@ -52,16 +52,6 @@ fn poses() -> Vec<OrbitCamera> {
     v
 }
 
-fn settings(c: Classification, step: f64) -> RenderSettings {
-    RenderSettings {
-        jitter: false,
-        early_termination: false,
-        step,
-        background: [0.1, 0.2, 0.3],
-        ..RenderSettings::new(c)
-    }
-}
-
 #[test]
 fn homogeneous_box_matches_the_closed_form() {
     let geometry = BoxGeometry::new([40, 30, 20], DVec3::new(1.0, 1.5, 2.0));
@@ -81,7 +71,7 @@ fn homogeneous_box_matches_the_closed_form() {
     let (w, h) = (24, 18);
     let mut worst = 0.0f64;
     for step in [1.0, 0.37, 3.0] {
-        let s = settings(Classification::Lut(tf.clone()), step);
+        let s = common::deterministic(Classification::Lut(tf.clone()), step);
         for cam in poses() {
             let scene = Scene {
                 geometry,
@@ -99,10 +89,9 @@ fn homogeneous_box_matches_the_closed_form() {
                     let tr = (-sigma * (t1 - t0)).exp();
                     hits += usize::from(t1 > t0);
                     let px = img.pixels[(y * w + x) as usize];
-                    for k in 0..3 {
-                        let exact = c[k] * (1.0 - tr) + s.background[k] * tr;
-                        let rel = (px[k] - exact).abs() / exact;
-                        worst = worst.max(rel);
+                    let exact = common::over_background(c, s.background, tr);
+                    for (p, e) in px.iter().zip(&exact).take(3) {
+                        worst = worst.max((p - e).abs() / e);
                     }
                 }
             }
@@ -132,7 +121,7 @@ fn gaussian_blob_matches_the_erf_closed_form() {
     };
     let (w, h) = (20, 20);
     let mut worst = 0.0f64;
-    let s = settings(Classification::Absorption { color, density }, 0.05);
+    let s = common::deterministic(Classification::Absorption { color, density }, 0.05);
     for cam in poses() {
         let scene = Scene {
             geometry,
@@ -196,7 +185,7 @@ fn observed_orders(at: SampleAt) -> Vec<f64> {
     let render = |step: f64| -> Vec<f64> {
         let s = RenderSettings {
             sample_at: at,
-            ..settings(
+            ..common::deterministic(
                 Classification::Absorption {
                     color: [1.0; 3],
                     density: 0.1,
@@ -306,7 +295,7 @@ fn midpoint_samples_test_the_whole_ray_for_iso_crossings() {
                 let s = RenderSettings {
                     sample_at: at,
                     layers: vec![layer(value)],
-                    ..settings(Classification::Lut(TransferFunction::default()), step)
+                    ..common::deterministic(Classification::Lut(TransferFunction::default()), step)
                 };
                 let scene = Scene {
                     geometry,

@@ -14,6 +14,7 @@ use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::transfer::Classification;
 use voxview::transfer::preset::Preset;
 use voxview::volume::Volume;
 use voxview::volume::io::{self, LoadOptions};
@@ -103,6 +104,29 @@ pub fn lsb(a: &[[f64; 4]], b: &[[f32; 4]]) -> (f64, f64) {
         }
     }
     ((sum / (3 * a.len()) as f64).sqrt(), max)
+}
+
+/// Settings for closed-form and reference comparisons: no jitter, no early termination, a
+/// coloured background (so transmittance shows in every channel).
+pub fn deterministic(c: Classification, step: f64) -> RenderSettings {
+    RenderSettings {
+        jitter: false,
+        early_termination: false,
+        step,
+        background: [0.1, 0.2, 0.3],
+        ..RenderSettings::new(c)
+    }
+}
+
+/// A colour `c` of transmittance `tr` over `bg`, the emission–absorption closed form for a
+/// homogeneous medium: RGB and opacity.
+pub fn over_background(c: [f64; 3], bg: [f64; 3], tr: f64) -> [f64; 4] {
+    [
+        c[0] * (1.0 - tr) + bg[0] * tr,
+        c[1] * (1.0 - tr) + bg[1] * tr,
+        c[2] * (1.0 - tr) + bg[2] * tr,
+        1.0 - tr,
+    ]
 }
 
 /// Value 1 everywhere: the homogeneous box is the volume's whole box (closed-form tests).
