@@ -8,6 +8,7 @@
 #include "common/shading.wgsl"
 #include "common/composite.wgsl"
 #include "common/iso.wgsl"
+#include "common/cap.wgsl"
 
 // The parameters in a read-only storage buffer: Mesa's lavapipe folds uniform-buffer values
 // that steer branches into the shader and compiles it again for every new value, which made
@@ -41,8 +42,8 @@ fn cell_exit(r: Ray, c: vec3<i32>) -> f32 {
 }
 
 // Pre-integrated segments (src/render.rs): the samples are the segments' ends, t0 + i dt and t1.
-fn trace_pre(r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f32> {
-    var acc = Accum(vec3<f32>(0.0), 0.0);
+fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f32> {
+    var acc = start;
     var ta = t0;
     var va = sample_volume(position(r, t0));
     var i = 0u;
@@ -93,9 +94,9 @@ fn trace_pre(r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f32> {
 
 // `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
-    let range = ray_crop(r);
-    let t0 = range.x;
-    let t1 = range.y;
+    let span = ray_clip(r);
+    let t0 = span.x;
+    let t1 = span.y;
     var acc = Accum(vec3<f32>(0.0), 0.0);
     if (!(t1 > t0)) {
         return over_background(acc);
@@ -140,8 +141,9 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         return vec4<f32>(c.rgb * c.a + (1.0 - c.a) * params.background, c.a);
     }
 
+    cap(&acc, r, span);
     if (PRE) {
-        return trace_pre(r, t0, t1, n, dt);
+        return trace_pre(acc, r, t0, t1, n, dt);
     }
     var t_prev = 0.0;
     var v_prev = 0.0;

@@ -10,6 +10,7 @@
 #include "common/shading.wgsl"
 #include "common/composite.wgsl"
 #include "common/iso.wgsl"
+#include "common/cap.wgsl"
 
 @group(0) @binding(0) var<uniform> params: Params;
 
@@ -72,7 +73,7 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     // object-aligned stack has them) is drawn, and rounding must not make its neighbour claim
     // the same half slab.
     let tol = 1e-3 * seg;
-    // Outside the crop box: nothing (the proxies span the whole box).
+    // Outside the crop box or a clip plane: nothing (the proxies reach a little beyond).
     if (params.crop_active != 0u && (t < range.x - tol || t > range.y + tol)) {
         discard;
     }
@@ -152,5 +153,15 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         // The last slab closes the ray at the exit face.
         iso_hits(&acc, r, ts, v, range.y, sample_volume(position(r, range.y)));
     }
+    return vec4<f32>(acc.color, acc.alpha);
+}
+
+// The cap of a clip plane (src/render.rs `Clip`): the proxies are the faces of the kept part
+// that face the eye, drawn after the slices; each fragment finds its cap along its ray.
+@fragment
+fn fs_cap(in: VsOut) -> @location(0) vec4<f32> {
+    let r = camera_ray(in.clip.x, in.clip.y);
+    var acc = Accum(vec3<f32>(0.0), 0.0);
+    cap(&acc, r, ray_clip(r));
     return vec4<f32>(acc.color, acc.alpha);
 }

@@ -13,7 +13,7 @@ use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
 use crate::render::{
-    BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, ray_aabb, segments,
+    BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, ray_span, segments,
 };
 use crate::volume::Volume;
 
@@ -71,9 +71,8 @@ pub fn sample_count(
     for y in 0..h {
         for x in 0..w {
             let r = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, w, h);
-            let (lo, hi) = geo.crop_bounds(&s.crop);
-            if let Some((t0, t1)) = ray_aabb(r.origin, r.dir, lo, hi) {
-                total += u64::from(segments(t0, t1, s.step * geo.voxel(), s.max_steps).0);
+            if let Some(sp) = ray_span(geo, &s.crop, &s.clip, r.origin, r.dir) {
+                total += u64::from(segments(sp.t0, sp.t1, s.step * geo.voxel(), s.max_steps).0);
             }
         }
     }

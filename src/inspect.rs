@@ -6,7 +6,7 @@
 
 use glam::{DVec3, DVec4};
 
-use crate::render::Crop;
+use crate::render::{Clip, ClipPlane, Crop};
 use crate::volume::{Histogram, Volume};
 
 /// The three axis-aligned slice orientations, named as for a patient scanned head first
@@ -531,6 +531,81 @@ pub fn crop_box_edges(dims: [usize; 3], spacing: DVec3, crop: &Crop) -> Vec<[DVe
     out
 }
 
+/// A clip plane at a slice: perpendicular to `axis` through the centre of `voxel`'s slice,
+/// keeping the side away from `eye` (render space; the 3D view's camera), so the cut opens the
+/// volume towards the viewer.
+#[must_use]
+pub fn clip_at_slice(
+    axis: Axis,
+    dims: [usize; 3],
+    spacing: DVec3,
+    voxel: [usize; 3],
+    eye: DVec3,
+) -> ClipPlane {
+    let n = axis.normal();
+    let half = crate::render::BoxGeometry::new(dims, spacing).half;
+    let c = (voxel[n] as f64 + 0.5) * spacing[n] - half[n];
+    // The normal points to the removed side: towards the eye.
+    let sign = if eye[n] >= c { 1.0 } else { -1.0 };
+    let mut normal = [0.0; 3];
+    normal[n] = sign;
+    ClipPlane {
+        normal,
+        d: sign * c,
+    }
+}
+
+/// The faces the clip planes cut out of the crop box, in render space, for outlining them in
+/// the 3D view (one polygon a plane; empty for a plane that cuts nothing that is kept).
+#[must_use]
+pub fn clip_face_outlines(
+    dims: [usize; 3],
+    spacing: DVec3,
+    crop: &Crop,
+    clip: &Clip,
+) -> Vec<Vec<DVec3>> {
+    let geo = crate::render::BoxGeometry::new(dims, spacing);
+    let (lo, hi) = geo.crop_bounds(crop);
+    let planes: Vec<(DVec3, f64)> = clip.planes.iter().map(ClipPlane::unit).collect();
+    crate::slicing::clip_faces(geo.half, lo, hi, &planes)
+}
+
+/// Where a clip plane crosses the slice of `axis` through `voxel`: the ends of the line inside
+/// the slice, as slice fractions before the view flip (across, down, as [`crop_edges`]); `None`
+/// when it misses the slice.
+#[must_use]
+pub fn clip_line_in_slice(
+    axis: Axis,
+    dims: [usize; 3],
+    spacing: DVec3,
+    voxel: [usize; 3],
+    plane: &ClipPlane,
+) -> Option<[[f64; 2]; 2]> {
+    let (n, d) = plane.unit();
+    let outline = plane_outline(axis, dims, spacing, voxel);
+    let half = crate::render::BoxGeometry::new(dims, spacing).half;
+    let (a, b, flip) = axis.plane_axes();
+    let to_fraction = |p: DVec3| {
+        let fb = (p[b] + half[b]) / (2.0 * half[b]);
+        [
+            (p[a] + half[a]) / (2.0 * half[a]),
+            if flip { 1.0 - fb } else { fb },
+        ]
+    };
+    let mut ends = Vec::with_capacity(2);
+    for i in 0..outline.len() {
+        let (p, q) = (outline[i], outline[(i + 1) % outline.len()]);
+        let (sp, sq) = (n.dot(p) - d, n.dot(q) - d);
+        if (sp < 0.0) != (sq < 0.0) {
+            ends.push(to_fraction(p + (q - p) * (sp / (sp - sq))));
+        }
+    }
+    match ends[..] {
+        [e0, e1] => Some([e0, e1]),
+        _ => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -631,5 +706,50 @@ mod tests {
         assert_eq!(poly.len(), 4);
         let x = 10.5 * 0.5 - 16.0;
         assert!(poly.iter().all(|p| (p.x - x).abs() < 1e-9));
+    }
+
+    #[test]
+    fn a_clip_at_a_slice_keeps_the_far_side_and_crosses_the_other_views() {
+        let spacing = spacing();
+        let geo = crate::render::BoxGeometry::new(DIMS, spacing);
+        let voxel = [10, 30, 5];
+        for eye in [DVec3::new(0.0, 0.0, 100.0), DVec3::new(0.0, 0.0, -100.0)] {
+            let p = clip_at_slice(Axis::Axial, DIMS, spacing, voxel, eye);
+            let (n, d) = p.unit();
+            // The slice's own voxel centre lies on the plane; the eye's side is cut away.
+            let z = (voxel[2] as f64 + 0.5) * spacing.z - geo.half.z;
+            assert!((n.dot(DVec3::new(1.0, -2.0, z)) - d).abs() < 1e-12);
+            assert!(n.dot(eye) > d);
+            assert!(n.dot(-eye) < d);
+            // A coronal view through the same voxel shows it as a horizontal line at the slice.
+            let line = clip_line_in_slice(Axis::Coronal, DIMS, spacing, voxel, &p).expect("line");
+            let down = 1.0 - (voxel[2] as f64 + 0.5) / DIMS[2] as f64;
+            for e in line {
+                assert!((e[1] - down).abs() < 1e-12, "{line:?}");
+            }
+            assert!(
+                (line[0][0] - line[1][0]).abs() > 0.99,
+                "across the whole view"
+            );
+            // The axial view itself lies in the plane: no line.
+            assert_eq!(
+                clip_line_in_slice(Axis::Axial, DIMS, spacing, [10, 30, 9], &p),
+                None,
+                "a parallel slice is not crossed"
+            );
+        }
+        // Its face in 3D is the box's cross-section there, and vanishes when cropped away.
+        let p = clip_at_slice(Axis::Sagittal, DIMS, spacing, [16, 0, 0], DVec3::X * 100.0);
+        let clip = Clip {
+            planes: vec![p],
+            cap: true,
+        };
+        let faces = clip_face_outlines(DIMS, spacing, &Crop::FULL, &clip);
+        assert_eq!(faces[0].len(), 4);
+        let crop = Crop {
+            lo: [0.5, 0.0, 0.0],
+            hi: [1.0, 1.0, 1.0],
+        };
+        assert!(clip_face_outlines(DIMS, spacing, &crop, &clip)[0].is_empty());
     }
 }

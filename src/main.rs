@@ -15,7 +15,7 @@ use voxview::gpu::GpuContext;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
 use voxview::render::{
-    BlendMode, BoxGeometry, Crop, Gradients, Integration, RenderSettings, SampleAt,
+    BlendMode, BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, SampleAt,
 };
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
@@ -195,12 +195,46 @@ struct RenderArgs {
     /// (default: the preset's, else the whole box)
     #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1")]
     crop: Option<String>,
+    #[command(flatten)]
+    clip: ClipArgs,
     /// Also save the settings used as a preset file
     #[arg(long)]
     save_preset: Option<PathBuf>,
     /// Output PNG
     #[arg(long)]
     out: PathBuf,
+}
+
+/// Clip planes and caps, for `render` and `bench`.
+#[derive(Debug, clap::Args)]
+struct ClipArgs {
+    /// A clip plane NX,NY,NZ,D keeping the side where n·p ≤ d, p in millimetres from the
+    /// volume's centre along its axes (repeat for up to six; replaces the preset's planes)
+    #[arg(long = "clip", value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
+    planes: Vec<String>,
+    /// Cap the cut faces of the clip planes (the cut shows the values there through the TF and
+    /// the innermost iso layer)
+    #[arg(long)]
+    cap: bool,
+}
+
+impl ClipArgs {
+    /// The planes and the cap switch applied to settings; a bad plane is an error naming it.
+    fn apply(&self, s: &mut RenderSettings) -> anyhow::Result<()> {
+        if !self.planes.is_empty() {
+            s.clip.planes = self
+                .planes
+                .iter()
+                .map(|p| ClipPlane::parse(p).map_err(|m| anyhow::anyhow!("--clip: {m}")))
+                .collect::<anyhow::Result<_>>()?;
+        }
+        if self.cap {
+            s.clip.cap = true;
+        }
+        s.clip
+            .validate()
+            .map_err(|m| anyhow::anyhow!("--clip: {m}"))
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -241,6 +275,8 @@ struct BenchArgs {
     /// (default: the preset's, else the whole box)
     #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1")]
     crop: Option<String>,
+    #[command(flatten)]
+    clip: ClipArgs,
     /// Timed runs per measurement (after one warm-up)
     #[arg(long, default_value_t = 3)]
     runs: usize,
@@ -430,6 +466,7 @@ fn settings_from(
     if let Some(c) = &args.crop {
         s.crop = Crop::parse(c).map_err(|m| anyhow::anyhow!("--crop: {m}"))?;
     }
+    args.clip.apply(&mut s)?;
     if let Some(m) = args.method {
         method = m;
     }
@@ -660,6 +697,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         if let Some(c) = crop {
             settings.crop = c;
         }
+        args.clip.apply(&mut settings)?;
         let geo = BoxGeometry::of(&volume);
         let steps = if args.table_5_1 {
             let longest = 2.0 * geo.half.max_element();

@@ -5,8 +5,9 @@
 //! - Render space is the volume's box, axis-aligned and centred on the origin, in world units:
 //!   half-extents `dims × spacing / 2`. Voxel (i, j, k) has its centre at
 //!   `(i + 0.5) × spacing − half`; texture coordinate u = (p + half) / (2 half).
-//! - The ray is clipped to the box — the crop box ([`Crop`]) when one is set — and to t ≥ 0
-//!   (the camera may be inside). The interval
+//! - The ray is clipped to the box — the crop box ([`Crop`]) when one is set — to the kept side
+//!   of each clip plane ([`Clip`], [`ray_span`]), and to t ≥ 0 (the camera may be inside). The
+//!   interval
 //!   [t0, t1] is cut into n = ⌈(t1 − t0)/Δ⌉ segments of length Δ (the last one shorter); if n
 //!   exceeds `max_steps`, Δ grows to (t1 − t0)/`max_steps`. Segment i, [aᵢ, aᵢ + Lᵢ] with
 //!   aᵢ = t0 + iΔ and Lᵢ = min(aᵢ + Δ, t1) − aᵢ, is sampled once ([`SampleAt`]): at its
@@ -238,6 +239,165 @@ pub struct RenderSettings {
     /// The part of the box that is rendered.
     #[serde(default)]
     pub crop: Crop,
+    /// Clip planes, and whether their cut faces are capped.
+    #[serde(default)]
+    pub clip: Clip,
+}
+
+/// At most this many clip planes.
+pub const MAX_CLIP_PLANES: usize = 6;
+
+/// A clip plane in render space: keeps the half-space n·p ≤ d (`normal` need not be unit; the
+/// plane is n/|n| · p = d/|n|). Rays are clipped to the kept side as to the box.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClipPlane {
+    pub normal: [f64; 3],
+    pub d: f64,
+}
+
+impl ClipPlane {
+    /// `NX,NY,NZ,D`; the message names what is wrong.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("clip plane '{s}' is not four numbers like 0,0,1,0"))?;
+        let [x, y, z, d] = v[..] else {
+            return Err(format!(
+                "clip plane '{s}' has {} numbers; it needs four, NX,NY,NZ,D",
+                v.len()
+            ));
+        };
+        let p = Self {
+            normal: [x, y, z],
+            d,
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// A finite, non-zero normal and a finite offset.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = DVec3::from_array(self.normal);
+        if !(n.is_finite() && self.d.is_finite()) {
+            return Err(format!(
+                "clip plane {:?}, d = {}: every number must be finite",
+                self.normal, self.d
+            ));
+        }
+        if n.length() < 1e-12 {
+            return Err(format!(
+                "clip plane {:?}: the normal must not be zero",
+                self.normal
+            ));
+        }
+        Ok(())
+    }
+
+    /// The unit normal and the offset along it.
+    #[must_use]
+    pub fn unit(&self) -> (DVec3, f64) {
+        let n = DVec3::from_array(self.normal);
+        let len = n.length();
+        (n / len, self.d / len)
+    }
+
+    /// The plane through `point` with unit normal `normal`, keeping the side it points away from.
+    #[must_use]
+    pub fn through(point: DVec3, normal: DVec3) -> Self {
+        let n = normal.normalize_or(DVec3::Z);
+        Self {
+            normal: n.to_array(),
+            d: n.dot(point),
+        }
+    }
+}
+
+/// Clip planes and capping: with `cap`, where a ray enters the kept part through a clip plane
+/// (not through the box or the crop box) the cut face is drawn as a surface before the volume
+/// behind it (compositing only): the innermost iso layer containing the point (the one with the
+/// largest value at or below the point's value) with its colour and opacity, then the
+/// classification of the point's value (its colour, its opacity as a surface's), each shaded
+/// with the plane's normal when shading is on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Clip {
+    #[serde(default)]
+    pub planes: Vec<ClipPlane>,
+    #[serde(default)]
+    pub cap: bool,
+}
+
+impl Clip {
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.planes.is_empty()
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if self.planes.len() > MAX_CLIP_PLANES {
+            return Err(format!(
+                "at most {MAX_CLIP_PLANES} clip planes, got {}",
+                self.planes.len()
+            ));
+        }
+        for (i, p) in self.planes.iter().enumerate() {
+            p.validate()
+                .map_err(|m| format!("clip plane {}: {m}", i + 1))?;
+        }
+        Ok(())
+    }
+}
+
+/// Where a ray is rendered: [t0, t1] inside the box, the crop box and the clip planes, and the
+/// clip plane it enters through (the cut face a cap draws), if it enters through one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    pub t0: f64,
+    pub t1: f64,
+    pub entry_plane: Option<usize>,
+}
+
+/// The span of a ray inside the crop box of `geo` and the clip planes; `None` when nothing of it
+/// is kept. A plane the ray runs parallel to (|n·d| < 1e-12) keeps all or nothing of it.
+#[must_use]
+pub fn ray_span(
+    geo: &BoxGeometry,
+    crop: &Crop,
+    clip: &Clip,
+    origin: DVec3,
+    dir: DVec3,
+) -> Option<Span> {
+    let (lo, hi) = geo.crop_bounds(crop);
+    let (mut t0, mut t1) = ray_aabb(origin, dir, lo, hi)?;
+    let mut entry_plane = None;
+    for (k, p) in clip.planes.iter().enumerate() {
+        let (n, d) = p.unit();
+        let denom = n.dot(dir);
+        let num = d - n.dot(origin);
+        if denom.abs() < 1e-12 {
+            if num < 0.0 {
+                return None;
+            }
+            continue;
+        }
+        let t = num / denom;
+        if denom < 0.0 {
+            if t > t0 {
+                t0 = t;
+                entry_plane = Some(k);
+            }
+        } else {
+            t1 = t1.min(t);
+        }
+    }
+    (t1 > t0).then_some(Span {
+        t0,
+        t1,
+        entry_plane,
+    })
 }
 
 /// An axis-aligned crop box: per volume axis, the kept interval as fractions of the box (0 the
@@ -343,6 +503,7 @@ impl RenderSettings {
             max_steps: DEFAULT_MAX_STEPS,
             background: [0.0; 3],
             crop: Crop::FULL,
+            clip: Clip::default(),
         }
     }
 
@@ -383,7 +544,8 @@ impl RenderSettings {
         {
             return Err("shading coefficients must be finite and non-negative".into());
         }
-        self.crop.validate()
+        self.crop.validate()?;
+        self.clip.validate()
     }
 }
 

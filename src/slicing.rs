@@ -76,33 +76,56 @@ pub fn plane_box_polygon(half: DVec3, n: DVec3, d: f64) -> Vec<DVec3> {
 pub fn clip_to_box(poly: &[DVec3], lo: DVec3, hi: DVec3) -> Vec<DVec3> {
     let mut pts = poly.to_vec();
     for axis in 0..3 {
-        for (bound, keep_below) in [(lo[axis], false), (hi[axis], true)] {
-            if pts.len() < 3 {
-                return Vec::new();
+        let mut n = DVec3::ZERO;
+        n[axis] = -1.0;
+        pts = clip_to_halfspace(&pts, n, -lo[axis]);
+        n[axis] = 1.0;
+        pts = clip_to_halfspace(&pts, n, hi[axis]);
+    }
+    pts
+}
+
+/// The faces the clip planes cut: per plane (unit normal, offset; kept where n·p ≤ d), its
+/// polygon inside the box `[lo, hi]` and on the kept side of the other planes (empty when the
+/// plane cuts nothing that is kept). Together with the box's faces they bound the kept part.
+#[must_use]
+pub fn clip_faces(half: DVec3, lo: DVec3, hi: DVec3, planes: &[(DVec3, f64)]) -> Vec<Vec<DVec3>> {
+    planes
+        .iter()
+        .enumerate()
+        .map(|(k, &(n, d))| {
+            let mut poly = clip_to_box(&plane_box_polygon(half, n, d), lo, hi);
+            for (j, &(m, e)) in planes.iter().enumerate() {
+                if j != k {
+                    poly = clip_to_halfspace(&poly, m, e);
+                }
             }
-            // Signed distance inside the plane: ≥ 0 is kept.
-            let inside = |p: DVec3| {
-                if keep_below {
-                    bound - p[axis]
-                } else {
-                    p[axis] - bound
-                }
-            };
-            let mut out = Vec::with_capacity(pts.len() + 1);
-            for i in 0..pts.len() {
-                let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
-                let (da, db) = (inside(a), inside(b));
-                if da >= 0.0 {
-                    out.push(a);
-                }
-                if (da >= 0.0) != (db >= 0.0) {
-                    out.push(a + (b - a) * (da / (da - db)));
-                }
-            }
-            pts = out;
+            poly
+        })
+        .collect()
+}
+
+/// A convex polygon cut to the half-space n·p ≤ d (Sutherland–Hodgman); empty when less than a
+/// triangle is left.
+#[must_use]
+pub fn clip_to_halfspace(poly: &[DVec3], n: DVec3, d: f64) -> Vec<DVec3> {
+    if poly.len() < 3 {
+        return Vec::new();
+    }
+    // Signed distance inside the plane: ≥ 0 is kept.
+    let inside = |p: DVec3| d - n.dot(p);
+    let mut out = Vec::with_capacity(poly.len() + 1);
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (da, db) = (inside(a), inside(b));
+        if da >= 0.0 {
+            out.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            out.push(a + (b - a) * (da / (da - db)));
         }
     }
-    if pts.len() < 3 { Vec::new() } else { pts }
+    if out.len() < 3 { Vec::new() } else { out }
 }
 
 /// View-aligned slices for a view direction `forward` (unit), spaced `spacing` apart, ordered

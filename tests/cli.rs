@@ -125,6 +125,18 @@ fn render_writes_a_png_and_refuses_impossible_values() {
         (&["--iso", "abc"], "--iso 'abc'"),
         (&["--tf", "rainbow"], "--tf 'rainbow'"),
         (&["--frobnicate"], "--frobnicate"),
+        (&["--crop", "0,1,0,1,0.7,0.2"], "keeps nothing"),
+        (&["--clip", "0,0,0,1"], "normal must not be zero"),
+        (&["--clip", "1,0"], "needs four"),
+        (&["--clip", "1,0,0,x"], "four numbers"),
+        (&["--clip", "1,0,0,inf"], "must be finite"),
+        (
+            &[
+                "--clip", "1,0,0,0", "--clip", "1,0,0,0", "--clip", "1,0,0,0", "--clip", "1,0,0,0",
+                "--clip", "1,0,0,0", "--clip", "1,0,0,0", "--clip", "1,0,0,0",
+            ],
+            "at most 6 clip planes",
+        ),
     ];
     for (extra, want) in cases {
         let mut args = vec![

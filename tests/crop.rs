@@ -45,11 +45,6 @@ fn lut(c: [f64; 3], alpha: f64, value: f64) -> Classification {
     )
 }
 
-/// The optical depth a pixel of colour `px` implies for colour `c` over background `bg`.
-fn depth(px: f64, c: f64, bg: f64, sigma: f64) -> f64 {
-    -((px - c) / (bg - c)).ln() / sigma
-}
-
 #[test]
 fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
     let geometry = BoxGeometry::new([40, 30, 20], DVec3::new(1.0, 1.5, 2.0));
@@ -132,8 +127,8 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
                         if crop == half_z && cam == down {
                             let whole = full.pixels[i];
                             let (dc, df) = (
-                                depth(px[0], c[0], s.background[0], sigma),
-                                depth(whole[0], c[0], s.background[0], sigma),
+                                common::depth(px[0], c[0], s.background[0], sigma),
+                                common::depth(whole[0], c[0], s.background[0], sigma),
                             );
                             if df > 0.0 {
                                 worst_half = worst_half.max((dc / df - 0.5).abs());

@@ -1152,3 +1152,95 @@ fn dragging_a_crop_edge_in_a_slice_view_cuts_the_3d_image() {
         "the crosshair moved"
     );
 }
+
+#[test]
+fn clip_here_in_a_slice_view_cuts_the_3d_image_and_shows_the_plane_everywhere() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let before = h.render().expect("render");
+    let doc = h.state().document().clone();
+    assert!(doc.settings.clip.is_empty());
+    // The coronal view's button: the "clip here" just above its image.
+    let img = h.state().slice_rect(Axis::Coronal).expect("coronal");
+    let buttons: Vec<egui::Rect> = h.get_all_by_label("clip here").map(|n| n.rect()).collect();
+    assert_eq!(buttons.len(), 3, "one in each slice view");
+    let mine = buttons
+        .iter()
+        .copied()
+        .filter(|r| r.center().x >= img.left() && r.center().x <= img.right())
+        .filter(|r| r.bottom() <= img.top() + 1.0)
+        .min_by(|a, b| (img.top() - a.bottom()).total_cmp(&(img.top() - b.bottom())))
+        .expect("the coronal view's button");
+    h.get_all_by_label("clip here")
+        .find(|n| n.rect() == mine)
+        .expect("button")
+        .click();
+    settle(&mut h);
+    let d = h.state().document().clone();
+    assert_eq!(d.settings.clip.planes.len(), 1, "a plane was added");
+    let plane = d.settings.clip.planes[0];
+    let (n, off) = plane.unit();
+    // Perpendicular to the coronal slices (volume y) through the crosshair's slice centre,
+    // the side towards the camera cut away.
+    let geo = voxview::render::BoxGeometry::of(&d.volume);
+    let y = (d.crosshair[1] as f64 + 0.5) * geo.spacing.y - geo.half.y;
+    assert!(
+        n.x == 0.0 && n.z == 0.0 && (n.y.abs() - 1.0).abs() < 1e-12,
+        "{plane:?}"
+    );
+    assert!((off - n.y * y).abs() < 1e-9, "{plane:?} at y = {y}");
+    let eye = d.camera.frame(geo.radius(), 1, 1).eye;
+    assert!(n.dot(eye) > off, "the camera's side is cut away");
+    let after = h.render().expect("render");
+    let diff = mean_abs_diff(&crop(&before, r3d), &crop(&after, r3d));
+    assert!(
+        diff > 0.5,
+        "3D image changed by {diff:.3} levels on average"
+    );
+    // The plane is drawn: its face outlined in 3D, its line across the axial and sagittal
+    // views (not in the coronal view, which lies in it).
+    let colour = voxview::ui::CLIP_COLOUR;
+    let count = |img: &image::RgbaImage, rect: egui::Rect| {
+        crop(img, rect)
+            .chunks(4)
+            .filter(|p| {
+                (i32::from(p[0]) - i32::from(colour.r())).abs() <= 8
+                    && (i32::from(p[1]) - i32::from(colour.g())).abs() <= 8
+                    && (i32::from(p[2]) - i32::from(colour.b())).abs() <= 8
+            })
+            .count()
+    };
+    for (name, rect) in [
+        ("3D", r3d),
+        ("axial", h.state().slice_rect(Axis::Axial).expect("axial")),
+        (
+            "sagittal",
+            h.state().slice_rect(Axis::Sagittal).expect("sagittal"),
+        ),
+    ] {
+        let (was, now) = (count(&before, rect), count(&after, rect));
+        assert!(
+            now > was + 20,
+            "{name}: {was} → {now} plane-coloured pixels"
+        );
+    }
+    let coronal = h.state().slice_rect(Axis::Coronal).expect("coronal");
+    assert!(count(&after, coronal) <= count(&before, coronal) + 5);
+    // Capping closes the cut: the cut face shows the values there (the default TF's opacity
+    // is low, so the change is in the face's pixels, not everywhere).
+    h.state_mut().document_mut().settings.clip.cap = true;
+    settle(&mut h);
+    let capped = h.render().expect("render");
+    let changed = crop(&after, r3d)
+        .chunks(4)
+        .zip(crop(&capped, r3d).chunks(4))
+        .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b[k]) > 8))
+        .count();
+    eprintln!("capping changed {changed} pixels of the 3D view");
+    assert!(
+        changed > 300,
+        "capping changed {changed} pixels of the 3D view"
+    );
+}

@@ -47,15 +47,19 @@ struct Params {
     // Ray casting: the image row of the dispatch's first row (a band of a progressive rendering;
     // 0 for the whole image).
     first_row: u32,
-    // Whether a crop box smaller than the volume's box is set: slicing discards fragments outside
-    // it (rays are clipped to crop_lo … crop_hi either way; the box itself when nothing is cropped).
+    // Whether a crop box smaller than the volume's box or a clip plane is set: slicing discards
+    // fragments outside (rays are clipped to crop_lo … crop_hi, the box itself when nothing is
+    // cropped, and to the clip planes either way).
     crop_active: u32,
-    pad1: u32,
-    pad2: u32,
+    // Clip planes in use, and whether their cut faces are capped (src/render.rs `Clip`).
+    clip_count: u32,
+    cap: u32,
     crop_lo: vec3<f32>,
     pad3: u32,
     crop_hi: vec3<f32>,
     pad4: u32,
+    // Unit normal and offset of each clip plane: kept where n·p <= d.
+    clip: array<vec4<f32>, MAX_CLIP_PLANES>,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software

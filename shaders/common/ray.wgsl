@@ -25,9 +25,39 @@ fn camera_ray(x: f32, y: f32) -> Ray {
     return r;
 }
 
-// The ray's span inside the crop box (the volume's box when nothing is cropped).
+// The ray's span inside the crop box (the volume's box when nothing is cropped) and on the kept
+// side of every clip plane (src/render.rs `ray_span`): (t0, t1, the plane it enters through or
+// -1). t1 <= t0 is a miss.
+fn ray_clip(r: Ray) -> vec3<f32> {
+    let box_span = ray_aabb(r.origin, r.dir, params.crop_lo, params.crop_hi);
+    var t0 = box_span.x;
+    var t1 = box_span.y;
+    var entry = -1.0;
+    for (var k = 0u; k < params.clip_count; k++) {
+        let n = params.clip[k].xyz;
+        let denom = dot(n, r.dir);
+        let num = params.clip[k].w - dot(n, r.origin);
+        if (abs(denom) < 1e-12) {
+            if (num < 0.0) {
+                t1 = -1.0;
+            }
+            continue;
+        }
+        let t = num / denom;
+        if (denom < 0.0) {
+            if (t > t0) {
+                t0 = t;
+                entry = f32(k);
+            }
+        } else {
+            t1 = min(t1, t);
+        }
+    }
+    return vec3<f32>(t0, t1, entry);
+}
+
 fn ray_crop(r: Ray) -> vec2<f32> {
-    return ray_aabb(r.origin, r.dir, params.crop_lo, params.crop_hi);
+    return ray_clip(r).xy;
 }
 
 // Slab test with direction components kept away from zero (same sign), so nothing divides by

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
     BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, RenderSettings, SampleAt,
-    TERMINATION_ALPHA, jitter, ray_aabb, sample_offset, sample_t, segments,
+    Span, TERMINATION_ALPHA, jitter, ray_span, sample_offset, sample_t, segments,
 };
 use crate::transfer::preintegrate::{breakpoints, segment};
 use crate::transfer::segment_opacity;
@@ -339,8 +339,12 @@ fn trace_ray(
     let s = scene.settings;
     let bg = s.background;
     let geo = &scene.geometry;
-    let (lo, hi) = geo.crop_bounds(&s.crop);
-    let Some((t0, t1)) = ray_aabb(ray.origin, ray.dir, lo, hi) else {
+    let Some(Span {
+        t0,
+        t1,
+        entry_plane,
+    }) = ray_span(geo, &s.crop, &s.clip, ray.origin, ray.dir)
+    else {
         return [bg[0], bg[1], bg[2], 0.0];
     };
     let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
@@ -412,6 +416,33 @@ fn trace_ray(
         }
         *alpha += w;
     };
+    // The cap of the clip plane the ray enters through: the innermost iso layer containing the
+    // entry point, then its classification, shaded with the plane's normal.
+    if let (true, Some(k)) = (s.clip.cap, entry_plane) {
+        let p = at(t0);
+        let v = sampler.value(p);
+        let (n, _) = s.clip.planes[k].unit();
+        let shade_n = |c: [f64; 3]| -> [f64; 3] {
+            let sh = &s.shading;
+            if !sh.enabled {
+                return c;
+            }
+            let cos = n.dot(-ray.dir).abs();
+            c.map(|ci| ci * (sh.ambient + sh.diffuse * cos) + sh.specular * cos.powf(sh.shininess))
+        };
+        let inner = s
+            .layers
+            .iter()
+            .filter(|l| v >= l.value)
+            .max_by(|a, b| a.value.total_cmp(&b.value));
+        if let Some(l) = inner {
+            add(shade_n(l.color), l.opacity, &mut col, &mut alpha);
+        }
+        let c = s.classification.eval(v, range);
+        if c[3] > 0.0 {
+            add(shade_n([c[0], c[1], c[2]]), c[3], &mut col, &mut alpha);
+        }
+    }
     // Iso hits between the samples (tp, vp) and (t, v), nearest first.
     let iso_hits =
         |(tp, vp): (f64, f64), (t, v): (f64, f64), col: &mut [f64; 3], alpha: &mut f64| {

@@ -6,7 +6,7 @@ use glam::DVec3;
 
 use super::texture::VolumeTexture;
 use crate::camera::OrbitCamera;
-use crate::render::{BlendMode, BoxGeometry, RenderSettings};
+use crate::render::{BlendMode, BoxGeometry, MAX_CLIP_PLANES, RenderSettings};
 use crate::transfer::MAX_LAYERS;
 
 /// A `#[repr(C)]` Pod struct mirrored by a WGSL struct, with its field table for the layout test.
@@ -68,16 +68,21 @@ wgsl_struct! {
         /// Ray casting: the image row of the dispatch's first row (a band of a progressive
         /// rendering; 0 for the whole image).
         pub first_row: u32,
-        /// Whether a crop box smaller than the volume's box is set (slicing discards what lies
-        /// outside it; rays are clipped to `crop_lo`…`crop_hi` either way).
+        /// Whether a crop box smaller than the volume's box or a clip plane is set (slicing
+        /// discards what lies outside; rays are clipped to `crop_lo`…`crop_hi` and the planes
+        /// either way).
         pub crop_active: u32,
-        pub pad1: u32,
-        pub pad2: u32,
+        /// Clip planes in use (the first `clip_count` of `clip`).
+        pub clip_count: u32,
+        /// Whether cut faces are capped (`RenderSettings::clip.cap`).
+        pub cap: u32,
         /// The crop box in render space (the box itself when nothing is cropped).
         pub crop_lo: [f32; 3],
         pub pad3: u32,
         pub crop_hi: [f32; 3],
         pub pad4: u32,
+        /// Clip planes, unit normal and offset: kept where n·p ≤ d.
+        pub clip: [[f32; 4]; MAX_CLIP_PLANES],
     }
 }
 
@@ -164,13 +169,19 @@ impl Params {
             slice_normal: v3(sp.normal),
             correct_path: u32::from(sp.correct_path),
             first_row: 0,
-            crop_active: u32::from(!s.crop.is_full()),
+            crop_active: u32::from(!s.crop.is_full() || !s.clip.is_empty()),
             crop_lo: v3(crop.0),
             crop_hi: v3(crop.1),
             pad3: 0,
             pad4: 0,
-            pad1: 0,
-            pad2: 0,
+            clip_count: s.clip.planes.len().min(MAX_CLIP_PLANES) as u32,
+            cap: u32::from(s.clip.cap && !s.clip.planes.is_empty()),
+            clip: std::array::from_fn(|k| {
+                s.clip.planes.get(k).map_or([0.0; 4], |p| {
+                    let (n, d) = p.unit();
+                    [n.x as f32, n.y as f32, n.z as f32, d as f32]
+                })
+            }),
         }
     }
 }

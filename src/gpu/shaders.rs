@@ -33,6 +33,8 @@ pub fn constants() -> String {
     out += &u("ISO_REFINEMENTS", ISO_REFINEMENTS);
     out += "// With jitter and midpoint samples: the fraction of the segment the offset spans.\n";
     out += &f("MID_JITTER_SPREAD", MID_JITTER_SPREAD);
+    out += "// Clip planes a frame can hold (src/render.rs).\n";
+    out += &u("MAX_CLIP_PLANES", crate::render::MAX_CLIP_PLANES as u32);
     out += "// Macrocell side in voxels (src/skipping.rs).\n";
     out += &f("CELL", crate::skipping::CELL as f64);
     out

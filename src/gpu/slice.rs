@@ -37,6 +37,15 @@ pub enum Proxy {
     Single,
 }
 
+/// What a slicing pipeline draws: the stack of slices, the single textured slice, or the caps
+/// of clip planes (`fs_cap`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Draw {
+    Slices,
+    Single,
+    Cap,
+}
+
 /// The slicing pipelines (made per variant on first use) and their shared state.
 #[derive(Debug)]
 pub struct Slicer {
@@ -44,7 +53,7 @@ pub struct Slicer {
     module: wgpu::ShaderModule,
     layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Mutex<HashMap<(Variant, bool), wgpu::RenderPipeline>>,
+    pipelines: Mutex<HashMap<(Variant, Draw), wgpu::RenderPipeline>>,
     resolve_module: wgpu::ShaderModule,
     resolve_layout: wgpu::BindGroupLayout,
     resolve_pipeline_layout: wgpu::PipelineLayout,
@@ -158,13 +167,13 @@ impl Slicer {
             .clone()
     }
 
-    fn pipeline(&self, ctx: &GpuContext, v: Variant, single: bool) -> wgpu::RenderPipeline {
+    fn pipeline(&self, ctx: &GpuContext, v: Variant, draw: Draw) -> wgpu::RenderPipeline {
         let mut cache = self
             .pipelines
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         cache
-            .entry((v, single))
+            .entry((v, draw))
             .or_insert_with(|| {
                 let constants = [
                     ("SHADING", f64::from(u8::from(v.shading))),
@@ -174,7 +183,7 @@ impl Slicer {
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
-                    ("SINGLE", f64::from(u8::from(single))),
+                    ("SINGLE", f64::from(u8::from(draw == Draw::Single))),
                 ];
                 let (dst_factor, operation) = match v.blend {
                     0 => (
@@ -222,7 +231,11 @@ impl Slicer {
                         multisample: wgpu::MultisampleState::default(),
                         fragment: Some(wgpu::FragmentState {
                             module: &self.module,
-                            entry_point: Some("fs_main"),
+                            entry_point: Some(if draw == Draw::Cap {
+                                "fs_cap"
+                            } else {
+                                "fs_main"
+                            }),
                             compilation_options: wgpu::PipelineCompilationOptions {
                                 constants: &constants,
                                 zero_initialize_workgroup_memory: false,
@@ -276,26 +289,36 @@ impl Slicer {
         };
         // A crop box: the slices are cut to it (a hundredth of a slice beyond, so no fragment
         // the shader's tolerance keeps at a crop face is lost), the slice positions unchanged.
+        // Clip planes the same way.
         let crop = (!settings.crop.is_full()).then(|| {
             let (lo, hi) = geometry.crop_bounds(&settings.crop);
             let margin = DVec3::splat(0.01 * spacing);
             (lo - margin, hi + margin)
         });
+        let planes: Vec<(DVec3, f64)> = settings
+            .clip
+            .planes
+            .iter()
+            .map(|p| {
+                let (n, d) = p.unit();
+                (n, d + 0.01 * spacing)
+            })
+            .collect();
         let mut tris = Vec::new();
         let mut fan = |poly: &[DVec3]| {
-            let clipped;
-            let poly = match crop {
-                Some((lo, hi)) if proxy != Proxy::Single => {
+            let mut clipped;
+            let mut poly = poly;
+            if proxy != Proxy::Single {
+                if let Some((lo, hi)) = crop {
                     clipped = slicing::clip_to_box(poly, lo, hi);
-                    &clipped[..]
+                    poly = &clipped[..];
                 }
-                _ => poly,
-            };
-            for i in 1..poly.len().saturating_sub(1) {
-                for p in [poly[0], poly[i], poly[i + 1]] {
-                    tris.push(p.as_vec3().to_array());
+                for &(n, d) in &planes {
+                    clipped = slicing::clip_to_halfspace(poly, n, d);
+                    poly = &clipped[..];
                 }
             }
+            fan_out(poly, &mut tris);
         };
         let normal = match proxy {
             Proxy::ObjectAligned => {
@@ -325,6 +348,48 @@ impl Slicer {
         };
         (tris, normal)
     }
+
+    /// Triangles covering the caps of the clip planes facing the camera (compositing with
+    /// `clip.cap` only): each plane's face of the kept part, the box cut to the crop box and the
+    /// other planes' kept sides. The faces of a convex region facing the eye do not overlap on
+    /// screen, so each pixel is capped once; the fragment finds its cap along its ray.
+    #[must_use]
+    pub fn cap_geometry(
+        geometry: &BoxGeometry,
+        camera: &OrbitCamera,
+        settings: &RenderSettings,
+        size: (u32, u32),
+    ) -> Vec<[f32; 3]> {
+        let clip = &settings.clip;
+        let mut tris = Vec::new();
+        if !clip.cap || settings.blend != crate::render::BlendMode::Composite {
+            return tris;
+        }
+        let frame = camera.frame(geometry.radius(), size.0, size.1);
+        let (lo, hi) = geometry.crop_bounds(&settings.crop);
+        let planes: Vec<(DVec3, f64)> = clip.planes.iter().map(|p| p.unit()).collect();
+        let faces = slicing::clip_faces(geometry.half, lo, hi, &planes);
+        for (&(n, d), poly) in planes.iter().zip(&faces) {
+            let facing = if frame.orthographic {
+                n.dot(frame.forward) < 0.0
+            } else {
+                n.dot(frame.eye) > d
+            };
+            if facing {
+                fan_out(poly, &mut tris);
+            }
+        }
+        tris
+    }
+}
+
+/// A convex polygon as a triangle fan.
+fn fan_out(poly: &[DVec3], tris: &mut Vec<[f32; 3]>) {
+    for i in 1..poly.len().saturating_sub(1) {
+        for p in [poly[0], poly[i], poly[i + 1]] {
+            tris.push(p.as_vec3().to_array());
+        }
+    }
 }
 
 impl MethodRenderer for Slicer {
@@ -338,7 +403,7 @@ impl MethodRenderer for Slicer {
             .cells
             .as_ref()
             .filter(|_| settings.blend == crate::render::BlendMode::Composite);
-        let (tris, normal) = Self::geometry(
+        let (mut tris, normal) = Self::geometry(
             self.proxy,
             f.geometry,
             f.camera,
@@ -348,6 +413,10 @@ impl MethodRenderer for Slicer {
             f.options.plane,
         );
         let single = self.proxy == Proxy::Single;
+        let slice_count = tris.len() as u32;
+        if !single {
+            tris.extend(Self::cap_geometry(f.geometry, f.camera, settings, size));
+        }
         let params = f.params_buffer(Some(SliceParams {
             normal,
             correct_path: f.options.correct_path && !single,
@@ -387,7 +456,12 @@ impl MethodRenderer for Slicer {
         });
         let variant = Variant::of(settings);
         let blend = if single { 0 } else { variant.blend };
-        let pipeline = self.pipeline(ctx, Variant { blend, ..variant }, single);
+        let variant = Variant { blend, ..variant };
+        let pipeline = self.pipeline(
+            ctx,
+            variant,
+            if single { Draw::Single } else { Draw::Slices },
+        );
         let bg = settings.background;
         let clear = match blend {
             0 => wgpu::Color {
@@ -437,7 +511,12 @@ impl MethodRenderer for Slicer {
                 pass.set_bind_group(0, &bind, &[]);
                 pass.set_bind_group(1, &f.class.bind_group, &[]);
                 pass.set_vertex_buffer(0, vertices.slice(..));
-                pass.draw(0..tris.len() as u32, 0..1);
+                pass.draw(0..slice_count, 0..1);
+                if tris.len() as u32 > slice_count {
+                    // The caps, in front of every slice ("over" blending, drawn last).
+                    pass.set_pipeline(&self.pipeline(ctx, variant, Draw::Cap));
+                    pass.draw(slice_count..tris.len() as u32, 0..1);
+                }
             }
         }
         if blend == 0 {

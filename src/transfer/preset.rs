@@ -14,7 +14,8 @@ use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
 use crate::render::{
-    BlendMode, Crop, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt, Shading,
+    BlendMode, Clip, Crop, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt,
+    Shading,
 };
 use crate::volume::Volume;
 
@@ -180,6 +181,13 @@ pub struct RenderSpec {
     /// The crop box, `lo` and `hi` per axis as fractions of the box; absent: the whole box.
     #[serde(skip_serializing_if = "Crop::is_full")]
     pub crop: Crop,
+    /// Clip planes (`normal`, `d`: keeps n·p ≤ d in render space) and `cap`; absent: none.
+    #[serde(skip_serializing_if = "is_no_clip")]
+    pub clip: Clip,
+}
+
+fn is_no_clip(c: &Clip) -> bool {
+    *c == Clip::default()
 }
 
 fn is_post(i: &Integration) -> bool {
@@ -198,6 +206,7 @@ impl Default for RenderSpec {
             early_termination: true,
             background: [Unit(0.0); 3],
             crop: Crop::FULL,
+            clip: Clip::default(),
         }
     }
 }
@@ -410,6 +419,10 @@ impl Preset {
             .crop
             .validate()
             .map_err(|m| format!("field 'render.crop': {m}"))?;
+        self.render
+            .clip
+            .validate()
+            .map_err(|m| format!("field 'render.clip': {m}"))?;
         Ok(())
     }
 
@@ -555,6 +568,7 @@ impl Preset {
             max_steps: DEFAULT_MAX_STEPS,
             background: self.render.background.map(|u| u.0),
             crop: self.render.crop,
+            clip: self.render.clip.clone(),
         }
     }
 
@@ -636,6 +650,7 @@ impl Preset {
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),
                 crop: settings.crop,
+                clip: settings.clip.clone(),
             },
             transfer,
             layers: settings

@@ -41,7 +41,7 @@ pub use screenshot::STATE_KEY;
 pub use session::{SESSION_VERSION, default_path as default_session_path};
 pub use slices::SliceView;
 pub use tab::Tab;
-pub use view3d::View3d;
+pub use view3d::{CLIP_COLOUR, CROP_COLOUR, View3d};
 
 use eframe::egui_wgpu;
 

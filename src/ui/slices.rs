@@ -425,6 +425,24 @@ impl SliceView {
             egui::Stroke::new(1.0, PLANE_COLOURS[s]),
             egui::StrokeKind::Inside,
         );
+        // Where each clip plane crosses this slice (over the crosshair, which
+        // a plane added at the crosshair runs along).
+        for plane in &cx.doc.settings.clip.planes {
+            if let Some(ends) =
+                inspect::clip_line_in_slice(axis, dims, spacing, cx.doc.crosshair, plane)
+            {
+                let pts = ends.map(|f| {
+                    let [x, y] = map.to_pixel(flip.apply(f));
+                    rect.min + egui::vec2(x as f32, y as f32)
+                });
+                painter.add(egui::Shape::dashed_line(
+                    &pts,
+                    egui::Stroke::new(2.0, super::view3d::CLIP_COLOUR),
+                    6.0,
+                    4.0,
+                ));
+            }
+        }
         // The measurement on this slice.
         if let Some(r) = self.ruler
             && r.slice == cx.doc.crosshair[n]
@@ -554,6 +572,21 @@ impl SliceView {
                 .on_hover_text("drag to measure a distance (off: drag moves the crosshair)");
             ui.checkbox(&mut self.crop_edit, "crop")
                 .on_hover_text("drag an edge of the crop box (yellow) to cut the volume");
+            let full = cx.doc.settings.clip.planes.len() >= crate::render::MAX_CLIP_PLANES;
+            if ui
+                .add_enabled(!full, egui::Button::new("clip here").small())
+                .on_hover_text(
+                    "add a clip plane at this slice, cutting away the side towards the 3D \
+                     view's camera (the 3D view's \"clip\" menu edits it)",
+                )
+                .clicked()
+            {
+                let v = &cx.doc.volume;
+                let radius = crate::render::BoxGeometry::of(v).radius();
+                let eye = cx.doc.camera.frame(radius, 1, 1).eye;
+                let p = inspect::clip_at_slice(axis, dims, v.spacing(), cx.doc.crosshair, eye);
+                cx.doc.settings.clip.planes.push(p);
+            }
             let ct = inspect::looks_like_ct(&cx.doc.volume);
             egui::ComboBox::from_id_salt(("wl", s))
                 .selected_text("W/L")

@@ -82,6 +82,9 @@ impl View3d {
         if !cx.doc.settings.crop.is_full() {
             draw_crop_box(cx.doc, &ui.painter_at(rect), rect);
         }
+        if !cx.doc.settings.clip.is_empty() {
+            draw_clip_faces(cx.doc, &ui.painter_at(rect), rect);
+        }
         draw_orientation_marker(cx.doc, &ui.painter_at(rect), rect);
         let stats = cx.render_stats();
         let refining = stats.refining.filter(|_| !coarse);
@@ -320,6 +323,7 @@ impl View3d {
             ui.checkbox(&mut doc.settings.jitter, "jitter");
             ui.checkbox(&mut doc.settings.early_termination, "early termination");
             crop_menu(ui, doc);
+            clip_menu(ui, doc);
             ui.checkbox(&mut doc.camera.orthographic, "orthographic");
             ui.checkbox(&mut self.show_planes, "planes");
             cx.screenshot_button(ui, Tab::View3d, tab_rect);
@@ -367,6 +371,111 @@ fn crop_menu(ui: &mut egui::Ui, doc: &mut crate::document::Document) {
     .response
     .on_hover_text("the crop box: what lies outside is not rendered");
 }
+
+/// Clip planes numerically: each plane's normal and offset (mm from the volume's centre along
+/// its axes; kept where n·p ≤ d), flipped or removed; new ones face the camera through the
+/// crosshair (the slice views' "clip" adds one at their slice); capping.
+fn clip_menu(ui: &mut egui::Ui, doc: &mut crate::document::Document) {
+    use crate::render::{ClipPlane, MAX_CLIP_PLANES};
+    let count = doc.settings.clip.planes.len();
+    let label = if count == 0 {
+        "clip".to_string()
+    } else {
+        format!("clip ({count})")
+    };
+    let geo = crate::render::BoxGeometry::of(&doc.volume);
+    let radius = geo.radius();
+    ui.menu_button(label, |ui| {
+        let clip = &mut doc.settings.clip;
+        let mut remove = None;
+        egui::Grid::new("clip").num_columns(6).show(ui, |ui| {
+            for (k, p) in clip.planes.iter_mut().enumerate() {
+                ui.label(format!("{}", k + 1));
+                for c in &mut p.normal {
+                    ui.add(
+                        egui::DragValue::new(c)
+                            .range(-1.0..=1.0)
+                            .speed(0.01)
+                            .fixed_decimals(2),
+                    );
+                }
+                let len = glam::DVec3::from_array(p.normal).length();
+                ui.add(
+                    egui::DragValue::new(&mut p.d)
+                        .range(-radius * len..=radius * len)
+                        .speed(0.5)
+                        .prefix("d ")
+                        .suffix(" mm"),
+                );
+                if ui.small_button("flip").clicked() {
+                    p.normal = p.normal.map(|c| -c);
+                    p.d = -p.d;
+                }
+                if ui.small_button("remove").clicked() {
+                    remove = Some(k);
+                }
+                // A normal dragged to zero is not a plane: put it back along an axis.
+                if p.validate().is_err() {
+                    p.normal = [0.0, 0.0, 1.0];
+                }
+                ui.end_row();
+            }
+        });
+        if let Some(k) = remove {
+            clip.planes.remove(k);
+        }
+        ui.add_enabled_ui(clip.planes.len() < MAX_CLIP_PLANES, |ui| {
+            if ui
+                .button("Add a plane facing the camera")
+                .on_hover_text("through the crosshair; what lies between it and the camera is cut")
+                .clicked()
+            {
+                let frame = doc.camera.frame(radius, 1, 1);
+                let v = doc.crosshair;
+                let point = (glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+                    + glam::DVec3::splat(0.5))
+                    * geo.spacing
+                    - geo.half;
+                clip.planes.push(ClipPlane::through(point, -frame.forward));
+            }
+        });
+        ui.checkbox(&mut clip.cap, "cap the cut faces")
+            .on_hover_text(
+                "the cut shows the values there through the TF and the innermost iso layer, \
+                 shaded with the plane's normal",
+            );
+        ui.label("n·p ≤ d is kept, p in mm from the volume's centre");
+        if ui.button("Remove all").clicked() {
+            clip.planes.clear();
+        }
+    })
+    .response
+    .on_hover_text("clip planes: what lies beyond them is not rendered");
+}
+
+/// The faces the clip planes cut, projected with the view's camera.
+fn draw_clip_faces(doc: &crate::document::Document, painter: &egui::Painter, rect: egui::Rect) {
+    let v = &doc.volume;
+    let radius = crate::render::BoxGeometry::of(v).radius();
+    let (w, h) = (rect.width().max(1.0) as u32, rect.height().max(1.0) as u32);
+    let frame = doc.camera.frame(radius, w, h);
+    let to_screen = |p: glam::DVec3| {
+        frame
+            .project(p, w, h)
+            .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
+    };
+    let s = &doc.settings;
+    for poly in inspect::clip_face_outlines(v.dims(), v.spacing(), &s.crop, &s.clip) {
+        let pts: Option<Vec<egui::Pos2>> = poly.iter().map(|&p| to_screen(p)).collect();
+        if let Some(mut pts) = pts.filter(|p| p.len() >= 3) {
+            pts.push(pts[0]);
+            painter.add(egui::Shape::line(pts, egui::Stroke::new(1.0, CLIP_COLOUR)));
+        }
+    }
+}
+
+/// The clip planes' colour in every view.
+pub const CLIP_COLOUR: egui::Color32 = egui::Color32::from_rgb(80, 220, 230);
 
 /// The crop box's edges, projected with the view's camera.
 fn draw_crop_box(doc: &crate::document::Document, painter: &egui::Painter, rect: egui::Rect) {

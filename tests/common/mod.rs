@@ -129,6 +129,12 @@ pub fn over_background(c: [f64; 3], bg: [f64; 3], tr: f64) -> [f64; 4] {
     ]
 }
 
+/// The optical depth (length × σ⁻¹) a pixel channel `px` of a homogeneous medium of colour `c`
+/// over background `bg` implies: the inverse of [`over_background`] for one channel.
+pub fn depth(px: f64, c: f64, bg: f64, sigma: f64) -> f64 {
+    -((px - c) / (bg - c)).ln() / sigma
+}
+
 /// Value 1 everywhere: the homogeneous box is the volume's whole box (closed-form tests).
 pub struct Constant;
 impl Field for Constant {
