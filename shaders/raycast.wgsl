@@ -78,8 +78,9 @@ fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f3
         if (CLASSIFY) {
             let e = preintegrated(va, vb, tb - ta);
             if (e.a > 0.0) {
-                let rgb = shade(e.rgb / e.a, position(r, 0.5 * (ta + tb)), r.dir);
-                composite(&acc, rgb, e.a);
+                let m = position(r, 0.5 * (ta + tb));
+                let rgb = shade(e.rgb / e.a, m, r.dir);
+                composite(&acc, rgb, e.a * gradient_factor(m));
             }
         }
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
@@ -202,7 +203,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             let a0 = t0 + f32(i) * dt;
             let seg = min(a0 + dt, t1) - a0;
             let rgb = shade(c.rgb, p, r.dir);
-            composite(&acc, rgb, correct_opacity(c.a, seg));
+            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor(p));
         }
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
             terminated = true;

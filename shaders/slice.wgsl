@@ -113,7 +113,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
             }
             let e = preintegrated(va, vb, l);
             if (e.a > 0.0) {
-                composite(&acc, shade(e.rgb / e.a, position(r, 0.5 * (a + b)), r.dir), e.a);
+                let m = position(r, 0.5 * (a + b));
+                composite(&acc, shade(e.rgb / e.a, m, r.dir), e.a * gradient_factor(m));
             }
         }
         return vec4<f32>(acc.color, acc.alpha);
@@ -147,7 +148,7 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         if (params.correct_path != 0u) {
             a = correct_opacity(c.a, len);
         }
-        composite(&acc, shade(c.rgb, ps, r.dir), a);
+        composite(&acc, shade(c.rgb, ps, r.dir), a * gradient_factor(ps));
     }
     if (MID && LAYERS > 0u && last) {
         // The last slab closes the ray at the exit face.

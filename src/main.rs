@@ -18,7 +18,9 @@ use voxview::render::{
     BlendMode, BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, SampleAt,
 };
 use voxview::transfer::preset::{self, Preset};
-use voxview::transfer::{Classification, IsoLayer, TransferFunction};
+use voxview::transfer::{
+    Classification, GradientOpacity, GradientPoint, IsoLayer, TransferFunction,
+};
 use voxview::volume::Volume;
 
 #[derive(Debug, Parser)]
@@ -205,9 +207,14 @@ struct RenderArgs {
     out: PathBuf,
 }
 
-/// Clip planes and caps, for `render` and `bench`.
+/// Clip planes, caps and gradient opacity, for `render` and `bench`.
 #[derive(Debug, clap::Args)]
 struct ClipArgs {
+    /// Gradient opacity G:F,G:F,…: the factor F (0…1) on each sample's opacity at gradient
+    /// magnitude G (data units per mm), linear between, constant beyond (up to 8 points; "off"
+    /// for none; replaces the preset's)
+    #[arg(long, value_name = "G:F,...")]
+    gradient_opacity: Option<String>,
     /// A clip plane NX,NY,NZ,D keeping the side where n·p ≤ d, p in millimetres from the
     /// volume's centre along its axes (repeat for up to six; replaces the preset's planes)
     #[arg(long = "clip", value_name = "NX,NY,NZ,D", allow_hyphen_values = true)]
@@ -231,10 +238,39 @@ impl ClipArgs {
         if self.cap {
             s.clip.cap = true;
         }
+        if let Some(g) = &self.gradient_opacity {
+            s.gradient_opacity = parse_gradient_opacity(g)
+                .map_err(|m| anyhow::anyhow!("--gradient-opacity '{g}': {m}"))?;
+        }
         s.clip
             .validate()
             .map_err(|m| anyhow::anyhow!("--clip: {m}"))
     }
+}
+
+/// `G:F,G:F,…` or `off`.
+fn parse_gradient_opacity(text: &str) -> Result<GradientOpacity, String> {
+    if text.trim() == "off" {
+        return Ok(GradientOpacity::default());
+    }
+    let points = text
+        .split(',')
+        .map(|pair| {
+            let (g, f) = pair
+                .split_once(':')
+                .ok_or_else(|| format!("'{pair}' is not GRADIENT:FACTOR"))?;
+            let num = |t: &str| {
+                t.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("'{t}' is not a number"))
+            };
+            Ok(GradientPoint {
+                gradient: num(g)?,
+                factor: num(f)?,
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    GradientOpacity::new(points)
 }
 
 #[derive(Debug, clap::Args)]

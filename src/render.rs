@@ -32,6 +32,10 @@
 //!   With midpoint samples the entry t0 and the exit t1 are tested too (t0 against the first
 //!   sample, the last sample against t1 unless the ray terminated early), so no part of the ray
 //!   goes untested.
+//! - Gradient opacity ([`GradientOpacity`], compositing): each sample's corrected opacity
+//!   (each pre-integrated segment's opacity and premultiplied colour) times the curve's factor
+//!   at |∇f| in data units per world unit, ∇f the gradient shading uses at the sample (at the
+//!   segment's middle when pre-integrated); a cap's opacity likewise.
 //! - Shading (Blinn–Phong, headlight, two-sided): c · (ka + kd |n·l|) + ks |n·h|^shininess,
 //!   with the gradient from central differences of step h voxels (or the analytic gradient in the
 //!   reference) at the sample, or ([`Gradients::Precomputed`]) those of the eight voxel centres
@@ -43,7 +47,7 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::transfer::{Classification, IsoLayer, MAX_LAYERS};
+use crate::transfer::{Classification, GradientOpacity, IsoLayer, MAX_LAYERS};
 use crate::volume::Volume;
 
 /// How samples along a ray combine.
@@ -242,6 +246,9 @@ pub struct RenderSettings {
     /// Clip planes, and whether their cut faces are capped.
     #[serde(default)]
     pub clip: Clip,
+    /// Gradient-magnitude opacity (compositing only; off by default).
+    #[serde(default)]
+    pub gradient_opacity: GradientOpacity,
 }
 
 /// At most this many clip planes.
@@ -467,6 +474,18 @@ impl Crop {
 }
 
 impl RenderSettings {
+    /// Whether gradient opacity applies: a curve is set, and compositing.
+    #[must_use]
+    pub fn gradient_opacity_on(&self) -> bool {
+        !self.gradient_opacity.is_off() && self.blend == BlendMode::Composite
+    }
+
+    /// Whether samples need the gradient: shading, or gradient opacity.
+    #[must_use]
+    pub fn needs_gradients(&self) -> bool {
+        self.shading.enabled || self.gradient_opacity_on()
+    }
+
     /// Whether segments are pre-integrated: asked for, and compositing.
     #[must_use]
     pub fn pre_integrated(&self) -> bool {
@@ -504,6 +523,7 @@ impl RenderSettings {
             background: [0.0; 3],
             crop: Crop::FULL,
             clip: Clip::default(),
+            gradient_opacity: GradientOpacity::default(),
         }
     }
 
@@ -545,7 +565,8 @@ impl RenderSettings {
             return Err("shading coefficients must be finite and non-negative".into());
         }
         self.crop.validate()?;
-        self.clip.validate()
+        self.clip.validate()?;
+        self.gradient_opacity.validate()
     }
 }
 

@@ -127,6 +127,12 @@ fn render_writes_a_png_and_refuses_impossible_values() {
         (&["--frobnicate"], "--frobnicate"),
         (&["--crop", "0,1,0,1,0.7,0.2"], "keeps nothing"),
         (&["--clip", "0,0,0,1"], "normal must not be zero"),
+        (
+            &["--gradient-opacity", "0:2"],
+            "--gradient-opacity '0:2': gradient opacity point 1: factor 2 is not in [0, 1]",
+        ),
+        (&["--gradient-opacity", "5"], "'5' is not GRADIENT:FACTOR"),
+        (&["--gradient-opacity", "a:1"], "'a' is not a number"),
         (&["--clip", "1,0"], "needs four"),
         (&["--clip", "1,0,0,x"], "four numbers"),
         (&["--clip", "1,0,0,inf"], "must be finite"),

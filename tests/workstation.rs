@@ -1244,3 +1244,35 @@ fn clip_here_in_a_slice_view_cuts_the_3d_image_and_shows_the_plane_everywhere() 
         "capping changed {changed} pixels of the 3D view"
     );
 }
+
+#[test]
+fn adding_gradient_opacity_points_in_the_tf_editor_changes_the_3d_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let before = crop(&h.render().expect("render"), r3d);
+    assert!(h.state().document().settings.gradient_opacity.is_off());
+    // The section lies below the shading controls: scrolled into view first.
+    for _ in 0..2 {
+        h.get_by_label("Add point").scroll_to_me();
+        settle(&mut h);
+        h.get_by_label("Add point").click();
+        settle(&mut h);
+    }
+    let g = h.state().document().settings.gradient_opacity.clone();
+    assert_eq!(g.points.len(), 2, "{g:?}");
+    assert_eq!((g.points[0].gradient, g.points[0].factor), (0.0, 0.0));
+    assert!(
+        g.points[1].gradient > 0.0 && g.points[1].factor == 1.0,
+        "{g:?}"
+    );
+    let after = crop(&h.render().expect("render"), r3d);
+    let d = mean_abs_diff(&before, &after);
+    assert!(d > 0.2, "3D image changed by {d:.3} levels on average");
+    h.get_by_label("Off").scroll_to_me();
+    settle(&mut h);
+    h.get_by_label("Off").click();
+    settle(&mut h);
+    assert!(h.state().document().settings.gradient_opacity.is_off());
+}

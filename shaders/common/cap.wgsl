@@ -1,12 +1,13 @@
 // Caps of clip planes (src/render.rs `Clip`): where a ray enters the kept part through a clip
 // plane, the cut face is a surface in front of the volume: the innermost iso layer containing
 // the point, then the point's classification (its opacity as a surface's: the TF's opacity per
-// voxel), each shaded with the plane's normal.
+// voxel, times the gradient-opacity factor there), each shaded with the plane's normal.
 
 #include "common/params.wgsl"
 #include "common/ray.wgsl"
 #include "common/sampling.wgsl"
 #include "common/classify.wgsl"
+#include "common/shading.wgsl"
 #include "common/composite.wgsl"
 
 // Blinn-Phong with a headlight and the unit normal n, two-sided (common/shading.wgsl `shade`
@@ -42,7 +43,8 @@ fn cap(acc: ptr<function, Accum>, r: Ray, span: vec3<f32>) {
     if (CLASSIFY) {
         let c = classify(v);
         if (c.a > 0.0) {
-            composite(acc, shade_normal(c.rgb, n, r.dir), correct_opacity(c.a, params.voxel));
+            let a = correct_opacity(c.a, params.voxel) * gradient_factor(position(r, span.x));
+            composite(acc, shade_normal(c.rgb, n, r.dir), a);
         }
     }
 }

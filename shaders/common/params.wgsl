@@ -60,6 +60,14 @@ struct Params {
     pad4: u32,
     // Unit normal and offset of each clip plane: kept where n·p <= d.
     clip: array<vec4<f32>, MAX_CLIP_PLANES>,
+    // Gradient opacity (src/transfer `GradientOpacity`): points (gradient, factor), two to a
+    // vec4, gradients in data units per world unit; grad_scale turns texture units into data
+    // units.
+    grad_points: array<vec4<f32>, GRAD_POINT_VEC4S>,
+    grad_count: u32,
+    grad_scale: f32,
+    pad5: u32,
+    pad6: u32,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software
@@ -72,6 +80,8 @@ override MID: bool = false;
 // Samples are classified; false when the classification is transparent everywhere (iso layers
 // alone), so no LUT lookup is made.
 override CLASSIFY: bool = true;
+// Gradient opacity multiplies each sample's opacity (common/shading.wgsl `gradient_factor`).
+override GRAD_OPACITY: bool = false;
 
 // Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_REFINEMENTS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.

@@ -35,3 +35,33 @@ fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     }
     return color * (params.ambient + params.diffuse * diffuse) + vec3<f32>(params.specular * specular);
 }
+
+// Gradient point i of the gradient-opacity curve: (gradient, factor).
+fn grad_point(i: u32) -> vec2<f32> {
+    let q = params.grad_points[i / 2u];
+    return select(q.zw, q.xy, i % 2u == 0u);
+}
+
+// The gradient-opacity factor at p (src/transfer `GradientOpacity::eval`): piecewise linear over
+// |grad f| in data units per world unit, constant beyond the ends; 1 when off.
+fn gradient_factor(p: vec3<f32>) -> f32 {
+    if (!GRAD_OPACITY) {
+        return 1.0;
+    }
+    let g = length(surface_gradient(p)) * params.grad_scale;
+    var a = grad_point(0u);
+    var f = a.y;
+    for (var i = 1u; i < params.grad_count; i++) {
+        let b = grad_point(i);
+        if (g >= b.x) {
+            f = b.y;
+            a = b;
+            continue;
+        }
+        if (g > a.x) {
+            f = a.y + (b.y - a.y) * (g - a.x) / (b.x - a.x);
+        }
+        break;
+    }
+    return f;
+}

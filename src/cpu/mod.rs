@@ -164,7 +164,7 @@ impl GradientGrid {
 /// The gradient grid a scene's settings shade with, if they ask for precomputed gradients.
 fn gradient_grid(sampler: &dyn Sampler, scene: &Scene<'_>) -> Option<GradientGrid> {
     let sh = &scene.settings.shading;
-    (sh.enabled && sh.gradients == Gradients::Precomputed).then(|| {
+    (scene.settings.needs_gradients() && sh.gradients == Gradients::Precomputed).then(|| {
         GradientGrid::build(
             sampler,
             &scene.geometry,
@@ -390,13 +390,22 @@ fn trace_ray(
     }
     let voxel = geo.voxel();
     let h = geo.spacing * s.shading.gradient_step;
+    // The gradient shading and gradient opacity use (data units per world unit).
+    let gradient = |p: DVec3| grid.map_or_else(|| sampler.gradient(p, h), |grid| grid.at(p));
+    let gradient_factor = |p: DVec3| {
+        if s.gradient_opacity_on() {
+            s.gradient_opacity.eval(gradient(p).length())
+        } else {
+            1.0
+        }
+    };
     let shade = |c: [f64; 3], p: DVec3| -> [f64; 3] {
         let sh = &s.shading;
         if !sh.enabled {
             return c;
         }
         // Gradient in normalized value per voxel decides whether it can be normalized.
-        let g = grid.map_or_else(|| sampler.gradient(p, h), |grid| grid.at(p));
+        let g = gradient(p);
         let g_voxel = g * geo.spacing / span;
         let (diffuse, specular) = if g_voxel.length() < MIN_GRADIENT {
             (1.0, 0.0)
@@ -440,7 +449,8 @@ fn trace_ray(
         }
         let c = s.classification.eval(v, range);
         if c[3] > 0.0 {
-            add(shade_n([c[0], c[1], c[2]]), c[3], &mut col, &mut alpha);
+            let a = c[3] * gradient_factor(p);
+            add(shade_n([c[0], c[1], c[2]]), a, &mut col, &mut alpha);
         }
     }
     // Iso hits between the samples (tp, vp) and (t, v), nearest first.
@@ -476,8 +486,9 @@ fn trace_ray(
             iso_hits((ta, va), (tb, vb), &mut col, &mut alpha);
             let e = segment(&s.classification, range, bends, va, vb, (tb - ta) / voxel);
             if e[3] > 0.0 {
-                let rgb = shade([e[0], e[1], e[2]].map(|c| c / e[3]), at(0.5 * (ta + tb)));
-                add(rgb, e[3], &mut col, &mut alpha);
+                let m = at(0.5 * (ta + tb));
+                let rgb = shade([e[0], e[1], e[2]].map(|c| c / e[3]), m);
+                add(rgb, e[3] * gradient_factor(m), &mut col, &mut alpha);
             }
             if s.early_termination && alpha >= TERMINATION_ALPHA {
                 break;
@@ -506,7 +517,7 @@ fn trace_ray(
         let c = s.classification.eval(v, range);
         if c[3] > 0.0 {
             let len = seg_len(i);
-            let a = segment_opacity(c[3], len / voxel);
+            let a = segment_opacity(c[3], len / voxel) * gradient_factor(p);
             let rgb = shade([c[0], c[1], c[2]], p);
             add(rgb, a, &mut col, &mut alpha);
         }

@@ -13,10 +13,11 @@ use crate::render::{BoxGeometry, Gradients, RenderSettings};
 /// The texture format: 8 bytes a voxel, filterable everywhere.
 pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 
-/// Whether these settings shade with the gradient volume.
+/// Whether these settings sample the gradient volume (shading or gradient opacity, with
+/// precomputed gradients).
 #[must_use]
 pub fn needed(settings: &RenderSettings) -> bool {
-    settings.shading.enabled && settings.shading.gradients == Gradients::Precomputed
+    settings.needs_gradients() && settings.shading.gradients == Gradients::Precomputed
 }
 
 /// A built gradient volume.

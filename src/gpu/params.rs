@@ -7,7 +7,7 @@ use glam::DVec3;
 use super::texture::VolumeTexture;
 use crate::camera::OrbitCamera;
 use crate::render::{BlendMode, BoxGeometry, MAX_CLIP_PLANES, RenderSettings};
-use crate::transfer::MAX_LAYERS;
+use crate::transfer::{MAX_GRADIENT_POINTS, MAX_LAYERS};
 
 /// A `#[repr(C)]` Pod struct mirrored by a WGSL struct, with its field table for the layout test.
 macro_rules! wgsl_struct {
@@ -83,6 +83,14 @@ wgsl_struct! {
         pub pad4: u32,
         /// Clip planes, unit normal and offset: kept where n·p ≤ d.
         pub clip: [[f32; 4]; MAX_CLIP_PLANES],
+        /// Gradient opacity: points (gradient, factor) two to a vec4, in data units per world
+        /// unit; `grad_count` of them.
+        pub grad_points: [[f32; 4]; MAX_GRADIENT_POINTS / 2],
+        pub grad_count: u32,
+        /// Data units per texture unit: |∇f| in data units from the texture's gradient.
+        pub grad_scale: f32,
+        pub pad5: u32,
+        pub pad6: u32,
     }
 }
 
@@ -174,6 +182,28 @@ impl Params {
             crop_hi: v3(crop.1),
             pad3: 0,
             pad4: 0,
+            grad_points: std::array::from_fn(|k| {
+                let pt = |i: usize| {
+                    s.gradient_opacity
+                        .points
+                        .get(i)
+                        .map_or([0.0; 2], |p| [f32_of(p.gradient), f32_of(p.factor)])
+                };
+                let (a, b) = (pt(2 * k), pt(2 * k + 1));
+                [a[0], a[1], b[0], b[1]]
+            }),
+            grad_count: s.gradient_opacity.points.len().min(MAX_GRADIENT_POINTS) as u32,
+            grad_scale: {
+                let tex_span =
+                    volume.texture_from_data(range[1]) - volume.texture_from_data(range[0]);
+                if tex_span.abs() > 0.0 {
+                    f32_of((range[1] - range[0]) / tex_span)
+                } else {
+                    0.0
+                }
+            },
+            pad5: 0,
+            pad6: 0,
             clip_count: s.clip.planes.len().min(MAX_CLIP_PLANES) as u32,
             cap: u32::from(s.clip.cap && !s.clip.planes.is_empty()),
             clip: std::array::from_fn(|k| {

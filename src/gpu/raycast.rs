@@ -84,6 +84,7 @@ impl Raycaster {
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
+                    ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),

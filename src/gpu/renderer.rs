@@ -80,6 +80,8 @@ pub struct Variant {
     pub classify: bool,
     /// Segments are pre-integrated ([`RenderSettings::pre_integrated`]).
     pub pre: bool,
+    /// Gradient opacity ([`RenderSettings::gradient_opacity_on`]).
+    pub grad_opacity: bool,
 }
 
 impl Variant {
@@ -94,6 +96,7 @@ impl Variant {
             precomputed: super::gradients::needed(settings),
             classify: !settings.classification.transparent(),
             pre: settings.pre_integrated(),
+            grad_opacity: settings.gradient_opacity_on(),
         }
     }
 }

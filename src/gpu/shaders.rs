@@ -35,6 +35,12 @@ pub fn constants() -> String {
     out += &f("MID_JITTER_SPREAD", MID_JITTER_SPREAD);
     out += "// Clip planes a frame can hold (src/render.rs).\n";
     out += &u("MAX_CLIP_PLANES", crate::render::MAX_CLIP_PLANES as u32);
+    out +=
+        "// Gradient-opacity points a frame can hold, and the vec4s holding them (src/transfer).\n";
+    out += &u(
+        "GRAD_POINT_VEC4S",
+        (crate::transfer::MAX_GRADIENT_POINTS / 2) as u32,
+    );
     out += "// Macrocell side in voxels (src/skipping.rs).\n";
     out += &f("CELL", crate::skipping::CELL as f64);
     out

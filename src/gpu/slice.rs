@@ -181,6 +181,7 @@ impl Slicer {
                     ("BLEND", f64::from(v.blend)),
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
+                    ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SINGLE", f64::from(u8::from(draw == Draw::Single))),

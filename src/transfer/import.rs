@@ -5,12 +5,14 @@
 //! (value, r, g, b) quadruples; Slicer's opacities are per unit distance set to the volume's
 //! smallest spacing, the same "per voxel" meaning as ours, so they carry over unchanged.
 //! `shade`, `ambient`, `diffuse`, `specular` and `specularPower` become the shading.
-//! `gradientOpacity` (a 2D transfer function) has no equivalent here and is not applied; the
-//! imported preset's description says so.
+//! `gradientOpacity`, (|∇f|, factor) pairs, becomes the preset's gradient opacity (version 2)
+//! unless it is 1 everywhere (as in every preset Slicer ships), when the description says that
+//! nothing is lost.
 
 use super::preset::{
-    CameraSpec, Finite, PointSpec, Positive, Preset, RenderSpec, ShadingSpec, TfSpec, Unit, VERSION,
+    CameraSpec, Finite, PointSpec, Positive, Preset, RenderSpec, ShadingSpec, TfSpec, Unit,
 };
+use super::{GradientOpacity, GradientPoint};
 
 /// Attributes of every `<TAG ...>` element in `xml`, in order (a minimal reader: no nesting,
 /// entities `&amp; &lt; &gt; &quot; &apos;` decoded).
@@ -169,18 +171,39 @@ pub fn slicer_preset(xml: &str, name: &str) -> Result<Preset, String> {
         gradient_step: Positive(1.0),
         ..ShadingSpec::default()
     };
-    let gradient = get("gradientOpacity").is_some();
-    Ok(Preset {
-        version: VERSION,
-        name: name.to_string(),
-        description: format!(
-            "Imported from 3D Slicer's '{name}'.{}",
-            if gradient {
-                " Its gradient opacity is not applied (1D transfer functions only)."
-            } else {
-                ""
-            }
+    // The gradient opacity: (|∇f|, factor) pairs; 1 everywhere is no gradient opacity.
+    let gradient = match get("gradientOpacity") {
+        None => None,
+        Some(text) => {
+            let pairs = tuples("gradientOpacity", text, 2)?;
+            let points = pairs
+                .iter()
+                .map(|t| GradientPoint {
+                    gradient: t[0].max(0.0),
+                    factor: t[1].clamp(0.0, 1.0),
+                })
+                .collect();
+            Some(
+                GradientOpacity::new(points)
+                    .map_err(|m| format!("VolumeProperty '{name}': gradientOpacity: {m}"))?,
+            )
+        }
+    };
+    let note = match &gradient {
+        None => String::new(),
+        Some(g) if g.is_identity() => {
+            " Its gradient opacity is 1 at every gradient: nothing is lost.".to_string()
+        }
+        Some(g) => format!(
+            " Its gradient opacity ({} points over |∇f| in data units per mm) is applied.",
+            g.points.len()
         ),
+    };
+    let gradient_opacity = gradient.filter(|g| !g.is_identity()).unwrap_or_default();
+    Ok(Preset {
+        version: super::preset::version_for(&gradient_opacity),
+        name: name.to_string(),
+        description: format!("Imported from 3D Slicer's '{name}'.{note}"),
         dataset: None,
         render: RenderSpec::default(),
         transfer: TfSpec {
@@ -194,6 +217,7 @@ pub fn slicer_preset(xml: &str, name: &str) -> Result<Preset, String> {
         shading,
         camera: CameraSpec::default(),
         slices: None,
+        gradient_opacity,
     })
 }
 
@@ -294,8 +318,39 @@ mod tests {
         let c = mid.color.expect("colour");
         assert!((c[0].0 - 1200.0 / 2200.0).abs() < 1e-12);
         assert!(p.shading.enabled && (p.shading.ambient.0 - 0.15).abs() < 1e-12);
-        assert!(p.description.contains("gradient opacity is not applied"));
+        assert!(
+            p.description.contains("nothing is lost") && p.gradient_opacity.is_off(),
+            "{}",
+            p.description
+        );
+        assert_eq!(p.version, 1, "no gradient opacity: written as version 1");
         assert!(p.classification().is_ok());
+    }
+
+    #[test]
+    fn slicer_gradient_opacity_is_imported_when_it_is_not_constant() {
+        let xml = r#"<VolumeProperty name="Edges" scalarOpacity="4 0 0 10 1"
+            colorTransfer="4 0 1 1 1" gradientOpacity="6 0 0 50 0.5 200 1"/>"#;
+        let p = slicer_preset(xml, "Edges").expect("import");
+        let g: Vec<(f64, f64)> = p
+            .gradient_opacity
+            .points
+            .iter()
+            .map(|q| (q.gradient, q.factor))
+            .collect();
+        assert_eq!(g, [(0.0, 0.0), (50.0, 0.5), (200.0, 1.0)]);
+        assert_eq!(p.version, 2);
+        assert!(p.description.contains("is applied"), "{}", p.description);
+        assert_eq!(p.settings().gradient_opacity, p.gradient_opacity);
+        let too_many = format!(
+            r#"<VolumeProperty name="M" scalarOpacity="4 0 0 10 1" colorTransfer="4 0 1 1 1" gradientOpacity="18 {}"/>"#,
+            (0..9)
+                .map(|i| format!("{i} 0.5"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        let err = slicer_preset(&too_many, "M").expect_err("nine points");
+        assert!(err.contains("at most 8"), "{err}");
     }
 
     #[test]

@@ -36,6 +36,114 @@ pub struct ControlPoint {
     pub alpha: f64,
 }
 
+/// At most this many points in a gradient-opacity curve.
+pub const MAX_GRADIENT_POINTS: usize = 8;
+
+/// One point of a gradient-opacity curve: the factor at a gradient magnitude.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GradientPoint {
+    /// |∇f| in data units per world unit (HU per mm for a CT in mm).
+    pub gradient: f64,
+    /// The factor on the opacity, 0…1.
+    pub factor: f64,
+}
+
+/// Gradient-magnitude opacity, as Slicer's and VTK's gradient opacity: a piecewise-linear factor
+/// over |∇f| (constant beyond the first and last points; where two points share a gradient, the
+/// later one holds from there on) that multiplies each sample's opacity after its length
+/// correction (a pre-integrated segment's opacity and colour alike), with the gradient shading
+/// uses (`Shading::gradient_step`, `Shading::gradients`). No points: off (factor 1). Iso layers
+/// keep their own opacity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct GradientOpacity {
+    /// Sorted by gradient.
+    pub points: Vec<GradientPoint>,
+}
+
+impl GradientOpacity {
+    /// Off: no points.
+    #[must_use]
+    pub fn is_off(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Build from points; sorts them (stably: points at one gradient keep their order) and
+    /// checks every number.
+    pub fn new(mut points: Vec<GradientPoint>) -> Result<Self, String> {
+        let g = Self {
+            points: {
+                points.sort_by(|a, b| a.gradient.total_cmp(&b.gradient));
+                points
+            },
+        };
+        g.validate()?;
+        Ok(g)
+    }
+
+    /// At most [`MAX_GRADIENT_POINTS`], gradients finite and ≥ 0 in order, factors in 0…1.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.points.len() > MAX_GRADIENT_POINTS {
+            return Err(format!(
+                "at most {MAX_GRADIENT_POINTS} gradient opacity points, got {}",
+                self.points.len()
+            ));
+        }
+        for (i, p) in self.points.iter().enumerate() {
+            if !(p.gradient.is_finite() && p.gradient >= 0.0) {
+                return Err(format!(
+                    "gradient opacity point {}: gradient {} must be finite and ≥ 0",
+                    i + 1,
+                    p.gradient
+                ));
+            }
+            if !(0.0..=1.0).contains(&p.factor) {
+                return Err(format!(
+                    "gradient opacity point {}: factor {} is not in [0, 1]",
+                    i + 1,
+                    p.factor
+                ));
+            }
+            if i > 0 && p.gradient < self.points[i - 1].gradient {
+                return Err(format!(
+                    "gradient opacity point {}: gradients must not decrease",
+                    i + 1
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the curve is 1 everywhere (off, or every factor 1): it changes nothing.
+    #[must_use]
+    pub fn is_identity(&self) -> bool {
+        self.points.iter().all(|p| p.factor == 1.0)
+    }
+
+    /// The factor at gradient magnitude `g` (1 when off); the GPU's rule
+    /// (`shaders/common/shading.wgsl` `gradient_factor`).
+    #[must_use]
+    pub fn eval(&self, g: f64) -> f64 {
+        let Some(first) = self.points.first() else {
+            return 1.0;
+        };
+        let mut f = first.factor;
+        for w in self.points.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if g >= b.gradient {
+                f = b.factor;
+                continue;
+            }
+            if g > a.gradient {
+                f = a.factor + (b.factor - a.factor) * (g - a.gradient) / (b.gradient - a.gradient);
+            }
+            break;
+        }
+        f
+    }
+}
+
 /// Piecewise-linear colour and opacity over data values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct TransferFunction {

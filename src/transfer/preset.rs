@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::{Classification, ControlPoint, IsoLayer, TransferFunction};
+use super::{Classification, ControlPoint, GradientOpacity, IsoLayer, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
 use crate::render::{
@@ -19,8 +19,16 @@ use crate::render::{
 };
 use crate::volume::Volume;
 
-/// The preset format version this program reads and writes.
-pub const VERSION: u32 = 1;
+/// The newest preset format version this program reads and writes: 2 adds
+/// `[gradient_opacity]`. A preset without gradient opacity is written as version 1, which
+/// earlier programs read.
+pub const VERSION: u32 = 2;
+
+/// The version a preset with this gradient opacity is written as.
+#[must_use]
+pub fn version_for(gradient_opacity: &GradientOpacity) -> u32 {
+    if gradient_opacity.is_off() { 1 } else { 2 }
+}
 
 /// A number in [0, 1].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -271,6 +279,9 @@ pub struct Preset {
     pub camera: CameraSpec,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slices: Option<SliceSpec>,
+    /// Gradient-magnitude opacity (version 2); absent: off (not written then).
+    #[serde(default, skip_serializing_if = "GradientOpacity::is_off")]
+    pub gradient_opacity: GradientOpacity,
 }
 
 /// A preset that could not be read, naming the file and what is wrong.
@@ -401,6 +412,15 @@ impl Preset {
     /// Checks that span fields (the field-level ones are done while parsing).
     fn check(&self) -> Result<(), String> {
         self.classification()?;
+        self.gradient_opacity
+            .validate()
+            .map_err(|m| format!("field 'gradient_opacity': {m}"))?;
+        if self.version < 2 && !self.gradient_opacity.is_off() {
+            return Err(
+                "field 'gradient_opacity' needs version = 2 (version 1 has no gradient opacity)"
+                    .into(),
+            );
+        }
         if self.layers.len() > super::MAX_LAYERS {
             return Err(format!(
                 "field 'layers': at most {} iso layers, got {}",
@@ -569,6 +589,7 @@ impl Preset {
             background: self.render.background.map(|u| u.0),
             crop: self.render.crop,
             clip: self.render.clip.clone(),
+            gradient_opacity: self.gradient_opacity.clone(),
         }
     }
 
@@ -636,7 +657,7 @@ impl Preset {
         };
         let sh = &settings.shading;
         Self {
-            version: VERSION,
+            version: version_for(&settings.gradient_opacity),
             name: name.to_string(),
             description: String::new(),
             dataset,
@@ -673,6 +694,7 @@ impl Preset {
             },
             camera: CameraSpec::from(camera),
             slices: None,
+            gradient_opacity: settings.gradient_opacity.clone(),
         }
     }
 

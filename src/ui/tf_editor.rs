@@ -709,5 +709,74 @@ impl TfEditor {
                 ui.end_row();
             }
         });
+        ui.separator();
+        gradient_opacity_ui(ui, cx);
     }
+}
+
+/// The gradient-opacity curve: points (gradient magnitude in data units per world unit, factor), added,
+/// edited and removed; off when it has none.
+fn gradient_opacity_ui(ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
+    use crate::transfer::{GradientPoint, MAX_GRADIENT_POINTS};
+    let v = &cx.doc.volume;
+    let span = (v.range()[1] - v.range()[0]).abs();
+    // A gradient scale for new points: 5 % of the value range per voxel.
+    let typical = 0.05 * span / v.spacing().min_element().max(f64::MIN_POSITIVE);
+    let unit = format!("{}/{}", "value", v.placement().unit.suffix());
+    let g = &mut cx.doc.settings.gradient_opacity;
+    ui.heading(if g.is_off() {
+        "Gradient opacity (off)".to_string()
+    } else {
+        format!("Gradient opacity ({} points)", g.points.len())
+    })
+    .on_hover_text(
+        "each sample's opacity times a factor of the gradient magnitude: boundaries \
+         between materials of equal value stand out (Slicer's and VTK's gradient opacity)",
+    );
+    let mut remove = None;
+    egui::Grid::new("gradient opacity")
+        .num_columns(3)
+        .show(ui, |ui| {
+            for (k, p) in g.points.iter_mut().enumerate() {
+                ui.add(
+                    egui::DragValue::new(&mut p.gradient)
+                        .range(0.0..=f64::MAX)
+                        .speed(typical * 0.01)
+                        .prefix("gradient ")
+                        .suffix(format!(" {unit}")),
+                );
+                ui.add(
+                    egui::DragValue::new(&mut p.factor)
+                        .range(0.0..=1.0)
+                        .speed(0.01)
+                        .prefix("× "),
+                );
+                if ui.small_button("remove").clicked() {
+                    remove = Some(k);
+                }
+                ui.end_row();
+            }
+        });
+    if let Some(k) = remove {
+        g.points.remove(k);
+    }
+    // Dragging may put a point past its neighbour: keep them in order.
+    g.points.sort_by(|a, b| a.gradient.total_cmp(&b.gradient));
+    ui.horizontal(|ui| {
+        let full = g.points.len() >= MAX_GRADIENT_POINTS;
+        if ui
+            .add_enabled(!full, egui::Button::new("Add point"))
+            .clicked()
+        {
+            let next = g.points.last().map_or(0.0, |p| p.gradient + typical);
+            let factor = if g.points.is_empty() { 0.0 } else { 1.0 };
+            g.points.push(GradientPoint {
+                gradient: next,
+                factor,
+            });
+        }
+        if ui.button("Off").clicked() {
+            g.points.clear();
+        }
+    });
 }

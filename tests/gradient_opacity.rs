@@ -1,0 +1,396 @@
+//! Gradient-magnitude opacity: the closed form on a linear ramp (the CPU reference and the GPU
+//! ray caster), every GPU method against the f64 reference on the CT and an MRI head (post- and
+//! pre-integrated, precomputed and on-the-fly gradients), empty-space skipping exact with it,
+//! presets and their version.
+
+mod common;
+
+use glam::DVec3;
+use voxview::camera::OrbitCamera;
+use voxview::cpu::{self, Analytic, Scene};
+use voxview::method::{Method, MethodOptions};
+use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings, ray_box, segments};
+use voxview::transfer::preset::Preset;
+use voxview::transfer::{
+    Classification, ControlPoint, GradientOpacity, GradientPoint, TransferFunction,
+};
+use voxview::volume::phantom::Field;
+use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
+
+/// f = 0.5 + 0.2 x over [−1, 1]³: |∇f| = 0.2 everywhere.
+struct Ramp;
+impl Field for Ramp {
+    fn value(&self, p: DVec3) -> f64 {
+        0.5 + 0.2 * p.x
+    }
+    fn gradient(&self, _p: DVec3) -> DVec3 {
+        DVec3::new(0.2, 0.0, 0.0)
+    }
+    fn value_range(&self) -> [f64; 2] {
+        [0.3, 0.7]
+    }
+}
+
+fn curve(points: &[(f64, f64)]) -> GradientOpacity {
+    GradientOpacity::new(
+        points
+            .iter()
+            .map(|&(gradient, factor)| GradientPoint { gradient, factor })
+            .collect(),
+    )
+    .expect("curve")
+}
+
+fn constant_tf(c: [f64; 3], alpha: f64) -> Classification {
+    Classification::Lut(
+        TransferFunction::new(vec![ControlPoint {
+            value: 0.0,
+            color: c,
+            alpha,
+        }])
+        .expect("tf"),
+    )
+}
+
+/// The composited colour of a medium of colour `c` whose segments of the ray through the box
+/// (the renderer's segmentation, rule 3) each have opacity factor × (1 − (1 − α)^(L/voxel)).
+fn closed_form(
+    geo: &BoxGeometry,
+    cam: &OrbitCamera,
+    s: &RenderSettings,
+    (w, h): (u32, u32),
+    c: [f64; 3],
+    alpha: f64,
+    factor: f64,
+) -> Vec<[f64; 4]> {
+    let frame = cam.frame(geo.radius(), w, h);
+    (0..w * h)
+        .map(|i| {
+            let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
+            let mut tr = 1.0;
+            if let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) {
+                let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
+                let last = (t1 - t0) - f64::from(n - 1) * dt;
+                let seg = |l: f64| factor * (1.0 - (1.0 - alpha).powf(l / geo.voxel()));
+                tr = (1.0 - seg(dt)).powi(n as i32 - 1) * (1.0 - seg(last));
+            }
+            common::over_background(c, s.background, tr)
+        })
+        .collect()
+}
+
+#[test]
+fn gradient_opacity_on_a_linear_ramp_is_the_closed_form() {
+    // The curve itself: linear between points, constant beyond, a jump taking the later point.
+    let g = curve(&[(0.1, 0.3), (0.3, 0.9), (0.3, 0.2), (0.5, 0.2)]);
+    for (x, want) in [
+        (0.0, 0.3),
+        (0.1, 0.3),
+        (0.2, 0.6),
+        (0.3, 0.2),
+        (0.4, 0.2),
+        (9.0, 0.2),
+    ] {
+        assert!((g.eval(x) - want).abs() < 1e-12, "G({x}) = {}", g.eval(x));
+    }
+    assert_eq!(GradientOpacity::default().eval(3.0), 1.0);
+
+    let (c, alpha) = ([0.9, 0.6, 0.3], 0.08);
+    let geometry = BoxGeometry::new([32; 3], DVec3::splat(2.0 / 32.0));
+    let cam = OrbitCamera {
+        azimuth_deg: 31.0,
+        elevation_deg: 24.0,
+        ..OrbitCamera::default()
+    };
+    let (w, h) = (24, 20);
+    let sampler = Analytic {
+        field: &Ramp,
+        exact_gradient: true,
+    };
+    let g = curve(&[(0.1, 0.3), (0.3, 0.9)]);
+    for step in [0.5, 1.0, 0.37] {
+        let plain = common::deterministic(constant_tf(c, alpha), step);
+        let s = RenderSettings {
+            gradient_opacity: g.clone(),
+            ..plain.clone()
+        };
+        let scene = |s| Scene {
+            geometry,
+            range: [0.3, 0.7],
+            settings: s,
+            camera: &cam,
+        };
+        let img = cpu::render(&sampler, &scene(&s), w, h);
+        let exact = closed_form(&geometry, &cam, &s, (w, h), c, alpha, 0.6);
+        let worst = img
+            .pixels
+            .iter()
+            .zip(&exact)
+            .flat_map(|(p, e)| (0..3).map(move |k| (p[k] - e[k]).abs()))
+            .fold(0.0f64, f64::max);
+        let without = cpu::render(&sampler, &scene(&plain), w, h);
+        let moved = without
+            .pixels
+            .iter()
+            .zip(&img.pixels)
+            .filter(|(a, b)| (a[0] - b[0]).abs() > 0.02)
+            .count();
+        eprintln!("ramp, step {step}: worst {worst:e}, {moved} pixels changed by the curve");
+        assert!(worst <= 1e-9, "step {step}: worst {worst:e}");
+        assert!(moved > 100, "the factor 0.6 changes the image");
+    }
+
+    // The GPU: a ramp volume along x (f32), the curve flat at 0.6 from 0.2 to 2 times the slope
+    // so the smaller differences within half a voxel of the x faces (the clamped texture: a
+    // quarter to a half of the slope) read the same factor.
+    let n = [40usize, 12, 10];
+    let spacing = DVec3::new(1.0, 1.3, 1.6);
+    let slope = 2.5; // data units per world unit
+    let data: Vec<f32> = (0..n[0] * n[1] * n[2])
+        .map(|i| (slope * (((i % n[0]) as f64) + 0.5) * spacing.x) as f32)
+        .collect();
+    let v = Volume::new(
+        "ramp",
+        n,
+        VoxelData::F32(data),
+        ValueMap::IDENTITY,
+        Placement::with_spacing(spacing),
+    );
+    let geo = BoxGeometry::of(&v);
+    let flat = curve(&[
+        (0.0, 0.0),
+        (0.2 * slope, 0.6),
+        (2.0 * slope, 0.6),
+        (3.0 * slope, 1.0),
+    ]);
+    for gradients in Gradients::ALL {
+        let mut s = RenderSettings {
+            gradient_opacity: flat.clone(),
+            ..common::deterministic(constant_tf(c, alpha), 0.5)
+        };
+        s.shading.gradients = gradients;
+        let cam = OrbitCamera {
+            azimuth_deg: 37.0,
+            elevation_deg: -52.0,
+            ..OrbitCamera::default()
+        };
+        let size = (48, 40);
+        let exact = closed_form(&geo, &cam, &s, size, c, alpha, 0.6);
+        let gpu = common::render(&v, Method::Raycast, &s, &cam, size);
+        let (rmse, max) = common::lsb(&exact, &gpu.pixels);
+        eprintln!(
+            "ramp volume on the GPU ({}): RMSE {rmse:.4} LSB, max {max:.3}",
+            gradients.name()
+        );
+        assert!(rmse <= 1.0, "{}: RMSE {rmse} LSB", gradients.name());
+        let truth = common::reference(&v, &s, &cam, size);
+        let (rr, _) = common::lsb(
+            &exact,
+            &truth
+                .pixels
+                .iter()
+                .map(|p| p.map(|x| x as f32))
+                .collect::<Vec<_>>(),
+        );
+        assert!(
+            rr <= 1e-3,
+            "the reference on the ramp volume: RMSE {rr} LSB"
+        );
+    }
+}
+
+/// A curve for a volume: opacity scaled from 0.1 at a flat region to 1 at 5 % of the value
+/// range per voxel (bone edges in the CT, tissue boundaries in the MRI).
+fn boundary_curve(v: &Volume) -> GradientOpacity {
+    let r = v.range();
+    let voxel = v.spacing().min_element();
+    curve(&[(0.0, 0.1), (0.05 * (r[1] - r[0]) / voxel, 1.0)])
+}
+
+fn cases() -> Vec<(Volume, RenderSettings, OrbitCamera, &'static str)> {
+    let ct = common::load_data("cranium.nhdr");
+    let mri = common::load_data("ch2.nii.gz");
+    let mut out = Vec::new();
+    for (v, name) in [(&ct, "cranium/ct-bone.toml"), (&mri, "ch2/mri-head.toml")] {
+        let p = common::preset(name);
+        let mut s = p.settings();
+        s.jitter = false;
+        if s.classification.transparent() {
+            // The MRI presets are iso-surfaces (which keep their own opacity): the histogram
+            // TF, shaded, with the preset's camera.
+            s.layers.clear();
+            s.classification = Classification::Lut(TransferFunction::from_histogram(v.histogram()));
+            s.shading.enabled = true;
+        }
+        s.gradient_opacity = boundary_curve(v);
+        out.push((v.clone(), s, p.camera(), name));
+    }
+    out
+}
+
+#[test]
+fn every_gpu_method_applies_gradient_opacity_as_the_reference_does() {
+    let size = (64, 64);
+    for (v, s, cam, name) in cases() {
+        let plain = RenderSettings {
+            gradient_opacity: GradientOpacity::default(),
+            ..s.clone()
+        };
+        let without = common::reference(&v, &plain, &cam, size);
+        for (integration, gradients) in [
+            (Integration::Post, Gradients::Precomputed),
+            (Integration::Post, Gradients::OnTheFly),
+            (Integration::Pre, Gradients::Precomputed),
+        ] {
+            let mut s = RenderSettings {
+                integration,
+                ..s.clone()
+            };
+            s.shading.gradients = gradients;
+            let tag = format!("{name} {} {}", integration.name(), gradients.name());
+            let truth = common::reference(&v, &s, &cam, size);
+            let moved = truth
+                .pixels
+                .iter()
+                .zip(&without.pixels)
+                .filter(|(a, b)| (a[0] - b[0]).abs() > 4.0 / 255.0)
+                .count();
+            assert!(moved > 200, "{tag}: the curve changes {moved} pixels");
+            let gpu = common::render(&v, Method::Raycast, &s, &cam, size);
+            let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
+            eprintln!("{tag} raycast: RMSE {rmse:.4} LSB, max {max:.2} ({moved} pixels changed)");
+            assert!(rmse <= 1.0, "{tag} raycast: RMSE {rmse} LSB");
+            if integration == Integration::Pre {
+                continue;
+            }
+            let finer = common::reference(
+                &v,
+                &RenderSettings {
+                    step: s.step / 2.0,
+                    ..s.clone()
+                },
+                &cam,
+                size,
+            );
+            let as_f32: Vec<[f32; 4]> = finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
+            let bound = 2.0 + 2.0 * common::lsb(&truth.pixels, &as_f32).0;
+            for method in [Method::SliceView, Method::SliceObject] {
+                let flat = RenderSettings {
+                    gradient_opacity: GradientOpacity::default(),
+                    ..s.clone()
+                };
+                // Path-corrected slicing: the classic slice-distance opacity is off by itself
+                // on this MRI TF (object-aligned 5.1 LSB without the curve, against 1.3 LSB
+                // path-corrected).
+                let mut scene = common::scene(&v);
+                let mut slice = |s: &RenderSettings| {
+                    common::render_with(&mut scene, method, common::plain(true), s, &cam, size)
+                };
+                let (own, _) = common::lsb(
+                    &common::reference(&v, &flat, &cam, size).pixels,
+                    &slice(&flat).pixels,
+                );
+                let gpu = slice(&s);
+                let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
+                eprintln!(
+                    "{tag} {}: RMSE {rmse:.4} LSB (without the curve {own:.4}; bound {bound:.3}), max {max:.2}",
+                    method.name()
+                );
+                assert!(
+                    rmse <= bound,
+                    "{tag} {}: RMSE {rmse} LSB over {bound}",
+                    method.name()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn skipping_stays_exact_with_gradient_opacity() {
+    let skipping = MethodOptions {
+        skip: true,
+        ..MethodOptions::default()
+    };
+    for (v, s, cam, name) in cases() {
+        let mut plain = common::scene(&v);
+        let mut skip = common::scene(&v);
+        for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
+            let a =
+                common::render_with(&mut plain, method, common::plain(false), &s, &cam, (64, 64));
+            let b = common::render_with(&mut skip, method, skipping, &s, &cam, (64, 64));
+            let differ = a
+                .pixels
+                .iter()
+                .zip(&b.pixels)
+                .filter(|(p, q)| p != q)
+                .count();
+            eprintln!("{name} {}: {differ} pixels differ", method.name());
+            assert_eq!(
+                differ,
+                0,
+                "{name} {}: skipping changed pixels",
+                method.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn presets_keep_gradient_opacity_in_version_2_and_refuse_bad_curves() {
+    let p = common::preset("cranium/ct-bone.toml");
+    assert_eq!(p.version, 1);
+    assert!(p.settings().gradient_opacity.is_off());
+    let text = Preset::from_settings("plain", p.method(), &p.settings(), &p.camera(), None)
+        .to_toml()
+        .expect("toml");
+    assert!(
+        text.contains("version = 1") && !text.contains("gradient_opacity"),
+        "without gradient opacity a preset stays version 1"
+    );
+    let mut s = p.settings();
+    s.gradient_opacity = curve(&[(0.0, 0.1), (120.0, 1.0)]);
+    let text = Preset::from_settings("edges", p.method(), &s, &p.camera(), None)
+        .to_toml()
+        .expect("toml");
+    assert!(text.contains("version = 2"), "{text}");
+    let back = Preset::parse(&text, std::path::Path::new("edges.toml")).expect("parse");
+    assert_eq!(back.settings().gradient_opacity, s.gradient_opacity);
+    // The file without its gradient-opacity table, and a table of our own after it.
+    let at = text.find("gradient_opacity").expect("written");
+    let head = &text[..text[..at].rfind('\n').map_or(0, |i| i + 1)];
+    let section = "[gradient_opacity]";
+    for (bad, what) in [
+        (
+            format!("{head}{section}\npoints = [{{ gradient = 0.0, factor = 1.5 }}]\n"),
+            "field 'gradient_opacity': gradient opacity point 1: factor 1.5 is not in [0, 1]",
+        ),
+        (
+            format!("{head}{section}\npoints = [{{ gradient = -1.0, factor = 0.5 }}]\n"),
+            "gradient -1 must be finite and ≥ 0",
+        ),
+        (
+            format!(
+                "{head}{section}\npoints = [{}]\n",
+                ["{ gradient = 1.0, factor = 0.5 }"; 9].join(", ")
+            ),
+            "at most 8 gradient opacity points, got 9",
+        ),
+        (
+            format!(
+                "{}{section}\npoints = [{{ gradient = 1.0, factor = 0.5 }}]\n",
+                head.replace("version = 2", "version = 1")
+            ),
+            "needs version = 2",
+        ),
+        (
+            text.replace("version = 2", "version = 3"),
+            "newer than this program",
+        ),
+    ] {
+        let err = Preset::parse(&bad, std::path::Path::new("bad.toml"))
+            .expect_err(what)
+            .to_string();
+        assert!(err.contains(what), "{what}: {err}");
+    }
+}
