@@ -78,9 +78,9 @@ fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f3
         if (CLASSIFY) {
             let e = preintegrated(va, vb, tb - ta);
             if (e.a > 0.0) {
-                let m = position(r, 0.5 * (ta + tb));
-                let rgb = shade(e.rgb / e.a, m, r.dir);
-                composite(&acc, rgb, e.a * gradient_factor(m));
+                let g = sample_gradient(position(r, 0.5 * (ta + tb)));
+                let rgb = shade_with(e.rgb / e.a, g, r.dir);
+                composite(&acc, rgb, e.a * gradient_factor_with(g));
             }
         }
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
@@ -202,8 +202,9 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         if (c.a > 0.0) {
             let a0 = t0 + f32(i) * dt;
             let seg = min(a0 + dt, t1) - a0;
-            let rgb = shade(c.rgb, p, r.dir);
-            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor(p));
+            let g = sample_gradient(p);
+            let rgb = shade_with(c.rgb, g, r.dir);
+            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
         }
         if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
             terminated = true;

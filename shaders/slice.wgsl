@@ -113,8 +113,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
             }
             let e = preintegrated(va, vb, l);
             if (e.a > 0.0) {
-                let m = position(r, 0.5 * (a + b));
-                composite(&acc, shade(e.rgb / e.a, m, r.dir), e.a * gradient_factor(m));
+                let g = sample_gradient(position(r, 0.5 * (a + b)));
+                composite(&acc, shade_with(e.rgb / e.a, g, r.dir), e.a * gradient_factor_with(g));
             }
         }
         return vec4<f32>(acc.color, acc.alpha);
@@ -148,7 +148,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         if (params.correct_path != 0u) {
             a = correct_opacity(c.a, len);
         }
-        composite(&acc, shade(c.rgb, ps, r.dir), a * gradient_factor(ps));
+        let g = sample_gradient(ps);
+        composite(&acc, shade_with(c.rgb, g, r.dir), a * gradient_factor_with(g));
     }
     if (MID && LAYERS > 0u && last) {
         // The last slab closes the ray at the exit face.

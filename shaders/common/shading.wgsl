@@ -22,7 +22,23 @@ fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     if (!SHADING) {
         return color;
     }
-    let g = surface_gradient(p);
+    return shade_with(color, surface_gradient(p), view_dir);
+}
+
+// The gradient at p when shading or gradient opacity needs it (zero otherwise, never read): one
+// fetch serves both.
+fn sample_gradient(p: vec3<f32>) -> vec3<f32> {
+    if (SHADING || GRAD_OPACITY) {
+        return surface_gradient(p);
+    }
+    return vec3<f32>(0.0);
+}
+
+// `shade` with the gradient g at the sample given.
+fn shade_with(color: vec3<f32>, g: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
+    if (!SHADING) {
+        return color;
+    }
     let span = max(abs(params.tex_hi - params.tex_lo), 1e-30);
     let g_voxel = g * params.spacing / span;
     var diffuse = 1.0;
@@ -48,7 +64,15 @@ fn gradient_factor(p: vec3<f32>) -> f32 {
     if (!GRAD_OPACITY) {
         return 1.0;
     }
-    let g = length(surface_gradient(p)) * params.grad_scale;
+    return gradient_factor_with(surface_gradient(p));
+}
+
+// `gradient_factor` with the gradient at the sample given (texture units per world unit).
+fn gradient_factor_with(grad: vec3<f32>) -> f32 {
+    if (!GRAD_OPACITY) {
+        return 1.0;
+    }
+    let g = length(grad) * params.grad_scale;
     var a = grad_point(0u);
     var f = a.y;
     for (var i = 1u; i < params.grad_count; i++) {
