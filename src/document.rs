@@ -23,6 +23,10 @@ pub struct Document {
     pub id: u64,
     /// Where it came from (a path or a phantom address).
     pub source: String,
+    /// The DICOM series of `source` it is (as `LoadOptions::series`), when one was chosen.
+    pub series: Option<String>,
+    /// The volume of a 4D file it is (as `LoadOptions::timepoint`), when one was chosen.
+    pub timepoint: Option<usize>,
     pub settings: RenderSettings,
     pub camera: OrbitCamera,
     pub method: Method,
@@ -72,6 +76,8 @@ impl Document {
             volume,
             id,
             source,
+            series: None,
+            timepoint: None,
         };
         doc.settings.shading.enabled = true;
         if let Some((_, p)) = presets.iter().find(|(_, p)| doc.made_for(p)) {

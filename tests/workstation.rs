@@ -1276,3 +1276,43 @@ fn adding_gradient_opacity_points_in_the_tf_editor_changes_the_3d_image() {
     settle(&mut h);
     assert!(h.state().document().settings.gradient_opacity.is_off());
 }
+
+/// A volume chosen within a file (a 4D NIfTI's second volume) comes back as that volume on the
+/// next start, not as the file's first.
+#[test]
+fn the_workstation_remembers_which_volume_of_a_file_was_open() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let state = dir.path().join("workstation.json");
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/nifti/n1-4d.nii")
+        .display()
+        .to_string();
+    let mut l = launch(Some(&file), dir.path());
+    l.session_file = Some(state.clone());
+    l.load.timepoint = Some(2);
+    let mut h = harness_with(l);
+    h.run();
+    let first = h.state().document().volume.clone();
+    assert_eq!(h.state().document().timepoint, Some(2));
+    assert!(
+        first.note().is_some_and(|n| n.contains("volume 2")),
+        "{:?}",
+        first.note()
+    );
+    h.state_mut().save_session();
+    drop(h);
+
+    let mut l = launch(None, dir.path());
+    l.session_file = Some(state.clone());
+    let mut h = harness_with(l);
+    h.run();
+    let doc = h.state().document();
+    assert_eq!(doc.source, file);
+    assert_eq!(doc.timepoint, Some(2), "the timepoint is remembered");
+    assert_eq!(
+        doc.volume.data(),
+        first.data(),
+        "the same volume of the file"
+    );
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+}

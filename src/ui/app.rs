@@ -103,8 +103,12 @@ impl App {
                 .ok()
                 .flatten()
         });
+        // The restored volume's own series and timepoint (the command line's options else).
+        let mut load = launch.load.clone();
         let (restored_dock, restored_view) = match restored {
             Some(r) if launch.source.is_none() && launch.preset.is_none() => {
+                load.series = r.series;
+                load.timepoint = r.timepoint;
                 (Some(r.dock), Some((r.source, r.preset)))
             }
             Some(r) => (Some(r.dock), None),
@@ -116,7 +120,8 @@ impl App {
             .clone()
             .or_else(|| restored_view.as_ref().map(|(s, _)| s.clone()))
             .unwrap_or_else(|| BUILT_IN.to_string());
-        let volume = match crate::volume::io::load(&source, &launch.load) {
+        let requested = source.clone();
+        let volume = match crate::volume::io::load(&source, &load) {
             Ok(v) => Ok((v, source.clone())),
             Err(e) => {
                 errors.push(format!("{e}"));
@@ -138,7 +143,11 @@ impl App {
                 "empty".into(),
             )
         });
-        let doc = Document::new(Arc::new(volume), 1, source.clone(), &presets);
+        let mut doc = Document::new(Arc::new(volume), 1, source.clone(), &presets);
+        if doc.source == requested {
+            doc.series = load.series.clone();
+            doc.timepoint = load.timepoint;
+        }
         if let Some(g) = &gpu
             && let Err(e) = scene::lock(g).set_volume(doc.id, &doc.volume)
         {
@@ -219,6 +228,8 @@ impl App {
                     version: super::session::SESSION_VERSION,
                     dock: self.dock.clone(),
                     source: self.doc.source.clone(),
+                    series: self.doc.series.clone(),
+                    timepoint: self.doc.timepoint,
                     preset,
                 });
         if let Err(e) = session.and_then(|s| s.save(&path)) {
@@ -968,8 +979,10 @@ impl eframe::App for App {
         for v in &mut self.tabs.slices {
             v.rect = None;
         }
-        if let Some((volume, source)) = self.files.poll(&ctx, &mut self.errors) {
+        if let Some((volume, source, opts)) = self.files.poll(&ctx, &mut self.errors) {
             self.open_volume(volume, source);
+            self.doc.series = opts.series;
+            self.doc.timepoint = opts.timepoint;
         }
         self.files.take_dropped(&ctx);
         if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::O)) {

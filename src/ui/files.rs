@@ -18,6 +18,8 @@ const MAX_RECENT: usize = 10;
 /// A load in progress.
 pub struct Loading {
     pub source: String,
+    /// What it is loaded with (the series and timepoint are remembered with the volume).
+    opts: LoadOptions,
     rx: Receiver<Result<Volume, String>>,
 }
 
@@ -292,10 +294,11 @@ impl Files {
     pub fn open(&mut self, source: String, opts: LoadOptions) {
         let (tx, rx) = channel();
         let s = source.clone();
+        let o = opts.clone();
         std::thread::spawn(move || {
-            let _ = tx.send(io::load(&s, &opts).map_err(|e| e.to_string()));
+            let _ = tx.send(io::load(&s, &o).map_err(|e| e.to_string()));
         });
-        self.loading = Some(Loading { source, rx });
+        self.loading = Some(Loading { source, opts, rx });
     }
 
     /// A finished load: the volume, or its error pushed to `errors`.
@@ -303,14 +306,15 @@ impl Files {
         &mut self,
         ctx: &egui::Context,
         errors: &mut Vec<String>,
-    ) -> Option<(Volume, String)> {
+    ) -> Option<(Volume, String, LoadOptions)> {
         self.poll_scan(ctx, errors);
         let loading = self.loading.as_ref()?;
         match loading.rx.try_recv() {
             Ok(Ok(v)) => {
                 let source = loading.source.clone();
+                let opts = loading.opts.clone();
                 self.loading = None;
-                Some((v, source))
+                Some((v, source, opts))
             }
             Ok(Err(e)) => {
                 errors.push(format!("{e}; the open volume stays"));

@@ -22,6 +22,11 @@ pub struct Session {
     pub dock: DockState<Tab>,
     /// The last volume: a file path or a phantom address.
     pub source: String,
+    /// Its DICOM series and 4D timepoint, when chosen (absent in older files: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timepoint: Option<usize>,
     /// The view state of that volume, as preset TOML (read like any preset file).
     pub preset: String,
 }
@@ -40,6 +45,8 @@ pub fn default_path() -> Option<PathBuf> {
 pub struct Restored {
     pub dock: DockState<Tab>,
     pub source: String,
+    pub series: Option<String>,
+    pub timepoint: Option<usize>,
     pub preset: Preset,
 }
 
@@ -74,6 +81,8 @@ impl Session {
         Ok(Some(Restored {
             dock: s.dock,
             source: s.source,
+            series: s.series,
+            timepoint: s.timepoint,
             preset,
         }))
     }
