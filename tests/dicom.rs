@@ -158,7 +158,7 @@ fn an_oblique_series_keeps_its_orientation_and_maps_voxels_to_patient_positions(
 }
 
 #[test]
-fn a_missing_slice_a_gantry_tilt_and_inconsistent_sizes_are_refused_with_where() {
+fn a_missing_slice_and_inconsistent_sizes_are_refused_with_where() {
     let v = ct();
     let dir = tempfile::tempdir().expect("tempdir");
     let ex = Export {
@@ -172,15 +172,6 @@ fn a_missing_slice_a_gantry_tilt_and_inconsistent_sizes_are_refused_with_where()
         e.contains("missing slices") && e.contains("1 between"),
         "{e}"
     );
-
-    let dir = tempfile::tempdir().expect("tempdir");
-    let ex = Export {
-        tilt_degrees: 15.0,
-        ..Export::default()
-    };
-    write_series(&v, dir.path(), &ex).expect("write");
-    let e = load(dir.path()).expect_err("a tilt");
-    assert!(e.contains("gantry tilt") && e.contains("15.00°"), "{e}");
 
     // Two stacks of different sizes under one Series Instance UID.
     let dir = tempfile::tempdir().expect("tempdir");
@@ -576,4 +567,85 @@ fn the_ct_series_renders_the_image_of_the_nrrd_ct() {
     let rmse = (se / a.len() as f64).sqrt();
     assert!(rmse <= 0.5, "RMSE {rmse} LSB");
     assert!(a.iter().any(|&x| x > 0), "the image is not empty");
+}
+
+/// A gantry tilt (each slice offset along its rows in proportion to its position) is resampled
+/// onto the first slice's grid: exactly for a shift of one pixel a slice, and as bilinear
+/// interpolation of the untilted slices (the CPU reference's trilinear sampler of the original
+/// volume, at whole slices) for 15°; the volume says so in its note.
+#[test]
+fn a_gantry_tilt_is_resampled_onto_the_first_slices_grid() {
+    use voxview::cpu::{Sampler, Trilinear};
+    let v = ct();
+    let spacing = v.spacing();
+    let [nx, ny, nz] = v.dims();
+    let geo = voxview::render::BoxGeometry::of(&v);
+    let original = Trilinear::new(&v);
+    for (degrees, exact) in [
+        ((spacing.x / spacing.z).atan().to_degrees(), true),
+        (15.0, false),
+    ] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let ex = Export {
+            tilt_degrees: degrees,
+            shuffle: Some(3),
+            ..Export::default()
+        };
+        write_series(&v, dir.path(), &ex).expect("write");
+        let t = load(dir.path()).expect("a tilted series loads");
+        assert_eq!(t.dims(), v.dims());
+        let note = t.note().unwrap_or_default();
+        assert!(
+            note.contains("gantry tilt") && note.contains(&format!("{degrees:.2}°")),
+            "{note}"
+        );
+        // Slice k of the file is shifted by k × shift pixels along x.
+        let shift = spacing.z * degrees.to_radians().tan() / spacing.x;
+        let (mut worst, mut compared, mut moved) = (0.0f64, 0, 0);
+        for k in (0..nz).step_by(7) {
+            for j in (0..ny).step_by(9) {
+                for i in (0..nx).step_by(3) {
+                    let x = i as f64 - k as f64 * shift;
+                    if x < 0.0 || x > (nx - 1) as f64 {
+                        continue;
+                    }
+                    let want = if exact {
+                        v.value(x.round() as usize, j, k)
+                    } else {
+                        let c = DVec3::new(x, j as f64, k as f64);
+                        original.value((c + DVec3::splat(0.5)) * spacing - geo.half)
+                    };
+                    let got = t.value(i, j, k);
+                    worst = worst.max((got - want).abs());
+                    compared += 1;
+                    moved += usize::from((v.value(i, j, k) - got).abs() > 50.0);
+                }
+            }
+        }
+        eprintln!("tilt {degrees:.2}°: worst {worst} over {compared} voxels, {moved} moved");
+        let bound = if exact { 0.0 } else { 0.5 };
+        assert!(worst <= bound, "tilt {degrees:.2}°: values off by {worst}");
+        assert!(
+            compared > 1000 && moved > 100,
+            "{compared} compared, {moved} moved"
+        );
+    }
+    // Offsets that are not a tilt's line are still refused: one slice moved 3 mm sideways.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let files = write_series(&v, dir.path(), &Export::default()).expect("write");
+    let victim = files[files.len() / 2].clone();
+    let mut o = dicom_object::open_file(&victim).expect("open");
+    let ipp = o
+        .element(dicom_dictionary_std::tags::IMAGE_POSITION_PATIENT)
+        .expect("ipp")
+        .to_multi_float64()
+        .expect("floats");
+    o.put(dicom_core::DataElement::new(
+        dicom_dictionary_std::tags::IMAGE_POSITION_PATIENT,
+        dicom_core::VR::DS,
+        dicom_core::PrimitiveValue::from(format!("{}\\{}\\{}", ipp[0] + 3.0, ipp[1], ipp[2])),
+    ));
+    o.write_to_file(&victim).expect("write");
+    let e = load(dir.path()).expect_err("one slice off");
+    assert!(e.contains("not in proportion"), "{e}");
 }

@@ -9,8 +9,9 @@
 //!   product of the two Image Orientation (Patient) directions), never by file name or Instance
 //!   Number; the slice spacing comes from the positions, not from Slice Thickness; positions that
 //!   are not evenly spaced (a missing slice, a duplicate) are refused with where it happens;
-//! - a stack whose slices are offset within their own plane (a gantry tilt, or any shear) is
-//!   refused with its angle;
+//! - a stack whose slices are offset within their own plane in proportion to their position (a
+//!   gantry tilt) is resampled onto the first slice's grid (bilinear, with a note); any other
+//!   in-plane offset pattern is refused with its angle;
 //! - stored values are masked to Bits Stored, sign-extended for Pixel Representation 1, mapped by
 //!   each slice's own Rescale Slope/Intercept (RT dose: Dose Grid Scaling) to data units (CT:
 //!   Hounsfield units), kept as i16 (or u8/u16) when every value is an integer in range, else f32;
@@ -664,6 +665,9 @@ struct Geometry {
     spacing: Option<f64>,
     /// Whether orientation and position place the grid in the patient.
     oriented: bool,
+    /// A tilted (sheared) stack: each slice's offset within its own plane per slice, in mm
+    /// (patient space); the slices are shifted back by `k × shear` (slice k) onto slice 0's grid.
+    shear: Option<DVec3>,
 }
 
 /// Sort the slices along the normal and check the spacing. An error is a message for the user.
@@ -698,6 +702,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             axes: DMat3::IDENTITY,
             spacing: None,
             oriented: false,
+            shear: None,
         });
     };
     let row = DVec3::new(o[0], o[1], o[2]);
@@ -722,6 +727,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             axes: DMat3::from_cols(row, col, n),
             spacing: None,
             oriented: false,
+            shear: None,
         });
     }
     let mut placed: Vec<(f64, DVec3, SliceRef)> = slices
@@ -748,6 +754,7 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             axes: DMat3::from_cols(row, col, n),
             spacing: None,
             oriented: true,
+            shear: None,
         });
     }
     for w in placed.windows(2) {
@@ -790,24 +797,40 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
             missing.join(", ")
         ));
     }
-    // Tilt or shear: the stack's direction against the normal.
+    // Tilt or shear: the stack's direction against the normal. A gantry tilt offsets slice k
+    // by k times one in-plane vector: resampled onto slice 0's grid; any other pattern refused.
     let last = placed[placed.len() - 1].1;
     let stack = last - origin;
     let along = stack.dot(n);
-    let sideways = (stack - n * along).length();
-    if sideways > 1e-3 * (1.0 + along.abs()) {
-        let angle = sideways.atan2(along.abs()).to_degrees();
-        return Err(format!(
-            "the slices are offset in their own plane by {sideways:.3} mm over the stack: a \
-             gantry tilt (or shear) of {angle:.2}°; tilted stacks are not resampled"
-        ));
+    let offset = |p: DVec3| {
+        let d = p - origin;
+        d - n * d.dot(n)
+    };
+    let sideways = offset(last).length();
+    let k_last = ((placed[placed.len() - 1].0 - placed[0].0) / dz).round();
+    let per_slice = offset(last) / k_last;
+    // Every slice on the line from the first to the last (a straight stack: on the normal).
+    for p in &placed {
+        let k = ((p.0 - placed[0].0) / dz).round();
+        let off = (offset(p.1) - per_slice * k).length();
+        if off > 1e-3 * (1.0 + sideways) {
+            let angle = sideways.atan2(along.abs()).to_degrees();
+            return Err(format!(
+                "the slices are offset in their own plane, not in proportion to their position \
+                 (slice {} is {off:.3} mm off the line from the first slice to the last, which \
+                 are {sideways:.3} mm apart sideways, {angle:.2}°): not resampled",
+                name(&p.2)
+            ));
+        }
     }
+    let shear = (sideways > 1e-3 * (1.0 + along.abs())).then_some(per_slice);
     Ok(Geometry {
         order: placed.into_iter().map(|p| p.2).collect(),
         origin,
         axes: DMat3::from_cols(row, col, n),
         spacing: Some(dz),
         oriented: true,
+        shear,
     })
 }
 
@@ -1157,6 +1180,40 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
             || (f64::INFINITY, f64::NEG_INFINITY),
             |(a, b), (c, d)| (a.min(c), b.max(d)),
         );
+    // A gantry tilt: every slice shifted back onto slice 0's grid (bilinear; what comes from
+    // outside the scan gets the lowest value).
+    let mut note = None;
+    let slices = match (geometry.shear, first.pixel_spacing) {
+        (Some(shear), Some([row_spacing, col_spacing])) => {
+            let step = [
+                shear.dot(geometry.axes.x_axis) / col_spacing,
+                shear.dot(geometry.axes.y_axis) / row_spacing,
+            ];
+            let dz = geometry.spacing.unwrap_or(1.0);
+            let angle = shear.length().atan2(dz).to_degrees();
+            note = Some(format!(
+                "a gantry tilt of {angle:.2}°: slice k was shifted back by k × {:.3} mm within \
+                 its plane onto the first slice's grid (bilinear; {:.3} mm over the stack)",
+                shear.length(),
+                shear.length() * (dims[2] - 1) as f64
+            ));
+            slices
+                .into_par_iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    let shift = [step[0] * k as f64, step[1] * k as f64];
+                    unshear(v, [dims[0], dims[1]], shift, lo)
+                })
+                .collect()
+        }
+        (Some(_), None) => {
+            return Err(err(
+                path,
+                "a tilted stack without Pixel Spacing cannot be resampled".into(),
+            ));
+        }
+        _ => slices,
+    };
     // MONOCHROME1: low values are bright; invert so that high is bright, as everywhere else.
     let invert = first.photometric == "MONOCHROME1";
     let flip = lo + hi;
@@ -1232,7 +1289,65 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
         let c = if invert { flip - c } else { c };
         [c, w]
     });
-    Ok(Volume::new(name, dims, data, ValueMap::IDENTITY, placement).with_display_window(window))
+    let volume =
+        Volume::new(name, dims, data, ValueMap::IDENTITY, placement).with_display_window(window);
+    Ok(match note {
+        Some(n) => volume.with_note(n),
+        None => volume,
+    })
+}
+
+/// One slice (`size` columns × rows) moved back by `shift` pixels (columns, rows): the value at
+/// (i, j) is the slice's own at (i − shift₀, j − shift₁) (its pixel (i, j) lies at (i + shift₀,
+/// j + shift₁) of the first slice's grid), interpolated bilinearly, `fill` outside. Integers are rounded to the
+/// nearest, so the slice keeps its type.
+fn unshear(v: SliceValues, size: [usize; 2], shift: [f64; 2], fill: f64) -> SliceValues {
+    let [w, h] = size;
+    let sample = |get: &dyn Fn(usize) -> f64, i: usize, j: usize| -> f64 {
+        let (x, y) = (i as f64 - shift[0], j as f64 - shift[1]);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let at = |xi: f64, yi: f64| {
+            if xi < 0.0 || yi < 0.0 || xi >= w as f64 || yi >= h as f64 {
+                fill
+            } else {
+                get(yi as usize * w + xi as usize)
+            }
+        };
+        // Weights of zero skip their (possibly outside) neighbour: an exact shift is exact.
+        let mut acc = 0.0;
+        for (dx, wx) in [(0.0, 1.0 - fx), (1.0, fx)] {
+            for (dy, wy) in [(0.0, 1.0 - fy), (1.0, fy)] {
+                if wx * wy > 0.0 {
+                    acc += wx * wy * at(x0 + dx, y0 + dy);
+                }
+            }
+        }
+        acc
+    };
+    let each = |get: &dyn Fn(usize) -> f64| -> Vec<f64> {
+        (0..w * h).map(|p| sample(get, p % w, p / w)).collect()
+    };
+    match v {
+        SliceValues::I16(d) => SliceValues::I16(
+            each(&|p| f64::from(d[p]))
+                .into_iter()
+                .map(|x| x.round() as i16)
+                .collect(),
+        ),
+        SliceValues::Int(d) => SliceValues::Int(
+            each(&|p| f64::from(d[p]))
+                .into_iter()
+                .map(|x| x.round() as i32)
+                .collect(),
+        ),
+        SliceValues::Float(d) => SliceValues::Float(
+            each(&|p| f64::from(d[p]))
+                .into_iter()
+                .map(|x| x as f32)
+                .collect(),
+        ),
+    }
 }
 
 /// Load a DICOM folder, DICOMDIR or file (the series `opts.series` names, else the only one).
