@@ -8,7 +8,7 @@ mod common;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
-use voxview::method::{Method, MethodOptions};
+use voxview::method::Method;
 use voxview::render::{BoxGeometry, Clip, ClipPlane, RenderSettings, Shading};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
@@ -448,21 +448,12 @@ fn clips(half: DVec3) -> [Clip; 2] {
     ]
 }
 
-fn cases() -> Vec<(Volume, RenderSettings, OrbitCamera, &'static str)> {
-    let ct = common::load_data("cranium.nhdr");
-    let mri = common::load_data("ch2.nii.gz");
-    let mut out = Vec::new();
-    for (v, name) in [
-        (&ct, "cranium/ct-bone.toml"),
-        (&ct, "cranium/two-iso-surfaces.toml"),
-        (&mri, "ch2/mri-head.toml"),
-    ] {
-        let p = common::preset(name);
-        let mut s = p.settings();
-        s.jitter = false;
-        out.push((v.clone(), s, p.camera(), name));
-    }
-    out
+fn cases() -> Vec<common::Case> {
+    common::preset_cases(&[
+        "cranium/ct-bone.toml",
+        "cranium/two-iso-surfaces.toml",
+        "ch2/mri-head.toml",
+    ])
 }
 
 #[test]
@@ -489,19 +480,8 @@ fn every_gpu_method_clips_and_caps_as_the_reference_does() {
             let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
             eprintln!("{tag} raycast: RMSE {rmse:.4} LSB, max {max:.2}");
             assert!(rmse <= 1.0, "{tag} raycast: RMSE {rmse} LSB");
-            // Slicing is held to the sweep's bound (tests/sweep.rs): 2 LSB plus twice the
-            // reference's own change when its step is halved.
-            let finer = common::reference(
-                &v,
-                &RenderSettings {
-                    step: cut.step / 2.0,
-                    ..cut.clone()
-                },
-                &cam,
-                size,
-            );
-            let as_f32: Vec<[f32; 4]> = finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
-            let bound = 2.0 + 2.0 * common::lsb(&truth.pixels, &as_f32).0;
+            // Slicing is held to the sweep's bound (tests/sweep.rs).
+            let bound = common::slicing_bound(&v, &cut, &cam, size, &truth);
             for method in [Method::SliceView, Method::SliceObject] {
                 let whole = common::render(&v, method, &s, &cam, size);
                 let (uncut_rmse, _) = common::lsb(&uncut.pixels, &whole.pixels);
@@ -523,46 +503,12 @@ fn every_gpu_method_clips_and_caps_as_the_reference_does() {
 
 #[test]
 fn skipping_stays_exact_with_clip_planes_and_caps() {
-    let skipping = MethodOptions {
-        skip: true,
-        ..MethodOptions::default()
-    };
     for (v, s, cam, name) in cases() {
-        let mut plain = common::scene(&v);
-        let mut skip = common::scene(&v);
+        let (mut plain, mut skip) = (common::scene(&v), common::scene(&v));
         for clip in clips(BoxGeometry::of(&v).half) {
-            let s = RenderSettings {
-                clip: clip.clone(),
-                ..s.clone()
-            };
-            for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
-                let a = common::render_with(
-                    &mut plain,
-                    method,
-                    common::plain(false),
-                    &s,
-                    &cam,
-                    (64, 64),
-                );
-                let b = common::render_with(&mut skip, method, skipping, &s, &cam, (64, 64));
-                let differ = a
-                    .pixels
-                    .iter()
-                    .zip(&b.pixels)
-                    .filter(|(p, q)| p != q)
-                    .count();
-                eprintln!(
-                    "{name} cap {} {}: {differ} pixels differ",
-                    clip.cap,
-                    method.name()
-                );
-                assert_eq!(
-                    differ,
-                    0,
-                    "{name} {}: skipping changed pixels",
-                    method.name()
-                );
-            }
+            let tag = format!("{name} cap {}", clip.cap);
+            let s = RenderSettings { clip, ..s.clone() };
+            common::assert_skipping_exact(&mut plain, &mut skip, &s, &cam, &tag);
         }
     }
 }

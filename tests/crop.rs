@@ -7,7 +7,7 @@ mod common;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
-use voxview::method::{Method, MethodOptions};
+use voxview::method::Method;
 use voxview::render::{BoxGeometry, Crop, RenderSettings, ray_aabb};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
@@ -203,21 +203,12 @@ const CROPS: [Crop; 2] = [
     },
 ];
 
-fn cases() -> Vec<(Volume, RenderSettings, OrbitCamera, &'static str)> {
-    let ct = common::load_data("cranium.nhdr");
-    let mri = common::load_data("ch2.nii.gz");
-    let mut out = Vec::new();
-    for (v, name) in [
-        (&ct, "cranium/ct-bone.toml"),
-        (&ct, "cranium/two-iso-surfaces.toml"),
-        (&mri, "ch2/mri-head.toml"),
-    ] {
-        let p = common::preset(name);
-        let mut s = p.settings();
-        s.jitter = false;
-        out.push((v.clone(), s, p.camera(), name));
-    }
-    out
+fn cases() -> Vec<common::Case> {
+    common::preset_cases(&[
+        "cranium/ct-bone.toml",
+        "cranium/two-iso-surfaces.toml",
+        "ch2/mri-head.toml",
+    ])
 }
 
 #[test]
@@ -244,23 +235,8 @@ fn every_gpu_method_crops_as_the_reference_does() {
             let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
             eprintln!("{name} {crop:?} raycast: RMSE {rmse:.4} LSB, max {max:.2}");
             assert!(rmse <= 1.0, "{name} {crop:?} raycast: RMSE {rmse} LSB");
-            // Slicing is held to the sweep's bound (tests/sweep.rs): 2 LSB plus twice the
-            // reference's own change when its step is halved, on the cropped image.
-            let finer = common::reference(
-                &v,
-                &RenderSettings {
-                    step: cropped.step / 2.0,
-                    ..cropped.clone()
-                },
-                &cam,
-                size,
-            );
-            let own = {
-                let as_f32: Vec<[f32; 4]> =
-                    finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
-                common::lsb(&truth.pixels, &as_f32).0
-            };
-            let bound = 2.0 + 2.0 * own;
+            // Slicing is held to the sweep's bound (tests/sweep.rs), on the cropped image.
+            let bound = common::slicing_bound(&v, &cropped, &cam, size, &truth);
             for method in [Method::SliceView, Method::SliceObject] {
                 let gpu_full = common::render(&v, method, &s, &cam, size);
                 let (full_rmse, _) = common::lsb(&uncropped.pixels, &gpu_full.pixels);
@@ -282,39 +258,17 @@ fn every_gpu_method_crops_as_the_reference_does() {
 
 #[test]
 fn skipping_stays_exact_with_a_crop() {
-    let skipping = MethodOptions {
-        skip: true,
-        ..MethodOptions::default()
-    };
     for (v, s, cam, name) in cases() {
-        let mut plain = common::scene(&v);
-        let mut skip = common::scene(&v);
+        let (mut plain, mut skip) = (common::scene(&v), common::scene(&v));
         for crop in CROPS {
             let s = RenderSettings { crop, ..s.clone() };
-            for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
-                let a = common::render_with(
-                    &mut plain,
-                    method,
-                    common::plain(false),
-                    &s,
-                    &cam,
-                    (64, 64),
-                );
-                let b = common::render_with(&mut skip, method, skipping, &s, &cam, (64, 64));
-                let differ = a
-                    .pixels
-                    .iter()
-                    .zip(&b.pixels)
-                    .filter(|(p, q)| p != q)
-                    .count();
-                eprintln!("{name} {crop:?} {}: {differ} pixels differ", method.name());
-                assert_eq!(
-                    differ,
-                    0,
-                    "{name} {crop:?} {}: skipping changed pixels",
-                    method.name()
-                );
-            }
+            common::assert_skipping_exact(
+                &mut plain,
+                &mut skip,
+                &s,
+                &cam,
+                &format!("{name} {crop:?}"),
+            );
         }
     }
 }

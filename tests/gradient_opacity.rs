@@ -8,7 +8,7 @@ mod common;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
-use voxview::method::{Method, MethodOptions};
+use voxview::method::Method;
 use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings, ray_box, segments};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{
@@ -207,14 +207,9 @@ fn boundary_curve(v: &Volume) -> GradientOpacity {
     curve(&[(0.0, 0.1), (0.05 * (r[1] - r[0]) / voxel, 1.0)])
 }
 
-fn cases() -> Vec<(Volume, RenderSettings, OrbitCamera, &'static str)> {
-    let ct = common::load_data("cranium.nhdr");
-    let mri = common::load_data("ch2.nii.gz");
-    let mut out = Vec::new();
-    for (v, name) in [(&ct, "cranium/ct-bone.toml"), (&mri, "ch2/mri-head.toml")] {
-        let p = common::preset(name);
-        let mut s = p.settings();
-        s.jitter = false;
+fn cases() -> Vec<common::Case> {
+    let mut out = common::preset_cases(&["cranium/ct-bone.toml", "ch2/mri-head.toml"]);
+    for (v, s, _, _) in &mut out {
         if s.classification.transparent() {
             // The MRI presets are iso-surfaces (which keep their own opacity): the histogram
             // TF, shaded, with the preset's camera.
@@ -223,7 +218,6 @@ fn cases() -> Vec<(Volume, RenderSettings, OrbitCamera, &'static str)> {
             s.shading.enabled = true;
         }
         s.gradient_opacity = boundary_curve(v);
-        out.push((v.clone(), s, p.camera(), name));
     }
     out
 }
@@ -263,17 +257,7 @@ fn every_gpu_method_applies_gradient_opacity_as_the_reference_does() {
             if integration == Integration::Pre {
                 continue;
             }
-            let finer = common::reference(
-                &v,
-                &RenderSettings {
-                    step: s.step / 2.0,
-                    ..s.clone()
-                },
-                &cam,
-                size,
-            );
-            let as_f32: Vec<[f32; 4]> = finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
-            let bound = 2.0 + 2.0 * common::lsb(&truth.pixels, &as_f32).0;
+            let bound = common::slicing_bound(&v, &s, &cam, size, &truth);
             for method in [Method::SliceView, Method::SliceObject] {
                 let flat = RenderSettings {
                     gradient_opacity: GradientOpacity::default(),
@@ -308,31 +292,9 @@ fn every_gpu_method_applies_gradient_opacity_as_the_reference_does() {
 
 #[test]
 fn skipping_stays_exact_with_gradient_opacity() {
-    let skipping = MethodOptions {
-        skip: true,
-        ..MethodOptions::default()
-    };
     for (v, s, cam, name) in cases() {
-        let mut plain = common::scene(&v);
-        let mut skip = common::scene(&v);
-        for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
-            let a =
-                common::render_with(&mut plain, method, common::plain(false), &s, &cam, (64, 64));
-            let b = common::render_with(&mut skip, method, skipping, &s, &cam, (64, 64));
-            let differ = a
-                .pixels
-                .iter()
-                .zip(&b.pixels)
-                .filter(|(p, q)| p != q)
-                .count();
-            eprintln!("{name} {}: {differ} pixels differ", method.name());
-            assert_eq!(
-                differ,
-                0,
-                "{name} {}: skipping changed pixels",
-                method.name()
-            );
-        }
+        let (mut plain, mut skip) = (common::scene(&v), common::scene(&v));
+        common::assert_skipping_exact(&mut plain, &mut skip, &s, &cam, name);
     }
 }
 

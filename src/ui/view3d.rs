@@ -456,21 +456,14 @@ fn clip_menu(ui: &mut egui::Ui, doc: &mut crate::document::Document) {
 /// The faces the clip planes cut, projected with the view's camera.
 fn draw_clip_faces(doc: &crate::document::Document, painter: &egui::Painter, rect: egui::Rect) {
     let v = &doc.volume;
-    let radius = crate::render::BoxGeometry::of(v).radius();
-    let (w, h) = (rect.width().max(1.0) as u32, rect.height().max(1.0) as u32);
-    let frame = doc.camera.frame(radius, w, h);
-    let to_screen = |p: glam::DVec3| {
-        frame
-            .project(p, w, h)
-            .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
-    };
     let s = &doc.settings;
     for poly in inspect::clip_face_outlines(v.dims(), v.spacing(), &s.crop, &s.clip) {
-        let pts: Option<Vec<egui::Pos2>> = poly.iter().map(|&p| to_screen(p)).collect();
-        if let Some(mut pts) = pts.filter(|p| p.len() >= 3) {
-            pts.push(pts[0]);
-            painter.add(egui::Shape::line(pts, egui::Stroke::new(1.0, CLIP_COLOUR)));
-        }
+        outline(
+            painter,
+            &projector(doc, rect),
+            &poly,
+            egui::Stroke::new(1.0, CLIP_COLOUR),
+        );
     }
 }
 
@@ -480,18 +473,40 @@ pub const CLIP_COLOUR: egui::Color32 = egui::Color32::from_rgb(80, 220, 230);
 /// The crop box's edges, projected with the view's camera.
 fn draw_crop_box(doc: &crate::document::Document, painter: &egui::Painter, rect: egui::Rect) {
     let v = &doc.volume;
-    let radius = crate::render::BoxGeometry::of(v).radius();
-    let (w, h) = (rect.width().max(1.0) as u32, rect.height().max(1.0) as u32);
-    let frame = doc.camera.frame(radius, w, h);
-    let to_screen = |p: glam::DVec3| {
-        frame
-            .project(p, w, h)
-            .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
-    };
+    let to_screen = projector(doc, rect);
     for [a, b] in inspect::crop_box_edges(v.dims(), v.spacing(), &doc.settings.crop) {
         if let (Some(a), Some(b)) = (to_screen(a), to_screen(b)) {
             painter.line_segment([a, b], egui::Stroke::new(1.0, CROP_COLOUR));
         }
+    }
+}
+
+/// Render space to the view's screen with its camera (`None` behind the eye).
+fn projector(
+    doc: &crate::document::Document,
+    rect: egui::Rect,
+) -> impl Fn(glam::DVec3) -> Option<egui::Pos2> {
+    let radius = crate::render::BoxGeometry::of(&doc.volume).radius();
+    let (w, h) = (rect.width().max(1.0) as u32, rect.height().max(1.0) as u32);
+    let frame = doc.camera.frame(radius, w, h);
+    move |p| {
+        frame
+            .project(p, w, h)
+            .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
+    }
+}
+
+/// A closed polygon's outline, when every corner is in front of the eye.
+fn outline(
+    painter: &egui::Painter,
+    to_screen: &impl Fn(glam::DVec3) -> Option<egui::Pos2>,
+    poly: &[glam::DVec3],
+    stroke: egui::Stroke,
+) {
+    let pts: Option<Vec<egui::Pos2>> = poly.iter().map(|&p| to_screen(p)).collect();
+    if let Some(mut pts) = pts.filter(|p| p.len() >= 3) {
+        pts.push(pts[0]);
+        painter.add(egui::Shape::line(pts, stroke));
     }
 }
 
@@ -501,28 +516,11 @@ pub const CROP_COLOUR: egui::Color32 = egui::Color32::from_rgb(255, 200, 60);
 /// The outlines of the three crosshair planes, projected with the view's camera.
 fn draw_planes(doc: &crate::document::Document, painter: egui::Painter, rect: egui::Rect) {
     let v = &doc.volume;
-    let radius = crate::render::BoxGeometry::of(v).radius();
-    let (w, h) = (rect.width() as u32, rect.height() as u32);
-    let frame = doc.camera.frame(radius, w.max(1), h.max(1));
+    let to_screen = projector(doc, rect);
     for axis in Axis::ALL {
         let poly = inspect::plane_outline(axis, v.dims(), v.spacing(), doc.crosshair);
-        let pts: Option<Vec<egui::Pos2>> = poly
-            .iter()
-            .map(|p| {
-                frame
-                    .project(*p, w.max(1), h.max(1))
-                    .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32))
-            })
-            .collect();
-        if let Some(mut pts) = pts
-            && pts.len() >= 3
-        {
-            pts.push(pts[0]);
-            painter.add(egui::Shape::line(
-                pts,
-                egui::Stroke::new(1.5, PLANE_COLOURS[slot(axis)]),
-            ));
-        }
+        let stroke = egui::Stroke::new(1.5, PLANE_COLOURS[slot(axis)]);
+        outline(&painter, &to_screen, &poly, stroke);
     }
 }
 

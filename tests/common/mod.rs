@@ -92,6 +92,92 @@ pub fn reference(
     cpu::render(&Trilinear::new(volume), &scene, w, h)
 }
 
+/// A shipped preset on its scan: the volume, the preset's settings with jitter off, its camera
+/// and its name.
+pub type Case = (Volume, RenderSettings, OrbitCamera, &'static str);
+
+/// The cases of these shipped presets (`presets/REL`), each scan loaded once.
+pub fn preset_cases(names: &[&'static str]) -> Vec<Case> {
+    let mut scans: Vec<(String, Volume)> = Vec::new();
+    names
+        .iter()
+        .map(|&name| {
+            let p = preset(name);
+            let data = p
+                .dataset
+                .as_ref()
+                .expect("a shipped preset names its scan")
+                .name
+                .clone();
+            let v = match scans.iter().find(|(n, _)| *n == data) {
+                Some((_, v)) => v.clone(),
+                None => {
+                    let v = load_data(&data);
+                    scans.push((data, v.clone()));
+                    v
+                }
+            };
+            let mut s = p.settings();
+            s.jitter = false;
+            (v, s, p.camera(), name)
+        })
+        .collect()
+}
+
+/// The slicing methods' bound against the reference `truth` of these settings, the sweep's
+/// (tests/sweep.rs): 2 LSB plus twice the reference's own change when its step is halved.
+pub fn slicing_bound(
+    volume: &Volume,
+    settings: &RenderSettings,
+    cam: &OrbitCamera,
+    size: (u32, u32),
+    truth: &cpu::Image,
+) -> f64 {
+    let finer = reference(
+        volume,
+        &RenderSettings {
+            step: settings.step / 2.0,
+            ..settings.clone()
+        },
+        cam,
+        size,
+    );
+    let as_f32: Vec<[f32; 4]> = finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
+    2.0 + 2.0 * lsb(&truth.pixels, &as_f32).0
+}
+
+/// Skipping on (`skip`) and off (`plain`, two scenes of one volume) render identical pixels
+/// with ray casting and both slicing methods; `tag` names the case in the message.
+pub fn assert_skipping_exact(
+    plain: &mut VolumeScene,
+    skip: &mut VolumeScene,
+    settings: &RenderSettings,
+    cam: &OrbitCamera,
+    tag: &str,
+) {
+    let skipping = MethodOptions {
+        skip: true,
+        ..MethodOptions::default()
+    };
+    for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
+        let a = render_with(plain, method, self::plain(false), settings, cam, (64, 64));
+        let b = render_with(skip, method, skipping, settings, cam, (64, 64));
+        let differ = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .filter(|(p, q)| p != q)
+            .count();
+        eprintln!("{tag} {}: {differ} pixels differ", method.name());
+        assert_eq!(
+            differ,
+            0,
+            "{tag} {}: skipping changed pixels",
+            method.name()
+        );
+    }
+}
+
 /// RMSE and max abs error in 8-bit steps over the RGB channels.
 pub fn lsb(a: &[[f64; 4]], b: &[[f32; 4]]) -> (f64, f64) {
     let mut sum = 0.0;
