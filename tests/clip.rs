@@ -13,7 +13,6 @@ use voxview::render::{BoxGeometry, Clip, ClipPlane, RenderSettings, Shading};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::Sphere;
-use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
 /// The interval of a line o + t d (t ≥ 0) inside the box [lo, hi] and the half-spaces n·p ≤ d
 /// (Liang–Barsky, written apart from the renderer's clipping on purpose), and whether it starts
@@ -63,25 +62,17 @@ fn clipped_interval(
     (t1 > t0).then_some((t0, t1, on_plane))
 }
 
-/// A TF of one colour: opacity `alpha` from `value` on (constant below it too when `from_zero`
-/// is false; rising from 0 at value 0 otherwise).
-fn lut(c: [f64; 3], alpha: f64, value: f64, from_zero: bool) -> Classification {
-    let mut points = vec![ControlPoint {
+/// A TF of one colour rising from transparent at value 0 to `alpha` at 1 (the sphere phantom's
+/// inside).
+fn ramp(c: [f64; 3], alpha: f64) -> Classification {
+    let point = |value, alpha| ControlPoint {
         value,
         color: c,
         alpha,
-    }];
-    if from_zero {
-        points.insert(
-            0,
-            ControlPoint {
-                value: 0.0,
-                color: c,
-                alpha: 0.0,
-            },
-        );
-    }
-    Classification::Lut(TransferFunction::new(points).expect("tf"))
+    };
+    Classification::Lut(
+        TransferFunction::new(vec![point(0.0, 0.0), point(1.0, alpha)]).expect("tf"),
+    )
 }
 
 fn oblique() -> OrbitCamera {
@@ -133,7 +124,7 @@ fn clip_planes_cut_a_box_and_a_sphere_as_the_closed_form() {
                     planes: planes.clone(),
                     cap: false,
                 },
-                ..common::deterministic(lut(c, alpha, 1.0, false), step)
+                ..common::deterministic(common::one_colour(c, alpha, 1.0), step)
             };
             let img = cpu::render(
                 &sampler,
@@ -203,7 +194,7 @@ fn clip_planes_cut_a_box_and_a_sphere_as_the_closed_form() {
             planes: planes.clone(),
             cap: false,
         },
-        ..common::deterministic(lut(c, alpha, 1.0, true), step)
+        ..common::deterministic(ramp(c, alpha), step)
     };
     let (w, h) = (40, 40);
     let cam = oblique();
@@ -291,14 +282,7 @@ fn capped(
 
 #[test]
 fn a_cap_closes_the_cut_as_the_closed_form_in_the_reference_and_on_the_gpu() {
-    let dims = [24, 20, 16];
-    let v = Volume::new(
-        "constant",
-        dims,
-        VoxelData::U8(vec![200; 24 * 20 * 16]),
-        ValueMap::IDENTITY,
-        Placement::with_spacing(DVec3::new(1.0, 1.2, 1.5)),
-    );
+    let v = common::constant_box();
     let geo = BoxGeometry::of(&v);
     let (c, alpha) = ([0.9, 0.6, 0.3], 0.05);
     let sigma = -(1.0f64 - alpha).ln() / geo.voxel();
@@ -329,7 +313,7 @@ fn a_cap_closes_the_cut_as_the_closed_form_in_the_reference_and_on_the_gpu() {
                 planes: planes.clone(),
                 cap: true,
             },
-            ..common::deterministic(lut(c, alpha, 0.0, false), 0.25)
+            ..common::deterministic(common::one_colour(c, alpha, 0.0), 0.25)
         };
         if layers {
             s.layers = vec![
@@ -458,45 +442,16 @@ fn cases() -> Vec<common::Case> {
 
 #[test]
 fn every_gpu_method_clips_and_caps_as_the_reference_does() {
+    let check = common::Check {
+        correct_path: false,
+        slicing: true,
+        min_changed: 50,
+    };
     for (v, s, cam, name) in cases() {
-        let size = (64, 64);
-        let uncut = common::reference(&v, &s, &cam, size);
         for clip in clips(BoxGeometry::of(&v).half) {
-            let cut = RenderSettings {
-                clip: clip.clone(),
-                ..s.clone()
-            };
-            let truth = common::reference(&v, &cut, &cam, size);
-            let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
-            let moved = truth
-                .pixels
-                .iter()
-                .zip(&uncut.pixels)
-                .filter(|(a, b)| (a[0] - b[0]).abs() > 4.0 / 255.0)
-                .count();
             let tag = format!("{name} cap {}", clip.cap);
-            assert!(lit > 100 && moved > 50, "{tag}: {lit} lit, {moved} changed");
-            let gpu = common::render(&v, Method::Raycast, &cut, &cam, size);
-            let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-            eprintln!("{tag} raycast: RMSE {rmse:.4} LSB, max {max:.2}");
-            assert!(rmse <= 1.0, "{tag} raycast: RMSE {rmse} LSB");
-            // Slicing is held to the sweep's bound (tests/sweep.rs).
-            let bound = common::slicing_bound(&v, &cut, &cam, size, &truth);
-            for method in [Method::SliceView, Method::SliceObject] {
-                let whole = common::render(&v, method, &s, &cam, size);
-                let (uncut_rmse, _) = common::lsb(&uncut.pixels, &whole.pixels);
-                let gpu = common::render(&v, method, &cut, &cam, size);
-                let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-                eprintln!(
-                    "{tag} {}: RMSE {rmse:.4} LSB (uncut {uncut_rmse:.4}; bound {bound:.3}), max {max:.2}",
-                    method.name()
-                );
-                assert!(
-                    rmse <= bound,
-                    "{tag} {}: RMSE {rmse} LSB over {bound}",
-                    method.name()
-                );
-            }
+            let cut = RenderSettings { clip, ..s.clone() };
+            common::assert_like_reference(&v, &s, &cut, &cam, (64, 64), &tag, &check);
         }
     }
 }

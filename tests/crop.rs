@@ -10,8 +10,6 @@ use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
 use voxview::render::{BoxGeometry, Crop, RenderSettings, ray_aabb};
 use voxview::transfer::preset::Preset;
-use voxview::transfer::{Classification, ControlPoint, TransferFunction};
-use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
 /// Chord of a line through the box [lo, hi] for t ≥ 0 (Liang–Barsky, apart from the renderer's
 /// slab test on purpose).
@@ -32,17 +30,6 @@ fn chord(o: DVec3, d: DVec3, lo: DVec3, hi: DVec3) -> f64 {
         t1 = t1.min(tb);
     }
     (t1 - t0).max(0.0)
-}
-
-fn lut(c: [f64; 3], alpha: f64, value: f64) -> Classification {
-    Classification::Lut(
-        TransferFunction::new(vec![ControlPoint {
-            value,
-            color: c,
-            alpha,
-        }])
-        .expect("tf"),
-    )
 }
 
 #[test]
@@ -81,7 +68,7 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
     let mut worst_half = 0.0f64;
     for step in [1.0, 0.37, 3.0] {
         for cam in [down, oblique] {
-            let full_s = common::deterministic(lut(c, alpha, 1.0), step);
+            let full_s = common::deterministic(common::one_colour(c, alpha, 1.0), step);
             let full = cpu::render(
                 &sampler,
                 &Scene {
@@ -152,21 +139,14 @@ fn a_box_cropped_in_half_gives_half_the_closed_form_integral() {
 
 #[test]
 fn the_gpu_ray_caster_crops_a_constant_box_as_the_closed_form() {
-    let dims = [24, 20, 16];
-    let v = Volume::new(
-        "constant",
-        dims,
-        VoxelData::U8(vec![200; 24 * 20 * 16]),
-        ValueMap::IDENTITY,
-        Placement::with_spacing(DVec3::new(1.0, 1.2, 1.5)),
-    );
+    let v = common::constant_box();
     let (c, alpha) = ([0.9, 0.6, 0.3], 0.05);
     let s = RenderSettings {
         crop: Crop {
             lo: [0.2, 0.0, 0.5],
             hi: [1.0, 0.8, 1.0],
         },
-        ..common::deterministic(lut(c, alpha, 0.0), 0.25)
+        ..common::deterministic(common::one_colour(c, alpha, 0.0), 0.25)
     };
     let geo = BoxGeometry::of(&v);
     let (lo, hi) = geo.crop_bounds(&s.crop);
@@ -213,45 +193,16 @@ fn cases() -> Vec<common::Case> {
 
 #[test]
 fn every_gpu_method_crops_as_the_reference_does() {
+    let check = common::Check {
+        correct_path: false,
+        slicing: true,
+        min_changed: 50,
+    };
     for (v, s, cam, name) in cases() {
-        let size = (64, 64);
         for crop in CROPS {
             let cropped = RenderSettings { crop, ..s.clone() };
-            let truth = common::reference(&v, &cropped, &cam, size);
-            let uncropped = common::reference(&v, &s, &cam, size);
-            // The crop changes the picture.
-            let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
-            let moved = truth
-                .pixels
-                .iter()
-                .zip(&uncropped.pixels)
-                .filter(|(a, b)| (a[0] - b[0]).abs() > 4.0 / 255.0)
-                .count();
-            assert!(
-                lit > 100 && moved > 50,
-                "{name} {crop:?}: {lit} lit, {moved} changed"
-            );
-            let gpu = common::render(&v, Method::Raycast, &cropped, &cam, size);
-            let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-            eprintln!("{name} {crop:?} raycast: RMSE {rmse:.4} LSB, max {max:.2}");
-            assert!(rmse <= 1.0, "{name} {crop:?} raycast: RMSE {rmse} LSB");
-            // Slicing is held to the sweep's bound (tests/sweep.rs), on the cropped image.
-            let bound = common::slicing_bound(&v, &cropped, &cam, size, &truth);
-            for method in [Method::SliceView, Method::SliceObject] {
-                let gpu_full = common::render(&v, method, &s, &cam, size);
-                let (full_rmse, _) = common::lsb(&uncropped.pixels, &gpu_full.pixels);
-                let gpu = common::render(&v, method, &cropped, &cam, size);
-                let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-                eprintln!(
-                    "{name} {crop:?} {}: RMSE {rmse:.4} LSB (uncropped {full_rmse:.4}; bound {bound:.3}), max {max:.2}",
-                    method.name()
-                );
-                assert!(
-                    rmse <= bound,
-                    "{name} {crop:?} {}: RMSE {rmse} LSB over {bound} ({full_rmse} uncropped)",
-                    method.name()
-                );
-            }
+            let tag = format!("{name} {crop:?}");
+            common::assert_like_reference(&v, &s, &cropped, &cam, (64, 64), &tag, &check);
         }
     }
 }

@@ -43,14 +43,7 @@ fn stress_volume(dims: [usize; 3], f: &dyn Fn(usize) -> u8) -> Volume {
 
 #[test]
 fn constant_box_matches_the_closed_form_within_one_lsb() {
-    let dims = [24, 20, 16];
-    let v = Volume::new(
-        "constant",
-        dims,
-        VoxelData::U8(vec![200; 24 * 20 * 16]),
-        ValueMap::IDENTITY,
-        Placement::with_spacing(DVec3::new(1.0, 1.2, 1.5)),
-    );
+    let v = common::constant_box();
     let (c, alpha) = ([0.9, 0.6, 0.3], 0.05);
     let tf = TransferFunction::new(vec![ControlPoint {
         value: 0.0,

@@ -11,9 +11,7 @@ use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
 use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings, ray_box, segments};
 use voxview::transfer::preset::Preset;
-use voxview::transfer::{
-    Classification, ControlPoint, GradientOpacity, GradientPoint, TransferFunction,
-};
+use voxview::transfer::{Classification, GradientOpacity, GradientPoint, TransferFunction};
 use voxview::volume::phantom::Field;
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
@@ -39,17 +37,6 @@ fn curve(points: &[(f64, f64)]) -> GradientOpacity {
             .collect(),
     )
     .expect("curve")
-}
-
-fn constant_tf(c: [f64; 3], alpha: f64) -> Classification {
-    Classification::Lut(
-        TransferFunction::new(vec![ControlPoint {
-            value: 0.0,
-            color: c,
-            alpha,
-        }])
-        .expect("tf"),
-    )
 }
 
 /// The composited colour of a medium of colour `c` whose segments of the ray through the box
@@ -109,7 +96,7 @@ fn gradient_opacity_on_a_linear_ramp_is_the_closed_form() {
     };
     let g = curve(&[(0.1, 0.3), (0.3, 0.9)]);
     for step in [0.5, 1.0, 0.37] {
-        let plain = common::deterministic(constant_tf(c, alpha), step);
+        let plain = common::deterministic(common::one_colour(c, alpha, 0.0), step);
         let s = RenderSettings {
             gradient_opacity: g.clone(),
             ..plain.clone()
@@ -166,7 +153,7 @@ fn gradient_opacity_on_a_linear_ramp_is_the_closed_form() {
     for gradients in Gradients::ALL {
         let mut s = RenderSettings {
             gradient_opacity: flat.clone(),
-            ..common::deterministic(constant_tf(c, alpha), 0.5)
+            ..common::deterministic(common::one_colour(c, alpha, 0.0), 0.5)
         };
         s.shading.gradients = gradients;
         let cam = OrbitCamera {
@@ -224,13 +211,7 @@ fn cases() -> Vec<common::Case> {
 
 #[test]
 fn every_gpu_method_applies_gradient_opacity_as_the_reference_does() {
-    let size = (64, 64);
     for (v, s, cam, name) in cases() {
-        let plain = RenderSettings {
-            gradient_opacity: GradientOpacity::default(),
-            ..s.clone()
-        };
-        let without = common::reference(&v, &plain, &cam, size);
         for (integration, gradients) in [
             (Integration::Post, Gradients::Precomputed),
             (Integration::Post, Gradients::OnTheFly),
@@ -241,51 +222,20 @@ fn every_gpu_method_applies_gradient_opacity_as_the_reference_does() {
                 ..s.clone()
             };
             s.shading.gradients = gradients;
+            let flat = RenderSettings {
+                gradient_opacity: GradientOpacity::default(),
+                ..s.clone()
+            };
+            // Path-corrected slicing: the classic slice-distance opacity is off by itself on
+            // this MRI TF (object-aligned 5.1 LSB without the curve, against 1.3 LSB
+            // path-corrected). Pre-integrated: ray casting only.
+            let check = common::Check {
+                correct_path: true,
+                slicing: integration == Integration::Post,
+                min_changed: 200,
+            };
             let tag = format!("{name} {} {}", integration.name(), gradients.name());
-            let truth = common::reference(&v, &s, &cam, size);
-            let moved = truth
-                .pixels
-                .iter()
-                .zip(&without.pixels)
-                .filter(|(a, b)| (a[0] - b[0]).abs() > 4.0 / 255.0)
-                .count();
-            assert!(moved > 200, "{tag}: the curve changes {moved} pixels");
-            let gpu = common::render(&v, Method::Raycast, &s, &cam, size);
-            let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-            eprintln!("{tag} raycast: RMSE {rmse:.4} LSB, max {max:.2} ({moved} pixels changed)");
-            assert!(rmse <= 1.0, "{tag} raycast: RMSE {rmse} LSB");
-            if integration == Integration::Pre {
-                continue;
-            }
-            let bound = common::slicing_bound(&v, &s, &cam, size, &truth);
-            for method in [Method::SliceView, Method::SliceObject] {
-                let flat = RenderSettings {
-                    gradient_opacity: GradientOpacity::default(),
-                    ..s.clone()
-                };
-                // Path-corrected slicing: the classic slice-distance opacity is off by itself
-                // on this MRI TF (object-aligned 5.1 LSB without the curve, against 1.3 LSB
-                // path-corrected).
-                let mut scene = common::scene(&v);
-                let mut slice = |s: &RenderSettings| {
-                    common::render_with(&mut scene, method, common::plain(true), s, &cam, size)
-                };
-                let (own, _) = common::lsb(
-                    &common::reference(&v, &flat, &cam, size).pixels,
-                    &slice(&flat).pixels,
-                );
-                let gpu = slice(&s);
-                let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
-                eprintln!(
-                    "{tag} {}: RMSE {rmse:.4} LSB (without the curve {own:.4}; bound {bound:.3}), max {max:.2}",
-                    method.name()
-                );
-                assert!(
-                    rmse <= bound,
-                    "{tag} {}: RMSE {rmse} LSB over {bound}",
-                    method.name()
-                );
-            }
+            common::assert_like_reference(&v, &flat, &s, &cam, (64, 64), &tag, &check);
         }
     }
 }

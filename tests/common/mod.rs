@@ -14,11 +14,11 @@ use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, RenderSettings};
-use voxview::transfer::Classification;
 use voxview::transfer::preset::Preset;
-use voxview::volume::Volume;
+use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::io::{self, LoadOptions};
 use voxview::volume::phantom::Field;
+use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
 /// The headless device, made once per test binary.
 pub fn ctx() -> &'static GpuContext {
@@ -144,6 +144,95 @@ pub fn slicing_bound(
     );
     let as_f32: Vec<[f32; 4]> = finer.pixels.iter().map(|p| p.map(|x| x as f32)).collect();
     2.0 + 2.0 * lsb(&truth.pixels, &as_f32).0
+}
+
+/// How [`assert_like_reference`] checks a feature.
+pub struct Check {
+    /// Slicing with path-corrected opacity (the classic slice-distance opacity can be off by
+    /// itself on a TF, e.g. 5 LSB object-aligned on the MRI with its histogram TF).
+    pub correct_path: bool,
+    /// Check the slicing methods too.
+    pub slicing: bool,
+    /// The feature must change at least this many reference pixels by more than 4 LSB.
+    pub min_changed: usize,
+}
+
+/// Settings `with` (`without` plus one feature) against the f64 reference: the feature changes
+/// the reference image (over `min_changed` pixels by more than 4 LSB, over 100 lit), ray
+/// casting is within 1 LSB RMSE, the slicing methods within the sweep's bound ([`slicing_bound`];
+/// their error without the feature is printed beside). `tag` names the case.
+pub fn assert_like_reference(
+    volume: &Volume,
+    without: &RenderSettings,
+    with: &RenderSettings,
+    cam: &OrbitCamera,
+    size: (u32, u32),
+    tag: &str,
+    check: &Check,
+) {
+    let truth = reference(volume, with, cam, size);
+    let plain_truth = reference(volume, without, cam, size);
+    let lit = truth.pixels.iter().filter(|p| p[3] > 0.05).count();
+    let changed = truth
+        .pixels
+        .iter()
+        .zip(&plain_truth.pixels)
+        .filter(|(a, b)| (a[0] - b[0]).abs() > 4.0 / 255.0)
+        .count();
+    assert!(
+        lit > 100 && changed > check.min_changed,
+        "{tag}: {lit} pixels lit, {changed} changed by the feature"
+    );
+    let gpu = render(volume, Method::Raycast, with, cam, size);
+    let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+    eprintln!("{tag} raycast: RMSE {rmse:.4} LSB, max {max:.2} ({changed} pixels changed)");
+    assert!(rmse <= 1.0, "{tag} raycast: RMSE {rmse} LSB");
+    if !check.slicing {
+        return;
+    }
+    let bound = slicing_bound(volume, with, cam, size, &truth);
+    for method in [Method::SliceView, Method::SliceObject] {
+        let mut scene = scene(volume);
+        let options = self::plain(check.correct_path);
+        let (own, _) = lsb(
+            &plain_truth.pixels,
+            &render_with(&mut scene, method, options, without, cam, size).pixels,
+        );
+        let gpu = render_with(&mut scene, method, options, with, cam, size);
+        let (rmse, max) = lsb(&truth.pixels, &gpu.pixels);
+        eprintln!(
+            "{tag} {}: RMSE {rmse:.4} LSB (without the feature {own:.4}; bound {bound:.3}), max {max:.2}",
+            method.name()
+        );
+        assert!(
+            rmse <= bound,
+            "{tag} {}: RMSE {rmse} LSB over {bound} ({own} without the feature)",
+            method.name()
+        );
+    }
+}
+
+/// A homogeneous box: 24 × 20 × 16 voxels of 200 (u8), spacing 1 × 1.2 × 1.5 (closed-form tests).
+pub fn constant_box() -> Volume {
+    Volume::new(
+        "constant",
+        [24, 20, 16],
+        VoxelData::U8(vec![200; 24 * 20 * 16]),
+        ValueMap::IDENTITY,
+        Placement::with_spacing(DVec3::new(1.0, 1.2, 1.5)),
+    )
+}
+
+/// A TF of one colour `c` and opacity `alpha` everywhere (one control point at `value`).
+pub fn one_colour(c: [f64; 3], alpha: f64, value: f64) -> Classification {
+    Classification::Lut(
+        TransferFunction::new(vec![ControlPoint {
+            value,
+            color: c,
+            alpha,
+        }])
+        .expect("tf"),
+    )
 }
 
 /// Skipping on (`skip`) and off (`plain`, two scenes of one volume) render identical pixels
