@@ -196,13 +196,19 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             v = sample_volume(p);
         }
         var c = vec4<f32>(0.0);
-        if (CLASSIFY) {
+        var g = vec3<f32>(0.0);
+        if (TF2D) {
+            g = sample_gradient(p);
+            c = classify_with(v, g);
+        } else if (CLASSIFY) {
             c = classify(v);
         }
         if (c.a > 0.0) {
             let a0 = t0 + f32(i) * dt;
             let seg = min(a0 + dt, t1) - a0;
-            let g = sample_gradient(p);
+            if (!TF2D) {
+                g = sample_gradient(p);
+            }
             let rgb = shade_with(c.rgb, g, r.dir);
             composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
         }

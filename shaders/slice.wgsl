@@ -140,7 +140,11 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         }
     }
     var c = vec4<f32>(0.0);
-    if (CLASSIFY) {
+    var g = vec3<f32>(0.0);
+    if (TF2D) {
+        g = sample_gradient(ps);
+        c = classify_with(v, g);
+    } else if (CLASSIFY) {
         c = classify(v);
     }
     if (c.a > 0.0) {
@@ -148,7 +152,9 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         if (params.correct_path != 0u) {
             a = correct_opacity(c.a, len);
         }
-        let g = sample_gradient(ps);
+        if (!TF2D) {
+            g = sample_gradient(ps);
+        }
         composite(&acc, shade_with(c.rgb, g, r.dir), a * gradient_factor_with(g));
     }
     if (MID && LAYERS > 0u && last) {

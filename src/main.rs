@@ -18,6 +18,7 @@ use voxview::render::{
     BlendMode, BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, SampleAt,
 };
 use voxview::transfer::preset::{self, Preset};
+use voxview::transfer::tf2d::{Widget, WidgetShape};
 use voxview::transfer::{
     Classification, GradientOpacity, GradientPoint, IsoLayer, TransferFunction,
 };
@@ -207,7 +208,7 @@ struct RenderArgs {
     out: PathBuf,
 }
 
-/// Clip planes, caps and gradient opacity, for `render` and `bench`.
+/// Clip planes, caps, gradient opacity and the 2D transfer function, for `render` and `bench`.
 #[derive(Debug, clap::Args)]
 struct ClipArgs {
     /// Gradient opacity G:F,G:F,…: the factor F (0…1) on each sample's opacity at gradient
@@ -223,6 +224,19 @@ struct ClipArgs {
     /// the innermost iso layer)
     #[arg(long)]
     cap: bool,
+    /// A 2D transfer function widget SHAPE:A,B,C,D:G0,G1:R,G,B:ALPHA — trapezoid or triangle,
+    /// value corners A ≤ B ≤ C ≤ D, gradient range G0 … G1 (data units per mm), colour 0…1 and
+    /// peak opacity per voxel (repeat for up to 16; replaces the preset's widgets; "off" for none)
+    #[arg(
+        long = "widget",
+        value_name = "SHAPE:A,B,C,D:G0,G1:R,G,B:ALPHA",
+        allow_hyphen_values = true
+    )]
+    widgets: Vec<String>,
+    /// Top of the 2D transfer function's gradient axis (data units per mm; higher gradients are
+    /// classified as there; default: the preset's; needed with --widget otherwise)
+    #[arg(long, value_name = "G")]
+    gradient_max: Option<f64>,
 }
 
 impl ClipArgs {
@@ -242,10 +256,67 @@ impl ClipArgs {
             s.gradient_opacity = parse_gradient_opacity(g)
                 .map_err(|m| anyhow::anyhow!("--gradient-opacity '{g}': {m}"))?;
         }
+        if self.widgets.iter().any(|w| w.trim() == "off") {
+            if self.widgets.len() > 1 {
+                bail!("--widget off cannot be given with other widgets");
+            }
+            s.tf2d.widgets.clear();
+        } else if !self.widgets.is_empty() {
+            s.tf2d.widgets = self
+                .widgets
+                .iter()
+                .map(|w| parse_widget(w).map_err(|m| anyhow::anyhow!("--widget '{w}': {m}")))
+                .collect::<anyhow::Result<_>>()?;
+        }
+        if let Some(g) = self.gradient_max {
+            s.tf2d.gradient_max = g;
+        }
+        if !s.tf2d.is_off() && s.tf2d.gradient_max == 0.0 {
+            bail!(
+                "--widget needs --gradient-max (the top of the gradient axis, data units per mm)"
+            );
+        }
+        s.tf2d
+            .validate()
+            .map_err(|m| anyhow::anyhow!("2D transfer function: {m}"))?;
         s.clip
             .validate()
             .map_err(|m| anyhow::anyhow!("--clip: {m}"))
     }
+}
+
+/// `SHAPE:A,B,C,D:G0,G1:R,G,B:ALPHA`.
+fn parse_widget(text: &str) -> Result<Widget, String> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let [shape, value, gradient, color, alpha] = parts[..] else {
+        return Err(format!(
+            "has {} ':'-separated parts; it needs five, SHAPE:A,B,C,D:G0,G1:R,G,B:ALPHA",
+            parts.len()
+        ));
+    };
+    let shape = match shape.trim() {
+        "trapezoid" => WidgetShape::Trapezoid,
+        "triangle" => WidgetShape::Triangle,
+        other => return Err(format!("shape '{other}' is not trapezoid or triangle")),
+    };
+    fn nums<const N: usize>(t: &str, what: &str) -> Result<[f64; N], String> {
+        let v: Vec<f64> = t
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("{what} '{t}' is not {N} numbers"))?;
+        v.try_into()
+            .map_err(|v: Vec<f64>| format!("{what} '{t}' has {} numbers, not {N}", v.len()))
+    }
+    let w = Widget {
+        shape,
+        value: nums::<4>(value, "value corners")?,
+        gradient: nums::<2>(gradient, "gradient range")?,
+        color: nums::<3>(color, "colour")?,
+        alpha: nums::<1>(alpha, "opacity")?[0],
+    };
+    w.validate()?;
+    Ok(w)
 }
 
 /// `G:F,G:F,…` or `off`.
@@ -734,6 +805,11 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             settings.crop = c;
         }
         args.clip.apply(&mut settings)?;
+        if !settings.tf2d.is_off() && classification.contains(&Integration::Pre) {
+            bail!(
+                "--classification pre takes a 1D transfer function; with a 2D transfer function segments are post-classified"
+            );
+        }
         let geo = BoxGeometry::of(&volume);
         let steps = if args.table_5_1 {
             let longest = 2.0 * geo.half.max_element();

@@ -47,7 +47,7 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::transfer::{Classification, GradientOpacity, IsoLayer, MAX_LAYERS};
+use crate::transfer::{Classification, GradientOpacity, IsoLayer, MAX_LAYERS, Tf2d};
 use crate::volume::Volume;
 
 /// How samples along a ray combine.
@@ -249,6 +249,10 @@ pub struct RenderSettings {
     /// Gradient-magnitude opacity (compositing only; off by default).
     #[serde(default)]
     pub gradient_opacity: GradientOpacity,
+    /// The 2D transfer function over (value, |∇f|), added to the classification of composited
+    /// samples (off by default).
+    #[serde(default)]
+    pub tf2d: Tf2d,
 }
 
 /// At most this many clip planes.
@@ -480,16 +484,39 @@ impl RenderSettings {
         !self.gradient_opacity.is_off() && self.blend == BlendMode::Composite
     }
 
-    /// Whether samples need the gradient: shading, or gradient opacity.
+    /// Whether the 2D transfer function classifies samples: it has widgets, and compositing (MIP,
+    /// MinIP and average classify their one value with the 1D classification).
     #[must_use]
-    pub fn needs_gradients(&self) -> bool {
-        self.shading.enabled || self.gradient_opacity_on()
+    pub fn tf2d_on(&self) -> bool {
+        !self.tf2d.is_off() && self.blend == BlendMode::Composite
     }
 
-    /// Whether segments are pre-integrated: asked for, and compositing.
+    /// Whether samples need the gradient: shading, gradient opacity or the 2D transfer function.
+    #[must_use]
+    pub fn needs_gradients(&self) -> bool {
+        self.shading.enabled || self.gradient_opacity_on() || self.tf2d_on()
+    }
+
+    /// Whether segments are pre-integrated: asked for, and compositing, without a 2D transfer
+    /// function (whose samples are classified one by one; [`Self::validate`] refuses the pair).
     #[must_use]
     pub fn pre_integrated(&self) -> bool {
-        self.integration == Integration::Pre && self.blend == BlendMode::Composite
+        self.integration == Integration::Pre
+            && self.blend == BlendMode::Composite
+            && !self.tf2d_on()
+    }
+
+    /// The classification of a composited sample of value `v` and gradient magnitude `g` (data
+    /// units per world unit) in a volume of range `range`: the 1D classification, with the 2D
+    /// transfer function's widgets when it is on.
+    #[must_use]
+    pub fn classify(&self, v: f64, g: f64, range: [f64; 2]) -> [f64; 4] {
+        let base = self.classification.eval(v, range);
+        if self.tf2d_on() {
+            self.tf2d.classify(base, v, g)
+        } else {
+            base
+        }
     }
 }
 
@@ -524,6 +551,7 @@ impl RenderSettings {
             crop: Crop::FULL,
             clip: Clip::default(),
             gradient_opacity: GradientOpacity::default(),
+            tf2d: Tf2d::default(),
         }
     }
 
@@ -566,7 +594,18 @@ impl RenderSettings {
         }
         self.crop.validate()?;
         self.clip.validate()?;
-        self.gradient_opacity.validate()
+        self.gradient_opacity.validate()?;
+        self.tf2d
+            .validate()
+            .map_err(|m| format!("2D transfer function: {m}"))?;
+        if self.integration == Integration::Pre && !self.tf2d.is_off() {
+            return Err(
+                "pre-integrated segments take a 1D transfer function; with a 2D transfer \
+                        function use post-classified samples (integration = post)"
+                    .into(),
+            );
+        }
+        Ok(())
     }
 }
 

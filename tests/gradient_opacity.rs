@@ -296,7 +296,7 @@ fn presets_keep_gradient_opacity_in_version_2_and_refuse_bad_curves() {
             "needs version = 2",
         ),
         (
-            text.replace("version = 2", "version = 3"),
+            text.replace("version = 2", "version = 4"),
             "newer than this program",
         ),
     ] {

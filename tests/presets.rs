@@ -250,8 +250,8 @@ fn malformed_presets_get_errors_naming_file_line_and_field() {
         ),
         (
             "version = 1",
-            "version = 3",
-            &["bad.toml", "version 3 is newer", "reads version 2"],
+            "version = 4",
+            &["bad.toml", "version 4 is newer", "reads version 3"],
         ),
         ("version = 1\n", "", &["version", "missing"]),
         ("name = \"t\"", "name = ", &["bad.toml", "line 2"]),

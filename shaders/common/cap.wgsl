@@ -40,8 +40,13 @@ fn cap(acc: ptr<function, Accum>, r: Ray, span: vec3<f32>) {
             composite(acc, shade_normal(params.layer_color[best].rgb, n, r.dir), params.layer_opacity[best]);
         }
     }
-    if (CLASSIFY) {
-        let c = classify(v);
+    if (CLASSIFY || TF2D) {
+        var c = vec4<f32>(0.0);
+        if (TF2D) {
+            c = classify_with(v, surface_gradient(position(r, span.x)));
+        } else {
+            c = classify(v);
+        }
         if (c.a > 0.0) {
             let a = correct_opacity(c.a, params.voxel) * gradient_factor(position(r, span.x));
             composite(acc, shade_normal(c.rgb, n, r.dir), a);

@@ -3,7 +3,8 @@
 // filtering interpolates between entries like the CPU's piecewise-linear TF) and the step its
 // opacities are corrected for; and the table of pre-integrated segments (2D, front value along
 // x, back value along y, premultiplied colour; a 1x1 placeholder when segments are
-// post-classified).
+// post-classified); and the 2D transfer function's table (value along x as the LUT, gradient
+// magnitude along y up to grad_top; a 1x1 placeholder when off).
 
 struct Classification {
     // Texture values of the LUT's domain ends.
@@ -14,8 +15,9 @@ struct Classification {
     size: u32,
     // Nodes per axis of the pre-integration table.
     pre_size: u32,
-    pad0: u32,
-    pad1: u32,
+    // The 2D table's top gradient (data units per world unit) and its rows.
+    grad_top: f32,
+    rows: u32,
     pad2: u32,
 };
 
@@ -23,6 +25,7 @@ struct Classification {
 @group(1) @binding(1) var lut_tex: texture_1d<f32>;
 @group(1) @binding(2) var lut_sampler: sampler;
 @group(1) @binding(3) var pre_tex: texture_2d<f32>;
+@group(1) @binding(4) var tf2d_tex: texture_2d<f32>;
 
 // Segments are pre-integrated (src/transfer/preintegrate.rs) instead of post-classified.
 override PRE: bool = false;
@@ -40,6 +43,19 @@ fn table_coord(t: f32, n: f32) -> f32 {
 
 fn classify(t: f32) -> vec4<f32> {
     return textureSampleLevel(lut_tex, lut_sampler, table_coord(t, f32(classification.size)), 0.0);
+}
+
+// The classification of a composited sample of texture value t whose gradient is grad (texture
+// units per world unit): the 2D table (src/transfer/tf2d.rs) at (t, |grad| in data units) when
+// TF2D, else the LUT. Gradients above the table's top are classified as at the top.
+fn classify_with(t: f32, grad: vec3<f32>) -> vec4<f32> {
+    if (TF2D) {
+        let rows = f32(classification.rows);
+        let w = clamp(length(grad) * params.grad_scale / classification.grad_top, 0.0, 1.0);
+        let uv = vec2<f32>(table_coord(t, f32(classification.size)), (w * (rows - 1.0) + 0.5) / rows);
+        return textureSampleLevel(tf2d_tex, lut_sampler, uv, 0.0);
+    }
+    return classify(t);
 }
 
 // The pre-integrated segment from texture value `front` to `back`, `len` world units long:

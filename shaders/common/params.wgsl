@@ -82,6 +82,8 @@ override MID: bool = false;
 override CLASSIFY: bool = true;
 // Gradient opacity multiplies each sample's opacity (common/shading.wgsl `gradient_factor`).
 override GRAD_OPACITY: bool = false;
+// The 2D transfer function classifies composited samples (common/classify.wgsl `classify_with`).
+override TF2D: bool = false;
 
 // Blend codes, TERMINATION_ALPHA, MIN_GRADIENT, ISO_REFINEMENTS, CELL: generated/constants.wgsl,
 // written from the Rust constants by src/gpu/shaders.rs.

@@ -25,10 +25,10 @@ fn shade(color: vec3<f32>, p: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     return shade_with(color, surface_gradient(p), view_dir);
 }
 
-// The gradient at p when shading or gradient opacity needs it (zero otherwise, never read): one
-// fetch serves both.
+// The gradient at p when shading, gradient opacity or the 2D transfer function needs it (zero
+// otherwise, never read): one fetch serves all three.
 fn sample_gradient(p: vec3<f32>) -> vec3<f32> {
-    if (SHADING || GRAD_OPACITY) {
+    if (SHADING || GRAD_OPACITY || TF2D) {
         return surface_gradient(p);
     }
     return vec3<f32>(0.0);

@@ -399,6 +399,14 @@ fn trace_ray(
             1.0
         }
     };
+    // A composited sample's classification: the 2D transfer function needs the gradient.
+    let classify = |v: f64, p: DVec3| {
+        if s.tf2d_on() {
+            s.classify(v, gradient(p).length(), range)
+        } else {
+            s.classification.eval(v, range)
+        }
+    };
     let shade = |c: [f64; 3], p: DVec3| -> [f64; 3] {
         let sh = &s.shading;
         if !sh.enabled {
@@ -447,7 +455,7 @@ fn trace_ray(
         if let Some(l) = inner {
             add(shade_n(l.color), l.opacity, &mut col, &mut alpha);
         }
-        let c = s.classification.eval(v, range);
+        let c = classify(v, p);
         if c[3] > 0.0 {
             let a = c[3] * gradient_factor(p);
             add(shade_n([c[0], c[1], c[2]]), a, &mut col, &mut alpha);
@@ -514,7 +522,7 @@ fn trace_ray(
             iso_hits(pv, (t, v), &mut col, &mut alpha);
         }
         prev = Some((t, v));
-        let c = s.classification.eval(v, range);
+        let c = classify(v, p);
         if c[3] > 0.0 {
             let len = seg_len(i);
             let a = segment_opacity(c[3], len / voxel) * gradient_factor(p);

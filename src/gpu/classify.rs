@@ -12,14 +12,19 @@
 //! Pre-integrated classification (`crate::transfer::preintegrate`) adds a 2D table (binding 3)
 //! of segment integrals for the nominal step, looked up by `preintegrated(front, back, len)`;
 //! a 1×1 placeholder when segments are post-classified.
+//!
+//! The 2D transfer function (`crate::transfer::tf2d`) adds a table (binding 4) of the LUT's
+//! columns by `GRADIENT_ROWS` gradient magnitudes, the 1D classification combined with the
+//! widgets, opacities corrected as the LUT's; `classify_with(value, gradient)` samples it.
 
 use wgpu::util::DeviceExt;
 
 use super::GpuContext;
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, BoxGeometry, RenderSettings};
-use crate::transfer::Classification;
 use crate::transfer::preintegrate::PreTable;
+use crate::transfer::tf2d::GRADIENT_ROWS;
+use crate::transfer::{Classification, Tf2d};
 
 /// LUT entries (over the volume's range).
 pub const LUT_SIZE: usize = 4096;
@@ -35,8 +40,9 @@ super::params::wgsl_struct! {
         pub size: u32,
         /// Nodes per axis of the pre-integration table (1: none).
         pub pre_size: u32,
-        pub pad0: u32,
-        pub pad1: u32,
+        /// The 2D table's top gradient (data units per world unit) and its rows (1: none).
+        pub grad_top: f32,
+        pub rows: u32,
         pub pad2: u32,
     }
 }
@@ -50,6 +56,8 @@ pub struct ClassKey {
     pub step_bits: u32,
     /// Whether the table of pre-integrated segments is built.
     pub pre: bool,
+    /// The 2D transfer function, when it classifies.
+    pub tf2d: Option<Tf2d>,
 }
 
 impl ClassKey {
@@ -60,6 +68,7 @@ impl ClassKey {
             corrected: settings.blend == BlendMode::Composite,
             step_bits: corrected_step(settings, geometry).to_bits(),
             pre: settings.pre_integrated(),
+            tf2d: settings.tf2d_on().then(|| settings.tf2d.clone()),
         }
     }
 
@@ -71,6 +80,10 @@ impl ClassKey {
             && self.corrected == (settings.blend == BlendMode::Composite)
             && self.step_bits == corrected_step(settings, geometry).to_bits()
             && self.pre == settings.pre_integrated()
+            && match &self.tf2d {
+                Some(t) => settings.tf2d_on() && *t == settings.tf2d,
+                None => !settings.tf2d_on(),
+            }
     }
 }
 
@@ -90,6 +103,31 @@ pub fn lut_entries(settings: &RenderSettings, range: [f64; 2]) -> Vec<[f32; 4]> 
         }
     }
     lut
+}
+
+/// The 2D transfer function's table for these settings over `range` (`GRADIENT_ROWS` rows of
+/// `LUT_SIZE`, row-major), opacities corrected for the step when `corrected`; `None` when the 2D
+/// transfer function is off.
+#[must_use]
+pub fn tf2d_entries(
+    settings: &RenderSettings,
+    range: [f64; 2],
+    corrected: bool,
+) -> Option<Vec<[f32; 4]>> {
+    if !settings.tf2d_on() {
+        return None;
+    }
+    let lut = settings.classification.lut(range, LUT_SIZE);
+    let values: Vec<f64> = (0..LUT_SIZE)
+        .map(|i| range[0] + (range[1] - range[0]) * i as f64 / (LUT_SIZE - 1) as f64)
+        .collect();
+    let mut table = settings.tf2d.table(&lut, &values);
+    if corrected {
+        for e in &mut table {
+            e[3] = crate::transfer::segment_opacity(f64::from(e[3]), settings.step) as f32;
+        }
+    }
+    Some(table)
 }
 
 /// The classification bind group's layout and sampler (one per device).
@@ -154,6 +192,14 @@ impl Classifier {
                             multisampled: false,
                         },
                     ),
+                    entry(
+                        4,
+                        wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                            view_dimension: wgpu::TextureViewDimension::D2,
+                            multisampled: false,
+                        },
+                    ),
                 ],
             });
         let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
@@ -198,14 +244,27 @@ impl Classifier {
             None => rgba_texture(ctx, "pre-integration", [1, 1], D2, &[[0.0; 4]]),
         }
         .create_view(&wgpu::TextureViewDescriptor::default());
+        let tf2d = tf2d_entries(settings, range, key.corrected);
+        let rows = if tf2d.is_some() { GRADIENT_ROWS } else { 1 };
+        let tf2d_view = match &tf2d {
+            Some(t) => rgba_texture(
+                ctx,
+                "2d transfer function",
+                [LUT_SIZE as u32, rows as u32],
+                D2,
+                t,
+            ),
+            None => rgba_texture(ctx, "2d transfer function", [1, 1], D2, &[[0.0; 4]]),
+        }
+        .create_view(&wgpu::TextureViewDescriptor::default());
         let params = ClassParams {
             tex_lo: volume.texture_from_data(range[0]) as f32,
             tex_hi: volume.texture_from_data(range[1]) as f32,
             corrected_step: corrected_step(settings, geometry),
             size: LUT_SIZE as u32,
             pre_size: pre.as_ref().map_or(1, |t| t.size as u32),
-            pad0: 0,
-            pad1: 0,
+            grad_top: settings.tf2d.gradient_max as f32,
+            rows: rows as u32,
             pad2: 0,
         };
         let buffer = ctx
@@ -234,6 +293,10 @@ impl Classifier {
                 wgpu::BindGroupEntry {
                     binding: 3,
                     resource: wgpu::BindingResource::TextureView(&pre_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&tf2d_view),
                 },
             ],
         });

@@ -8,13 +8,17 @@ use super::texture::VolumeTexture;
 use crate::render::{BlendMode, RenderSettings};
 use crate::skipping::MinMaxGrid;
 use crate::transfer::preintegrate::PreTable;
-use crate::transfer::{Classification, IsoLayer};
+use crate::transfer::{Classification, IsoLayer, Tf2d};
 
 /// What an occupancy depends on (besides the volume): the classification, the iso layers and
 /// whether segments are pre-integrated (then the table's entries decide, and its step);
 /// `None` when nothing is skipped (skipping off, or a blend mode that sees every sample).
 #[derive(Debug, Clone, PartialEq)]
-pub struct OccupancyKey(pub Option<(Classification, Vec<IsoLayer>, Option<u64>)>);
+pub struct OccupancyKey(pub Option<OccupancyInputs>);
+
+/// What an occupancy depends on: the classification, the iso layers, the pre-integration
+/// table's step (f64 bits) and the 2D transfer function, when they apply.
+pub type OccupancyInputs = (Classification, Vec<IsoLayer>, Option<u64>, Option<Tf2d>);
 
 impl OccupancyKey {
     #[must_use]
@@ -24,6 +28,7 @@ impl OccupancyKey {
                 settings.classification.clone(),
                 settings.layers.clone(),
                 Self::pre_step(settings),
+                settings.tf2d_on().then(|| settings.tf2d.clone()),
             )
         }))
     }
@@ -44,11 +49,15 @@ impl OccupancyKey {
     pub fn matches(&self, settings: &RenderSettings, skip: bool) -> bool {
         match &self.0 {
             None => !Self::skips(settings, skip),
-            Some((c, layers, pre)) => {
+            Some((c, layers, pre, tf2d)) => {
                 Self::skips(settings, skip)
                     && *c == settings.classification
                     && *layers == settings.layers
                     && *pre == Self::pre_step(settings)
+                    && match tf2d {
+                        Some(t) => settings.tf2d_on() && *t == settings.tf2d,
+                        None => !settings.tf2d_on(),
+                    }
             }
         }
     }
@@ -79,9 +88,21 @@ pub fn cell_occupancy(
     grid: &MinMaxGrid,
     pre: Option<&PreTable>,
 ) -> Vec<u8> {
-    let alphas: Vec<f32> = match pre {
-        Some(t) => t.visible.iter().map(|&v| f32::from(u8::from(v))).collect(),
-        None => settings
+    let tf2d = super::classify::tf2d_entries(settings, range, false);
+    let alphas: Vec<f32> = match (pre, tf2d) {
+        (Some(t), _) => t.visible.iter().map(|&v| f32::from(u8::from(v))).collect(),
+        // The 2D table: a value column is visible when any of its gradient rows is (a cell's
+        // gradients are not bounded, its values are).
+        (None, Some(t)) => (0..LUT_SIZE)
+            .map(|i| {
+                t.iter()
+                    .skip(i)
+                    .step_by(LUT_SIZE)
+                    .map(|e| e[3])
+                    .fold(0.0, f32::max)
+            })
+            .collect(),
+        (None, None) => settings
             .classification
             .lut(range, LUT_SIZE)
             .iter()

@@ -85,6 +85,7 @@ impl Raycaster {
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
+                    ("TF2D", f64::from(u8::from(v.tf2d))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),

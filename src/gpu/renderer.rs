@@ -82,6 +82,8 @@ pub struct Variant {
     pub pre: bool,
     /// Gradient opacity ([`RenderSettings::gradient_opacity_on`]).
     pub grad_opacity: bool,
+    /// The 2D transfer function ([`RenderSettings::tf2d_on`]).
+    pub tf2d: bool,
 }
 
 impl Variant {
@@ -97,6 +99,7 @@ impl Variant {
             classify: !settings.classification.transparent(),
             pre: settings.pre_integrated(),
             grad_opacity: settings.gradient_opacity_on(),
+            tf2d: settings.tf2d_on(),
         }
     }
 }

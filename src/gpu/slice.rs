@@ -182,6 +182,7 @@ impl Slicer {
                     ("MID", f64::from(u8::from(v.mid))),
                     ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
                     ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
+                    ("TF2D", f64::from(u8::from(v.tf2d))),
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SINGLE", f64::from(u8::from(draw == Draw::Single))),

@@ -201,7 +201,7 @@ pub fn slicer_preset(xml: &str, name: &str) -> Result<Preset, String> {
     };
     let gradient_opacity = gradient.filter(|g| !g.is_identity()).unwrap_or_default();
     Ok(Preset {
-        version: super::preset::version_for(&gradient_opacity),
+        version: super::preset::version_for(&gradient_opacity, &super::Tf2d::default()),
         name: name.to_string(),
         description: format!("Imported from 3D Slicer's '{name}'.{note}"),
         dataset: None,
@@ -218,6 +218,7 @@ pub fn slicer_preset(xml: &str, name: &str) -> Result<Preset, String> {
         camera: CameraSpec::default(),
         slices: None,
         gradient_opacity,
+        tf2d: super::Tf2d::default(),
     })
 }
 

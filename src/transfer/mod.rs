@@ -13,6 +13,9 @@
 pub mod import;
 pub mod preintegrate;
 pub mod preset;
+pub mod tf2d;
+
+pub use tf2d::Tf2d;
 
 use serde::{Deserialize, Serialize};
 

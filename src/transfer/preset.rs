@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::{Classification, ControlPoint, GradientOpacity, IsoLayer, TransferFunction};
+use super::{Classification, ControlPoint, GradientOpacity, IsoLayer, Tf2d, TransferFunction};
 use crate::camera::OrbitCamera;
 use crate::method::Method;
 use crate::render::{
@@ -20,14 +20,20 @@ use crate::render::{
 use crate::volume::Volume;
 
 /// The newest preset format version this program reads and writes: 2 adds
-/// `[gradient_opacity]`. A preset without gradient opacity is written as version 1, which
-/// earlier programs read.
-pub const VERSION: u32 = 2;
+/// `[gradient_opacity]`, 3 the 2D transfer function `[tf2d]`. A preset is written as the oldest
+/// version that holds it (version 1 without either), which earlier programs read.
+pub const VERSION: u32 = 3;
 
-/// The version a preset with this gradient opacity is written as.
+/// The version a preset with this gradient opacity and 2D transfer function is written as.
 #[must_use]
-pub fn version_for(gradient_opacity: &GradientOpacity) -> u32 {
-    if gradient_opacity.is_off() { 1 } else { 2 }
+pub fn version_for(gradient_opacity: &GradientOpacity, tf2d: &Tf2d) -> u32 {
+    if !tf2d.is_off() {
+        3
+    } else if !gradient_opacity.is_off() {
+        2
+    } else {
+        1
+    }
 }
 
 /// A number in [0, 1].
@@ -282,6 +288,9 @@ pub struct Preset {
     /// Gradient-magnitude opacity (version 2); absent: off (not written then).
     #[serde(default, skip_serializing_if = "GradientOpacity::is_off")]
     pub gradient_opacity: GradientOpacity,
+    /// The 2D transfer function (version 3); absent: off (not written then).
+    #[serde(default, skip_serializing_if = "Tf2d::is_off")]
+    pub tf2d: Tf2d,
 }
 
 /// A preset that could not be read, naming the file and what is wrong.
@@ -418,6 +427,22 @@ impl Preset {
         if self.version < 2 && !self.gradient_opacity.is_off() {
             return Err(
                 "field 'gradient_opacity' needs version = 2 (version 1 has no gradient opacity)"
+                    .into(),
+            );
+        }
+        self.tf2d
+            .validate()
+            .map_err(|m| format!("field 'tf2d': {m}"))?;
+        if self.version < 3 && !self.tf2d.is_off() {
+            return Err(
+                "field 'tf2d' needs version = 3 (versions 1 and 2 have no 2D transfer function)"
+                    .into(),
+            );
+        }
+        if !self.tf2d.is_off() && self.render.classification == Integration::Pre {
+            return Err(
+                "field 'render.classification': \"pre\" takes a 1D transfer function; \
+                        with 'tf2d' use \"post\""
                     .into(),
             );
         }
@@ -590,6 +615,7 @@ impl Preset {
             crop: self.render.crop,
             clip: self.render.clip.clone(),
             gradient_opacity: self.gradient_opacity.clone(),
+            tf2d: self.tf2d.clone(),
         }
     }
 
@@ -657,7 +683,7 @@ impl Preset {
         };
         let sh = &settings.shading;
         Self {
-            version: version_for(&settings.gradient_opacity),
+            version: version_for(&settings.gradient_opacity, &settings.tf2d),
             name: name.to_string(),
             description: String::new(),
             dataset,
@@ -695,6 +721,7 @@ impl Preset {
             camera: CameraSpec::from(camera),
             slices: None,
             gradient_opacity: settings.gradient_opacity.clone(),
+            tf2d: settings.tf2d.clone(),
         }
     }
 
