@@ -1,6 +1,7 @@
 //! The 2D transfer function over (value, |∇f|): the closed form on a linear ramp (the CPU
 //! reference and the GPU ray caster), every GPU method against the f64 reference on the CT and
-//! the Colin27 MRI head (precomputed and on-the-fly gradients, with a clip plane capped),
+//! the Colin27 MRI head (precomputed and on-the-fly gradients, with a clip plane capped, and with
+//! a crop box, the capped plane and gradient opacity together),
 //! empty-space skipping exact with it, presets and their version.
 
 mod common;
@@ -10,11 +11,11 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
 use voxview::render::{
-    BoxGeometry, ClipPlane, Gradients, Integration, RenderSettings, ray_box, segments,
+    BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, ray_box, segments,
 };
 use voxview::transfer::preset::Preset;
 use voxview::transfer::tf2d::{Widget, WidgetShape};
-use voxview::transfer::{Classification, Tf2d, TransferFunction};
+use voxview::transfer::{Classification, GradientOpacity, GradientPoint, Tf2d, TransferFunction};
 use voxview::volume::phantom::Field;
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
@@ -259,6 +260,37 @@ fn every_gpu_method_classifies_with_the_2d_tf_as_the_reference_does() {
             &v,
             &cut(flat.clone()),
             &cut(s.clone()),
+            &cam,
+            (64, 64),
+            &tag,
+            &check,
+        );
+        // Everything at once: a crop box, the capped plane, gradient opacity and the widget.
+        let all = |mut s: RenderSettings| {
+            s.crop = Crop {
+                lo: [0.1, 0.0, 0.15],
+                hi: [0.9, 0.8, 1.0],
+            };
+            let r = v.range();
+            let g = 0.05 * (r[1] - r[0]) / v.spacing().min_element();
+            s.gradient_opacity = GradientOpacity::new(vec![
+                GradientPoint {
+                    gradient: 0.0,
+                    factor: 0.2,
+                },
+                GradientPoint {
+                    gradient: g,
+                    factor: 1.0,
+                },
+            ])
+            .expect("curve");
+            cut(s)
+        };
+        let tag = format!("{name} cropped, clipped, capped, gradient opacity");
+        common::assert_like_reference(
+            &v,
+            &all(flat.clone()),
+            &all(s.clone()),
             &cam,
             (64, 64),
             &tag,

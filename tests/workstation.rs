@@ -1316,3 +1316,86 @@ fn the_workstation_remembers_which_volume_of_a_file_was_open() {
     );
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
 }
+
+#[test]
+fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let plain = crop(&h.render().expect("render"), r3d);
+    assert!(h.state().document().settings.tf2d.is_off());
+    h.get_by_label("Add triangle").scroll_to_me();
+    settle(&mut h);
+    h.get_by_label("Add triangle").click();
+    settle(&mut h);
+    // The value × gradient histogram is built in the background.
+    for _ in 0..400 {
+        if h.state().gradient_histogram().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        h.step();
+    }
+    let hist = h.state().gradient_histogram().expect("histogram built");
+    assert!(hist.gradient_top > 0.0 && hist.max_count > 0);
+    settle(&mut h);
+    let tf0 = h.state().document().settings.tf2d.clone();
+    assert_eq!(tf0.widgets.len(), 1, "{tf0:?}");
+    assert!(tf0.gradient_max > 0.0);
+    let added = crop(&h.render().expect("render"), r3d);
+    // The phantom's skull boundary, a thin shell: pixels changed by more than 8 levels.
+    let changed = |a: &[u8], b: &[u8]| {
+        a.chunks(3)
+            .zip(b.chunks(3))
+            .filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 8))
+            .count()
+    };
+    let n_add = changed(&plain, &added);
+    assert!(
+        n_add > 100,
+        "adding the widget changed {n_add} pixels of the 3D image"
+    );
+    // Drag the widget to the left, from the skull's boundary (values 0.35 … 0.65) to the
+    // brain's and the ventricles' (0 … 0.3): its values move, the 3D image changes.
+    let start = h.state().tf2d_widget_pos(0).expect("widget drawn");
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    let mut pos = start;
+    for _ in 0..12 {
+        pos -= egui::vec2(14.0, 0.0);
+        h.hover_at(pos);
+        h.step();
+    }
+    h.drop_at(pos);
+    settle(&mut h);
+    let tf1 = h.state().document().settings.tf2d.clone();
+    let (w0, w1) = (tf0.widgets[0], tf1.widgets[0]);
+    assert!(
+        w1.value[1] < w0.value[1] - 0.2,
+        "dragged left: {:?} → {:?}",
+        w0.value,
+        w1.value
+    );
+    assert!(
+        (w1.value[3] - w1.value[0] - (w0.value[3] - w0.value[0])).abs() < 1e-9,
+        "moved, not reshaped"
+    );
+    assert_eq!(
+        w1.gradient, w0.gradient,
+        "a horizontal drag keeps the gradient range"
+    );
+    let moved = crop(&h.render().expect("render"), r3d);
+    let n_moved = changed(&added, &moved);
+    eprintln!("2D TF: adding changed {n_add} pixels, dragging {n_moved}");
+    assert!(
+        n_moved > 1000,
+        "dragging the widget changed {n_moved} pixels of the 3D image"
+    );
+    h.get_by_label("Remove widgets").scroll_to_me();
+    settle(&mut h);
+    h.get_by_label("Remove widgets").click();
+    settle(&mut h);
+    assert!(h.state().document().settings.tf2d.is_off());
+}

@@ -15,10 +15,10 @@ struct Classification {
     size: u32,
     // Nodes per axis of the pre-integration table.
     pre_size: u32,
-    // The 2D table's top gradient (data units per world unit) and its rows.
+    // The 2D table's top gradient (data units per world unit), its rows and value columns.
     grad_top: f32,
     rows: u32,
-    pad2: u32,
+    cols: u32,
 };
 
 @group(1) @binding(0) var<uniform> classification: Classification;
@@ -52,7 +52,7 @@ fn classify_with(t: f32, grad: vec3<f32>) -> vec4<f32> {
     if (TF2D) {
         let rows = f32(classification.rows);
         let w = clamp(length(grad) * params.grad_scale / classification.grad_top, 0.0, 1.0);
-        let uv = vec2<f32>(table_coord(t, f32(classification.size)), (w * (rows - 1.0) + 0.5) / rows);
+        let uv = vec2<f32>(table_coord(t, f32(classification.cols)), (w * (rows - 1.0) + 0.5) / rows);
         return textureSampleLevel(tf2d_tex, lut_sampler, uv, 0.0);
     }
     return classify(t);

@@ -13,8 +13,8 @@
 //! of segment integrals for the nominal step, looked up by `preintegrated(front, back, len)`;
 //! a 1×1 placeholder when segments are post-classified.
 //!
-//! The 2D transfer function (`crate::transfer::tf2d`) adds a table (binding 4) of the LUT's
-//! columns by `GRADIENT_ROWS` gradient magnitudes, the 1D classification combined with the
+//! The 2D transfer function (`crate::transfer::tf2d`) adds a table (binding 4) of `TF2D_COLUMNS`
+//! values by `GRADIENT_ROWS` gradient magnitudes, the 1D classification combined with the
 //! widgets, opacities corrected as the LUT's; `classify_with(value, gradient)` samples it.
 
 use wgpu::util::DeviceExt;
@@ -28,6 +28,9 @@ use crate::transfer::{Classification, Tf2d};
 
 /// LUT entries (over the volume's range).
 pub const LUT_SIZE: usize = 4096;
+
+/// Value columns of the 2D transfer function's table (over the volume's range, as the LUT's).
+pub const TF2D_COLUMNS: usize = 1024;
 
 super::params::wgsl_struct! {
     /// `Classification` in `shaders/common/classify.wgsl`.
@@ -43,7 +46,8 @@ super::params::wgsl_struct! {
         /// The 2D table's top gradient (data units per world unit) and its rows (1: none).
         pub grad_top: f32,
         pub rows: u32,
-        pub pad2: u32,
+        /// The 2D table's value columns.
+        pub cols: u32,
     }
 }
 
@@ -106,7 +110,7 @@ pub fn lut_entries(settings: &RenderSettings, range: [f64; 2]) -> Vec<[f32; 4]> 
 }
 
 /// The 2D transfer function's table for these settings over `range` (`GRADIENT_ROWS` rows of
-/// `LUT_SIZE`, row-major), opacities corrected for the step when `corrected`; `None` when the 2D
+/// `TF2D_COLUMNS`, row-major), opacities corrected for the step when `corrected`; `None` when the 2D
 /// transfer function is off.
 #[must_use]
 pub fn tf2d_entries(
@@ -117,9 +121,9 @@ pub fn tf2d_entries(
     if !settings.tf2d_on() {
         return None;
     }
-    let lut = settings.classification.lut(range, LUT_SIZE);
-    let values: Vec<f64> = (0..LUT_SIZE)
-        .map(|i| range[0] + (range[1] - range[0]) * i as f64 / (LUT_SIZE - 1) as f64)
+    let lut = settings.classification.lut(range, TF2D_COLUMNS);
+    let values: Vec<f64> = (0..TF2D_COLUMNS)
+        .map(|i| range[0] + (range[1] - range[0]) * i as f64 / (TF2D_COLUMNS - 1) as f64)
         .collect();
     let mut table = settings.tf2d.table(&lut, &values);
     if corrected {
@@ -250,7 +254,7 @@ impl Classifier {
             Some(t) => rgba_texture(
                 ctx,
                 "2d transfer function",
-                [LUT_SIZE as u32, rows as u32],
+                [TF2D_COLUMNS as u32, rows as u32],
                 D2,
                 t,
             ),
@@ -265,7 +269,7 @@ impl Classifier {
             pre_size: pre.as_ref().map_or(1, |t| t.size as u32),
             grad_top: settings.tf2d.gradient_max as f32,
             rows: rows as u32,
-            pad2: 0,
+            cols: TF2D_COLUMNS as u32,
         };
         let buffer = ctx
             .device

@@ -3,7 +3,7 @@
 //! for the ray caster and on the CPU for the slicing methods to drop empty slices.
 
 use super::GpuContext;
-use super::classify::LUT_SIZE;
+use super::classify::{LUT_SIZE, TF2D_COLUMNS};
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, RenderSettings};
 use crate::skipping::MinMaxGrid;
@@ -93,11 +93,11 @@ pub fn cell_occupancy(
         (Some(t), _) => t.visible.iter().map(|&v| f32::from(u8::from(v))).collect(),
         // The 2D table: a value column is visible when any of its gradient rows is (a cell's
         // gradients are not bounded, its values are).
-        (None, Some(t)) => (0..LUT_SIZE)
+        (None, Some(t)) => (0..TF2D_COLUMNS)
             .map(|i| {
                 t.iter()
                     .skip(i)
-                    .step_by(LUT_SIZE)
+                    .step_by(TF2D_COLUMNS)
                     .map(|e| e[3])
                     .fold(0.0, f32::max)
             })

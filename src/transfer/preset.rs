@@ -692,7 +692,12 @@ impl Preset {
                 blend: settings.blend,
                 step: Positive(settings.step),
                 sample_at: settings.sample_at,
-                classification: settings.integration,
+                // A 2D transfer function is post-classified (and `pre` with it is refused).
+                classification: if settings.tf2d.is_off() {
+                    settings.integration
+                } else {
+                    Integration::Post
+                },
                 jitter: settings.jitter,
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),

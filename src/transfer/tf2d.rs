@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 pub const MAX_WIDGETS: usize = 16;
 
 /// Rows of the GPU's table along the gradient axis (its value axis is the 1D LUT's).
-pub const GRADIENT_ROWS: usize = 128;
+pub const GRADIENT_ROWS: usize = 256;
 
 /// How a widget's value corners depend on the gradient.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -184,15 +184,17 @@ impl Tf2d {
     /// values `values[i]`), each combined with the widgets there; opacities per voxel.
     #[must_use]
     pub fn table(&self, lut: &[[f32; 4]], values: &[f64]) -> Vec<[f32; 4]> {
+        use rayon::prelude::*;
         let rows = GRADIENT_ROWS;
-        let mut out = Vec::with_capacity(rows * lut.len());
-        for j in 0..rows {
-            let g = self.gradient_max * j as f64 / (rows - 1) as f64;
-            for (e, &v) in lut.iter().zip(values) {
-                let base = e.map(f64::from);
-                out.push(self.classify(base, v, g).map(|c| c as f32));
-            }
-        }
+        let mut out = vec![[0.0f32; 4]; rows * lut.len()];
+        out.par_chunks_mut(lut.len().max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                let g = self.gradient_max * j as f64 / (rows - 1) as f64;
+                for ((o, e), &v) in row.iter_mut().zip(lut).zip(values) {
+                    *o = self.classify(e.map(f64::from), v, g).map(|c| c as f32);
+                }
+            });
         out
     }
 }

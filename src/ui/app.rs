@@ -299,6 +299,30 @@ impl App {
         self.tabs.tf.point_pos(&self.doc, i)
     }
 
+    /// Where the centre of 2D transfer function widget `i` was drawn in the last frame (the TF
+    /// editor's value × gradient plot), if it was.
+    #[must_use]
+    pub fn tf2d_widget_pos(&self, i: usize) -> Option<egui::Pos2> {
+        if !self.tabs.tf.two_d_plot {
+            return None;
+        }
+        self.tabs.tf.two_d.widget_pos(&self.doc.settings.tf2d, i)
+    }
+
+    /// Whether the TF editor shows its value × gradient plot and its histogram is not built yet.
+    #[must_use]
+    pub fn gradient_histogram_building(&self) -> bool {
+        self.tabs.tf.two_d_plot && self.tabs.tf.two_d.histogram().is_none()
+    }
+
+    /// The value × gradient histogram of the TF editor, once built.
+    #[must_use]
+    pub fn gradient_histogram(
+        &self,
+    ) -> Option<&crate::volume::gradient_histogram::GradientHistogram> {
+        self.tabs.tf.two_d.histogram()
+    }
+
     /// Undo the last finished edit of the render state; false when there is none.
     pub fn undo(&mut self) -> bool {
         self.history.record(&self.doc);

@@ -201,6 +201,7 @@ impl Runner {
         if self.frame < 12
             || app.loading()
             || self.frame < self.wait_until
+            || app.gradient_histogram_building()
             || (app.view3d_rect().is_some() && app.render_stats().refining.is_some())
         {
             return;

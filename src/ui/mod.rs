@@ -12,6 +12,7 @@
 //! | `view3d.rs` | `View3d`: orbit/zoom/pan, camera presets, render controls, crosshair planes |
 //! | `slices.rs` | `SliceView`: scrolling, window/level, zoom/pan, ruler, readout, crosshair |
 //! | `tf_editor.rs` | `TfEditor`: the histogram-backed TF and iso-layer editor |
+//! | `tf2d_editor.rs` | `Tf2dEditor`: the 2D TF's widgets over the value × gradient histogram |
 //! | `compare.rs` | `Compare`: methods side by side with frame times, RMSE and difference images |
 //! | `files.rs` | opening files: dialogs, the raw-layout dialog, recent files, background loading |
 //! | `screenshot.rs` | PNG screenshots of any view with the render state in a text chunk |
@@ -29,6 +30,7 @@ mod session;
 mod slices;
 mod sweep;
 mod tab;
+mod tf2d_editor;
 mod tf_editor;
 mod view3d;
 

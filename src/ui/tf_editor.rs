@@ -1,12 +1,14 @@
 //! The transfer-function editor: the volume's histogram (log counts) in data units under the
 //! piecewise-linear opacity curve and its control points, a colour bar, colormap presets, and
 //! up to four iso-surface layers whose markers drag along the histogram. Every edit changes the
-//! document's settings, so the 3D view shows it in the next frame.
+//! document's settings, so the 3D view shows it in the next frame. The plot switches to value ×
+//! gradient magnitude for the 2D transfer function's widgets (`tf2d_editor.rs`).
 
 use eframe::egui;
 
 use super::context::TabContext;
 use super::tab::fmt_value;
+use super::tf2d_editor::Tf2dEditor;
 use crate::document::Document;
 use crate::transfer::preset::{COLORMAPS, colormap};
 use crate::transfer::{Classification, ControlPoint, MAX_LAYERS, TransferFunction};
@@ -26,7 +28,7 @@ enum Drag {
 }
 
 /// The editor's own state.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct TfEditor {
     /// Top of the opacity axis.
     pub y_max: f64,
@@ -37,6 +39,9 @@ pub struct TfEditor {
     bars: Option<(u32, [f64; 2], Vec<f32>)>,
     /// The value range shown (zoomed with the wheel); the volume's range when `None`.
     pub view: Option<[f64; 2]>,
+    /// The plot shows value × gradient magnitude and the 2D transfer function.
+    pub two_d_plot: bool,
+    pub two_d: Tf2dEditor,
 }
 
 impl TfEditor {
@@ -56,6 +61,8 @@ impl TfEditor {
             plot: None,
             bars: None,
             view: None,
+            two_d_plot: !doc.settings.tf2d.is_off(),
+            two_d: Tf2dEditor::default(),
         }
     }
 
@@ -180,6 +187,27 @@ impl TfEditor {
             bar,
         };
         self.zoom_pan(ui, &response, &axes, &layout, range);
+        if self.two_d_plot {
+            let visible = self.visible(cx.doc);
+            self.two_d
+                .plot(ui, &response, strip.union(plot), visible, cx);
+            let painter = ui.painter_at(avail);
+            let small = egui::FontId::proportional(11.0);
+            let text = ui.visuals().text_color();
+            for (x, v, align) in [
+                (plot.left(), axes.lo, egui::Align2::LEFT_TOP),
+                (plot.right(), axes.hi, egui::Align2::RIGHT_TOP),
+            ] {
+                painter.text(
+                    egui::pos2(x, plot.bottom() + 2.0),
+                    align,
+                    fmt_value(v),
+                    small.clone(),
+                    text,
+                );
+            }
+            return;
+        }
         self.edit(ui, &response, &axes, &layout, cx);
         self.draw(ui, &response, &axes, &layout, cx);
     }
@@ -549,6 +577,15 @@ impl TfEditor {
     fn side(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
         let range = cx.doc.volume.range();
         let speed = ((range[1] - range[0]) / 1000.0).max(1e-6);
+        ui.horizontal(|ui| {
+            ui.label("plot");
+            ui.selectable_value(&mut self.two_d_plot, false, "value")
+                .on_hover_text("the 1D transfer function over the histogram");
+            ui.selectable_value(&mut self.two_d_plot, true, "value × gradient")
+                .on_hover_text(
+                    "the 2D transfer function's widgets over the value × gradient histogram",
+                );
+        });
         ui.heading("Transfer function");
         if !matches!(cx.doc.settings.classification, Classification::Lut(_)) {
             ui.label("A thesis transfer function is in use.");
@@ -711,6 +748,13 @@ impl TfEditor {
         });
         ui.separator();
         gradient_opacity_ui(ui, cx);
+        ui.separator();
+        let before = cx.doc.settings.tf2d.widgets.len();
+        let visible = self.visible(cx.doc);
+        self.two_d.side(ui, cx, visible);
+        if cx.doc.settings.tf2d.widgets.len() > before {
+            self.two_d_plot = true;
+        }
     }
 }
 
@@ -722,7 +766,7 @@ fn gradient_opacity_ui(ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
     let span = (v.range()[1] - v.range()[0]).abs();
     // A gradient scale for new points: 5 % of the value range per voxel.
     let typical = 0.05 * span / v.spacing().min_element().max(f64::MIN_POSITIVE);
-    let unit = format!("{}/{}", "value", v.placement().unit.suffix());
+    let unit = format!("value/{}", v.placement().unit.short());
     let g = &mut cx.doc.settings.gradient_opacity;
     ui.heading(if g.is_off() {
         "Gradient opacity (off)".to_string()

@@ -7,6 +7,7 @@
 //!
 //! Layout: x varies fastest, then y, then z (`index = x + nx * (y + ny * z)`).
 
+pub mod gradient_histogram;
 pub mod histogram;
 pub mod io;
 pub mod phantom;
@@ -72,6 +73,15 @@ pub enum SpacingUnit {
 }
 
 impl SpacingUnit {
+    /// The unit's short name, for a rate per length ("value/mm").
+    #[must_use]
+    pub fn short(self) -> &'static str {
+        match self {
+            Self::Millimetre => "mm",
+            Self::Unspecified | Self::Phantom => "unit",
+        }
+    }
+
     /// Suffix for printing a length.
     #[must_use]
     pub fn suffix(self) -> &'static str {
