@@ -943,6 +943,17 @@ fn the_compare_reference_shows_progress_and_cancels() {
     h.state_mut().focus_tab(Tab::Compare);
     h.run();
     h.state_mut().run_compare();
+    assert!(h.state().compare_busy(), "the methods render first");
+    for _ in 0..100 {
+        if h.state().compare_renders().is_none() {
+            break;
+        }
+        h.step();
+    }
+    assert!(
+        h.state().compare_renders().is_none(),
+        "the renders finished"
+    );
     assert!(
         h.state().compare_busy(),
         "the reference is computed in the background"
@@ -1398,4 +1409,60 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     h.get_by_label("Remove widgets").click();
     settle(&mut h);
     assert!(h.state().document().settings.tf2d.is_off());
+}
+
+/// The compare tab renders its methods one render a frame (a warm-up and the timed runs of
+/// each), so the window draws a frame between any two, with a progress bar; Cancel keeps the
+/// images made so far.
+#[test]
+fn the_compare_tab_renders_one_image_a_frame_and_cancels() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    h.state_mut().focus_tab(Tab::Compare);
+    h.run();
+    h.state_mut().run_compare();
+    let (done, total) = h.state().compare_renders().expect("queued");
+    assert_eq!(
+        (done, total),
+        (0, 3 * 6),
+        "three methods, a warm-up and five timed runs each"
+    );
+    assert!(
+        h.state().compare_shots().is_empty(),
+        "nothing rendered in the call itself"
+    );
+    let mut last = 0;
+    for frame in 1..=7 {
+        h.step();
+        let (done, _) = h.state().compare_renders().expect("still rendering");
+        assert_eq!(done, last + 1, "frame {frame}: one render a frame");
+        last = done;
+    }
+    assert_eq!(
+        h.state().compare_shots().len(),
+        1,
+        "the first method's image after 6 renders"
+    );
+    assert!(
+        h.query_all_by_label_contains("rendering 7/18").count() >= 1,
+        "its progress is shown"
+    );
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert!(
+        h.state().compare_renders().is_none() && !h.state().compare_busy(),
+        "cancelled"
+    );
+    let shots = h.state().compare_shots();
+    assert_eq!(shots.len(), 1, "the finished image stays");
+    assert!(shots[0].1.is_finite() && shots[0].1 > 0.0, "{shots:?}");
+    // Render again: every method, then the reference.
+    h.state_mut().run_compare();
+    for _ in 0..100 {
+        if h.state().compare_renders().is_none() {
+            break;
+        }
+        h.step();
+    }
+    assert_eq!(h.state().compare_shots().len(), 3);
 }

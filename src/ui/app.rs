@@ -357,7 +357,8 @@ impl App {
         )
     }
 
-    /// Render every chosen method in the compare tab now (and start the reference when asked).
+    /// Start rendering every chosen method in the compare tab, one render a frame (and the
+    /// reference after them when asked).
     pub fn run_compare(&mut self) {
         let (cx, tabs) = self.context();
         tabs.compare.run(&cx);
@@ -433,7 +434,24 @@ impl App {
         &self.tab_rects
     }
 
-    /// Whether the compare tab is still working (its CPU reference).
+    /// The compare tab's renders done and to do, while its methods render.
+    #[must_use]
+    pub fn compare_renders(&self) -> Option<(usize, usize)> {
+        self.tabs.compare.renders()
+    }
+
+    /// The compare tab's finished images: each method's name and median time (ms).
+    #[must_use]
+    pub fn compare_shots(&self) -> Vec<(String, f64)> {
+        self.tabs
+            .compare
+            .shots
+            .iter()
+            .map(|s| (s.name.clone(), s.ms))
+            .collect()
+    }
+
+    /// Whether the compare tab is still working (its renders or its CPU reference).
     #[must_use]
     pub fn compare_busy(&self) -> bool {
         self.tabs.compare.busy()
@@ -1029,7 +1047,10 @@ impl eframe::App for App {
         if let Some(msg) = self.shots.poll(&ctx, &self.doc) {
             self.status = msg;
         }
-        self.tabs.compare.poll(&ctx);
+        {
+            let (cx, tabs) = self.context();
+            tabs.compare.poll(&ctx, &cx);
+        }
         egui::Panel::top("menu").show(ui, |ui| self.menu_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         egui::CentralPanel::default()

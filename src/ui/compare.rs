@@ -1,6 +1,9 @@
 //! Compare: the 3D view's camera and settings rendered by each chosen method at one size, side
 //! by side, with each method's median frame time, its error against the f64 CPU reference (on
-//! request; computed in the background) and an absolute-difference image.
+//! request; computed in the background) and an absolute-difference image. The methods render on
+//! the window's GPU one render a frame (a warm-up and the timed runs of each in turn), so the
+//! window keeps answering, with a progress bar and Cancel; the reference starts when they are
+//! done, so its threads do not share the cores with renders being timed.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -15,6 +18,29 @@ use crate::gpu::scene::RenderRequest;
 use crate::method::Method;
 use crate::metrics::{Metrics, abs_diff_rgba8, compare_rgba8};
 use crate::render::{BoxGeometry, Integration};
+
+/// The renders still to make, one a frame.
+struct Queue {
+    /// Each shot's method, classification and name.
+    runs: Vec<(Method, Integration, String)>,
+    /// The shot being rendered, and its renders done (the first a warm-up).
+    next: usize,
+    renders: usize,
+    image: Option<Vec<u8>>,
+    times: Vec<f64>,
+    /// What every shot renders, and for which document.
+    base: RenderRequest,
+    doc_id: u64,
+}
+
+impl Queue {
+    fn total(&self) -> usize {
+        self.runs.len() * (1 + TIMED_RUNS)
+    }
+    fn done(&self) -> usize {
+        self.next * (1 + TIMED_RUNS) + self.renders
+    }
+}
 
 /// Timed renders per method (after one warm-up); the median is reported.
 pub const TIMED_RUNS: usize = 5;
@@ -54,6 +80,8 @@ pub struct Compare {
     made_for: Option<(u64, RenderRequest)>,
     /// Time against error over steps.
     pub sweep: super::sweep::Sweep,
+    /// Renders still to make.
+    queue: Option<Queue>,
 }
 
 impl Default for Compare {
@@ -73,33 +101,43 @@ impl Default for Compare {
             job_cancel: Arc::new(AtomicBool::new(false)),
             made_for: None,
             sweep: super::sweep::Sweep::default(),
+            queue: None,
         }
     }
 }
 
 impl Compare {
-    /// Whether the reference is still being computed.
+    /// Whether the methods are still rendering or the reference is still being computed.
     #[must_use]
     pub fn busy(&self) -> bool {
-        self.job.is_some()
+        self.job.is_some() || self.queue.is_some()
+    }
+
+    /// The renders done and to do, while the methods render.
+    #[must_use]
+    pub fn renders(&self) -> Option<(usize, usize)> {
+        self.queue.as_ref().map(|q| (q.done(), q.total()))
     }
 
     /// The reference's fraction done, while it is computed.
     #[must_use]
     pub fn progress(&self) -> Option<f32> {
-        self.busy().then(|| {
+        self.job.is_some().then(|| {
             self.job_progress.load(Ordering::Relaxed) as f32 / self.job_pixels.max(1) as f32
         })
     }
 
-    /// Stop computing the reference (the shots stay, unscored against it).
+    /// Stop rendering the methods (the shots made so far stay) and computing the reference
+    /// (the shots stay, unscored against it).
     pub fn cancel(&mut self) {
+        self.queue = None;
         self.job_cancel.store(true, Ordering::Relaxed);
         self.job = None;
     }
 
-    /// Collect a finished reference.
-    pub fn poll(&mut self, ctx: &egui::Context) {
+    /// One render of the queue (the window's GPU, this frame), and a finished reference.
+    pub fn poll(&mut self, ctx: &egui::Context, cx: &TabContext<'_>) {
+        self.render_one(ctx, cx);
         let Some(rx) = &self.job else {
             return;
         };
@@ -141,11 +179,12 @@ impl Compare {
 }
 
 impl Compare {
-    /// Render every chosen method now (and start the reference when asked).
+    /// Start rendering every chosen method (one render a frame from the next frame on; the
+    /// reference, when asked, once they are done).
     pub fn run(&mut self, cx: &TabContext<'_>) {
-        let Some(gpu) = cx.gpu else {
+        if cx.gpu.is_none() {
             return;
-        };
+        }
         let n = self.size;
         let base = RenderRequest::new(
             Method::Raycast,
@@ -153,90 +192,144 @@ impl Compare {
             cx.doc.camera,
             (n, n),
         );
-        let mut shots = Vec::new();
         let classifications = if self.both_classifications {
             vec![Integration::Post, Integration::Pre]
         } else {
             vec![cx.doc.settings.integration]
         };
-        {
-            let mut g = scene::lock(gpu);
-            let runs = Method::VOLUME_GPU
-                .into_iter()
-                .zip(self.methods)
-                .filter(|(_, on)| *on)
-                .flat_map(|(m, _)| classifications.iter().map(move |&c| (m, c)));
-            for (m, c) in runs {
-                let mut req = RenderRequest {
-                    method: m,
-                    ..base.clone()
-                };
-                req.settings.integration = c;
-                let name = if self.both_classifications {
+        let both = self.both_classifications;
+        let runs = Method::VOLUME_GPU
+            .into_iter()
+            .zip(self.methods)
+            .filter(|(_, on)| *on)
+            .flat_map(|(m, _)| classifications.iter().map(move |&c| (m, c)))
+            .map(|(m, c)| {
+                let name = if both {
                     format!("{} · {}", m.label(), c.name())
                 } else {
                     m.label().to_string()
                 };
-                let Some((rgba, _)) = g.render_rgba8(&req) else {
-                    continue;
-                };
-                let mut times: Vec<f64> = (0..TIMED_RUNS)
-                    .filter_map(|_| g.render_rgba8(&req).map(|(_, ms)| ms))
-                    .collect();
-                times.sort_by(f64::total_cmp);
-                shots.push(Shot {
-                    name,
-                    rgba,
-                    ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
-                    metrics: None,
-                    texture: None,
-                    diff: None,
-                });
-            }
-        }
-        self.shots = shots;
+                (m, c, name)
+            })
+            .collect();
+        // Whatever was under way for an earlier request stops.
+        self.cancel();
+        self.shots.clear();
         self.shot_size = n;
         self.reference = None;
-        // A reference still being computed for an earlier request stops.
-        self.cancel();
-        if self.with_reference {
-            let (tx, rx) = channel();
-            let volume = cx.doc.volume.clone();
-            let settings = cx.doc.settings.clone();
-            let camera = cx.doc.camera;
-            let (progress, cancel) = (
-                Arc::new(AtomicU64::new(0)),
-                Arc::new(AtomicBool::new(false)),
-            );
-            self.job_progress = progress.clone();
-            self.job_cancel = cancel.clone();
-            self.job_pixels = u64::from(n) * u64::from(n);
-            std::thread::spawn(move || {
-                let t0 = std::time::Instant::now();
-                let scene = Scene {
-                    geometry: BoxGeometry::of(&volume),
-                    range: volume.range(),
-                    settings: &settings,
-                    camera: &camera,
-                };
-                let img = cpu::render_cancellable(
-                    &Trilinear::new(&volume),
-                    &scene,
-                    n,
-                    n,
-                    &|done| progress.store(done, Ordering::Relaxed),
-                    &cancel,
-                );
-                if let Some(img) = img {
-                    let mut rgba = img.to_rgba8();
-                    rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
-                    let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
+        self.made_for = Some((cx.doc.id, base.clone()));
+        self.queue = Some(Queue {
+            runs,
+            next: 0,
+            renders: 0,
+            image: None,
+            times: Vec::new(),
+            base,
+            doc_id: cx.doc.id,
+        });
+    }
+
+    /// The next render of the queue; the reference starts after the last.
+    fn render_one(&mut self, ctx: &egui::Context, cx: &TabContext<'_>) {
+        let Some(q) = &mut self.queue else {
+            return;
+        };
+        let Some(gpu) = cx.gpu else {
+            self.queue = None;
+            return;
+        };
+        if q.doc_id != cx.doc.id {
+            // Another volume: these shots would not be of it.
+            self.queue = None;
+            return;
+        }
+        if let Some((m, c, name)) = q.runs.get(q.next).cloned() {
+            let mut req = RenderRequest {
+                method: m,
+                ..q.base.clone()
+            };
+            req.settings.integration = c;
+            let out = scene::lock(gpu).render_rgba8(&req);
+            match out {
+                None => {
+                    // The method cannot render this: skip it.
+                    q.next += 1;
+                    q.renders = 0;
                 }
-            });
-            self.job = Some(rx);
+                Some((rgba, ms)) => {
+                    if q.renders == 0 {
+                        q.image = Some(rgba);
+                    } else {
+                        q.times.push(ms);
+                    }
+                    q.renders += 1;
+                    if q.renders > TIMED_RUNS {
+                        let mut times = std::mem::take(&mut q.times);
+                        times.sort_by(f64::total_cmp);
+                        self.shots.push(Shot {
+                            name,
+                            rgba: q.image.take().unwrap_or_default(),
+                            ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
+                            metrics: None,
+                            texture: None,
+                            diff: None,
+                        });
+                        q.next += 1;
+                        q.renders = 0;
+                    }
+                }
+            }
+            ctx.request_repaint();
+            if q.next < q.runs.len() {
+                return;
+            }
+        }
+        let Some(q) = self.queue.take() else {
+            return;
+        };
+        if self.with_reference {
+            self.start_reference(cx, &q.base);
         }
         self.score();
-        self.made_for = Some((cx.doc.id, base));
+    }
+
+    /// Compute the f64 reference of `base` in the background.
+    fn start_reference(&mut self, cx: &TabContext<'_>, base: &RenderRequest) {
+        let n = self.shot_size;
+        let (tx, rx) = channel();
+        let volume = cx.doc.volume.clone();
+        let settings = base.settings.clone();
+        let camera = base.camera;
+        let (progress, cancel) = (
+            Arc::new(AtomicU64::new(0)),
+            Arc::new(AtomicBool::new(false)),
+        );
+        self.job_progress = progress.clone();
+        self.job_cancel = cancel.clone();
+        self.job_pixels = u64::from(n) * u64::from(n);
+        std::thread::spawn(move || {
+            let t0 = std::time::Instant::now();
+            let scene = Scene {
+                geometry: BoxGeometry::of(&volume),
+                range: volume.range(),
+                settings: &settings,
+                camera: &camera,
+            };
+            let img = cpu::render_cancellable(
+                &Trilinear::new(&volume),
+                &scene,
+                n,
+                n,
+                &|done| progress.store(done, Ordering::Relaxed),
+                &cancel,
+            );
+            if let Some(img) = img {
+                let mut rgba = img.to_rgba8();
+                rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+                let _ = tx.send((rgba, t0.elapsed().as_secs_f64() * 1e3));
+            }
+        });
+        self.job = Some(rx);
     }
 
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
@@ -265,6 +358,20 @@ impl Compare {
                 self.run(cx);
             }
             ui.add(egui::Slider::new(&mut self.gain, 1.0..=32.0).text("difference gain"));
+            if let Some((done, total)) = self.renders() {
+                ui.add(
+                    egui::ProgressBar::new(done as f32 / total.max(1) as f32)
+                        .desired_width(160.0)
+                        .text(format!("rendering {done}/{total}")),
+                );
+                if ui
+                    .button("Cancel")
+                    .on_hover_text("stop rendering (the images made so far stay)")
+                    .clicked()
+                {
+                    self.cancel();
+                }
+            }
             if let Some(f) = self.progress() {
                 ui.add(
                     egui::ProgressBar::new(f)
