@@ -155,11 +155,17 @@ fn every_shader_file_is_embedded_and_entries_are_the_top_level_files() {
 /// A shared file with the parameter binding an entry shader declares (params.wgsl declares the
 /// struct; each entry shader binds it as its stage reads it best).
 fn validated_shared(name: &str) {
+    validated_source(name, &standalone_source(name));
+}
+
+/// A shared file with its includes expanded and, where it uses the parameters, their binding
+/// (which each entry shader declares itself).
+fn standalone_source(name: &str) -> String {
     let mut src = voxview::gpu::shaders::shader_source(name);
     if src.contains("struct Params") {
         src += "\n@group(0) @binding(0) var<storage, read> params: Params;\n";
     }
-    validated_source(name, &src);
+    src
 }
 
 #[test]
@@ -262,7 +268,7 @@ fn iso_refinement_takes_as_many_steps_as_the_reference() {
 
 /// Name, offset and size of every member of a WGSL struct, through naga's layouter.
 fn wgsl_layout(file: &str, struct_name: &str) -> (Vec<(String, usize, usize)>, usize) {
-    let src = voxview::gpu::shaders::shader_source(file);
+    let src = standalone_source(file);
     let module = naga::front::wgsl::parse_str(&src).expect("parses");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).expect("layout");

@@ -1404,6 +1404,31 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
         n_moved > 1000,
         "dragging the widget changed {n_moved} pixels of the 3D image"
     );
+    // The triangle's apex (b = c) drags as one: both move, the base stays.
+    let apex = h.state().tf2d_handle_pos(0, 1).expect("apex drawn");
+    h.hover_at(apex);
+    h.drag_at(apex);
+    h.step();
+    let mut pos = apex;
+    for _ in 0..4 {
+        pos += egui::vec2(6.0, 0.0);
+        h.hover_at(pos);
+        h.step();
+    }
+    h.drop_at(pos);
+    settle(&mut h);
+    let w2 = h.state().document().settings.tf2d.widgets[0];
+    assert!(
+        w2.value[1] > w1.value[1] && w2.value[1] == w2.value[2],
+        "apex moved right as one: {:?} → {:?}",
+        w1.value,
+        w2.value
+    );
+    assert_eq!(
+        (w2.value[0], w2.value[3]),
+        (w1.value[0], w1.value[3]),
+        "the base stays"
+    );
     h.get_by_label("Remove widgets").scroll_to_me();
     settle(&mut h);
     h.get_by_label("Remove widgets").click();

@@ -6,6 +6,8 @@
 // post-classified); and the 2D transfer function's table (value along x as the LUT, gradient
 // magnitude along y up to grad_top; a 1x1 placeholder when off).
 
+#include "common/params.wgsl"
+
 struct Classification {
     // Texture values of the LUT's domain ends.
     tex_lo: f32,

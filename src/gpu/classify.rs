@@ -96,28 +96,30 @@ fn corrected_step(settings: &RenderSettings, geometry: &BoxGeometry) -> f32 {
     (settings.step * geometry.voxel()) as f32
 }
 
+/// Opacities per voxel corrected for the step (`transfer::segment_opacity`): the one place the
+/// GPU's tables are corrected.
+fn correct_for_step(entries: &mut [[f32; 4]], step: f64) {
+    for e in entries {
+        e[3] = crate::transfer::segment_opacity(f64::from(e[3]), step) as f32;
+    }
+}
+
 /// The LUT's entries for these settings over `range`: the classification, with opacities
 /// corrected for the step when compositing.
 #[must_use]
 pub fn lut_entries(settings: &RenderSettings, range: [f64; 2]) -> Vec<[f32; 4]> {
     let mut lut = settings.classification.lut(range, LUT_SIZE);
     if settings.blend == BlendMode::Composite {
-        for e in &mut lut {
-            e[3] = crate::transfer::segment_opacity(f64::from(e[3]), settings.step) as f32;
-        }
+        correct_for_step(&mut lut, settings.step);
     }
     lut
 }
 
 /// The 2D transfer function's table for these settings over `range` (`GRADIENT_ROWS` rows of
-/// `TF2D_COLUMNS`, row-major), opacities corrected for the step when `corrected`; `None` when the 2D
-/// transfer function is off.
+/// `TF2D_COLUMNS`, row-major), opacities per voxel (not corrected for the step); `None` when
+/// the 2D transfer function is off.
 #[must_use]
-pub fn tf2d_entries(
-    settings: &RenderSettings,
-    range: [f64; 2],
-    corrected: bool,
-) -> Option<Vec<[f32; 4]>> {
+pub fn tf2d_entries(settings: &RenderSettings, range: [f64; 2]) -> Option<Vec<[f32; 4]>> {
     if !settings.tf2d_on() {
         return None;
     }
@@ -125,13 +127,7 @@ pub fn tf2d_entries(
     let values: Vec<f64> = (0..TF2D_COLUMNS)
         .map(|i| range[0] + (range[1] - range[0]) * i as f64 / (TF2D_COLUMNS - 1) as f64)
         .collect();
-    let mut table = settings.tf2d.table(&lut, &values);
-    if corrected {
-        for e in &mut table {
-            e[3] = crate::transfer::segment_opacity(f64::from(e[3]), settings.step) as f32;
-        }
-    }
-    Some(table)
+    Some(settings.tf2d.table(&lut, &values))
 }
 
 /// The classification bind group's layout and sampler (one per device).
@@ -151,6 +147,9 @@ pub struct ClassTable {
     pub entries: Vec<[f32; 4]>,
     /// The pre-integration table, when segments are pre-integrated.
     pub pre: Option<PreTable>,
+    /// The 2D transfer function's table before its step correction, when it classifies (the
+    /// occupancy reads its opacities).
+    pub tf2d: Option<Vec<[f32; 4]>>,
 }
 
 impl Classifier {
@@ -248,16 +247,16 @@ impl Classifier {
             None => rgba_texture(ctx, "pre-integration", [1, 1], D2, &[[0.0; 4]]),
         }
         .create_view(&wgpu::TextureViewDescriptor::default());
-        let tf2d = tf2d_entries(settings, range, key.corrected);
+        let tf2d = tf2d_entries(settings, range);
         let rows = if tf2d.is_some() { GRADIENT_ROWS } else { 1 };
         let tf2d_view = match &tf2d {
-            Some(t) => rgba_texture(
-                ctx,
-                "2d transfer function",
-                [TF2D_COLUMNS as u32, rows as u32],
-                D2,
-                t,
-            ),
+            Some(t) => {
+                let mut corrected = t.clone();
+                // Only composited samples use it (`tf2d_on`): always corrected.
+                correct_for_step(&mut corrected, settings.step);
+                let size = [TF2D_COLUMNS as u32, rows as u32];
+                rgba_texture(ctx, "2d transfer function", size, D2, &corrected)
+            }
             None => rgba_texture(ctx, "2d transfer function", [1, 1], D2, &[[0.0; 4]]),
         }
         .create_view(&wgpu::TextureViewDescriptor::default());
@@ -310,6 +309,7 @@ impl Classifier {
             bind_group,
             entries,
             pre,
+            tf2d,
         }
     }
 }

@@ -3,11 +3,10 @@
 //! for the ray caster and on the CPU for the slicing methods to drop empty slices.
 
 use super::GpuContext;
-use super::classify::{LUT_SIZE, TF2D_COLUMNS};
+use super::classify::{ClassTable, LUT_SIZE, TF2D_COLUMNS};
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, RenderSettings};
 use crate::skipping::MinMaxGrid;
-use crate::transfer::preintegrate::PreTable;
 use crate::transfer::{Classification, IsoLayer, Tf2d};
 
 /// What an occupancy depends on (besides the volume): the classification, the iso layers and
@@ -80,15 +79,22 @@ pub struct Occupancy {
 /// skipping ray caster uses it; computed on the CPU. With pre-integrated segments (`pre`, the
 /// table), a cell is empty when no table entry between its values has opacity: then a segment
 /// with both ends in it, or in neighbouring empty cells (whose ranges overlap), is transparent.
+/// With the 2D transfer function, a value column is visible when any gradient row of its table
+/// is. `class`: the classification table of these settings, whose tables are read (built here
+/// when `None`).
 #[must_use]
 pub fn cell_occupancy(
     settings: &RenderSettings,
     volume: &VolumeTexture,
     range: [f64; 2],
     grid: &MinMaxGrid,
-    pre: Option<&PreTable>,
+    class: Option<&ClassTable>,
 ) -> Vec<u8> {
-    let tf2d = super::classify::tf2d_entries(settings, range, false);
+    let pre = class.and_then(|c| c.pre.as_ref());
+    let tf2d = match class.and_then(|c| c.tf2d.as_deref()) {
+        Some(t) => Some(std::borrow::Cow::Borrowed(t)),
+        None => super::classify::tf2d_entries(settings, range).map(std::borrow::Cow::Owned),
+    };
     let alphas: Vec<f32> = match (pre, tf2d) {
         (Some(t), _) => t.visible.iter().map(|&v| f32::from(u8::from(v))).collect(),
         // The 2D table: a value column is visible when any of its gradient rows is (a cell's
@@ -142,7 +148,7 @@ impl Occupancy {
         volume: &VolumeTexture,
         range: [f64; 2],
         grid: &MinMaxGrid,
-        pre: Option<&PreTable>,
+        class: Option<&ClassTable>,
     ) -> Self {
         let key = OccupancyKey::of(settings, skip);
         if key.0.is_none() {
@@ -153,7 +159,7 @@ impl Occupancy {
                 cells: None,
             };
         }
-        let occ = cell_occupancy(settings, volume, range, grid, pre);
+        let occ = cell_occupancy(settings, volume, range, grid, class);
         // Nothing to leap over (a dense scene): no cell lookups at every sample either.
         let skip = occ.contains(&0);
         Self {

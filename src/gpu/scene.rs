@@ -218,7 +218,7 @@ impl VolumeScene {
                 &self.texture,
                 self.range,
                 &self.grid,
-                self.class.as_ref().and_then(|c| c.pre.as_ref()),
+                self.class.as_ref(),
             ));
             self.stats.occupancy_builds += 1;
         }

@@ -315,6 +315,16 @@ impl App {
         self.tabs.tf.two_d_plot && self.tabs.tf.two_d.histogram().is_none()
     }
 
+    /// Where handle `k` (value corner a, b, c or d) of 2D transfer function widget `i` was drawn
+    /// in the last frame, if it was.
+    #[must_use]
+    pub fn tf2d_handle_pos(&self, i: usize, k: usize) -> Option<egui::Pos2> {
+        if !self.tabs.tf.two_d_plot {
+            return None;
+        }
+        self.tabs.tf.two_d.handle_pos(&self.doc.settings.tf2d, i, k)
+    }
+
     /// The value × gradient histogram of the TF editor, once built.
     #[must_use]
     pub fn gradient_histogram(

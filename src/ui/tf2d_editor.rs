@@ -20,11 +20,13 @@ use crate::volume::gradient_histogram::GradientHistogram;
 /// Pixels within which a handle or edge is grabbed.
 const GRAB: f32 = 7.0;
 
-/// What is being dragged: widget i as a whole, its value corner k, its bottom or top edge.
+/// What is being dragged: widget i as a whole, its value corner k, its peak (b and c where
+/// they coincide, a triangle's apex), its bottom or top edge.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Drag {
     Move(usize),
     Corner(usize, usize),
+    Peak(usize),
     Bottom(usize),
     Top(usize),
 }
@@ -177,6 +179,14 @@ impl Tf2dEditor {
         self.histogram.as_deref()
     }
 
+    /// Where handle k (value corner a, b, c, d) of widget i was drawn in the last frame.
+    #[must_use]
+    pub fn handle_pos(&self, tf: &Tf2d, i: usize, k: usize) -> Option<egui::Pos2> {
+        let w = tf.widgets.get(i)?;
+        let (v, g) = handle(w, k.min(3));
+        Some(self.last?.pos(v, g))
+    }
+
     /// Where widget i's centre was drawn in the last frame.
     #[must_use]
     pub fn widget_pos(&self, tf: &Tf2d, i: usize) -> Option<egui::Pos2> {
@@ -241,6 +251,9 @@ impl Tf2dEditor {
                 .filter(|(_, d)| *d <= GRAB)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((k, _)) = best {
+                if (k == 1 || k == 2) && w.value[1] == w.value[2] {
+                    return Some(Drag::Peak(i));
+                }
                 return Some(Drag::Corner(i, k));
             }
         }
@@ -275,7 +288,11 @@ impl Tf2dEditor {
             self.drag = self.grab(&cx.doc.settings.tf2d, axes, p);
             if let Some(d) = self.drag {
                 self.selected = Some(match d {
-                    Drag::Move(i) | Drag::Corner(i, _) | Drag::Bottom(i) | Drag::Top(i) => i,
+                    Drag::Move(i)
+                    | Drag::Corner(i, _)
+                    | Drag::Peak(i)
+                    | Drag::Bottom(i)
+                    | Drag::Top(i) => i,
                 });
             }
         }
@@ -302,6 +319,12 @@ impl Tf2dEditor {
                         w.value[k] = axes.value(p.x).clamp(lo, hi);
                     }
                 }
+                Drag::Peak(i) => {
+                    if let Some(w) = tf.widgets.get_mut(i) {
+                        let v = axes.value(p.x).clamp(w.value[0], w.value[3]);
+                        (w.value[1], w.value[2]) = (v, v);
+                    }
+                }
                 Drag::Bottom(i) => {
                     if let Some(w) = tf.widgets.get_mut(i) {
                         let min_gap = 1e-6 * axes.top;
@@ -324,9 +347,13 @@ impl Tf2dEditor {
             && let Some(p) = response.interact_pointer_pos()
         {
             self.selected = match self.grab(&cx.doc.settings.tf2d, axes, p) {
-                Some(Drag::Move(i) | Drag::Corner(i, _) | Drag::Bottom(i) | Drag::Top(i)) => {
-                    Some(i)
-                }
+                Some(
+                    Drag::Move(i)
+                    | Drag::Corner(i, _)
+                    | Drag::Peak(i)
+                    | Drag::Bottom(i)
+                    | Drag::Top(i),
+                ) => Some(i),
                 None => None,
             };
         }
@@ -339,8 +366,9 @@ impl Tf2dEditor {
         }
         if response.secondary_clicked()
             && let Some(p) = response.interact_pointer_pos()
-            && let Some(Drag::Move(i) | Drag::Corner(i, _) | Drag::Bottom(i) | Drag::Top(i)) =
-                self.grab(&cx.doc.settings.tf2d, axes, p)
+            && let Some(
+                Drag::Move(i) | Drag::Corner(i, _) | Drag::Peak(i) | Drag::Bottom(i) | Drag::Top(i),
+            ) = self.grab(&cx.doc.settings.tf2d, axes, p)
         {
             cx.doc.settings.tf2d.widgets.remove(i);
             self.selected = None;
