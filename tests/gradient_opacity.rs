@@ -11,7 +11,7 @@ use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
 use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings, ray_box, segments};
 use voxview::transfer::preset::Preset;
-use voxview::transfer::{Classification, GradientOpacity, GradientPoint, TransferFunction};
+use voxview::transfer::{GradientOpacity, GradientPoint};
 use voxview::volume::phantom::Field;
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
 
@@ -195,15 +195,8 @@ fn boundary_curve(v: &Volume) -> GradientOpacity {
 }
 
 fn cases() -> Vec<common::Case> {
-    let mut out = common::preset_cases(&["cranium/ct-bone.toml", "ch2/mri-head.toml"]);
+    let mut out = common::tf_cases();
     for (v, s, _, _) in &mut out {
-        if s.classification.transparent() {
-            // The MRI presets are iso-surfaces (which keep their own opacity): the histogram
-            // TF, shaded, with the preset's camera.
-            s.layers.clear();
-            s.classification = Classification::Lut(TransferFunction::from_histogram(v.histogram()));
-            s.shading.enabled = true;
-        }
         s.gradient_opacity = boundary_curve(v);
     }
     out

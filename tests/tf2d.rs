@@ -208,14 +208,8 @@ fn boundary(v: &Volume) -> Tf2d {
 }
 
 fn cases() -> Vec<common::Case> {
-    let mut out = common::preset_cases(&["cranium/ct-bone.toml", "ch2/mri-head.toml"]);
+    let mut out = common::tf_cases();
     for (v, s, _, _) in &mut out {
-        if s.classification.transparent() {
-            // The MRI preset is iso-surfaces: the histogram TF, shaded, with its camera.
-            s.layers.clear();
-            s.classification = Classification::Lut(TransferFunction::from_histogram(v.histogram()));
-            s.shading.enabled = true;
-        }
         s.tf2d = boundary(v);
     }
     out

@@ -124,6 +124,21 @@ pub fn preset_cases(names: &[&'static str]) -> Vec<Case> {
         .collect()
 }
 
+/// The scenes the classification features are checked on: the CT bone preset, and the Colin27
+/// MRI head preset with its iso-surfaces (which keep their own opacity) replaced by the
+/// histogram TF, shaded, with the preset's camera.
+pub fn tf_cases() -> Vec<Case> {
+    let mut out = preset_cases(&["cranium/ct-bone.toml", "ch2/mri-head.toml"]);
+    for (v, s, _, _) in &mut out {
+        if s.classification.transparent() {
+            s.layers.clear();
+            s.classification = Classification::Lut(TransferFunction::from_histogram(v.histogram()));
+            s.shading.enabled = true;
+        }
+    }
+    out
+}
+
 /// The slicing methods' bound against the reference `truth` of these settings, the sweep's
 /// (tests/sweep.rs): 2 LSB plus twice the reference's own change when its step is halved.
 pub fn slicing_bound(
