@@ -9,7 +9,7 @@ use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
-use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings, ray_box, segments};
+use voxview::render::{BoxGeometry, Gradients, Integration, RenderSettings};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{GradientOpacity, GradientPoint};
 use voxview::volume::phantom::Field;
@@ -37,33 +37,6 @@ fn curve(points: &[(f64, f64)]) -> GradientOpacity {
             .collect(),
     )
     .expect("curve")
-}
-
-/// The composited colour of a medium of colour `c` whose segments of the ray through the box
-/// (the renderer's segmentation, rule 3) each have opacity factor × (1 − (1 − α)^(L/voxel)).
-fn closed_form(
-    geo: &BoxGeometry,
-    cam: &OrbitCamera,
-    s: &RenderSettings,
-    (w, h): (u32, u32),
-    c: [f64; 3],
-    alpha: f64,
-    factor: f64,
-) -> Vec<[f64; 4]> {
-    let frame = cam.frame(geo.radius(), w, h);
-    (0..w * h)
-        .map(|i| {
-            let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
-            let mut tr = 1.0;
-            if let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) {
-                let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
-                let last = (t1 - t0) - f64::from(n - 1) * dt;
-                let seg = |l: f64| factor * (1.0 - (1.0 - alpha).powf(l / geo.voxel()));
-                tr = (1.0 - seg(dt)).powi(n as i32 - 1) * (1.0 - seg(last));
-            }
-            common::over_background(c, s.background, tr)
-        })
-        .collect()
 }
 
 #[test]
@@ -108,7 +81,7 @@ fn gradient_opacity_on_a_linear_ramp_is_the_closed_form() {
             camera: &cam,
         };
         let img = cpu::render(&sampler, &scene(&s), w, h);
-        let exact = closed_form(&geometry, &cam, &s, (w, h), c, alpha, 0.6);
+        let exact = common::closed_form(&geometry, &cam, &s, (w, h), c, alpha, 0.6);
         let worst = img
             .pixels
             .iter()
@@ -162,7 +135,7 @@ fn gradient_opacity_on_a_linear_ramp_is_the_closed_form() {
             ..OrbitCamera::default()
         };
         let size = (48, 40);
-        let exact = closed_form(&geo, &cam, &s, size, c, alpha, 0.6);
+        let exact = common::closed_form(&geo, &cam, &s, size, c, alpha, 0.6);
         let gpu = common::render(&v, Method::Raycast, &s, &cam, size);
         let (rmse, max) = common::lsb(&exact, &gpu.pixels);
         eprintln!(

@@ -10,9 +10,7 @@ use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene};
 use voxview::method::Method;
-use voxview::render::{
-    BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, ray_box, segments,
-};
+use voxview::render::{BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::tf2d::{Widget, WidgetShape};
 use voxview::transfer::{Classification, GradientOpacity, GradientPoint, Tf2d, TransferFunction};
@@ -42,32 +40,6 @@ fn slab(values: [f64; 2], gradient: [f64; 2], color: [f64; 3], alpha: f64) -> Wi
         color,
         alpha,
     }
-}
-
-/// The composited colour of a homogeneous medium of colour `c` and opacity per voxel `alpha`,
-/// segmented as the renderer does (rule 3).
-fn closed_form(
-    geo: &BoxGeometry,
-    cam: &OrbitCamera,
-    s: &RenderSettings,
-    (w, h): (u32, u32),
-    c: [f64; 3],
-    alpha: f64,
-) -> Vec<[f64; 4]> {
-    let frame = cam.frame(geo.radius(), w, h);
-    (0..w * h)
-        .map(|i| {
-            let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
-            let mut tr = 1.0;
-            if let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) {
-                let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
-                let last = (t1 - t0) - f64::from(n - 1) * dt;
-                let seg = |l: f64| 1.0 - (1.0 - alpha).powf(l / geo.voxel());
-                tr = (1.0 - seg(dt)).powi(n as i32 - 1) * (1.0 - seg(last));
-            }
-            common::over_background(c, s.background, tr)
-        })
-        .collect()
 }
 
 fn worst(img: &[[f64; 4]], exact: &[[f64; 4]]) -> f64 {
@@ -117,12 +89,12 @@ fn the_2d_tf_on_a_linear_ramp_is_the_closed_form() {
         let img = cpu::render(&sampler, &scene(geometry, &inside, &cam), w, h);
         let e = worst(
             &img.pixels,
-            &closed_form(&geometry, &cam, &plain, (w, h), mixed, a1 + a2),
+            &common::closed_form(&geometry, &cam, &plain, (w, h), mixed, a1 + a2, 1.0),
         );
         let off = cpu::render(&sampler, &scene(geometry, &outside, &cam), w, h);
         let e_off = worst(
             &off.pixels,
-            &closed_form(&geometry, &cam, &plain, (w, h), c1, a1),
+            &common::closed_form(&geometry, &cam, &plain, (w, h), c1, a1, 1.0),
         );
         eprintln!("ramp, step {step}: worst {e:e} in range, {e_off:e} out of range");
         assert!(e <= 1e-9 && e_off <= 1e-9, "step {step}: {e:e}, {e_off:e}");
@@ -160,7 +132,7 @@ fn the_2d_tf_on_a_linear_ramp_is_the_closed_form() {
             ..OrbitCamera::default()
         };
         let size = (48, 40);
-        let exact = closed_form(&geo, &cam, &s, size, mixed, a1 + a2);
+        let exact = common::closed_form(&geo, &cam, &s, size, mixed, a1 + a2, 1.0);
         for method in [Method::Raycast, Method::SliceView, Method::SliceObject] {
             let mut scene = common::scene(&v);
             let gpu = common::render_with(&mut scene, method, common::plain(true), &s, &cam, size);

@@ -71,6 +71,35 @@ fn settle(h: &mut Harness<'static, App>) {
     let _ = h.render().expect("render");
 }
 
+/// Scroll the widget labelled `label` into view and click it, settling after each.
+fn click_label(h: &mut Harness<'static, App>, label: &str) {
+    h.get_by_label(label).scroll_to_me();
+    settle(h);
+    h.get_by_label(label).click();
+    settle(h);
+}
+
+/// A primary drag from `start` in `n` moves of `step`, a frame each; where it ended.
+fn drag_by(
+    h: &mut Harness<'static, App>,
+    start: egui::Pos2,
+    step: egui::Vec2,
+    n: usize,
+) -> egui::Pos2 {
+    h.hover_at(start);
+    h.drag_at(start);
+    h.step();
+    let mut pos = start;
+    for _ in 0..n {
+        pos += step;
+        h.hover_at(pos);
+        h.step();
+    }
+    h.drop_at(pos);
+    settle(h);
+    pos
+}
+
 /// The pixels of `rect` (points = pixels here) of a rendered frame, RGB.
 fn crop(img: &image::RgbaImage, rect: egui::Rect) -> Vec<u8> {
     let mut out = Vec::new();
@@ -1336,10 +1365,7 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     let r3d = h.state().view3d_rect().expect("3D view");
     let plain = crop(&h.render().expect("render"), r3d);
     assert!(h.state().document().settings.tf2d.is_off());
-    h.get_by_label("Add triangle").scroll_to_me();
-    settle(&mut h);
-    h.get_by_label("Add triangle").click();
-    settle(&mut h);
+    click_label(&mut h, "Add triangle");
     // The value × gradient histogram is built in the background.
     for _ in 0..400 {
         if h.state().gradient_histogram().is_some() {
@@ -1370,17 +1396,7 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     // Drag the widget to the left, from the skull's boundary (values 0.35 … 0.65) to the
     // brain's and the ventricles' (0 … 0.3): its values move, the 3D image changes.
     let start = h.state().tf2d_widget_pos(0).expect("widget drawn");
-    h.hover_at(start);
-    h.drag_at(start);
-    h.step();
-    let mut pos = start;
-    for _ in 0..12 {
-        pos -= egui::vec2(14.0, 0.0);
-        h.hover_at(pos);
-        h.step();
-    }
-    h.drop_at(pos);
-    settle(&mut h);
+    drag_by(&mut h, start, egui::vec2(-14.0, 0.0), 12);
     let tf1 = h.state().document().settings.tf2d.clone();
     let (w0, w1) = (tf0.widgets[0], tf1.widgets[0]);
     assert!(
@@ -1406,17 +1422,7 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     );
     // The triangle's apex (b = c) drags as one: both move, the base stays.
     let apex = h.state().tf2d_handle_pos(0, 1).expect("apex drawn");
-    h.hover_at(apex);
-    h.drag_at(apex);
-    h.step();
-    let mut pos = apex;
-    for _ in 0..4 {
-        pos += egui::vec2(6.0, 0.0);
-        h.hover_at(pos);
-        h.step();
-    }
-    h.drop_at(pos);
-    settle(&mut h);
+    drag_by(&mut h, apex, egui::vec2(6.0, 0.0), 4);
     let w2 = h.state().document().settings.tf2d.widgets[0];
     assert!(
         w2.value[1] > w1.value[1] && w2.value[1] == w2.value[2],
@@ -1429,10 +1435,7 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
         (w1.value[0], w1.value[3]),
         "the base stays"
     );
-    h.get_by_label("Remove widgets").scroll_to_me();
-    settle(&mut h);
-    h.get_by_label("Remove widgets").click();
-    settle(&mut h);
+    click_label(&mut h, "Remove widgets");
     assert!(h.state().document().settings.tf2d.is_off());
 }
 

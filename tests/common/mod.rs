@@ -13,7 +13,7 @@ use voxview::gpu::GpuContext;
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions};
-use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::render::{BoxGeometry, RenderSettings, ray_box, segments};
 use voxview::transfer::preset::Preset;
 use voxview::transfer::{Classification, ControlPoint, TransferFunction};
 use voxview::volume::io::{self, LoadOptions};
@@ -306,6 +306,33 @@ pub fn deterministic(c: Classification, step: f64) -> RenderSettings {
         background: [0.1, 0.2, 0.3],
         ..RenderSettings::new(c)
     }
+}
+
+/// The composited colour of a medium of colour `c` whose segments of the ray through the box
+/// (the renderer's segmentation, rule 3) each have opacity factor × (1 − (1 − α)^(L/voxel)).
+pub fn closed_form(
+    geo: &BoxGeometry,
+    cam: &OrbitCamera,
+    s: &RenderSettings,
+    (w, h): (u32, u32),
+    c: [f64; 3],
+    alpha: f64,
+    factor: f64,
+) -> Vec<[f64; 4]> {
+    let frame = cam.frame(geo.radius(), w, h);
+    (0..w * h)
+        .map(|i| {
+            let ray = frame.ray(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5, w, h);
+            let mut tr = 1.0;
+            if let Some((t0, t1)) = ray_box(ray.origin, ray.dir, geo.half) {
+                let (n, dt) = segments(t0, t1, s.step * geo.voxel(), s.max_steps);
+                let last = (t1 - t0) - f64::from(n - 1) * dt;
+                let seg = |l: f64| factor * (1.0 - (1.0 - alpha).powf(l / geo.voxel()));
+                tr = (1.0 - seg(dt)).powi(n as i32 - 1) * (1.0 - seg(last));
+            }
+            over_background(c, s.background, tr)
+        })
+        .collect()
 }
 
 /// A colour `c` of transmittance `tr` over `bg`, the emission–absorption closed form for a
