@@ -15,4 +15,13 @@ ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth dcm2niix
 scripts/fetch-datasets.sh
 scripts/fetch-dicom-testfiles.sh
 
+# zarr-python, the reference Zarr implementation, for the OME-Zarr cross-check (tests/zarr.rs runs
+# scripts/zarr-crosscheck.py with it), into data/python; pinned to the versions the tests were
+# made with.
+if ! PYTHONPATH=data/python python3 -c "import zarr, numcodecs, numpy" 2>/dev/null; then
+  python3 -m pip install --quiet --disable-pip-version-check --target data/python \
+    "zarr==3.1.3" "numcodecs==0.16.6" "numpy==2.4.6" "donfig==0.8.1.post1" \
+    "crc32c==2.9.post0" "typing_extensions==4.16.0" "packaging==26.4" "pyyaml==6.0.5"
+fi
+
 cargo test --locked "$@"

@@ -27,9 +27,15 @@ pub struct LayoutArgs {
     /// DICOM folders: which series to load, N (as `info` lists them) or a Series Instance UID
     #[arg(long, value_name = "N|UID")]
     pub series: Option<String>,
-    /// 4D NIfTI files: which volume of the series to load, from 1 (default: the first)
+    /// 4D NIfTI files and OME-Zarr images: which time point to load, from 1 (default: the first)
     #[arg(long, value_name = "N")]
     pub timepoint: Option<usize>,
+    /// OME-Zarr: the resolution level, 0 the finest (default: the finest that fits --max-mib)
+    #[arg(long, value_name = "N")]
+    pub level: Option<usize>,
+    /// OME-Zarr: which channel to load, from 1 (default: the first)
+    #[arg(long, value_name = "N")]
+    pub channel: Option<usize>,
     /// Refuse volumes that need more memory than this many MiB
     #[arg(long, value_name = "MiB", default_value_t = io::DEFAULT_MAX_BYTES >> 20)]
     pub max_mib: u64,
@@ -85,6 +91,8 @@ impl LayoutArgs {
             raw,
             series: self.series.clone(),
             timepoint: self.timepoint,
+            level: self.level,
+            channel: self.channel,
         })
     }
 

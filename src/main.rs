@@ -108,6 +108,22 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Write a volume in another format: OME-Zarr 0.5 with a multiscale pyramid and per-chunk
+    /// value ranges (OUT ending in .zarr), NRRD (.nrrd), NIfTI-1 (.nii, .nii.gz), MetaImage (.mha,
+    /// .mhd), VolPack (.den, u8 only), QVIS (.dat) or raw (.raw)
+    Convert {
+        #[command(flatten)]
+        volume: VolumeArgs,
+        /// The file or store to write (never overwritten)
+        out: PathBuf,
+        /// OME-Zarr: chunk edge in voxels, 16 … 512
+        #[arg(long, default_value_t = 64)]
+        chunk: u32,
+        /// OME-Zarr: at most this many resolution levels (default: halved until one chunk holds
+        /// the level)
+        #[arg(long, value_name = "N")]
+        levels: Option<usize>,
+    },
     /// Compare two PNG images: RMSE and max error in 8-bit steps, PSNR, FLIP mean
     Compare {
         a: PathBuf,
@@ -396,6 +412,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Info { volume, json }) => info(&volume, json),
+        Some(Command::Convert {
+            volume,
+            out,
+            chunk,
+            levels,
+        }) => convert(&volume, &out, chunk, levels),
         Some(Command::Render(args)) => render(&args),
         Some(Command::Bench(args)) => bench(&args),
         Some(Command::Compare { a, b, diff }) => compare(&a, &b, diff.as_deref()),
@@ -986,10 +1008,101 @@ fn compare(
     Ok(())
 }
 
+fn convert(
+    args: &VolumeArgs,
+    out: &std::path::Path,
+    chunk: u32,
+    levels: Option<usize>,
+) -> anyhow::Result<()> {
+    use voxview::volume::io::{den, metaimage, nifti, nrrd, qvis, raw, zarr};
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let ends = |e: &str| name.ends_with(e);
+    let known = [
+        ".zarr", ".nrrd", ".nii", ".nii.gz", ".mha", ".mhd", ".den", ".dat", ".raw",
+    ];
+    if !known.iter().any(|e| ends(e)) {
+        anyhow::bail!(
+            "{}: the extension picks the format; use one of {}",
+            out.display(),
+            known.join(" ")
+        );
+    }
+    if levels == Some(0) {
+        anyhow::bail!("--levels 0: a store has at least one level");
+    }
+    if out.exists() {
+        anyhow::bail!(
+            "{}: already exists; convert never overwrites",
+            out.display()
+        );
+    }
+    let v = args.load()?;
+    let t0 = Instant::now();
+    if ends(".zarr") {
+        let opts = zarr::WriteOptions {
+            chunk,
+            max_levels: levels,
+            ..zarr::WriteOptions::default()
+        };
+        let written = zarr::write(&v, out, &opts).map_err(anyhow::Error::msg)?;
+        println!(
+            "{}: OME-Zarr 0.5, {} level{}, {chunk}³ chunks, zstd, in {:.0} ms",
+            out.display(),
+            written.levels.len(),
+            if written.levels.len() == 1 { "" } else { "s" },
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+        for (i, (d, stored)) in written.levels.iter().enumerate() {
+            println!(
+                "  level {i}: {}×{}×{}, {stored} chunks stored",
+                d[0], d[1], d[2]
+            );
+        }
+        return Ok(());
+    }
+    let result = if ends(".nrrd") {
+        nrrd::save(&v, out, true)
+    } else if ends(".nii") || ends(".nii.gz") {
+        nifti::save(&v, out)
+    } else if ends(".mha") || ends(".mhd") {
+        metaimage::save(&v, out, true)
+    } else if ends(".den") {
+        den::save(&v, out)
+    } else if ends(".dat") {
+        qvis::save(&v, out)
+    } else {
+        raw::save(&v, out)
+    };
+    result.map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    println!(
+        "{}: written in {:.0} ms",
+        out.display(),
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    Ok(())
+}
+
 fn info(args: &VolumeArgs, json: bool) -> anyhow::Result<()> {
     let path = std::path::Path::new(&args.volume);
+    let zarr = args.layout.dims.is_none() && voxview::volume::io::zarr::applies(path);
+    let mut store_json = None;
+    if zarr {
+        let store = voxview::volume::io::zarr::scan(path)?;
+        if json {
+            store_json = Some(zarr_json(&store));
+        } else {
+            print!("{}", zarr_text(&args.volume, &store));
+        }
+    }
     // A DICOM folder with several series and none chosen: list them.
-    if args.layout.series.is_none() && !args.volume.starts_with("phantom:") && path.exists() {
+    if !zarr
+        && args.layout.series.is_none()
+        && !args.volume.starts_with("phantom:")
+        && path.exists()
+    {
         let is_dicom = args.layout.dims.is_none() && voxview::volume::io::dicom::applies(path);
         if is_dicom {
             let scan = voxview::volume::io::dicom::scan(path)?;
@@ -1007,11 +1120,102 @@ fn info(args: &VolumeArgs, json: bool) -> anyhow::Result<()> {
     let v = args.load()?;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     if json {
-        println!("{}", serde_json::to_string_pretty(&info_json(&v, load_ms))?);
+        let mut j = info_json(&v, load_ms);
+        if let Some(s) = store_json {
+            j["zarr"] = s;
+        }
+        println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", info_text(&v, load_ms));
     }
     Ok(())
+}
+
+/// An OME-Zarr store's axes and levels, as a table.
+fn zarr_text(source: &str, store: &voxview::volume::io::zarr::Store) -> String {
+    let axes: Vec<String> = store
+        .axes
+        .iter()
+        .map(|a| match &a.unit {
+            Some(u) => format!("{} ({u})", a.name),
+            None => a.name.clone(),
+        })
+        .collect();
+    let mut out = format!(
+        "{source}: {} on Zarr v{}{}, axes {}{}\n",
+        store
+            .ome_version
+            .as_deref()
+            .map_or_else(|| "a plain array".to_owned(), |v| format!("OME-Zarr {v}")),
+        store.zarr_format,
+        store
+            .name
+            .as_deref()
+            .map_or_else(String::new, |n| format!(" '{n}'")),
+        axes.join(", "),
+        if store.voxview_placement {
+            ", voxview's placement"
+        } else {
+            ""
+        }
+    );
+    out += "  level  dims (x×y×z)       chunk (x×y×z)  type     scale (x, y, z)                MiB     codecs\n";
+    let [z, y, x] = store.spatial;
+    for (i, l) in store.levels.iter().enumerate() {
+        let d = store.dims(i);
+        out += &format!(
+            "  {:<6} {:<18} {:<14} {:<8} {:<30} {:<7} {}{}\n",
+            i,
+            format!("{}×{}×{}", d[0], d[1], d[2]),
+            format!("{}×{}×{}", l.chunks[x], l.chunks[y], l.chunks[z]),
+            l.dtype,
+            format!("{:.6}, {:.6}, {:.6}", l.scale[x], l.scale[y], l.scale[z]),
+            l.volume_bytes(store.spatial).div_ceil(1 << 20),
+            l.codecs.join(" "),
+            if l.has_ranges { ", chunk ranges" } else { "" }
+        );
+    }
+    for (kind, flag) in [
+        (voxview::volume::io::zarr::AxisKind::Time, "--timepoint"),
+        (voxview::volume::io::zarr::AxisKind::Channel, "--channel"),
+    ] {
+        if store.axis_of(kind).is_some() {
+            out += &format!(
+                "  {} {kind:?} values; {flag} picks one\n",
+                store.count_of(kind)
+            );
+        }
+    }
+    out
+}
+
+fn zarr_json(store: &voxview::volume::io::zarr::Store) -> serde_json::Value {
+    let levels: Vec<serde_json::Value> = store
+        .levels
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            serde_json::json!({
+                "path": l.path,
+                "dims": store.dims(i),
+                "shape": l.shape,
+                "chunks": l.chunks,
+                "dtype": l.dtype,
+                "scale": l.scale,
+                "translation": l.translation,
+                "codecs": l.codecs,
+                "chunk_ranges": l.has_ranges,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "zarr_format": store.zarr_format,
+        "ome_version": store.ome_version,
+        "name": store.name,
+        "axes": store.axes.iter().map(|a| serde_json::json!({"name": a.name, "kind": format!("{:?}", a.kind).to_lowercase(), "unit": a.unit})).collect::<Vec<_>>(),
+        "levels": levels,
+        "voxview_placement": store.voxview_placement,
+    })
 }
 /// The series of a DICOM folder, as a table.
 fn series_text(source: &str, scan: &voxview::volume::io::dicom::Scan) -> String {

@@ -1,5 +1,6 @@
 //! The command line: `info` output and clear errors for bad arguments and files.
 
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn voxview(args: &[&str]) -> Output {
@@ -373,4 +374,82 @@ fn timepoint_picks_a_volume_of_a_4d_nifti_and_says_so() {
     let o = voxview(&["info", "--timepoint", "4", file]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("holds 3"), "{}", stderr(&o));
+}
+
+/// `convert` writes OME-Zarr and the other formats, `info` lists a store's levels, `--level`
+/// and `--max-mib` pick one (the note says which and why), and bad requests are refused.
+#[test]
+fn convert_writes_ome_zarr_and_info_lists_its_levels() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let store = dir.path().join("ml.zarr");
+    let s = store.to_str().expect("utf8");
+    let o = voxview(&["convert", "phantom:marschner-lobb:80", s, "--chunk", "32"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("3 levels") && out.contains("level 2: 20×20×20"),
+        "{out}"
+    );
+
+    let o = voxview(&["info", s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for w in [
+        "OME-Zarr 0.5 on Zarr v3",
+        "80×80×80",
+        "40×40×40",
+        "zstd",
+        "chunk ranges",
+    ] {
+        assert!(text.contains(w), "'{w}' missing from:\n{text}");
+    }
+    let o = voxview(&["info", "--json", "--level", "1", s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(j["dims"], serde_json::json!([40, 40, 40]));
+    assert_eq!(j["zarr"]["levels"].as_array().map(Vec::len), Some(3));
+    assert!(stderr(&o).contains("level 1 of 3"), "{}", stderr(&o));
+    // 80³ f32 is 2 MiB: a 1 MiB limit reads level 1 and says why.
+    let o = voxview(&["info", "--json", "--max-mib", "1", s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(j["dims"], serde_json::json!([40, 40, 40]));
+    assert!(stderr(&o).contains("level 0 needs 2 MiB"), "{}", stderr(&o));
+
+    // The other formats by extension; NRRD reads back with the same voxels.
+    let nrrd = dir.path().join("ml.nrrd");
+    let o = voxview(&["convert", s, nrrd.to_str().expect("utf8"), "--level", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = voxview(&["info", "--json", nrrd.to_str().expect("utf8")]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(j["dims"], serde_json::json!([20, 20, 20]));
+
+    for (args, expect) in [
+        (vec!["convert", "phantom:box:8", s], "already exists"),
+        (
+            vec!["convert", "phantom:box:8", "x.xyz"],
+            "the extension picks the format",
+        ),
+        (
+            vec!["convert", "phantom:box:8", "y.zarr", "--chunk", "4"],
+            "chunk size 4",
+        ),
+        (
+            vec!["convert", "phantom:box:8", "y.zarr", "--levels", "0"],
+            "--levels 0",
+        ),
+        (
+            vec!["info", s, "--level", "3"],
+            "--level 3: the store has 3 levels",
+        ),
+        (
+            vec!["info", "phantom:box:8", "--level", "1"],
+            "--level picks a level",
+        ),
+    ] {
+        let o = voxview(&args);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
+    assert!(!Path::new("y.zarr").exists());
 }

@@ -208,11 +208,14 @@ impl Files {
     }
 
     /// Open a path, asking for the layout first when it is a raw file and for the series when
-    /// it is a DICOM folder (or DICOMDIR) with more than one.
+    /// it is a DICOM folder (or DICOMDIR) with more than one; an OME-Zarr folder opens as a volume.
     pub fn open_guess(&mut self, source: String) {
         let path = Path::new(&source);
         if source.to_ascii_lowercase().ends_with(".raw") {
             self.raw = Some(RawDialog::new(source));
+        } else if crate::volume::io::zarr::applies(path) {
+            // An OME-Zarr store: the finest level that fits the memory limit.
+            self.open(source, LoadOptions::default());
         } else if !source.starts_with("phantom:")
             && (path.is_dir()
                 || path

@@ -28,6 +28,11 @@ pub struct LoadOptions {
     pub series: Option<String>,
     /// 4D files (NIfTI): which volume of the series to load, from 1; the first when `None`.
     pub timepoint: Option<usize>,
+    /// OME-Zarr: which resolution level to read (0 the finest); the finest that fits
+    /// `max_bytes` when `None`.
+    pub level: Option<usize>,
+    /// OME-Zarr: which channel to read, from 1; the first when `None`.
+    pub channel: Option<usize>,
 }
 
 impl Default for LoadOptions {
@@ -37,6 +42,8 @@ impl Default for LoadOptions {
             raw: None,
             series: None,
             timepoint: None,
+            level: None,
+            channel: None,
         }
     }
 }

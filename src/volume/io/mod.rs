@@ -15,6 +15,7 @@ pub mod nifti;
 pub mod nrrd;
 pub mod qvis;
 pub mod raw;
+pub mod zarr;
 
 use std::fs::File;
 use std::io::{self, Read};
@@ -38,6 +39,7 @@ pub enum Format {
     MetaImage,
     Nifti,
     Dicom,
+    Zarr,
 }
 
 impl Format {
@@ -51,18 +53,23 @@ impl Format {
             Self::MetaImage => "MetaImage",
             Self::Nifti => "NIfTI",
             Self::Dicom => "DICOM",
+            Self::Zarr => "OME-Zarr",
         }
     }
 }
 
 const SUPPORTED: &str = "supported: .raw (with --dims and --type), .dat (QVIS), .den (VolPack), \
                          .nrrd/.nhdr, .mhd/.mha, .nii/.nii.gz, .hdr/.img (NIfTI or Analyze pairs), DICOM (a folder, a DICOMDIR or a .dcm file), \
+                         OME-Zarr (a .zarr folder), \
                          or phantom:NAME[:SIZE]";
 
 /// Decide the format from the extension, then from the first bytes.
 pub fn detect(path: &Path, opts: &LoadOptions) -> Result<Format, LoadError> {
     if opts.raw.is_some() {
         return Ok(Format::Raw);
+    }
+    if zarr::applies(path) {
+        return Ok(Format::Zarr);
     }
     if dicom::applies(path) {
         return Ok(Format::Dicom);
@@ -131,6 +138,7 @@ pub fn load(source: &str, opts: &LoadOptions) -> Result<Volume, LoadError> {
         let path = Path::new(source);
         let p = super::phantom::parse_spec(spec)
             .map_err(|m| LoadError::new(path, ErrorKind::UnknownFormat(m)))?;
+        refuse_zarr_selectors(path, "phantom", opts)?;
         if p.peak_bytes() > u128::from(opts.max_bytes) {
             return Err(LoadError::new(
                 path,
@@ -145,6 +153,24 @@ pub fn load(source: &str, opts: &LoadOptions) -> Result<Volume, LoadError> {
     load_path(Path::new(source), opts)
 }
 
+/// `--level` and `--channel` pick a part of an OME-Zarr image; elsewhere they are refused.
+fn refuse_zarr_selectors(path: &Path, what: &str, opts: &LoadOptions) -> Result<(), LoadError> {
+    for (flag, set) in [
+        ("--level", opts.level.is_some()),
+        ("--channel", opts.channel.is_some_and(|c| c != 1)),
+    ] {
+        if set {
+            return Err(LoadError::new(
+                path,
+                ErrorKind::Unsupported(format!(
+                    "{flag} picks a level or channel of an OME-Zarr image; a {what} has one"
+                )),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Load a volume file.
 pub fn load_path(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if !path.exists() {
@@ -154,14 +180,17 @@ pub fn load_path(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         ));
     }
     let format = detect(path, opts)?;
-    if format != Format::Nifti && opts.timepoint.is_some_and(|t| t != 1) {
+    if !matches!(format, Format::Nifti | Format::Zarr) && opts.timepoint.is_some_and(|t| t != 1) {
         return Err(LoadError::new(
             path,
             ErrorKind::Unsupported(format!(
-                "--timepoint picks a volume of a 4D NIfTI file; a {} file holds one volume",
+                "--timepoint picks a volume of a 4D NIfTI file or OME-Zarr image; a {} file holds one volume",
                 format.name()
             )),
         ));
+    }
+    if format != Format::Zarr {
+        refuse_zarr_selectors(path, &format!("{} file", format.name()), opts)?;
     }
     match format {
         Format::Raw => match &opts.raw {
@@ -177,5 +206,6 @@ pub fn load_path(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         Format::MetaImage => metaimage::load(path, opts),
         Format::Nifti => nifti::load(path, opts),
         Format::Dicom => dicom::load(path, opts),
+        Format::Zarr => zarr::load(path, opts),
     }
 }
