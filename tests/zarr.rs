@@ -611,3 +611,136 @@ fn mutated_metadata_never_panics() {
     }
     assert!(ok > 0 && failed > 0, "ok {ok}, failed {failed}");
 }
+
+/// How the test's HTTP server misbehaves.
+#[derive(Clone, Copy, PartialEq)]
+enum Serve {
+    /// Files as they are, with `Range` requests answered 206.
+    Files,
+    /// Metadata served, the connection closed without a reply on every chunk.
+    DropChunks,
+    /// Chunks announced at full length, half sent, then the connection closed.
+    TruncateChunks,
+}
+
+/// A minimal HTTP/1.1 file server on 127.0.0.1 (a free port), serving `root` until the test ends.
+fn serve(root: PathBuf, mode: Serve) -> String {
+    use std::io::{BufRead, BufReader, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    std::thread::spawn(move || {
+        for conn in listener.incoming() {
+            let Ok(mut conn) = conn else { continue };
+            let root = root.clone();
+            std::thread::spawn(move || {
+                let mut reader = BufReader::new(conn.try_clone().expect("clone"));
+                let mut line = String::new();
+                if reader.read_line(&mut line).is_err() {
+                    return;
+                }
+                let mut parts = line.split_whitespace();
+                let (method, target) = (parts.next().unwrap_or(""), parts.next().unwrap_or("/"));
+                let mut range = None;
+                loop {
+                    let mut h = String::new();
+                    if reader.read_line(&mut h).is_err() || h.trim().is_empty() {
+                        break;
+                    }
+                    if let Some(v) = h.to_ascii_lowercase().strip_prefix("range: bytes=") {
+                        range = Some(v.trim().to_owned());
+                    }
+                }
+                let file = root.join(target.trim_start_matches('/'));
+                let is_chunk = target.contains("/c/") && !target.ends_with("zarr.json");
+                let Ok(body) = std::fs::read(&file)
+                    .map_err(|_| ())
+                    .and_then(|b| if file.is_file() { Ok(b) } else { Err(()) })
+                else {
+                    let _ = conn.write_all(
+                        b"HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+                    );
+                    return;
+                };
+                if is_chunk && mode == Serve::DropChunks {
+                    return; // closed without a reply
+                }
+                let len = body.len();
+                let (status, part) = match range.as_deref().and_then(|r| r.split_once('-')) {
+                    Some((a, b)) => {
+                        let (start, end) = if a.is_empty() {
+                            (len - b.parse::<usize>().unwrap_or(0).min(len), len)
+                        } else {
+                            let s = a.parse::<usize>().unwrap_or(0).min(len);
+                            (s, b.parse::<usize>().map_or(len, |e| (e + 1).min(len)))
+                        };
+                        ("206 Partial Content", &body[start..end])
+                    }
+                    None => ("200 OK", &body[..]),
+                };
+                let head = format!(
+                    "HTTP/1.1 {status}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+                    part.len()
+                );
+                let _ = conn.write_all(head.as_bytes());
+                if method == "HEAD" {
+                    return;
+                }
+                if is_chunk && mode == Serve::TruncateChunks {
+                    let _ = conn.write_all(&part[..part.len() / 2]);
+                    return;
+                }
+                let _ = conn.write_all(part);
+            });
+        }
+    });
+    format!("http://{addr}")
+}
+
+/// The same stores over HTTP from 127.0.0.1 read as from disk (voxview's CT store, and
+/// zarr-python's sharded v3 store, read through range requests); a server that drops the
+/// connection or cuts a chunk short, a store that is not there, and https are clear errors.
+#[test]
+fn stores_over_http_read_as_from_disk_and_failures_are_errors() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let ct = io::load(&data("cranium.nhdr"), &LoadOptions::default()).expect("ct");
+    zarr::write(&ct, &dir.path().join("ct.zarr"), &WriteOptions::default()).expect("write");
+    let (sharded, _) = write_python_store(dir.path(), "sharded", &["--format", "3", "--shard"]);
+    let url = serve(dir.path().to_path_buf(), Serve::Files);
+    for (name, local) in [
+        ("ct.zarr", dir.path().join("ct.zarr")),
+        ("sharded.zarr", sharded),
+    ] {
+        for l in 0..2 {
+            let disk = load(&local, &level(l)).expect("disk");
+            let remote = io::load(&format!("{url}/{name}"), &level(l)).expect("http");
+            assert_eq!(remote.dims(), disk.dims(), "{name} {l}");
+            assert!(
+                remote.data() == disk.data(),
+                "{name} level {l}: voxels differ over HTTP"
+            );
+            assert_same_placement(remote.placement(), disk.placement(), name);
+            assert_eq!(remote.value_map(), disk.value_map());
+        }
+    }
+    let e = io::load(&format!("{url}/absent.zarr"), &LoadOptions::default())
+        .expect_err("absent")
+        .to_string();
+    assert!(e.contains("no Zarr store here"), "{e}");
+    let e = io::load("https://127.0.0.1:1/x.zarr", &LoadOptions::default())
+        .expect_err("https")
+        .to_string();
+    assert!(e.contains("https is not supported"), "{e}");
+
+    for mode in [Serve::DropChunks, Serve::TruncateChunks] {
+        let url = serve(dir.path().to_path_buf(), mode);
+        let t0 = std::time::Instant::now();
+        // The metadata reads; the voxels do not, and the error says where.
+        let store = zarr::scan(Path::new(&format!("{url}/ct.zarr"))).expect("metadata");
+        assert_eq!(store.levels.len(), 3);
+        let e = io::load(&format!("{url}/ct.zarr"), &level(0))
+            .expect_err("chunks fail")
+            .to_string();
+        assert!(e.contains("level 0") && e.contains("GET"), "{e}");
+        assert!(t0.elapsed().as_secs() < 20, "took {:?}", t0.elapsed());
+    }
+}

@@ -123,14 +123,9 @@ impl fmt::Display for LoadError {
     }
 }
 
-impl std::error::Error for LoadError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            ErrorKind::Io(e) => Some(e),
-            _ => None,
-        }
-    }
-}
+// No `source`: the message already includes the I/O error's text, and error chains printed
+// with `{:#}` would repeat it.
+impl std::error::Error for LoadError {}
 
 impl LoadError {
     pub(crate) fn new(path: &Path, kind: ErrorKind) -> Self {

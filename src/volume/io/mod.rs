@@ -150,6 +150,17 @@ pub fn load(source: &str, opts: &LoadOptions) -> Result<Volume, LoadError> {
         }
         return Ok(p.sample(source));
     }
+    if zarr::is_url(source) {
+        // A store over HTTP: OME-Zarr is the one format read from an address.
+        let path = Path::new(source);
+        if opts.raw.is_some() {
+            return Err(LoadError::new(
+                path,
+                ErrorKind::Unsupported("--dims/--type describe a raw file, not an address".into()),
+            ));
+        }
+        return zarr::load(path, opts);
+    }
     load_path(Path::new(source), opts)
 }
 

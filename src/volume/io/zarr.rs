@@ -26,18 +26,25 @@ use serde_json::{Value, json};
 use zarrs::array::{Array, ArrayBuilder, DataType, data_type};
 use zarrs::filesystem::FilesystemStore;
 use zarrs::group::{Group, GroupBuilder};
+use zarrs::storage::{ReadableStorage, ReadableStorageTraits, StoreKey};
 
 use super::common::{DiskType, ErrorKind, LoadError, LoadOptions, check_dims, display_name};
 use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
+
+mod http;
 
 /// The name of voxview's own attribute in the root group.
 const VOXVIEW_KEY: &str = "voxview";
 /// Where the per-chunk ranges live, one array per level.
 const RANGES_GROUP: &str = "chunk_ranges";
 
-/// Whether `path` is a Zarr store (a folder with Zarr v3 or v2 metadata at its root).
+/// Whether `path` is a Zarr store: a folder with Zarr v3 or v2 metadata at its root, or an
+/// `http://` (or `https://`) address.
 #[must_use]
 pub fn applies(path: &Path) -> bool {
+    if is_url(&path.to_string_lossy()) {
+        return true;
+    }
     path.is_dir()
         && ["zarr.json", ".zgroup", ".zattrs", ".zarray"]
             .iter()
@@ -153,13 +160,28 @@ fn header(path: &Path, field: &str, message: impl Into<String>) -> LoadError {
     LoadError::header(path, None, field, message)
 }
 
-fn open_store(path: &Path) -> Result<Arc<FilesystemStore>, LoadError> {
-    FilesystemStore::new(path).map(Arc::new).map_err(|e| {
-        LoadError::new(
-            path,
-            ErrorKind::Unsupported(format!("cannot open the store: {e}")),
-        )
-    })
+/// Whether a volume source names a store over HTTP.
+#[must_use]
+pub fn is_url(source: &str) -> bool {
+    let s = source.to_ascii_lowercase();
+    s.starts_with("http://") || s.starts_with("https://")
+}
+
+fn open_store(path: &Path) -> Result<ReadableStorage, LoadError> {
+    let source = path.to_string_lossy();
+    if is_url(&source) {
+        return http::HttpStore::new(&source)
+            .map(|s| Arc::new(s) as ReadableStorage)
+            .map_err(|m| LoadError::new(path, ErrorKind::Unsupported(m)));
+    }
+    FilesystemStore::new(path)
+        .map(|s| Arc::new(s) as ReadableStorage)
+        .map_err(|e| {
+            LoadError::new(
+                path,
+                ErrorKind::Unsupported(format!("cannot open the store: {e}")),
+            )
+        })
 }
 
 /// Millimetres per unit of an NGFF space unit; `None` for units that are not lengths.
@@ -227,9 +249,9 @@ fn codec_names(meta: &Value) -> Vec<String> {
 
 fn open_array(
     path: &Path,
-    store: &Arc<FilesystemStore>,
+    store: &ReadableStorage,
     array_path: &str,
-) -> Result<Array<FilesystemStore>, LoadError> {
+) -> Result<Array<dyn ReadableStorageTraits>, LoadError> {
     let key = if array_path.is_empty() {
         "/".to_owned()
     } else {
@@ -247,7 +269,25 @@ fn open_array(
 pub fn scan(path: &Path) -> Result<Store, LoadError> {
     let store = open_store(path)?;
     // A plain array at the root: one level, no units.
-    if path.join(".zarray").is_file() || is_v3_array(path) {
+    let root_json = get(path, &store, "zarr.json")?;
+    let v3_array = root_json
+        .as_deref()
+        .and_then(|b| serde_json::from_slice::<Value>(b).ok())
+        .is_some_and(|v| v.get("node_type").and_then(Value::as_str) == Some("array"));
+    let v2_array = root_json.is_none() && has(path, &store, ".zarray")?;
+    if root_json.is_none()
+        && !v2_array
+        && !has(path, &store, ".zgroup")?
+        && !has(path, &store, ".zattrs")?
+    {
+        return Err(LoadError::new(
+            path,
+            ErrorKind::UnknownFormat(
+                "no Zarr store here (no zarr.json, .zgroup, .zattrs or .zarray at its root)".into(),
+            ),
+        ));
+    }
+    if v3_array || v2_array {
         let array = open_array(path, &store, "")?;
         let n = array.shape().len();
         if n != 3 {
@@ -392,9 +432,9 @@ pub fn scan(path: &Path) -> Result<Store, LoadError> {
         .cloned()
         .unwrap_or(Value::Null);
     let global = transforms(path, raw_ms.get("coordinateTransformations"), axes.len())?;
-    let ranges_present = |p: &str| {
-        let dir = path.join(RANGES_GROUP).join(p);
-        dir.join("zarr.json").is_file() || dir.join(".zarray").is_file()
+    let ranges_present = |p: &str| -> Result<bool, LoadError> {
+        Ok(has(path, &store, &format!("{RANGES_GROUP}/{p}/zarr.json"))?
+            || has(path, &store, &format!("{RANGES_GROUP}/{p}/.zarray"))?)
     };
     let mut levels = Vec::with_capacity(ms.datasets.len());
     for (k, ds) in ms.datasets.iter().enumerate() {
@@ -426,17 +466,13 @@ pub fn scan(path: &Path) -> Result<Store, LoadError> {
             ds.path.clone(),
             scale,
             translation,
-            ranges_present(&ds.path),
+            ranges_present(&ds.path)?,
         )?);
     }
     let extra = attrs.get(VOXVIEW_KEY).and_then(parse_extra);
     Ok(Store {
         path: path.to_path_buf(),
-        zarr_format: if path.join("zarr.json").is_file() {
-            3
-        } else {
-            2
-        },
+        zarr_format: if root_json.is_some() { 3 } else { 2 },
         ome_version: Some(version),
         name: ms.name.clone(),
         axes,
@@ -447,11 +483,40 @@ pub fn scan(path: &Path) -> Result<Store, LoadError> {
     })
 }
 
-fn is_v3_array(path: &Path) -> bool {
-    std::fs::read(path.join("zarr.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
-        .is_some_and(|v| v.get("node_type").and_then(Value::as_str) == Some("array"))
+/// The bytes at `key`, `None` when the store has no such key.
+fn get(path: &Path, store: &ReadableStorage, key: &str) -> Result<Option<Vec<u8>>, LoadError> {
+    let k = StoreKey::new(key).map_err(|e| header(path, key, e.to_string()))?;
+    store
+        .get(&k)
+        .map(|b| b.map(|b| b.to_vec()))
+        .map_err(|e| storage_error(path, key, &e))
+}
+
+fn has(path: &Path, store: &ReadableStorage, key: &str) -> Result<bool, LoadError> {
+    let k = StoreKey::new(key).map_err(|e| header(path, key, e.to_string()))?;
+    store
+        .size_key(&k)
+        .map(|s| s.is_some())
+        .map_err(|e| storage_error(path, key, &e))
+}
+
+/// A failure reading voxels: the store's (cannot read) or the data's (corrupt).
+fn array_error(path: &Path, what: &str, e: zarrs::array::ArrayError) -> LoadError {
+    use zarrs::array::ArrayError as A;
+    let storage = match &e {
+        A::StorageError(_) => true,
+        A::CodecError(c) => matches!(c, zarrs::array::codec::api::CodecError::StorageError(_)),
+        _ => false,
+    };
+    if storage {
+        storage_error(path, what, &e)
+    } else {
+        LoadError::new(path, ErrorKind::Decompress(format!("{what}: {e}")))
+    }
+}
+
+fn storage_error(path: &Path, what: &str, e: &dyn std::fmt::Display) -> LoadError {
+    LoadError::io(path, std::io::Error::other(format!("{what}: {e}")))
 }
 
 fn zarr_format<T: ?Sized>(array: &Array<T>) -> u8 {
@@ -463,7 +528,7 @@ fn zarr_format<T: ?Sized>(array: &Array<T>) -> u8 {
 
 fn level_of(
     path: &Path,
-    array: &Array<FilesystemStore>,
+    array: &Array<dyn ReadableStorageTraits>,
     array_path: String,
     scale: Vec<f64>,
     translation: Vec<f64>,
@@ -676,12 +741,7 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
     for (axis, i) in [t, c].into_iter().flatten() {
         ranges[axis] = i..i + 1;
     }
-    let read_err = |e: zarrs::array::ArrayError| {
-        LoadError::new(
-            path,
-            ErrorKind::Decompress(format!("level {}: {e}", lv.path)),
-        )
-    };
+    let read_err = |e| array_error(path, &format!("level {}", lv.path), e);
     let data = match voxel {
         VoxelType::U8 => VoxelData::U8(reorder(
             array
@@ -1238,12 +1298,7 @@ pub fn chunk_ranges(store: &Store, level: usize) -> Result<Option<ChunkRanges>, 
         ));
     }
     let all = array.subset_all();
-    let read_err = |e: zarrs::array::ArrayError| {
-        LoadError::new(
-            path,
-            ErrorKind::Decompress(format!("chunk ranges of level {}: {e}", lv.path)),
-        )
-    };
+    let read_err = |e| array_error(path, &format!("chunk ranges of level {}", lv.path), e);
     let values: Vec<f64> = match voxel_type_of(array.data_type()) {
         Some(VoxelType::U8) => array
             .retrieve_array_subset::<Vec<u8>>(&all)
