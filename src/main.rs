@@ -1039,28 +1039,31 @@ fn convert(
             out.display()
         );
     }
+    let opts = zarr::WriteOptions {
+        chunk,
+        max_levels: levels,
+        ..zarr::WriteOptions::default()
+    };
+    // A phantom into OME-Zarr is computed chunk by chunk, never whole in memory (sides up to
+    // the format limit).
+    if let Some(spec) = args
+        .volume
+        .strip_prefix("phantom:")
+        .filter(|_| ends(".zarr"))
+    {
+        let spec = voxview::volume::phantom::parse_spec_up_to(spec, voxview::volume::io::MAX_DIM)
+            .map_err(anyhow::Error::msg)?;
+        let t0 = Instant::now();
+        let written =
+            zarr::write_phantom(&spec, &args.volume, out, &opts).map_err(anyhow::Error::msg)?;
+        print_written(out, &written, chunk, t0);
+        return Ok(());
+    }
     let v = args.load()?;
     let t0 = Instant::now();
     if ends(".zarr") {
-        let opts = zarr::WriteOptions {
-            chunk,
-            max_levels: levels,
-            ..zarr::WriteOptions::default()
-        };
         let written = zarr::write(&v, out, &opts).map_err(anyhow::Error::msg)?;
-        println!(
-            "{}: OME-Zarr 0.5, {} level{}, {chunk}³ chunks, zstd, in {:.0} ms",
-            out.display(),
-            written.levels.len(),
-            if written.levels.len() == 1 { "" } else { "s" },
-            t0.elapsed().as_secs_f64() * 1e3
-        );
-        for (i, (d, stored)) in written.levels.iter().enumerate() {
-            println!(
-                "  level {i}: {}×{}×{}, {stored} chunks stored",
-                d[0], d[1], d[2]
-            );
-        }
+        print_written(out, &written, chunk, t0);
         return Ok(());
     }
     let result = if ends(".nrrd") {
@@ -1083,6 +1086,36 @@ fn convert(
         t0.elapsed().as_secs_f64() * 1e3
     );
     Ok(())
+}
+
+fn print_written(
+    out: &std::path::Path,
+    written: &voxview::volume::io::zarr::Written,
+    chunk: u32,
+    t0: Instant,
+) {
+    let n = written.levels.len();
+    println!(
+        "{}: OME-Zarr 0.5, {n} level{}, {chunk}³ chunks, zstd, in {:.1} s{}",
+        out.display(),
+        if n == 1 { "" } else { "s" },
+        t0.elapsed().as_secs_f64(),
+        peak_memory_mib().map_or_else(String::new, |m| format!(", peak memory {m} MiB"))
+    );
+    for (i, (d, stored)) in written.levels.iter().enumerate() {
+        println!(
+            "  level {i}: {}×{}×{}, {stored} chunks stored",
+            d[0], d[1], d[2]
+        );
+    }
+}
+
+/// The process's peak resident memory (Linux: VmHWM), in MiB.
+fn peak_memory_mib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.div_ceil(1024))
 }
 
 fn info(args: &VolumeArgs, json: bool) -> anyhow::Result<()> {

@@ -744,3 +744,52 @@ fn stores_over_http_read_as_from_disk_and_failures_are_errors() {
         assert!(t0.elapsed().as_secs() < 20, "took {:?}", t0.elapsed());
     }
 }
+
+/// A phantom written chunk by chunk (never whole in memory) is the same store as the sampled
+/// phantom written from memory: every level's voxels, geometry and chunk ranges.
+#[test]
+fn phantoms_written_chunk_by_chunk_equal_the_sampled_volume() {
+    let dir = tempfile::tempdir().expect("tmp");
+    for (addr, dims) in [
+        ("octaves:45x38x33:u16", [45, 38, 33]),
+        ("marschner-lobb:40x40x17", [40, 40, 17]),
+    ] {
+        let spec = voxview::volume::phantom::parse_spec(addr).expect("spec");
+        let opts = WriteOptions {
+            chunk: 16,
+            ..WriteOptions::default()
+        };
+        let streamed = dir.path().join(format!("{}-streamed.zarr", &addr[..6]));
+        zarr::write_phantom(&spec, &format!("phantom:{addr}"), &streamed, &opts).expect("stream");
+        let sampled = spec.sample(&format!("phantom:{addr}"));
+        assert_eq!(sampled.dims(), dims);
+        let from_memory = dir.path().join(format!("{}-memory.zarr", &addr[..6]));
+        zarr::write(&sampled, &from_memory, &opts).expect("write");
+        let (a, b) = (
+            zarr::scan(&streamed).expect("scan"),
+            zarr::scan(&from_memory).expect("scan"),
+        );
+        assert_eq!(a.levels.len(), b.levels.len());
+        for l in 0..a.levels.len() {
+            let (va, vb) = (
+                load(&streamed, &level(l)).expect("a"),
+                load(&from_memory, &level(l)).expect("b"),
+            );
+            assert!(va.data() == vb.data(), "{addr} level {l}: voxels differ");
+            assert_same_placement(va.placement(), vb.placement(), addr);
+            assert_eq!(va.value_map(), vb.value_map());
+            let (ra, rb) = (
+                zarr::chunk_ranges(&a, l)
+                    .expect("ra")
+                    .expect("present")
+                    .ranges,
+                zarr::chunk_ranges(&b, l)
+                    .expect("rb")
+                    .expect("present")
+                    .ranges,
+            );
+            assert_eq!(ra, rb, "{addr} level {l}: chunk ranges");
+        }
+        assert!(load(&streamed, &level(0)).expect("l0").data() == sampled.data());
+    }
+}

@@ -253,9 +253,100 @@ impl Field for GaussianBlob {
     }
 }
 
+/// Structure at every scale, for multi-resolution tests: inside the ball of radius 0.9 a sum of
+/// `octaves` separable waves, octave k the product of cosines of frequency π·2^k·(1, 1.13, 1.27)
+/// along x, y, z with amplitude 2^−k (so every octave adds about the same gradient), mapped to
+/// [0, 1]; zero outside the ball (empty space for skipping). Separable, so a block of the grid is
+/// computed from one table of cosines per axis and octave (fast enough for volumes of 10¹⁰ voxels).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Octaves {
+    pub octaves: u32,
+}
+
+impl Octaves {
+    const RADIUS: f64 = 0.9;
+    const STRETCH: [f64; 3] = [1.0, 1.13, 1.27];
+
+    /// Octave k's frequency along `axis` and its phase.
+    fn wave(k: u32, axis: usize) -> (f64, f64) {
+        let f = PI * 2f64.powi(k as i32) * Self::STRETCH[axis];
+        (f, 0.7 * f64::from(k) + 0.9 * axis as f64)
+    }
+
+    fn weight(k: u32) -> f64 {
+        0.5f64.powi(k as i32)
+    }
+
+    fn norm(&self) -> f64 {
+        (0..self.octaves).map(Self::weight).sum()
+    }
+
+    /// The value from each axis's cosines (the same arithmetic for a point and a block).
+    fn combine(&self, cx: &[f64], cy: &[f64], cz: &[f64]) -> f64 {
+        let mut sum = 0.0;
+        for k in 0..self.octaves as usize {
+            sum += Self::weight(k as u32) * cx[k] * cy[k] * cz[k];
+        }
+        0.5 + 0.5 * sum / self.norm()
+    }
+
+    fn cosines(&self, axis: usize, c: f64) -> Vec<f64> {
+        (0..self.octaves)
+            .map(|k| {
+                let (f, phase) = Self::wave(k, axis);
+                f.mul_add(c, phase).cos()
+            })
+            .collect()
+    }
+}
+
+impl Field for Octaves {
+    fn value(&self, p: DVec3) -> f64 {
+        if p.length_squared() > Self::RADIUS * Self::RADIUS {
+            return 0.0;
+        }
+        self.combine(
+            &self.cosines(0, p.x),
+            &self.cosines(1, p.y),
+            &self.cosines(2, p.z),
+        )
+    }
+
+    fn gradient(&self, p: DVec3) -> DVec3 {
+        if p.length_squared() > Self::RADIUS * Self::RADIUS {
+            return DVec3::ZERO;
+        }
+        let c = [
+            self.cosines(0, p.x),
+            self.cosines(1, p.y),
+            self.cosines(2, p.z),
+        ];
+        let q = p.to_array();
+        let mut g = [0.0; 3];
+        for k in 0..self.octaves {
+            let w = Self::weight(k);
+            for (axis, ga) in g.iter_mut().enumerate() {
+                let (f, phase) = Self::wave(k, axis);
+                let d = -f * f.mul_add(q[axis], phase).sin();
+                let others: f64 = (0..3)
+                    .filter(|&a| a != axis)
+                    .map(|a| c[a][k as usize])
+                    .product();
+                *ga += w * d * others;
+            }
+        }
+        DVec3::from_array(g) * (0.5 / self.norm())
+    }
+
+    fn value_range(&self) -> [f64; 2] {
+        [0.0, 1.0]
+    }
+}
+
 /// The phantoms by name.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Phantom {
+    Octaves(Octaves),
     MarschnerLobb(MarschnerLobb),
     SheppLogan(SheppLogan),
     Box(HomogeneousBox),
@@ -264,7 +355,14 @@ pub enum Phantom {
 }
 
 /// Names accepted in `phantom:NAME`.
-pub const NAMES: [&str; 5] = ["marschner-lobb", "shepp-logan", "box", "sphere", "gaussian"];
+pub const NAMES: [&str; 6] = [
+    "marschner-lobb",
+    "shepp-logan",
+    "box",
+    "sphere",
+    "gaussian",
+    "octaves",
+];
 
 impl Phantom {
     /// The phantom of a name in [`NAMES`], with its standard parameters.
@@ -275,6 +373,7 @@ impl Phantom {
             "shepp-logan" => Self::SheppLogan(SheppLogan::default()),
             "box" => Self::Box(HomogeneousBox { half: 0.5 }),
             "sphere" => Self::Sphere(Sphere { radius: 0.75 }),
+            "octaves" => Self::Octaves(Octaves { octaves: 12 }),
             "gaussian" => Self::Gaussian(GaussianBlob {
                 amplitude: 1.0,
                 centre: DVec3::ZERO,
@@ -292,13 +391,55 @@ impl Phantom {
             Self::Box(f) => f,
             Self::Sphere(f) => f,
             Self::Gaussian(f) => f,
+            Self::Octaves(f) => f,
         }
     }
 
     /// Sample onto a grid (see the module docs for node positions and quantization).
     #[must_use]
     pub fn sample(&self, name: &str, dims: Dims, ty: VoxelType) -> Volume {
-        let field = self.field();
+        let [nx, ny, nz] = dims;
+        // One z-slab at a time, in parallel, through the same block evaluation chunked writers use.
+        let slab = |z: usize| self.block(dims, ty, [0, 0, z], [nx, ny, 1]);
+        let data = match ty {
+            VoxelType::F32 => VoxelData::F32(
+                (0..nz)
+                    .into_par_iter()
+                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as f32))
+                    .collect(),
+            ),
+            VoxelType::U8 => VoxelData::U8(
+                (0..nz)
+                    .into_par_iter()
+                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as u8))
+                    .collect(),
+            ),
+            VoxelType::U16 => VoxelData::U16(
+                (0..nz)
+                    .into_par_iter()
+                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as u16))
+                    .collect(),
+            ),
+            VoxelType::I16 => VoxelData::I16(
+                (0..nz)
+                    .into_par_iter()
+                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as i16))
+                    .collect(),
+            ),
+        };
+        Volume::new(name, dims, data, self.value_map(ty), Self::placement(dims))
+    }
+
+    /// The stored values of the block `origin + shape` (x, y, z) of a `dims` grid, x fastest, as
+    /// [`Self::sample`] stores them (integer types: exact integers in f64).
+    #[must_use]
+    pub fn block(
+        &self,
+        dims: Dims,
+        ty: VoxelType,
+        origin: [usize; 3],
+        shape: [usize; 3],
+    ) -> Vec<f64> {
         let coord = |i: usize, n: usize| {
             if n > 1 {
                 -1.0 + 2.0 * i as f64 / (n - 1) as f64
@@ -306,54 +447,97 @@ impl Phantom {
                 0.0
             }
         };
-        let [nx, ny, nz] = dims;
-        let values: Vec<f64> = (0..nx * ny * nz)
-            .into_par_iter()
-            .map(|i| {
-                let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
-                field.value(DVec3::new(coord(x, nx), coord(y, ny), coord(z, nz)))
-            })
-            .collect();
-        let [lo, hi] = field.value_range();
-        let quantize = |max: f64| {
-            let scale = if hi > lo { max / (hi - lo) } else { 0.0 };
-            let map = ValueMap {
-                slope: if hi > lo { (hi - lo) / max } else { 1.0 },
-                intercept: lo,
+        let axis = |a: usize| -> Vec<f64> {
+            (0..shape[a])
+                .map(|i| coord(origin[a] + i, dims[a]))
+                .collect()
+        };
+        let (xs, ys, zs) = (axis(0), axis(1), axis(2));
+        let mut out = Vec::with_capacity(shape.iter().product());
+        if let Self::Octaves(o) = self {
+            let tables = |a: usize, cs: &[f64]| -> Vec<Vec<f64>> {
+                cs.iter().map(|&c| o.cosines(a, c)).collect()
             };
-            let q: Vec<f64> = values
-                .iter()
-                .map(|&v| ((v - lo) * scale).round().clamp(0.0, max))
-                .collect();
-            (q, map)
+            let (tx, ty_, tz) = (tables(0, &xs), tables(1, &ys), tables(2, &zs));
+            let r2 = Octaves::RADIUS * Octaves::RADIUS;
+            for (k, &z) in zs.iter().enumerate() {
+                for (j, &y) in ys.iter().enumerate() {
+                    for (i, &x) in xs.iter().enumerate() {
+                        let p = DVec3::new(x, y, z);
+                        let v = if p.length_squared() > r2 {
+                            0.0
+                        } else {
+                            o.combine(&tx[i], &ty_[j], &tz[k])
+                        };
+                        out.push(self.quantize(v, ty));
+                    }
+                }
+            }
+            return out;
+        }
+        let field = self.field();
+        for &z in &zs {
+            for &y in &ys {
+                for &x in &xs {
+                    out.push(self.quantize(field.value(DVec3::new(x, y, z)), ty));
+                }
+            }
+        }
+        out
+    }
+
+    /// A field value as stored in type `ty`: f32 as is, integer types quantized over the range.
+    fn quantize(&self, v: f64, ty: VoxelType) -> f64 {
+        let Some(max) = Self::quantum(ty) else {
+            return v;
         };
-        let (data, map) = match ty {
-            VoxelType::F32 => (
-                VoxelData::F32(values.iter().map(|&v| v as f32).collect()),
-                ValueMap::IDENTITY,
-            ),
-            VoxelType::U8 => {
-                let (q, m) = quantize(255.0);
-                (VoxelData::U8(q.into_iter().map(|v| v as u8).collect()), m)
-            }
-            VoxelType::U16 => {
-                let (q, m) = quantize(65535.0);
-                (VoxelData::U16(q.into_iter().map(|v| v as u16).collect()), m)
-            }
-            VoxelType::I16 => {
-                let (q, m) = quantize(32767.0);
-                (VoxelData::I16(q.into_iter().map(|v| v as i16).collect()), m)
-            }
+        let [lo, hi] = self.field().value_range();
+        let scale = if hi > lo { max / (hi - lo) } else { 0.0 };
+        ((v - lo) * scale).round().clamp(0.0, max)
+    }
+
+    /// The largest stored value of an integer type (the quantization's top).
+    fn quantum(ty: VoxelType) -> Option<f64> {
+        match ty {
+            VoxelType::F32 => None,
+            VoxelType::U8 => Some(255.0),
+            VoxelType::U16 => Some(65535.0),
+            VoxelType::I16 => Some(32767.0),
+        }
+    }
+
+    /// The stored value of voxel (x, y, z) of a `dims` grid of type `ty`, as [`Self::sample`]
+    /// stores it.
+    #[must_use]
+    pub fn stored(&self, x: usize, y: usize, z: usize, dims: Dims, ty: VoxelType) -> f64 {
+        self.block(dims, ty, [x, y, z], [1, 1, 1])[0]
+    }
+
+    /// The map from stored values of type `ty` back to phantom units.
+    #[must_use]
+    pub fn value_map(&self, ty: VoxelType) -> ValueMap {
+        let Some(max) = Self::quantum(ty) else {
+            return ValueMap::IDENTITY;
         };
+        let [lo, hi] = self.field().value_range();
+        ValueMap {
+            slope: if hi > lo { (hi - lo) / max } else { 1.0 },
+            intercept: lo,
+        }
+    }
+
+    /// Where a `dims` grid sits: its first and last nodes on the faces of [−1, 1]³.
+    #[must_use]
+    pub fn placement(dims: Dims) -> Placement {
         let step = |n: usize| if n > 1 { 2.0 / (n - 1) as f64 } else { 2.0 };
-        let placement = Placement {
-            spacing: DVec3::new(step(nx), step(ny), step(nz)),
-            origin: DVec3::new(coord(0, nx), coord(0, ny), coord(0, nz)),
+        let first = |n: usize| if n > 1 { -1.0 } else { 0.0 };
+        Placement {
+            spacing: DVec3::new(step(dims[0]), step(dims[1]), step(dims[2])),
+            origin: DVec3::new(first(dims[0]), first(dims[1]), first(dims[2])),
             axes: DMat3::IDENTITY,
             unit: SpacingUnit::Phantom,
             patient: crate::volume::PatientFrame::Unknown,
-        };
-        Volume::new(name, dims, data, map, placement)
+        }
     }
 }
 
@@ -386,6 +570,12 @@ impl PhantomSpec {
 
 /// Parse `NAME[:SIZE[:TYPE]]` (the part after `phantom:`) without sampling it.
 pub fn parse_spec(spec: &str) -> Result<PhantomSpec, String> {
+    parse_spec_up_to(spec, MAX_SIDE)
+}
+
+/// [`parse_spec`] with sides up to `max_side` (phantoms written chunk by chunk are not held in
+/// memory and may be larger).
+pub fn parse_spec_up_to(spec: &str, max_side: usize) -> Result<PhantomSpec, String> {
     let mut parts = spec.split(':');
     let name = parts.next().unwrap_or_default();
     let phantom = Phantom::by_name(name)
@@ -403,9 +593,9 @@ pub fn parse_spec(spec: &str) -> Result<PhantomSpec, String> {
                 [x, y, z] => [*x, *y, *z],
                 _ => return Err(format!("phantom size '{s}' is not N or NXxNYxNZ")),
             };
-            if dims.iter().any(|&n| n == 0 || n > MAX_SIDE) {
+            if dims.iter().any(|&n| n == 0 || n > max_side) {
                 return Err(format!(
-                    "phantom size '{s}': each side must be 1…{MAX_SIDE}"
+                    "phantom size '{s}': each side must be 1…{max_side}"
                 ));
             }
             dims
@@ -476,6 +666,16 @@ mod tests {
     #[test]
     fn marschner_lobb_gradient_matches_finite_differences() {
         check_gradient(&MarschnerLobb::default(), &points(), 1e-6);
+    }
+
+    #[test]
+    fn octaves_gradient_matches_finite_differences_inside_the_ball() {
+        let inside: Vec<DVec3> = points().into_iter().filter(|p| p.length() < 0.89).collect();
+        assert!(inside.len() > 50);
+        check_gradient(&Octaves { octaves: 6 }, &inside, 1e-6);
+        let f = Octaves { octaves: 12 };
+        assert!(inside.iter().all(|&p| (0.0..=1.0).contains(&f.value(p))));
+        assert_eq!(f.value(DVec3::splat(0.6)), 0.0);
     }
 
     #[test]

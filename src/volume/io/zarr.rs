@@ -941,7 +941,7 @@ pub struct Written {
 
 /// Voxel types the writer and the pyramid handle.
 trait Sample:
-    zarrs::array::Element
+    zarrs::array::ElementOwned
     + Into<zarrs::array::builder::ArrayBuilderFillValue>
     + Copy
     + Send
@@ -956,6 +956,8 @@ trait Sample:
     fn to_f64(self) -> f64;
     fn from_mean(sum: f64, n: usize) -> Self;
     fn is_finite_sample(self) -> bool;
+    /// A stored value computed in f64 (already of the type's values).
+    fn from_stored(v: f64) -> Self;
 }
 
 macro_rules! int_sample {
@@ -975,6 +977,9 @@ macro_rules! int_sample {
             }
             fn is_finite_sample(self) -> bool {
                 true
+            }
+            fn from_stored(v: f64) -> Self {
+                v as $t
             }
         }
     };
@@ -1002,36 +1007,9 @@ impl Sample for f32 {
     fn is_finite_sample(self) -> bool {
         self.is_finite()
     }
-}
-
-/// The 2 × 2 × 2 box mean of a grid (x fastest): an axis of one voxel is kept, an odd edge
-/// averages the voxels it has; for floats, the mean of the finite voxels (NaN when none is).
-fn downsample<T: Sample>(data: &[T], dims: [usize; 3]) -> (Vec<T>, [usize; 3]) {
-    let f = dims.map(|n| if n > 1 { 2 } else { 1 });
-    let out = [0, 1, 2].map(|a| dims[a].div_ceil(f[a]));
-    let [nx, ny, _] = dims;
-    let plane = out[0] * out[1];
-    let mut v = vec![T::ZERO; plane * out[2]];
-    v.par_chunks_mut(plane).enumerate().for_each(|(oz, slab)| {
-        for oy in 0..out[1] {
-            for ox in 0..out[0] {
-                let (mut sum, mut n) = (0.0, 0usize);
-                for z in oz * f[2]..((oz + 1) * f[2]).min(dims[2]) {
-                    for y in oy * f[1]..((oy + 1) * f[1]).min(dims[1]) {
-                        for x in ox * f[0]..((ox + 1) * f[0]).min(dims[0]) {
-                            let s = data[x + nx * (y + ny * z)];
-                            if s.is_finite_sample() {
-                                sum += s.to_f64();
-                                n += 1;
-                            }
-                        }
-                    }
-                }
-                slab[ox + out[0] * oy] = T::from_mean(sum, n);
-            }
-        }
-    });
-    (v, out)
+    fn from_stored(v: f64) -> Self {
+        v as f32
+    }
 }
 
 /// The number of levels a pyramid of `dims` in `chunk`-voxel chunks gets.
@@ -1047,10 +1025,24 @@ pub fn level_count(dims: [usize; 3], opts: &WriteOptions) -> usize {
     n
 }
 
-/// Write `volume` as an OME-Zarr 0.5 store at `out` (which must not exist yet).
-pub fn write(volume: &Volume, out: &Path, opts: &WriteOptions) -> Result<Written, String> {
-    if !(16..=512).contains(&opts.chunk) {
-        return Err(format!("chunk size {} is not within 16 … 512", opts.chunk));
+/// What a store records besides the voxels.
+struct Meta<'a> {
+    name: &'a str,
+    dims: [usize; 3],
+    placement: Placement,
+    value_map: ValueMap,
+    window: Option<[f64; 2]>,
+}
+
+/// Level 0's voxels of a block `[z0, y0, x0] + shape` (z, y, x; within the grid), x fastest.
+type Fill<'a, T> = dyn Fn([u64; 3], [u64; 3]) -> Vec<T> + Sync + 'a;
+
+fn check_options(opts: &WriteOptions) -> Result<(), String> {
+    if !(16..=512).contains(&opts.chunk) || !opts.chunk.is_multiple_of(2) {
+        return Err(format!(
+            "chunk size {} is not an even number within 16 … 512",
+            opts.chunk
+        ));
     }
     if !(1..=22).contains(&opts.zstd_level) {
         return Err(format!(
@@ -1058,6 +1050,15 @@ pub fn write(volume: &Volume, out: &Path, opts: &WriteOptions) -> Result<Written
             opts.zstd_level
         ));
     }
+    Ok(())
+}
+
+/// Write a store in a hidden folder beside `out`, renamed into place when complete; removed on
+/// failure. `out` must not exist.
+fn write_beside(
+    out: &Path,
+    write: impl FnOnce(&Path) -> Result<Written, String>,
+) -> Result<Written, String> {
     if out.exists() {
         return Err(format!(
             "{}: already exists; voxview does not overwrite a store",
@@ -1073,12 +1074,7 @@ pub fn write(volume: &Volume, out: &Path, opts: &WriteOptions) -> Result<Written
     let _ = std::fs::remove_dir_all(&tmp);
     let result = (|| {
         std::fs::create_dir(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        let written = match volume.data() {
-            VoxelData::U8(v) => write_levels(volume, v, &tmp, opts),
-            VoxelData::U16(v) => write_levels(volume, v, &tmp, opts),
-            VoxelData::I16(v) => write_levels(volume, v, &tmp, opts),
-            VoxelData::F32(v) => write_levels(volume, v, &tmp, opts),
-        }?;
+        let written = write(&tmp)?;
         std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
         Ok(written)
     })();
@@ -1088,29 +1084,164 @@ pub fn write(volume: &Volume, out: &Path, opts: &WriteOptions) -> Result<Written
     result
 }
 
+/// Write `volume` as an OME-Zarr 0.5 store at `out` (which must not exist yet).
+pub fn write(volume: &Volume, out: &Path, opts: &WriteOptions) -> Result<Written, String> {
+    check_options(opts)?;
+    let meta = Meta {
+        name: &volume.name,
+        dims: volume.dims(),
+        placement: *volume.placement(),
+        value_map: volume.value_map(),
+        window: volume.display_window(),
+    };
+    fn block<T: Copy + Sync>(
+        v: &[T],
+        dims: [usize; 3],
+    ) -> impl Fn([u64; 3], [u64; 3]) -> Vec<T> + Sync + '_ {
+        move |[z0, y0, x0], [sz, sy, sx]| {
+            let [nx, ny, _] = dims;
+            let mut out = Vec::with_capacity((sz * sy * sx) as usize);
+            for z in z0..z0 + sz {
+                for y in y0..y0 + sy {
+                    let row = x0 as usize + nx * (y as usize + ny * z as usize);
+                    out.extend_from_slice(&v[row..row + sx as usize]);
+                }
+            }
+            out
+        }
+    }
+    let d = meta.dims;
+    write_beside(out, |root| match volume.data() {
+        VoxelData::U8(v) => write_levels(&meta, root, opts, &block(v, d)),
+        VoxelData::U16(v) => write_levels(&meta, root, opts, &block(v, d)),
+        VoxelData::I16(v) => write_levels(&meta, root, opts, &block(v, d)),
+        VoxelData::F32(v) => write_levels(&meta, root, opts, &block(v, d)),
+    })
+}
+
+/// Write a phantom as an OME-Zarr 0.5 store, chunk by chunk: the voxels are computed for each
+/// chunk as it is written (the same values [`crate::volume::phantom::Phantom::sample`] gives), so
+/// the whole grid is never in memory — for volumes larger than memory.
+pub fn write_phantom(
+    spec: &crate::volume::phantom::PhantomSpec,
+    name: &str,
+    out: &Path,
+    opts: &WriteOptions,
+) -> Result<Written, String> {
+    use crate::volume::phantom::Phantom;
+    check_options(opts)?;
+    let meta = Meta {
+        name,
+        dims: spec.dims,
+        placement: Phantom::placement(spec.dims),
+        value_map: spec.phantom.value_map(spec.ty),
+        window: None,
+    };
+    fn fill<T: Sample>(
+        spec: &crate::volume::phantom::PhantomSpec,
+    ) -> impl Fn([u64; 3], [u64; 3]) -> Vec<T> + Sync + '_ {
+        move |[z0, y0, x0], [sz, sy, sx]| {
+            let o = [x0, y0, z0].map(|v| v as usize);
+            let n = [sx, sy, sz].map(|v| v as usize);
+            spec.phantom
+                .block(spec.dims, spec.ty, o, n)
+                .into_iter()
+                .map(T::from_stored)
+                .collect()
+        }
+    }
+    write_beside(out, |root| match spec.ty {
+        VoxelType::U8 => write_levels::<u8>(&meta, root, opts, &fill(spec)),
+        VoxelType::U16 => write_levels::<u16>(&meta, root, opts, &fill(spec)),
+        VoxelType::I16 => write_levels::<i16>(&meta, root, opts, &fill(spec)),
+        VoxelType::F32 => write_levels::<f32>(&meta, root, opts, &fill(spec)),
+    })
+}
+
+/// One chunk of a level: level 0's from the fill, a coarser level's as the box mean of the
+/// level before, read back from the store (chunk edges are even, so a 2 × 2 × 2 block never
+/// straddles two chunks and the result is the whole grid's box mean). Padded with zeros past
+/// the grid's edge. The block, in z, y, x order.
+fn chunk_values<T: Sample>(
+    index: [u64; 3],
+    cshape: [u64; 3],
+    shape: [u64; 3],
+    prev: Option<(&Array<FilesystemStore>, [u64; 3])>,
+    fill: &Fill<'_, T>,
+) -> Result<Vec<T>, String> {
+    let origin = [0, 1, 2].map(|a| index[a] * cshape[a]);
+    let inside = [0, 1, 2].map(|a| cshape[a].min(shape[a] - origin[a]));
+    let block: Vec<T> = match prev {
+        None => fill(origin, inside),
+        Some((array, pshape)) => {
+            let f = [0, 1, 2].map(|a| if pshape[a] > 1 { 2 } else { 1 });
+            let ranges: Vec<std::ops::Range<u64>> = (0..3)
+                .map(|a| origin[a] * f[a]..((origin[a] + inside[a]) * f[a]).min(pshape[a]))
+                .collect();
+            let r = [0, 1, 2].map(|a| ranges[a].end - ranges[a].start);
+            let src: Vec<T> = array
+                .retrieve_array_subset::<Vec<T>>(&ranges)
+                .map_err(|e| format!("reading back the level before: {e}"))?;
+            let mut out = Vec::with_capacity((inside[0] * inside[1] * inside[2]) as usize);
+            for oz in 0..inside[0] {
+                for oy in 0..inside[1] {
+                    for ox in 0..inside[2] {
+                        let (mut sum, mut n) = (0.0, 0usize);
+                        for z in oz * f[0]..(oz * f[0] + f[0]).min(r[0]) {
+                            for y in oy * f[1]..(oy * f[1] + f[1]).min(r[1]) {
+                                for x in ox * f[2]..(ox * f[2] + f[2]).min(r[2]) {
+                                    let s = src[(x + r[2] * (y + r[1] * z)) as usize];
+                                    if s.is_finite_sample() {
+                                        sum += s.to_f64();
+                                        n += 1;
+                                    }
+                                }
+                            }
+                        }
+                        out.push(T::from_mean(sum, n));
+                    }
+                }
+            }
+            out
+        }
+    };
+    if inside == cshape {
+        return Ok(block);
+    }
+    let mut padded = vec![T::ZERO; (cshape[0] * cshape[1] * cshape[2]) as usize];
+    for z in 0..inside[0] {
+        for y in 0..inside[1] {
+            let from = ((y + inside[1] * z) * inside[2]) as usize;
+            let to = ((y + cshape[1] * z) * cshape[2]) as usize;
+            padded[to..to + inside[2] as usize]
+                .copy_from_slice(&block[from..from + inside[2] as usize]);
+        }
+    }
+    Ok(padded)
+}
+
 fn write_levels<T: Sample>(
-    volume: &Volume,
-    data: &[T],
+    meta: &Meta<'_>,
     root: &Path,
     opts: &WriteOptions,
+    fill: &Fill<'_, T>,
 ) -> Result<Written, String> {
     let e = |e: &dyn std::fmt::Display| format!("{}: {e}", root.display());
     let store = Arc::new(FilesystemStore::new(root).map_err(|x| e(&x))?);
-    let p = volume.placement();
+    let p = meta.placement;
     let chunk = u64::from(opts.chunk);
-    let n_levels = level_count(volume.dims(), opts);
+    let n_levels = level_count(meta.dims, opts);
     let mut written = Written { levels: Vec::new() };
     let mut datasets = Vec::new();
-    let mut level_data: Option<Vec<T>> = None;
-    let mut dims = volume.dims();
+    let mut dims = meta.dims;
     let mut scale = p.spacing;
     // Translation of the level's first voxel along the voxel axes, from level 0's.
     let mut offset = DVec3::ZERO;
     let identity_axes = p.axes.abs_diff_eq(DMat3::IDENTITY, 1e-12);
     let base = if identity_axes { p.origin } else { DVec3::ZERO };
+    let mut prev: Option<(Array<FilesystemStore>, [u64; 3])> = None;
     for level in 0..n_levels {
         if level > 0 {
-            let (next, next_dims) = downsample(level_data.as_deref().unwrap_or(data), dims);
             let f = DVec3::new(
                 if dims[0] > 1 { 2.0 } else { 1.0 },
                 if dims[1] > 1 { 2.0 } else { 1.0 },
@@ -1118,13 +1249,12 @@ fn write_levels<T: Sample>(
             );
             offset += (f - DVec3::ONE) * 0.5 * scale;
             scale *= f;
-            dims = next_dims;
-            level_data = Some(next);
+            dims = dims.map(|d| if d > 1 { d.div_ceil(2) } else { 1 });
         }
-        let v: &[T] = level_data.as_deref().unwrap_or(data);
         let [nx, ny, nz] = dims.map(|d| d as u64);
-        let cshape = [nz, ny, nx].map(|n| n.clamp(1, chunk));
-        let array = ArrayBuilder::new(vec![nz, ny, nx], cshape.to_vec(), T::data_type(), T::ZERO)
+        let shape = [nz, ny, nx];
+        let cshape = shape.map(|n| n.clamp(1, chunk));
+        let array = ArrayBuilder::new(shape.to_vec(), cshape.to_vec(), T::data_type(), T::ZERO)
             .bytes_to_bytes_codecs(vec![Arc::new(zarrs::array::codec::ZstdCodec::new(
                 opts.zstd_level,
                 false,
@@ -1133,33 +1263,43 @@ fn write_levels<T: Sample>(
             .build(store.clone(), &format!("/{level}"))
             .map_err(|x| e(&x))?;
         array.store_metadata().map_err(|x| e(&x))?;
-        let grid = [
-            nz.div_ceil(cshape[0]),
-            ny.div_ceil(cshape[1]),
-            nx.div_ceil(cshape[2]),
-        ];
+        let grid = [0, 1, 2].map(|a| shape[a].div_ceil(cshape[a]));
         let n_chunks = (grid[0] * grid[1] * grid[2]) as usize;
+        let prev_ref = prev.as_ref().map(|(a, s)| (a, *s));
         let ranges: Vec<(T, T, bool)> = (0..n_chunks)
             .into_par_iter()
             .map(|i| -> Result<(T, T, bool), String> {
                 let i = i as u64;
-                let (cz, cy, cx) = (
+                let index = [
                     i / (grid[1] * grid[2]),
                     (i / grid[2]) % grid[1],
                     i % grid[2],
-                );
-                let z0 = cz * cshape[0];
-                let y0 = cy * cshape[1];
-                let x0 = cx * cshape[2];
-                let mut block = Vec::with_capacity((cshape[0] * cshape[1] * cshape[2]) as usize);
+                ];
+                let block = chunk_values(index, cshape, shape, prev_ref, fill)?;
                 let (mut lo, mut hi, mut any) = (T::NO_RANGE, T::NO_RANGE, false);
                 let mut nonzero = false;
-                for z in z0..z0 + cshape[0] {
-                    for y in y0..y0 + cshape[1] {
-                        for x in x0..x0 + cshape[2] {
-                            // Past the array's edge a chunk holds the fill value.
-                            let s = if z < nz && y < ny && x < nx {
-                                let s = v[(x + nx * (y + ny * z)) as usize];
+                for &s in &block {
+                    nonzero |= s != T::ZERO;
+                    if s.is_finite_sample() {
+                        if !any || s < lo {
+                            lo = s;
+                        }
+                        if !any || s > hi {
+                            hi = s;
+                        }
+                        any = true;
+                    }
+                }
+                // The padding past the grid's edge is not the chunk's: recompute over the
+                // voxels inside when the chunk is cut by the edge.
+                let origin = [0, 1, 2].map(|a| index[a] * cshape[a]);
+                let inside = [0, 1, 2].map(|a| cshape[a].min(shape[a] - origin[a]));
+                if inside != cshape {
+                    any = false;
+                    for z in 0..inside[0] {
+                        for y in 0..inside[1] {
+                            for x in 0..inside[2] {
+                                let s = block[(x + cshape[2] * (y + cshape[1] * z)) as usize];
                                 if s.is_finite_sample() {
                                     if !any || s < lo {
                                         lo = s;
@@ -1169,17 +1309,15 @@ fn write_levels<T: Sample>(
                                     }
                                     any = true;
                                 }
-                                s
-                            } else {
-                                T::ZERO
-                            };
-                            nonzero |= s != T::ZERO;
-                            block.push(s);
+                            }
                         }
+                    }
+                    if !any {
+                        (lo, hi) = (T::NO_RANGE, T::NO_RANGE);
                     }
                 }
                 if nonzero {
-                    array.store_chunk(&[cz, cy, cx], block).map_err(|x| e(&x))?;
+                    array.store_chunk(&index, block).map_err(|x| e(&x))?;
                 }
                 Ok((lo, hi, nonzero))
             })
@@ -1209,6 +1347,7 @@ fn write_levels<T: Sample>(
             ],
         }));
         written.levels.push((dims, stored));
+        prev = Some((array, shape));
     }
     let mut ranges_group = GroupBuilder::new()
         .build(store.clone(), &format!("/{RANGES_GROUP}"))
@@ -1229,7 +1368,7 @@ fn write_levels<T: Sample>(
             None => json!({"name": n, "type": "space"}),
         })
         .collect();
-    let vm = volume.value_map();
+    let vm = meta.value_map;
     let mut voxview = json!({
         "version": 1,
         "axes": [p.axes.x_axis.to_array(), p.axes.y_axis.to_array(), p.axes.z_axis.to_array()],
@@ -1242,13 +1381,13 @@ fn write_levels<T: Sample>(
         },
         "value_map": [vm.slope, vm.intercept],
     });
-    if let Some(w) = volume.display_window() {
+    if let Some(w) = meta.window {
         voxview["display_window"] = json!(w);
     }
     let ome = json!({
         "version": "0.5",
         "multiscales": [{
-            "name": volume.name,
+            "name": meta.name,
             "axes": axes,
             "datasets": datasets,
             "type": "mean",
