@@ -414,7 +414,11 @@ fn convert_writes_ome_zarr_and_info_lists_its_levels() {
     assert!(o.status.success(), "{}", stderr(&o));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
     assert_eq!(j["dims"], serde_json::json!([40, 40, 40]));
-    assert!(stderr(&o).contains("level 0 needs 2 MiB"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("level 0 (80×80×80, 2 MiB) is over the limit of 1 MiB"),
+        "{}",
+        stderr(&o)
+    );
 
     // The other formats by extension; NRRD reads back with the same voxels.
     let nrrd = dir.path().join("ml.nrrd");

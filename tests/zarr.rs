@@ -8,6 +8,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::Duration;
 
 use common::{Rng, data, data_dir, root};
 use glam::DVec3;
@@ -792,4 +793,113 @@ fn phantoms_written_chunk_by_chunk_equal_the_sampled_volume() {
         }
         assert!(load(&streamed, &level(0)).expect("l0").data() == sampled.data());
     }
+}
+
+/// Without `--level`, a store whose finest level is longer than 2048 a side (more than one 3D
+/// texture takes) opens at the finest level that is not, and says so; `--level 0` still reads it.
+#[test]
+fn the_default_level_fits_one_texture() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let spec =
+        voxview::volume::phantom::parse_spec_up_to("gaussian:2100x6x5:u8", 4096).expect("spec");
+    let out = dir.path().join("long.zarr");
+    zarr::write_phantom(&spec, "long", &out, &WriteOptions::default()).expect("write");
+    let got = load(&out, &LoadOptions::default()).expect("default");
+    assert_eq!(got.dims(), [1050, 3, 3]);
+    assert!(
+        got.note()
+            .is_some_and(|n| n.contains("level 1 of") && n.contains("2048 a side")),
+        "{:?}",
+        got.note()
+    );
+    assert_eq!(load(&out, &level(0)).expect("level 0").dims(), [2100, 6, 5]);
+}
+
+/// Bricks fetched in background threads are the level's voxels, resident memory never exceeds
+/// the budget, the least recently used brick goes first, a brick that cannot be read fails with
+/// its error (and stays failed), and a budget below one brick is refused.
+#[test]
+fn bricks_arrive_lazily_within_the_memory_budget() {
+    use voxview::volume::io::zarr::bricks::{BrickCache, BrickKey};
+    let dir = tempfile::tempdir().expect("tmp");
+    let (s, v) = small_store(dir.path(), "bricks");
+    let full = 16 * 16 * 16 * 4u64;
+    let cache = BrickCache::open(zarr::scan(&s).expect("scan"), 3 * full, 2).expect("open");
+    assert!(BrickCache::open(zarr::scan(&s).expect("scan"), full - 1, 1).is_err());
+    let t = Duration::from_secs(20);
+    let [gz, gy, gx] = cache.grid(0);
+    assert_eq!([gz, gy, gx], [3, 3, 3]);
+    for cz in 0..gz {
+        for cy in 0..gy {
+            for cx in 0..gx {
+                let key = BrickKey {
+                    level: 0,
+                    chunk: [cz, cy, cx],
+                };
+                let b = cache.wait(key, t).expect("brick");
+                let [ox, oy, oz] = b.origin;
+                assert_eq!([ox, oy, oz], [cx, cy, cz].map(|c| c as usize * 16));
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for z in 0..b.dims[2] {
+                    for y in 0..b.dims[1] {
+                        for x in 0..b.dims[0] {
+                            let got = b.data.get_f64(x + b.dims[0] * (y + b.dims[1] * z));
+                            let want = v.data().get_f64(v.index(ox + x, oy + y, oz + z));
+                            assert_eq!(got, want, "brick {key:?} voxel {x},{y},{z}");
+                            lo = lo.min(want);
+                            hi = hi.max(want);
+                        }
+                    }
+                }
+                assert_eq!(cache.chunk_range(key), Some([lo, hi]), "{key:?}");
+                let (now, high) = cache.resident_bytes();
+                assert!(
+                    now <= cache.budget() && high <= cache.budget(),
+                    "{now} {high}"
+                );
+            }
+        }
+    }
+    // Least recently used first out: A, B, C resident (the budget), A used again, D evicts B.
+    let key = |c: [u64; 3]| BrickKey { level: 0, chunk: c };
+    let (a, b, c, d) = (
+        key([0, 0, 0]),
+        key([0, 0, 1]),
+        key([0, 1, 0]),
+        key([1, 0, 0]),
+    );
+    for k in [a, b, c] {
+        cache.wait(k, t).expect("brick");
+    }
+    assert!(cache.get(a).is_some());
+    cache.wait(d, t).expect("brick");
+    assert!(cache.get(b).is_none(), "B should have been evicted");
+    for k in [a, c, d] {
+        assert!(
+            matches!(cache.get(k), Some(Ok(_))),
+            "{k:?} should be resident"
+        );
+    }
+    // Coarser levels come from the same cache.
+    let l1 = load(&s, &level(1)).expect("level 1");
+    let b1 = cache
+        .wait(
+            BrickKey {
+                level: 1,
+                chunk: [0, 0, 0],
+            },
+            t,
+        )
+        .expect("level 1 brick");
+    assert_eq!(b1.data.get_f64(0), l1.data().get_f64(0));
+
+    // A truncated chunk: an error naming the brick, every time, without a new fetch.
+    let chunk = s.join("0/c/2/2/2");
+    let bytes = std::fs::read(&chunk).expect("chunk");
+    std::fs::write(&chunk, &bytes[..bytes.len() / 3]).expect("truncate");
+    let broken = BrickCache::open(zarr::scan(&s).expect("scan"), 3 * full, 1).expect("open");
+    let k = key([2, 2, 2]);
+    let e = broken.wait(k, t).expect_err("truncated");
+    assert!(e.contains("brick [2, 2, 2]"), "{e}");
+    assert_eq!(broken.get(k).map(|r| r.is_err()), Some(true));
 }

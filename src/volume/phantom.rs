@@ -401,31 +401,21 @@ impl Phantom {
         let [nx, ny, nz] = dims;
         // One z-slab at a time, in parallel, through the same block evaluation chunked writers use.
         let slab = |z: usize| self.block(dims, ty, [0, 0, z], [nx, ny, 1]);
+        fn collect<T: Send>(
+            nz: usize,
+            slab: impl Fn(usize) -> Vec<f64> + Sync,
+            cast: fn(f64) -> T,
+        ) -> Vec<T> {
+            (0..nz)
+                .into_par_iter()
+                .flat_map_iter(|z| slab(z).into_iter().map(cast))
+                .collect()
+        }
         let data = match ty {
-            VoxelType::F32 => VoxelData::F32(
-                (0..nz)
-                    .into_par_iter()
-                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as f32))
-                    .collect(),
-            ),
-            VoxelType::U8 => VoxelData::U8(
-                (0..nz)
-                    .into_par_iter()
-                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as u8))
-                    .collect(),
-            ),
-            VoxelType::U16 => VoxelData::U16(
-                (0..nz)
-                    .into_par_iter()
-                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as u16))
-                    .collect(),
-            ),
-            VoxelType::I16 => VoxelData::I16(
-                (0..nz)
-                    .into_par_iter()
-                    .flat_map_iter(|z| slab(z).into_iter().map(|v| v as i16))
-                    .collect(),
-            ),
+            VoxelType::F32 => VoxelData::F32(collect(nz, slab, |v| v as f32)),
+            VoxelType::U8 => VoxelData::U8(collect(nz, slab, |v| v as u8)),
+            VoxelType::U16 => VoxelData::U16(collect(nz, slab, |v| v as u16)),
+            VoxelType::I16 => VoxelData::I16(collect(nz, slab, |v| v as i16)),
         };
         Volume::new(name, dims, data, self.value_map(ty), Self::placement(dims))
     }

@@ -31,6 +31,7 @@ use zarrs::storage::{ReadableStorage, ReadableStorageTraits, StoreKey};
 use super::common::{DiskType, ErrorKind, LoadError, LoadOptions, check_dims, display_name};
 use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
 
+pub mod bricks;
 mod http;
 
 /// The name of voxview's own attribute in the root group.
@@ -662,7 +663,12 @@ fn parse_extra(v: &Value) -> Option<Extra> {
     })
 }
 
-/// Which level [`load`] reads: `--level`, else the finest whose volume fits the memory limit.
+/// The longest side [`pick_level`] takes without `--level`: the 3D texture limit of wgpu's
+/// default limits, so the level it picks can be rendered as one texture.
+pub const DEFAULT_MAX_SIDE: usize = 2048;
+
+/// Which level [`load`] reads: `--level`, else the finest whose volume fits the memory limit
+/// and [`DEFAULT_MAX_SIDE`] a side.
 pub fn pick_level(store: &Store, opts: &LoadOptions) -> Result<usize, LoadError> {
     let n = store.levels.len();
     if let Some(l) = opts.level {
@@ -679,7 +685,10 @@ pub fn pick_level(store: &Store, opts: &LoadOptions) -> Result<usize, LoadError>
         return Ok(l);
     }
     Ok((0..n)
-        .find(|&l| store.levels[l].volume_bytes(store.spatial) <= u128::from(opts.max_bytes))
+        .find(|&l| {
+            store.levels[l].volume_bytes(store.spatial) <= u128::from(opts.max_bytes)
+                && store.dims(l).iter().all(|&d| d <= DEFAULT_MAX_SIDE)
+        })
         .unwrap_or(0))
 }
 
@@ -741,36 +750,20 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
     for (axis, i) in [t, c].into_iter().flatten() {
         ranges[axis] = i..i + 1;
     }
-    let read_err = |e| array_error(path, &format!("level {}", lv.path), e);
+    let read = |e| array_error(path, &format!("level {}", lv.path), e);
     let data = match voxel {
-        VoxelType::U8 => VoxelData::U8(reorder(
-            array
-                .retrieve_array_subset::<Vec<u8>>(&ranges)
-                .map_err(read_err)?,
-            store,
-            &lv.shape,
-        )),
-        VoxelType::U16 => VoxelData::U16(reorder(
-            array
-                .retrieve_array_subset::<Vec<u16>>(&ranges)
-                .map_err(read_err)?,
-            store,
-            &lv.shape,
-        )),
-        VoxelType::I16 => VoxelData::I16(reorder(
-            array
-                .retrieve_array_subset::<Vec<i16>>(&ranges)
-                .map_err(read_err)?,
-            store,
-            &lv.shape,
-        )),
-        VoxelType::F32 => VoxelData::F32(reorder(
-            array
-                .retrieve_array_subset::<Vec<f32>>(&ranges)
-                .map_err(read_err)?,
-            store,
-            &lv.shape,
-        )),
+        VoxelType::U8 => {
+            VoxelData::U8(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
+        }
+        VoxelType::U16 => {
+            VoxelData::U16(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
+        }
+        VoxelType::I16 => {
+            VoxelData::I16(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
+        }
+        VoxelType::F32 => {
+            VoxelData::F32(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
+        }
     };
     if data.len() != count {
         return Err(LoadError::new(
@@ -795,8 +788,12 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
             dims[1],
             dims[2],
             if opts.level.is_none() && level > 0 {
+                let d0 = store.dims(0);
                 format!(
-                    "; level 0 needs {} MiB, more than the limit of {} MiB (--max-mib; --level picks one)",
+                    "; level 0 ({}×{}×{}, {} MiB) is over the limit of {} MiB (--max-mib) or {DEFAULT_MAX_SIDE} a side; --level picks one",
+                    d0[0],
+                    d0[1],
+                    d0[2],
                     lv_mib(store, 0),
                     opts.max_bytes >> 20
                 )
@@ -817,6 +814,26 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
     let volume = Volume::new(display_name(path), dims, data, value_map, placement)
         .with_display_window(window);
     Ok(volume.with_note(notes.join("; ")))
+}
+
+/// One level's subset (time point and channel fixed), in voxview's order.
+fn read_level<T: zarrs::array::ElementOwned + Copy>(
+    array: &Array<dyn ReadableStorageTraits>,
+    ranges: &[std::ops::Range<u64>],
+    store: &Store,
+    shape: &[u64],
+) -> Result<Vec<T>, zarrs::array::ArrayError> {
+    let data = array.retrieve_array_subset::<Vec<T>>(&ranges.to_vec())?;
+    Ok(reorder(data, store, shape))
+}
+
+/// A whole array's values as f64.
+fn read_f64<T: zarrs::array::ElementOwned + Into<f64>>(
+    array: &Array<dyn ReadableStorageTraits>,
+) -> Result<Vec<f64>, zarrs::array::ArrayError> {
+    let all = array.subset_all();
+    let v = array.retrieve_array_subset::<Vec<T>>(&all)?;
+    Ok(v.into_iter().map(Into::into).collect())
 }
 
 fn lv_mib(store: &Store, level: usize) -> u128 {
@@ -1436,40 +1453,20 @@ pub fn chunk_ranges(store: &Store, level: usize) -> Result<Option<ChunkRanges>, 
             format!("shape {shape:?} is not [cz, cy, cx, 2]"),
         ));
     }
-    let all = array.subset_all();
     let read_err = |e| array_error(path, &format!("chunk ranges of level {}", lv.path), e);
     let values: Vec<f64> = match voxel_type_of(array.data_type()) {
-        Some(VoxelType::U8) => array
-            .retrieve_array_subset::<Vec<u8>>(&all)
-            .map_err(read_err)?
-            .into_iter()
-            .map(f64::from)
-            .collect(),
-        Some(VoxelType::U16) => array
-            .retrieve_array_subset::<Vec<u16>>(&all)
-            .map_err(read_err)?
-            .into_iter()
-            .map(f64::from)
-            .collect(),
-        Some(VoxelType::I16) => array
-            .retrieve_array_subset::<Vec<i16>>(&all)
-            .map_err(read_err)?
-            .into_iter()
-            .map(f64::from)
-            .collect(),
-        Some(VoxelType::F32) => array
-            .retrieve_array_subset::<Vec<f32>>(&all)
-            .map_err(read_err)?
-            .into_iter()
-            .map(f64::from)
-            .collect(),
+        Some(VoxelType::U8) => read_f64::<u8>(&array),
+        Some(VoxelType::U16) => read_f64::<u16>(&array),
+        Some(VoxelType::I16) => read_f64::<i16>(&array),
+        Some(VoxelType::F32) => read_f64::<f32>(&array),
         None => {
             return Err(LoadError::new(
                 path,
                 ErrorKind::UnsupportedType(array.data_type().to_string()),
             ));
         }
-    };
+    }
+    .map_err(read_err)?;
     let ranges = values.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
     Ok(Some(ChunkRanges {
         grid: [shape[0], shape[1], shape[2]],
