@@ -1177,15 +1177,15 @@ pub fn write_phantom(
 
 /// One chunk of a level: level 0's from the fill, a coarser level's as the box mean of the
 /// level before, read back from the store (chunk edges are even, so a 2 × 2 × 2 block never
-/// straddles two chunks and the result is the whole grid's box mean). Padded with zeros past
-/// the grid's edge. The block, in z, y, x order.
+/// straddles two chunks and the result is the whole grid's box mean). The voxels inside the
+/// grid (z, y, x order, x fastest) and their extent.
 fn chunk_values<T: Sample>(
     index: [u64; 3],
     cshape: [u64; 3],
     shape: [u64; 3],
     prev: Option<(&Array<FilesystemStore>, [u64; 3])>,
     fill: &Fill<'_, T>,
-) -> Result<Vec<T>, String> {
+) -> Result<(Vec<T>, [u64; 3]), String> {
     let origin = [0, 1, 2].map(|a| index[a] * cshape[a]);
     let inside = [0, 1, 2].map(|a| cshape[a].min(shape[a] - origin[a]));
     let block: Vec<T> = match prev {
@@ -1222,8 +1222,13 @@ fn chunk_values<T: Sample>(
             out
         }
     };
+    Ok((block, inside))
+}
+
+/// A chunk's voxels inside the grid, padded with zeros to the full chunk shape.
+fn pad<T: Sample>(block: Vec<T>, inside: [u64; 3], cshape: [u64; 3]) -> Vec<T> {
     if inside == cshape {
-        return Ok(block);
+        return block;
     }
     let mut padded = vec![T::ZERO; (cshape[0] * cshape[1] * cshape[2]) as usize];
     for z in 0..inside[0] {
@@ -1234,7 +1239,7 @@ fn chunk_values<T: Sample>(
                 .copy_from_slice(&block[from..from + inside[2] as usize]);
         }
     }
-    Ok(padded)
+    padded
 }
 
 fn write_levels<T: Sample>(
@@ -1292,7 +1297,8 @@ fn write_levels<T: Sample>(
                     (i / grid[2]) % grid[1],
                     i % grid[2],
                 ];
-                let block = chunk_values(index, cshape, shape, prev_ref, fill)?;
+                let (block, inside) = chunk_values(index, cshape, shape, prev_ref, fill)?;
+                // The range and emptiness of the voxels inside the grid (the padding is zero).
                 let (mut lo, mut hi, mut any) = (T::NO_RANGE, T::NO_RANGE, false);
                 let mut nonzero = false;
                 for &s in &block {
@@ -1307,32 +1313,7 @@ fn write_levels<T: Sample>(
                         any = true;
                     }
                 }
-                // The padding past the grid's edge is not the chunk's: recompute over the
-                // voxels inside when the chunk is cut by the edge.
-                let origin = [0, 1, 2].map(|a| index[a] * cshape[a]);
-                let inside = [0, 1, 2].map(|a| cshape[a].min(shape[a] - origin[a]));
-                if inside != cshape {
-                    any = false;
-                    for z in 0..inside[0] {
-                        for y in 0..inside[1] {
-                            for x in 0..inside[2] {
-                                let s = block[(x + cshape[2] * (y + cshape[1] * z)) as usize];
-                                if s.is_finite_sample() {
-                                    if !any || s < lo {
-                                        lo = s;
-                                    }
-                                    if !any || s > hi {
-                                        hi = s;
-                                    }
-                                    any = true;
-                                }
-                            }
-                        }
-                    }
-                    if !any {
-                        (lo, hi) = (T::NO_RANGE, T::NO_RANGE);
-                    }
-                }
+                let block = pad(block, inside, cshape);
                 if nonzero {
                     array.store_chunk(&index, block).map_err(|x| e(&x))?;
                 }
