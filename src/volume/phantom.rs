@@ -543,12 +543,14 @@ pub struct PhantomSpec {
 }
 
 impl PhantomSpec {
-    /// Bytes in memory at the peak of sampling: the f64 values, their quantized copy for
-    /// integer types, and the stored voxels.
+    /// A bound on the bytes in memory at the peak of sampling: the stored voxels twice (the
+    /// parallel collection's pieces and the buffer they are joined into, at worst) and one
+    /// z-slab of f64 values per thread.
     #[must_use]
     pub fn peak_bytes(&self) -> u128 {
-        let per_voxel = 8 + if self.ty == VoxelType::F32 { 0 } else { 8 } + self.ty.size();
-        self.dims.iter().map(|&n| n as u128).product::<u128>() * per_voxel as u128
+        let voxels = self.dims.iter().map(|&n| n as u128).product::<u128>();
+        let slab = (self.dims[0] * self.dims[1]) as u128 * 8;
+        2 * voxels * self.ty.size() as u128 + rayon::current_num_threads() as u128 * slab
     }
 
     /// Sample the field.
