@@ -3,7 +3,7 @@
 // spacing), so one filtered fetch replaces six when shading samples it.
 
 #include "common/params.wgsl"
-#include "common/sampling.wgsl"
+#include "common/gradient.wgsl"
 
 // The parameters in a read-only storage buffer: Mesa's lavapipe folds uniform-buffer values
 // that steer branches into the shader and compiles it again for every new value, which made

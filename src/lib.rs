@@ -6,6 +6,7 @@
 //! | [`camera`] | the orbit camera and the ray through a pixel, shared by every renderer |
 //! | [`transfer`] | classification: 1D transfer functions, the thesis's simple TFs, iso layers |
 //! | [`render`] | render settings and the sampling/compositing rules every method follows |
+//! | [`bricking`] | bricked multi-resolution volumes: levels cut into bricks, which bricks a view needs |
 //! | [`skipping`] | the min–max macrocell grid and per-TF occupancy for exact empty-space skipping |
 //! | [`slicing`] | proxy geometry for object- and view-aligned texture slicing |
 //! | [`cpu`] | the f64 CPU reference renderer |
@@ -19,6 +20,7 @@
 //! | [`ui`] | the workstation: eframe window, docked views, TF editor, compare (the only module that uses egui) |
 
 pub mod bench;
+pub mod bricking;
 pub mod camera;
 pub mod cli;
 pub mod cpu;

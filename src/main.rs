@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
@@ -219,9 +219,213 @@ struct RenderArgs {
     /// Also save the settings used as a preset file
     #[arg(long)]
     save_preset: Option<PathBuf>,
+    #[command(flatten)]
+    bricks: BrickArgs,
     /// Output PNG
     #[arg(long)]
     out: PathBuf,
+}
+
+/// Bricked rendering of an OME-Zarr store (`render --bricked`).
+#[derive(Debug, clap::Args)]
+struct BrickArgs {
+    /// Ray cast an OME-Zarr store bricked: stream the bricks the view needs, at the level of
+    /// detail it needs, into a GPU brick pool, and render until all have arrived (the volume
+    /// need not fit one texture or the GPU)
+    #[arg(long)]
+    bricked: bool,
+    /// With --bricked: the brick pool's size on the GPU in MiB (default 512)
+    #[arg(long, value_name = "MiB")]
+    gpu_budget: Option<u64>,
+    /// With --bricked: decoded bricks kept in memory, in MiB (default 1024)
+    #[arg(long, value_name = "MiB")]
+    cpu_budget: Option<u64>,
+    /// With --bricked: refine a brick while one of its voxels covers more than this many pixels
+    /// (default 1; 0: the finest level everywhere in view)
+    #[arg(long, value_name = "PIXELS")]
+    lod: Option<f64>,
+    /// With --bricked: give up waiting for bricks after this many seconds (default 600)
+    #[arg(long, value_name = "SECONDS")]
+    brick_timeout: Option<f64>,
+    /// GPU methods: render the image (with --bricked: the settled view) N more times and print
+    /// the median time (a warm rendering, its pipeline compiled)
+    #[arg(long, value_name = "N")]
+    repeat: Option<u32>,
+}
+
+impl BrickArgs {
+    fn options(&self) -> anyhow::Result<voxview::gpu::bricked::BrickedOptions> {
+        let mut o = voxview::gpu::bricked::BrickedOptions::default();
+        if !self.bricked
+            && (self.gpu_budget.is_some()
+                || self.cpu_budget.is_some()
+                || self.lod.is_some()
+                || self.brick_timeout.is_some())
+        {
+            bail!("--gpu-budget, --cpu-budget, --lod and --brick-timeout go with --bricked");
+        }
+        if self.repeat.is_some_and(|n| n == 0 || n > 1000) {
+            bail!("--repeat takes 1 … 1000 renderings");
+        }
+        for (name, v, dst) in [
+            ("--gpu-budget", self.gpu_budget, &mut o.gpu_budget),
+            ("--cpu-budget", self.cpu_budget, &mut o.cpu_budget),
+        ] {
+            if let Some(mib) = v {
+                if mib == 0 || mib > 1 << 24 {
+                    bail!("{name} {mib} is not a size in MiB between 1 and 16777216");
+                }
+                *dst = mib << 20;
+            }
+        }
+        if let Some(l) = self.lod {
+            if !(l.is_finite() && (0.0..=64.0).contains(&l)) {
+                bail!("--lod {l} is not a number of pixels from 0 to 64");
+            }
+            o.lod_pixels = l;
+        }
+        if let Some(t) = self.brick_timeout
+            && !(t.is_finite() && t > 0.0)
+        {
+            bail!("--brick-timeout {t} is not a positive number of seconds");
+        }
+        Ok(o)
+    }
+}
+
+/// Time `n` more runs of `f` and print the median, min and max.
+fn warm_median(
+    n: u32,
+    what: &str,
+    mut f: impl FnMut() -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let mut ms = Vec::with_capacity(n as usize);
+    for _ in 0..n {
+        let t = Instant::now();
+        f()?;
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    ms.sort_by(f64::total_cmp);
+    eprintln!(
+        "warm rendering {what}: median {:.1} ms (min {:.1}, max {:.1}, {n} runs)",
+        ms[ms.len() / 2],
+        ms[0],
+        ms[ms.len() - 1]
+    );
+    Ok(())
+}
+
+/// `render --bricked`: the store streamed into a brick pool until the view is complete.
+fn render_bricked(args: &RenderArgs, size: (u32, u32)) -> anyhow::Result<(Vec<u8>, Vec<[f32; 4]>)> {
+    use voxview::gpu::bricked::BrickedScene;
+    use voxview::volume::io::zarr;
+    let opts = args.bricks.options()?;
+    let path = std::path::Path::new(&args.volume);
+    if !(zarr::is_url(&args.volume) || zarr::applies(path)) {
+        bail!(
+            "--bricked renders OME-Zarr stores (a .zarr folder or an http:// address); '{}' is not one (voxview convert makes one)",
+            args.volume
+        );
+    }
+    let load = args.layout.options().map_err(anyhow::Error::msg)?;
+    if load.level.is_some() {
+        bail!("--level picks one level to load whole; --bricked uses every level");
+    }
+    let store = zarr::scan(path)?;
+    // The settings are made as for a loaded volume, from the coarsest level (its histogram for
+    // the default transfer function).
+    let coarsest = store.levels.len().min(voxview::bricking::MAX_LEVELS) - 1;
+    let proxy = zarr::load_level(&store, coarsest, &load)?;
+    let (settings, camera, method) = settings_from(args, &proxy)?;
+    let ctx = GpuContext::headless()?;
+    let t0 = Instant::now();
+    let mut scene = BrickedScene::open(&ctx, store, opts).map_err(anyhow::Error::msg)?;
+    for n in &scene.notes {
+        eprintln!("{}: {n}", args.volume);
+    }
+    let request = RenderRequest {
+        options: MethodOptions {
+            skip: !args.no_skip,
+            ..MethodOptions::default()
+        },
+        ..RenderRequest::new(method, settings, camera, size)
+    };
+    let timeout = Duration::from_secs_f64(args.bricks.brick_timeout.unwrap_or(600.0));
+    // Stream; render once when the whole view is drawn at some level (the first image) and
+    // once when every brick is resident (full detail).
+    let mut first: Option<f64> = None;
+    let mut draw_ms;
+    let img = loop {
+        scene.prepare(&request).map_err(anyhow::Error::msg)?;
+        let complete = scene.stats.settled() || t0.elapsed() >= timeout;
+        if complete || (first.is_none() && scene.stats.coarse_complete) {
+            let t = Instant::now();
+            let (tex, size) = scene.draw(&request).map_err(anyhow::Error::msg)?;
+            let img = voxview::gpu::image::GpuImage::read(&ctx, &tex, size);
+            draw_ms = t.elapsed().as_secs_f64() * 1e3;
+            first.get_or_insert(t0.elapsed().as_secs_f64());
+            if complete {
+                break img;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let complete = scene.stats.complete();
+    let total = t0.elapsed().as_secs_f64();
+    if let Some(n) = args.bricks.repeat {
+        warm_median(n, "of the settled view", || {
+            scene
+                .draw(&request)
+                .map(|(tex, size)| {
+                    let _ = voxview::gpu::image::GpuImage::read(&ctx, &tex, size);
+                })
+                .map_err(anyhow::Error::msg)
+        })?;
+    }
+    let st = &scene.stats;
+    let mib = |b: u64| b as f64 / f64::from(1u32 << 20);
+    eprintln!(
+        "bricked: {} levels, pool of {} slots ({:.0} MiB GPU budget, {:.0} MiB CPU budget)",
+        scene.grid.levels.len(),
+        scene.capacity(),
+        mib(opts.gpu_budget),
+        mib(opts.cpu_budget)
+    );
+    eprintln!(
+        "bricks: {} wanted, {} resident, {} failed, {} empty (never read), {} over the GPU budget; {} uploads, {} evictions",
+        st.wanted, st.resident, st.failed, st.empty, st.over_budget, st.uploads, st.evictions
+    );
+    if st.step_factor > 1.0 {
+        eprintln!(
+            "step: {} voxels of the finest level the view wants ({} finest-level voxels)",
+            request.settings.step,
+            request.settings.step * st.step_factor
+        );
+    }
+    eprintln!(
+        "first image (the view drawn at some level) {}, {} {total:.2} s; the last rendering took {draw_ms:.0} ms",
+        first.map_or("never".to_string(), |t| format!("{t:.2} s")),
+        if complete {
+            "full detail"
+        } else if st.settled() {
+            "full detail not reached (bricks over the GPU budget drawn from coarser levels), settled in"
+        } else {
+            "full detail not reached (--brick-timeout) in"
+        },
+    );
+    eprintln!(
+        "memory high-water: GPU {:.1} MiB (pool, page tables), decoded bricks {:.1} MiB, process RSS {}",
+        mib(st.gpu_high_water),
+        mib(st.cpu_high_water),
+        peak_memory_mib().map_or("unknown".into(), |m| format!("{m} MiB"))
+    );
+    if let Some(e) = &st.first_error {
+        eprintln!(
+            "warning: {} brick(s) could not be read; first: {e}",
+            st.failed
+        );
+    }
+    Ok((img.to_rgba8(), img.pixels))
 }
 
 /// Clip planes, caps, gradient opacity and the 2D transfer function, for `render` and `bench`.
@@ -630,8 +834,28 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             args.out.display()
         );
     }
+    if args.bricks.bricked {
+        if args.save_preset.is_some() {
+            bail!("--save-preset is not available with --bricked");
+        }
+        let t0 = Instant::now();
+        let (rgba, pixels) = render_bricked(args, size)?;
+        write_image(&args.out, exr, size, rgba, pixels)?;
+        eprintln!(
+            "{}: {}×{} in {:.0} ms",
+            args.out.display(),
+            size.0,
+            size.1,
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+        return Ok(());
+    }
+    args.bricks.options()?;
     let volume = args.layout.load(&args.volume)?;
     let (settings, camera, method) = settings_from(args, &volume)?;
+    if method == Method::Reference && args.bricks.repeat.is_some() {
+        bail!("--repeat times the GPU methods; the reference prints its time once");
+    }
     let geometry = BoxGeometry::of(&volume);
     let mut options = MethodOptions {
         skip: !args.no_skip,
@@ -682,20 +906,18 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             ..RenderRequest::new(method, settings.clone(), camera, size)
         };
         let img = scene.render_image(&request).map_err(anyhow::Error::msg)?;
+        if let Some(n) = args.bricks.repeat {
+            warm_median(n, "of the image", || {
+                scene
+                    .render_image(&request)
+                    .map(|_| ())
+                    .map_err(anyhow::Error::msg)
+            })?;
+        }
         (img.to_rgba8(), img.pixels)
     };
     let ms = t0.elapsed().as_secs_f64() * 1e3;
-    // The image is composited over the background: write it opaque.
-    if exr {
-        let mut pixels = pixels;
-        pixels.iter_mut().for_each(|p| p[3] = 1.0);
-        voxview::metrics::write_exr(&args.out, size.0, size.1, &pixels)
-    } else {
-        let mut rgba = rgba;
-        rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
-        voxview::metrics::write_png(&args.out, size.0, size.1, &rgba)
-    }
-    .map_err(anyhow::Error::msg)?;
+    write_image(&args.out, exr, size, rgba, pixels)?;
     eprintln!(
         "{}: {}×{} in {ms:.0} ms",
         args.out.display(),
@@ -722,6 +944,24 @@ fn render(args: &RenderArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot save the preset {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Write a rendering, composited over the background, opaque: 8-bit PNG or float EXR.
+fn write_image(
+    out: &std::path::Path,
+    exr: bool,
+    size: (u32, u32),
+    mut rgba: Vec<u8>,
+    mut pixels: Vec<[f32; 4]>,
+) -> anyhow::Result<()> {
+    if exr {
+        pixels.iter_mut().for_each(|p| p[3] = 1.0);
+        voxview::metrics::write_exr(out, size.0, size.1, &pixels)
+    } else {
+        rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+        voxview::metrics::write_png(out, size.0, size.1, &rgba)
+    }
+    .map_err(anyhow::Error::msg)
 }
 
 /// The preset for a volume: the one given, else the first shipped preset made for it.

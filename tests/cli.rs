@@ -457,3 +457,69 @@ fn convert_writes_ome_zarr_and_info_lists_its_levels() {
     }
     assert!(!Path::new("y.zarr").exists());
 }
+
+/// `render --bricked` streams a store and says how it went (bricks, times, high-water marks);
+/// its options without --bricked, a volume that is not a store, and bad budgets are refused.
+#[test]
+fn render_bricked_reports_its_bricks_and_refuses_what_does_not_apply() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let store = dir.path().join("ml.zarr");
+    let s = store.to_str().expect("utf8");
+    let o = voxview(&["convert", "phantom:marschner-lobb:80", s, "--chunk", "32"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = dir.path().join("b.png");
+    let p = png.to_str().expect("utf8");
+    let common = ["render", "--size", "48x40", "--out", p];
+    let o = voxview(&[&common[..], &["--volume", s, "--bricked", "--repeat", "2"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    for w in [
+        "bricked: 3 levels",
+        "0 failed",
+        "full detail",
+        "warm rendering of the settled view: median",
+        "memory high-water: GPU",
+    ] {
+        assert!(err.contains(w), "'{w}' missing from:\n{err}");
+    }
+    let img = image::open(&png).expect("the image").to_rgba8();
+    assert_eq!(img.dimensions(), (48, 40));
+
+    for (args, expect) in [
+        (
+            vec!["--volume", "phantom:box:8", "--gpu-budget", "64"],
+            "go with --bricked",
+        ),
+        (
+            vec![
+                "--volume",
+                "phantom:box:8",
+                "--method",
+                "reference",
+                "--repeat",
+                "2",
+            ],
+            "--repeat times the GPU methods",
+        ),
+        (
+            vec!["--volume", "phantom:box:8", "--bricked"],
+            "--bricked renders OME-Zarr stores",
+        ),
+        (
+            vec!["--volume", s, "--bricked", "--gpu-budget", "0"],
+            "--gpu-budget 0",
+        ),
+        (
+            vec!["--volume", s, "--bricked", "--level", "1"],
+            "--bricked uses every level",
+        ),
+        (
+            vec!["--volume", s, "--bricked", "--method", "slice-view"],
+            "a bricked volume is ray cast",
+        ),
+    ] {
+        let o = voxview(&[&common[..], &args[..]].concat());
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -176,6 +176,7 @@ fn skipping_takes_effect() {
         occupancy: &empty,
         gradients: &voxview::gpu::gradients::placeholder(ctx),
         options: &MethodOptions::default(),
+        bricks: None,
     };
     let tex = Raycaster::new(ctx, &classifier.layout).render(&frame);
     let img = voxview::gpu::image::GpuImage::read(ctx, &tex, (64, 64));

@@ -324,6 +324,13 @@ fn parameter_blocks_match_their_wgsl_structs() {
         wgsl_layout("common/classify.wgsl", "Classification"),
         "Classification",
     );
+    use voxview::gpu::bricked::GpuBricking;
+    assert_same_layout(
+        GpuBricking::layout(),
+        std::mem::size_of::<GpuBricking>(),
+        wgsl_layout("common/bricks.wgsl", "Bricking"),
+        "Bricking",
+    );
 }
 
 /// The module graph of `src/`: each module (a file) and the modules it refers to through

@@ -3,6 +3,7 @@
 
 #include "common/params.wgsl"
 #include "common/sampling.wgsl"
+#include "common/gradient.wgsl"
 
 // Precomputed gradients (src/render.rs `Gradients::Precomputed`): the gradient volume of
 // shaders/gradients.wgsl, sampled once, instead of six samples of the volume.

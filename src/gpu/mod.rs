@@ -9,6 +9,7 @@
 //! | `scene.rs` | `VolumeScene`: the facade — volume texture, grid, cached classification and occupancy, the methods' registry |
 //! | `renderer.rs` | the `MethodRenderer` trait every method implements, its `Frame`, pipeline variants |
 //! | `raycast.rs` | single-pass ray casting (compute) |
+//! | `bricked.rs` | `BrickedScene`: bricked multi-resolution ray casting of an OME-Zarr store — brick pool, page tables, streaming, eviction |
 //! | `slice.rs` | object-aligned, view-aligned and single-slice texture slicing (render pipelines, blending) |
 //! | `classify.rs` | classification: the LUT table and its bind group (group 1), the step correction |
 //! | `occupancy.rs` | per-macrocell occupancy for exact empty-space skipping |
@@ -21,6 +22,7 @@
 //! | `probe.rs` | a bare trilinear-sampling probe: the speed ceiling for benchmarks |
 
 pub mod blit;
+pub mod bricked;
 pub mod classify;
 pub mod gradients;
 pub mod image;

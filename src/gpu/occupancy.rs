@@ -138,6 +138,17 @@ pub fn cell_occupancy(
 }
 
 impl Occupancy {
+    /// "Everything occupied": no macrocell skipping (a brick pool skips by bricks instead).
+    #[must_use]
+    pub fn none(ctx: &GpuContext) -> Self {
+        Self {
+            key: OccupancyKey(None),
+            view: texture(ctx, [1, 1, 1], &[1]),
+            skip: false,
+            cells: None,
+        }
+    }
+
     /// The occupancy for these settings (skipping applies to compositing; MIP, MinIP and
     /// average sample everything).
     #[must_use]

@@ -1,5 +1,6 @@
 //! Single-pass ray casting on the GPU: one compute invocation a pixel, writing an `Rgba32Float`
-//! image. Entry shader `shaders/raycast.wgsl`.
+//! image. Entry shader `shaders/raycast.wgsl`; `shaders/raycast_bricked.wgsl` for a brick pool
+//! (src/gpu/bricked.rs), the same ray caster with two more bindings.
 
 use super::GpuContext;
 use super::params::Params;
@@ -15,13 +16,32 @@ pub struct Raycaster {
     pipelines: std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
+    /// Samples a brick pool through its page tables (bindings 6 and 7).
+    bricked: bool,
 }
 
 impl Raycaster {
     #[must_use]
     pub fn new(ctx: &GpuContext, classification: &wgpu::BindGroupLayout) -> Self {
+        Self::with(ctx, classification, false)
+    }
+
+    /// The ray caster of a brick pool.
+    #[must_use]
+    pub fn bricked(ctx: &GpuContext, classification: &wgpu::BindGroupLayout) -> Self {
+        Self::with(ctx, classification, true)
+    }
+
+    fn with(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, bricked: bool) -> Self {
         let device = &ctx.device;
-        let module = super::shaders::module(ctx, "raycast.wgsl");
+        let module = super::shaders::module(
+            ctx,
+            if bricked {
+                "raycast_bricked.wgsl"
+            } else {
+                "raycast.wgsl"
+            },
+        );
         let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -29,30 +49,41 @@ impl Raycaster {
             count: None,
         };
         let [e0, e1, e2] = super::common_layout_entries(wgpu::ShaderStages::COMPUTE);
+        let storage = wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        };
+        let pages = [entry(6, storage), entry(7, storage)];
+        let entries = [
+            e0,
+            e1,
+            e2,
+            super::gradients::layout_entry(wgpu::ShaderStages::COMPUTE),
+            entry(
+                4,
+                wgpu::BindingType::StorageTexture {
+                    access: wgpu::StorageTextureAccess::WriteOnly,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                },
+            ),
+            entry(
+                5,
+                wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Uint,
+                    view_dimension: wgpu::TextureViewDimension::D3,
+                    multisampled: false,
+                },
+            ),
+        ];
+        let all: Vec<_> = entries
+            .into_iter()
+            .chain(pages.into_iter().filter(|_| bricked))
+            .collect();
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raycast"),
-            entries: &[
-                e0,
-                e1,
-                e2,
-                super::gradients::layout_entry(wgpu::ShaderStages::COMPUTE),
-                entry(
-                    4,
-                    wgpu::BindingType::StorageTexture {
-                        access: wgpu::StorageTextureAccess::WriteOnly,
-                        format: wgpu::TextureFormat::Rgba32Float,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                    },
-                ),
-                entry(
-                    5,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D3,
-                        multisampled: false,
-                    },
-                ),
-            ],
+            entries: &all,
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("raycast"),
@@ -66,6 +97,7 @@ impl Raycaster {
             pipelines: std::sync::Mutex::default(),
             layout,
             sampler,
+            bricked,
         }
     }
 
@@ -131,29 +163,47 @@ impl MethodRenderer for Raycaster {
             ..f.params(None)
         });
         let out_view = target.create_view(&wgpu::TextureViewDescriptor::default());
+        let pages = match (self.bricked, f.bricks) {
+            (false, _) => Vec::new(),
+            (true, Some(b)) => vec![
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: b.pages.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: b.info.as_entire_binding(),
+                },
+            ],
+            (true, None) => return false,
+        };
+        let entries: Vec<_> = {
+            let [a, b, c] = super::common_entries(&params, &f.volume.view, &self.sampler);
+            [
+                a,
+                b,
+                c,
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(f.gradients),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&out_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::TextureView(&f.occupancy.view),
+                },
+            ]
+            .into_iter()
+            .chain(pages)
+            .collect()
+        };
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raycast"),
             layout: &self.layout,
-            entries: &{
-                let [a, b, c] = super::common_entries(&params, &f.volume.view, &self.sampler);
-                [
-                    a,
-                    b,
-                    c,
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: wgpu::BindingResource::TextureView(f.gradients),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: wgpu::BindingResource::TextureView(&out_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: wgpu::BindingResource::TextureView(&f.occupancy.view),
-                    },
-                ]
-            },
+            entries: &entries,
         });
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("raycast"),

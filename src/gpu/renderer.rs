@@ -28,6 +28,15 @@ pub struct Frame<'a> {
     /// The gradient volume, or a placeholder where the settings do not shade with it.
     pub gradients: &'a wgpu::TextureView,
     pub options: &'a MethodOptions,
+    /// A brick pool's page tables, when `volume` is a pool (src/gpu/bricked.rs).
+    pub bricks: Option<BrickBuffers<'a>>,
+}
+
+/// The buffers a bricked ray caster reads besides the pool (`shaders/common/bricks.wgsl`).
+#[derive(Debug, Clone, Copy)]
+pub struct BrickBuffers<'a> {
+    pub pages: &'a wgpu::Buffer,
+    pub info: &'a wgpu::Buffer,
 }
 
 impl Frame<'_> {

@@ -306,6 +306,7 @@ impl VolumeScene {
                 .filter(|_| super::gradients::needed(&settings))
                 .map_or(&self.no_gradients, |g| &g.view),
             options: &req.options,
+            bricks: None,
         };
         Ok((f(renderer.as_ref(), &frame), size))
     }

@@ -43,10 +43,16 @@ pub fn constants() -> String {
     );
     out += "// Macrocell side in voxels (src/skipping.rs).\n";
     out += &f("CELL", crate::skipping::CELL as f64);
+    out += "// Brick pools (src/gpu/bricked.rs): page-table states.\n";
+    out += &f("PAGE_MISSING", f64::from(crate::bricking::PAGE_MISSING));
+    out += &f("PAGE_EMPTY", f64::from(crate::bricking::PAGE_EMPTY));
+    out += &f("PAGE_RESIDENT", f64::from(crate::bricking::PAGE_RESIDENT));
     out
 }
 
-/// A shader's source with every `#include "file"` line replaced by that file (once each).
+/// A shader's source with every `#include "file"` line replaced by that file (once each). A
+/// `#provides "file"` line marks that file as already included: the including file defines what
+/// it would (common/bricks.wgsl samples a brick pool in place of common/sampling.wgsl).
 ///
 /// # Panics
 /// If a name or an include is not among the embedded sources (a build error in practice:
@@ -74,6 +80,11 @@ fn expand(name: &str, seen: &mut Vec<String>) -> String {
     for line in src.lines() {
         if let Some(inc) = line.trim().strip_prefix("#include ") {
             out += &expand(inc.trim().trim_matches('"'), seen);
+        } else if let Some(name) = line.trim().strip_prefix("#provides ") {
+            let name = name.trim().trim_matches('"').to_string();
+            if !seen.contains(&name) {
+                seen.push(name);
+            }
         } else {
             out += line;
             out.push('\n');

@@ -19,7 +19,7 @@
 //! up to 2⁻¹¹ of the value (about 2 HU on 12-bit CT), reported by [`VolumeTexture::precision`].
 
 use super::GpuContext;
-use crate::volume::{Volume, VoxelData};
+use crate::volume::{Volume, VoxelData, VoxelType};
 
 /// How 8-bit volumes are stored on the GPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -67,10 +67,6 @@ impl VolumeTexture {
             ));
         }
         let dims = dims.map(|n| n as u32);
-        let f16 = ctx
-            .features
-            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
-        let f32_filter = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
         let [lo, hi] = volume.range();
         let map = volume.value_map();
         // Stored-value range (for the R16Float fallback).
@@ -86,55 +82,22 @@ impl VolumeTexture {
                 0.0
             }
         };
-        let (format, bytes, scale, bias): (wgpu::TextureFormat, Vec<u8>, f64, f64) = match volume
-            .data()
-        {
-            VoxelData::U8(v) if f16 && precision == Precision::Exact => {
-                let wide: Vec<u16> = v.iter().map(|&x| u16::from(x) * 257).collect();
-                (
-                    wgpu::TextureFormat::R16Unorm,
-                    bytemuck::cast_slice(&wide).to_vec(),
-                    255.0,
-                    0.0,
-                )
-            }
-            VoxelData::U8(v) => (wgpu::TextureFormat::R8Unorm, v.clone(), 255.0, 0.0),
-            VoxelData::U16(v) if f16 => (
-                wgpu::TextureFormat::R16Unorm,
-                bytemuck::cast_slice(v).to_vec(),
-                65535.0,
-                0.0,
-            ),
-            VoxelData::I16(v) if f16 => {
-                let biased: Vec<u16> = v.iter().map(|&x| (x.cast_unsigned()) ^ 0x8000).collect();
-                (
-                    wgpu::TextureFormat::R16Unorm,
-                    bytemuck::cast_slice(&biased).to_vec(),
-                    65535.0,
-                    -32768.0,
-                )
-            }
-            d if f32_filter => {
-                let f: Vec<f32> = (0..d.len()).map(|i| d.get_f64(i) as f32).collect();
-                (
-                    wgpu::TextureFormat::R32Float,
-                    bytemuck::cast_slice(&f).to_vec(),
-                    1.0,
-                    0.0,
-                )
-            }
-            d => {
-                let h: Vec<u16> = (0..d.len())
-                    .map(|i| half_bits(norm(d.get_f64(i)) as f32))
-                    .collect();
-                (
-                    wgpu::TextureFormat::R16Float,
-                    bytemuck::cast_slice(&h).to_vec(),
-                    s_hi - s_lo,
-                    s_lo,
-                )
-            }
-        };
+        let (format, bytes, scale, bias) =
+            match Encoding::exact(ctx, volume.voxel_type(), precision) {
+                Some(e) => (e.format(), e.encode(volume.data()), e.scale(), e.bias()),
+                None => {
+                    let d = volume.data();
+                    let h: Vec<u16> = (0..d.len())
+                        .map(|i| half_bits(norm(d.get_f64(i)) as f32))
+                        .collect();
+                    (
+                        wgpu::TextureFormat::R16Float,
+                        bytemuck::cast_slice(&h).to_vec(),
+                        s_hi - s_lo,
+                        s_lo,
+                    )
+                }
+            };
         let texture = super::image::texture_with_data(
             ctx,
             "volume",
@@ -156,6 +119,44 @@ impl VolumeTexture {
         })
     }
 
+    /// A texture of `dims` texels in `encoding`, uninitialized, for volumes whose voxels are
+    /// written into it piece by piece (a brick pool), with the value map of the volume it holds.
+    #[must_use]
+    pub fn blank(
+        ctx: &GpuContext,
+        label: &str,
+        dims: [u32; 3],
+        encoding: Encoding,
+        map: crate::volume::ValueMap,
+    ) -> Self {
+        let format = encoding.format();
+        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: dims[0],
+                height: dims[1],
+                depth_or_array_layers: dims[2],
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D3,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        Self {
+            texture,
+            view,
+            format,
+            scale: encoding.scale(),
+            bias: encoding.bias(),
+            slope: map.slope,
+            intercept: map.intercept,
+            dims,
+        }
+    }
+
     /// The texture value that holds data value `d`.
     #[must_use]
     pub fn texture_from_data(&self, d: f64) -> f64 {
@@ -169,6 +170,106 @@ impl VolumeTexture {
         match self.format {
             wgpu::TextureFormat::R16Float => 2f64.powi(-11),
             _ => 0.0,
+        }
+    }
+}
+
+/// How stored values of a voxel type become texels without loss (the table above, less the
+/// `R16Float` fallback).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoding {
+    /// u8 widened to `R16Unorm` (× 257).
+    WideU8,
+    /// u8 as `R8Unorm`.
+    U8,
+    /// u16 as `R16Unorm`.
+    U16,
+    /// i16 biased by 32768 into `R16Unorm`.
+    I16,
+    /// Any type as `R32Float`.
+    F32,
+}
+
+impl Encoding {
+    /// The exact encoding of a type on this adapter, `None` where only `R16Float` is left.
+    #[must_use]
+    pub fn exact(ctx: &GpuContext, ty: VoxelType, precision: Precision) -> Option<Self> {
+        let norm16 = ctx
+            .features
+            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
+        let f32_filter = ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE);
+        match ty {
+            VoxelType::U8 if norm16 && precision == Precision::Exact => Some(Self::WideU8),
+            VoxelType::U8 => Some(Self::U8),
+            VoxelType::U16 if norm16 => Some(Self::U16),
+            VoxelType::I16 if norm16 => Some(Self::I16),
+            _ if f32_filter => Some(Self::F32),
+            _ => None,
+        }
+    }
+
+    #[must_use]
+    pub fn format(self) -> wgpu::TextureFormat {
+        match self {
+            Self::WideU8 | Self::U16 | Self::I16 => wgpu::TextureFormat::R16Unorm,
+            Self::U8 => wgpu::TextureFormat::R8Unorm,
+            Self::F32 => wgpu::TextureFormat::R32Float,
+        }
+    }
+
+    /// Bytes of one texel.
+    #[must_use]
+    pub fn texel_bytes(self) -> usize {
+        match self {
+            Self::U8 => 1,
+            Self::WideU8 | Self::U16 | Self::I16 => 2,
+            Self::F32 => 4,
+        }
+    }
+
+    /// stored = t × scale + bias
+    #[must_use]
+    pub fn scale(self) -> f64 {
+        match self {
+            Self::WideU8 | Self::U8 => 255.0,
+            Self::U16 | Self::I16 => 65535.0,
+            Self::F32 => 1.0,
+        }
+    }
+
+    #[must_use]
+    pub fn bias(self) -> f64 {
+        if self == Self::I16 { -32768.0 } else { 0.0 }
+    }
+
+    /// Voxel `i` of `data` as texel bytes, appended to `out`.
+    pub fn push(self, data: &VoxelData, i: usize, out: &mut Vec<u8>) {
+        match (self, data) {
+            (Self::WideU8, VoxelData::U8(v)) => {
+                out.extend_from_slice(&(u16::from(v[i]) * 257).to_ne_bytes());
+            }
+            (Self::U8, VoxelData::U8(v)) => out.push(v[i]),
+            (Self::U16, VoxelData::U16(v)) => out.extend_from_slice(&v[i].to_ne_bytes()),
+            (Self::I16, VoxelData::I16(v)) => {
+                out.extend_from_slice(&(v[i].cast_unsigned() ^ 0x8000).to_ne_bytes());
+            }
+            (_, d) => out.extend_from_slice(&(d.get_f64(i) as f32).to_ne_bytes()),
+        }
+    }
+
+    /// Every voxel of `data` as texel bytes.
+    #[must_use]
+    pub fn encode(self, data: &VoxelData) -> Vec<u8> {
+        match (self, data) {
+            (Self::U8, VoxelData::U8(v)) => v.clone(),
+            (Self::U16, VoxelData::U16(v)) => bytemuck::cast_slice(v).to_vec(),
+            _ => {
+                let mut out = Vec::with_capacity(data.len() * self.texel_bytes());
+                for i in 0..data.len() {
+                    self.push(data, i, &mut out);
+                }
+                out
+            }
         }
     }
 }

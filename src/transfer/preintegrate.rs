@@ -39,9 +39,20 @@ pub const MAX_TABLE: usize = 1024;
 /// [`MAX_TABLE`] nodes over the range.
 #[must_use]
 pub fn table_size(volume: &Volume) -> usize {
-    let [lo, hi] = volume.range();
-    let slope = volume.value_map().slope.abs();
-    match volume.voxel_type() {
+    table_size_for(
+        volume.voxel_type(),
+        volume.range(),
+        volume.value_map().slope,
+    )
+}
+
+/// [`table_size`] for a volume of type `ty`, data range `range` and value-map slope `slope`
+/// (a volume not loaded whole: a bricked store).
+#[must_use]
+pub fn table_size_for(ty: VoxelType, range: [f64; 2], slope: f64) -> usize {
+    let [lo, hi] = range;
+    let slope = slope.abs();
+    match ty {
         VoxelType::F32 => MAX_TABLE,
         _ if slope > 0.0 => {
             let values = ((hi - lo) / slope).round() + 1.0;

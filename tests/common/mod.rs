@@ -2,6 +2,8 @@
 //! scans and shipped presets, a deterministic generator. Each test file uses some of them.
 #![allow(dead_code)]
 
+pub mod http;
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 

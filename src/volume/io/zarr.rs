@@ -125,6 +125,19 @@ pub struct Store {
 }
 
 impl Store {
+    /// Stored value → data value, as loaded levels have it (identity unless voxview wrote a
+    /// value map).
+    #[must_use]
+    pub fn value_map(&self) -> ValueMap {
+        self.extra.map_or(ValueMap::IDENTITY, |e| e.value_map)
+    }
+
+    /// The display window voxview recorded, if any.
+    #[must_use]
+    pub fn display_window(&self) -> Option<[f64; 2]> {
+        self.extra.and_then(|e| e.display_window)
+    }
+
     /// The grid dimensions `[nx, ny, nz]` of a level.
     #[must_use]
     pub fn dims(&self, level: usize) -> [usize; 3] {
@@ -876,7 +889,9 @@ fn reorder<T: Copy>(data: Vec<T>, store: &Store, shape: &[u64]) -> Vec<T> {
 }
 
 /// The placement of a level: NGFF scale and translation (converted to mm), or voxview's own.
-fn placement_of(store: &Store, level: usize) -> Placement {
+/// The placement of a level as loaded (spacing in mm where the units say).
+#[must_use]
+pub fn placement_of(store: &Store, level: usize) -> Placement {
     let lv = &store.levels[level];
     let [z, y, x] = store.spatial;
     let units: Vec<Option<f64>> = [x, y, z]
