@@ -3,7 +3,7 @@
 # whole in memory): the `octaves` phantom (structure at every scale inside a ball, empty corners)
 # as u16, with its pyramid and per-chunk ranges.
 #   scripts/make-scale-volume.sh [SIZE] [OUT]
-#   SIZE  NXxNYxNZ (default 4096x4096x1024: 16 GiB of voxels, about 13 GiB on disk)
+#   SIZE  NXxNYxNZ (default 4096x4096x1024: 16 Gi voxels, 32 GiB as u16, about 11 GiB on disk)
 #   OUT   the store (default data/scale/octaves-SIZE.zarr; left alone when it exists)
 set -euo pipefail
 root="$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")/.." && pwd -P)"

@@ -24,4 +24,17 @@ for preset in ct-bone two-iso-surfaces; do
         --preset "presets/cranium/$preset.toml" --ui-bench 30 --bench-csv "$out/ui-$preset.csv" \
         2>/dev/null | tee "$out/ui-$preset.md"
 done
+echo "== bricked ray casting (OME-Zarr): the CT bricked and whole, then the 4096×4096×1024 store"
+v=target/release/voxview
+[ -e "$out/ct.zarr" ] || "$v" convert data/cranium.nhdr "$out/ct.zarr" >/dev/null
+scripts/make-scale-volume.sh >/dev/null
+big=data/scale/octaves-4096x4096x1024.zarr
+ct=(--preset presets/cranium/ct-bone.toml --deterministic --size 256x256 --repeat 5)
+for round in 1 2; do
+    "$v" render --volume data/cranium.nhdr "${ct[@]}" --gradients on-the-fly --out "$out/ct-whole.png" 2>&1 | grep -E 'warm'
+    "$v" render --volume "$out/ct.zarr" --bricked --lod 0 "${ct[@]}" --out "$out/ct-bricked.png" 2>&1 | grep -E 'warm|first image|high-water'
+    "$v" compare "$out/ct-whole.png" "$out/ct-bricked.png"
+    "$v" render --volume "$big" --bricked --size 256x256 --deterministic --repeat 3 --out "$out/big.png" 2>&1 | grep -E 'warm|bricks:|step:|first image|high-water'
+    "$v" render --volume "$big" --bricked --gpu-budget 128 --cpu-budget 256 --size 256x256 --deterministic --repeat 3 --out "$out/big-small.png" 2>&1 | grep -E 'warm|bricks:|first image|high-water'
+done | tee "$out/bricked.txt"
 echo "tables in $out; plots copied to docs/images/"
