@@ -27,14 +27,20 @@ done
 echo "== bricked ray casting (OME-Zarr): the CT bricked and whole, then the 4096×4096×1024 store"
 v=target/release/voxview
 [ -e "$out/ct.zarr" ] || "$v" convert data/cranium.nhdr "$out/ct.zarr" >/dev/null
+[ -e "$out/ct16.zarr" ] || "$v" convert data/cranium.nhdr "$out/ct16.zarr" --chunk 16 >/dev/null
 scripts/make-scale-volume.sh >/dev/null
 big=data/scale/octaves-4096x4096x1024.zarr
 ct=(--preset presets/cranium/ct-bone.toml --deterministic --size 256x256 --repeat 5)
 for round in 1 2; do
     "$v" render --volume data/cranium.nhdr "${ct[@]}" --gradients on-the-fly --out "$out/ct-whole.png" 2>&1 | grep -E 'warm'
+    "$v" render --volume data/cranium.nhdr "${ct[@]}" --gradients on-the-fly --no-skip --out "$out/ct-noskip.png" 2>&1 | grep -E 'warm'
     "$v" render --volume "$out/ct.zarr" --bricked --lod 0 "${ct[@]}" --out "$out/ct-bricked.png" 2>&1 | grep -E 'warm|first image|high-water'
     "$v" compare "$out/ct-whole.png" "$out/ct-bricked.png"
+    for s in "" --no-skip; do
+        "$v" render --volume "$out/ct16.zarr" --bricked --lod 0 "${ct[@]}" $s --out "$out/ct16.png" 2>&1 | grep -E 'warm|bricks:'
+    done
     "$v" render --volume "$big" --bricked --size 256x256 --deterministic --repeat 3 --out "$out/big.png" 2>&1 | grep -E 'warm|bricks:|step:|first image|high-water'
+    "$v" render --volume "$big" --bricked --gpu-budget 700 --size 256x256 --deterministic --repeat 3 --out "$out/big.png" 2>&1 | grep -E 'warm|bricks:|first image|high-water'
     "$v" render --volume "$big" --bricked --gpu-budget 128 --cpu-budget 256 --size 256x256 --deterministic --repeat 3 --out "$out/big-small.png" 2>&1 | grep -E 'warm|bricks:|first image|high-water'
 done | tee "$out/bricked.txt"
 echo "tables in $out; plots copied to docs/images/"

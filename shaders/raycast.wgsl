@@ -21,19 +21,22 @@
 
 // Empty-space skipping compiled in (compositing only: MIP and friends see every sample).
 override SKIP: bool = false;
+// A skipping cell's side in voxels: the macrocells' (src/skipping.rs), or a brick pool's bricks
+// (the occupancy then one texel a brick: 0 where the page table says empty).
+override SKIP_CELL: f32 = CELL;
 
 // The macrocell that bounds the trilinear footprint of a sample at p.
 fn cell_of(p: vec3<f32>) -> vec3<i32> {
     let n = 2.0 * params.half / params.spacing;
     let v = clamp((p + params.half) / params.spacing - 0.5, vec3<f32>(0.0), n - 1.0);
-    let c = vec3<i32>(floor(floor(v) / CELL));
+    let c = vec3<i32>(floor(floor(v) / SKIP_CELL));
     return min(c, vec3<i32>(textureDimensions(occupancy)) - 1);
 }
 
 // Where the ray leaves a cell's footprint region (floor(v) in [8c, 8c + 8) per axis).
 fn cell_exit(r: Ray, c: vec3<i32>) -> f32 {
-    let lo = (vec3<f32>(c) * CELL + 0.5) * params.spacing - params.half;
-    let hi = (vec3<f32>(c + 1) * CELL + 0.5) * params.spacing - params.half;
+    let lo = (vec3<f32>(c) * SKIP_CELL + 0.5) * params.spacing - params.half;
+    let hi = (vec3<f32>(c + 1) * SKIP_CELL + 0.5) * params.spacing - params.half;
     let eps = 1e-12;
     let sd = select(r.dir, select(vec3<f32>(eps), vec3<f32>(-eps), r.dir < vec3<f32>(0.0)), abs(r.dir) < vec3<f32>(eps));
     let inv = 1.0 / sd;

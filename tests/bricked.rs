@@ -136,7 +136,7 @@ fn every_brick_resident_is_the_unbricked_image() {
         );
     }
     // 16³ bricks of the CT: a fifth are empty under the bone TF (their 3×3×3 neighbourhood
-    // holds no bone), never read, and the image is the same.
+    // holds no bone), never read, leapt over by the rays, and the image is the same.
     let (v, settings, cam, _) = &cases[0];
     let store = write_store(dir.path(), "ct16", v, 16);
     let mut scene = open(
@@ -165,6 +165,17 @@ fn every_brick_resident_is_the_unbricked_image() {
         "an empty brick was uploaded: {st:?}"
     );
     assert!(rmse <= 0.5, "16³ bricks: RMSE {rmse} LSB");
+    // The ray caster leaps over the empty bricks; without leaping, the same image.
+    let mut all = request(settings, cam);
+    all.options.skip = false;
+    let (rmse, max) = diff(
+        &img,
+        &settle(&mut scene, &all, "CT, 16³ bricks, no skipping"),
+    );
+    assert!(
+        rmse == 0.0 && max == 0.0,
+        "skipping changed the image: {rmse} LSB, max {max}"
+    );
 }
 
 /// A pool of 20 slots, less than the CT's 37 bricks: each half of the head (a crop; 19 bricks of

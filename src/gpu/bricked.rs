@@ -170,7 +170,10 @@ pub struct BrickedScene {
     tick: u64,
     classifier: Classifier,
     class: Option<ClassTable>,
+    /// No skipping (`--no-skip`, or bricks that are not cubes).
     occupancy: Occupancy,
+    /// Skipping by bricks: one texel a finest-level brick, 0 where the page table says empty.
+    brick_occupancy: Option<Occupancy>,
     no_gradients: wgpu::TextureView,
     raycaster: Raycaster,
     /// The volume's value range in data units (from the finest level's chunk ranges).
@@ -377,8 +380,12 @@ impl BrickedScene {
             mapped_at_creation: false,
         });
         let classifier = Classifier::new(ctx);
-        let raycaster = Raycaster::bricked(ctx, &classifier.layout);
-        let gpu_bytes = (slot_count * slot_bytes) as u64 + pages_buf.size() + info_buf.size();
+        let finest_brick = grid.levels[0].brick;
+        let raycaster = Raycaster::bricked(ctx, &classifier.layout, finest_brick[0] as f64);
+        let gpu_bytes = (slot_count * slot_bytes) as u64
+            + pages_buf.size()
+            + info_buf.size()
+            + grid.levels[0].count() as u64;
         let empty = grid.levels.iter().map(|l| vec![None; l.count()]).collect();
         let resident = grid.levels.iter().map(|l| vec![None; l.count()]).collect();
         let scene = Self {
@@ -412,6 +419,7 @@ impl BrickedScene {
             classifier,
             class: None,
             occupancy: Occupancy::none(ctx),
+            brick_occupancy: None,
             no_gradients: super::gradients::placeholder(ctx),
             raycaster,
             range,
@@ -449,7 +457,8 @@ impl BrickedScene {
 
     /// Bytes of the page table and the pool's parameters for a grid (counted in the budget).
     fn table_bytes(grid: &BrickGrid) -> u64 {
-        (grid.levels[0].count() * std::mem::size_of::<[[f32; 4]; 2]>()
+        // A page entry and an occupancy byte a finest brick.
+        (grid.levels[0].count() * (std::mem::size_of::<[[f32; 4]; 2]>() + 1)
             + std::mem::size_of::<GpuBricking>()) as u64
     }
 
@@ -516,6 +525,17 @@ impl BrickedScene {
     fn rebuild_pages(&mut self) {
         for i in 0..self.pages.len() {
             self.pages[i] = self.entry(i);
+        }
+        // Skipping by bricks: the ray caster's cells are cubes, so only for cubic bricks.
+        let [bx, by, bz] = self.grid.levels[0].brick;
+        if bx == by && by == bz {
+            let occ: Vec<u8> = self
+                .pages
+                .iter()
+                .map(|p| u8::from(p[0][3] != PAGE_EMPTY))
+                .collect();
+            let cells = self.grid.levels[0].grid.map(|n| n as u32);
+            self.brick_occupancy = Some(Occupancy::of_cells(&self.ctx, cells, &occ));
         }
     }
 
@@ -903,7 +923,10 @@ impl BrickedScene {
             settings: &settings,
             size,
             class,
-            occupancy: &self.occupancy,
+            occupancy: match &self.brick_occupancy {
+                Some(o) if req.options.skip => o,
+                _ => &self.occupancy,
+            },
             gradients: &self.no_gradients,
             options: &req.options,
             bricks: Some(BrickBuffers {

@@ -149,6 +149,18 @@ impl Occupancy {
         }
     }
 
+    /// Skipping by given cells (`cells` along x, y, z; one byte a cell, 0 empty): a brick pool's
+    /// bricks, from its page table.
+    #[must_use]
+    pub fn of_cells(ctx: &GpuContext, cells: [u32; 3], occ: &[u8]) -> Self {
+        Self {
+            key: OccupancyKey(None),
+            view: texture(ctx, cells, occ),
+            skip: true,
+            cells: None,
+        }
+    }
+
     /// The occupancy for these settings (skipping applies to compositing; MIP, MinIP and
     /// average sample everything).
     #[must_use]

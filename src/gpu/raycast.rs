@@ -18,6 +18,9 @@ pub struct Raycaster {
     sampler: wgpu::Sampler,
     /// Samples a brick pool through its page tables (bindings 6 and 7).
     bricked: bool,
+    /// The side of a skipping cell in finest voxels (a brick pool's bricks), when not the
+    /// macrocells' `CELL`.
+    skip_cell: Option<f64>,
 }
 
 impl Raycaster {
@@ -26,10 +29,13 @@ impl Raycaster {
         Self::with(ctx, classification, false)
     }
 
-    /// The ray caster of a brick pool.
+    /// The ray caster of a brick pool, skipping by cells of `cell` finest voxels (its bricks).
     #[must_use]
-    pub fn bricked(ctx: &GpuContext, classification: &wgpu::BindGroupLayout) -> Self {
-        Self::with(ctx, classification, true)
+    pub fn bricked(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, cell: f64) -> Self {
+        Self {
+            skip_cell: Some(cell),
+            ..Self::with(ctx, classification, true)
+        }
     }
 
     fn with(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, bricked: bool) -> Self {
@@ -98,6 +104,7 @@ impl Raycaster {
             layout,
             sampler,
             bricked,
+            skip_cell: None,
         }
     }
 
@@ -110,7 +117,7 @@ impl Raycaster {
         cache
             .entry(v)
             .or_insert_with(|| {
-                let constants = [
+                let mut constants = vec![
                     ("SHADING", f64::from(u8::from(v.shading))),
                     ("LAYERS", f64::from(v.layers)),
                     ("BLEND", f64::from(v.blend)),
@@ -122,6 +129,9 @@ impl Raycaster {
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                 ];
+                if let Some(c) = self.skip_cell {
+                    constants.push(("SKIP_CELL", c));
+                }
                 ctx.device
                     .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                         label: Some("raycast"),
