@@ -75,7 +75,8 @@ pub struct BrickStats {
     pub over_budget: usize,
     pub uploads: u64,
     pub evictions: u64,
-    /// Bytes the scene holds on the GPU (pool, page tables, parameters), and the most it held.
+    /// Bytes the scene holds on the GPU (pool, page table, occupancy, parameters), and the
+    /// most it held.
     pub gpu_bytes: u64,
     pub gpu_high_water: u64,
     /// Bytes of decoded bricks in memory now, and the most there were.
@@ -811,7 +812,7 @@ impl BrickedScene {
 
     /// Plan the bricks a request's view needs and upload what has arrived of them (at most
     /// `upload_per_frame` bytes); [`BrickedScene::stats`] then says how complete the view is.
-    /// `true` when the pool or the page tables changed (a new rendering would differ).
+    /// `true` when the pool or the page table changed (a new rendering would differ).
     pub fn prepare(&mut self, req: &RenderRequest) -> Result<bool, String> {
         if req.method != Method::Raycast {
             return Err(format!(
@@ -868,7 +869,7 @@ impl BrickedScene {
     }
 
     /// The size and settings a request renders with: a pool has no gradient volume, so
-    /// shading takes central differences through the page tables; the step is in voxels of
+    /// shading takes central differences through the page table; the step is in voxels of
     /// the finest level the view wants ([`BrickStats::step_factor`] finest voxels each).
     fn resolved(&self, req: &RenderRequest) -> Result<((u32, u32), RenderSettings), String> {
         self.resolved_at(req, self.step_factor)

@@ -16,7 +16,7 @@ pub struct Raycaster {
     pipelines: std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
-    /// Samples a brick pool through its page tables (bindings 6 and 7).
+    /// Samples a brick pool through its page table (bindings 6 and 7).
     bricked: bool,
     /// The side of a skipping cell in finest voxels (a brick pool's bricks), when not the
     /// macrocells' `CELL`.
