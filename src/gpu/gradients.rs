@@ -151,20 +151,13 @@ impl GradientBuilder {
 
 /// A gradient-format 3D texture of `dims` that shaders sample and the builder writes.
 fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
-    ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d {
-            width: dims[0],
-            height: dims[1],
-            depth_or_array_layers: dims[2],
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format: FORMAT,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
-        view_formats: &[],
-    })
+    super::image::texture_3d(
+        ctx,
+        label,
+        dims,
+        FORMAT,
+        wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+    )
 }
 
 /// A 1×1×1 stand-in bound where no gradient volume is needed (the binding always exists).

@@ -103,6 +103,30 @@ pub fn texture_with_data(
     )
 }
 
+/// An empty 3D texture of `format` and `dims` with the given usages.
+pub fn texture_3d(
+    ctx: &GpuContext,
+    label: &str,
+    dims: [u32; 3],
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: dims[0],
+            height: dims[1],
+            depth_or_array_layers: dims[2],
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
 /// A 2D image target of `format` and `size` with the given usages (plus copying out).
 #[must_use]
 pub fn image_target(
