@@ -30,7 +30,7 @@ pub struct LayoutArgs {
     /// 4D NIfTI files and OME-Zarr images: which time point to load, from 1 (default: the first)
     #[arg(long, value_name = "N")]
     pub timepoint: Option<usize>,
-    /// OME-Zarr: the resolution level, 0 the finest (default: the finest that fits --max-mib)
+    /// OME-Zarr: the resolution level, 0 the finest (default: the finest that fits --max-mib; the workstation opens a store whose finest level does not fit at its finest level within 256 MiB, and its 3D view ray casts every level by bricks)
     #[arg(long, value_name = "N")]
     pub level: Option<usize>,
     /// OME-Zarr: which channel to load, from 1 (default: the first)

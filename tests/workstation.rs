@@ -1494,3 +1494,97 @@ fn the_compare_tab_renders_one_image_a_frame_and_cancels() {
     }
     assert_eq!(h.state().compare_shots().len(), 3);
 }
+
+/// An OME-Zarr store whose finest level does not fit the memory limit opens as its overview
+/// level (the slice views, the histogram and the slicing methods draw it) and the 3D view ray
+/// casts every level by bricks: they stream in over frames, the view settles with every wanted
+/// brick resident at the finest level, the image refined in bands is the one-shot image pixel
+/// for pixel, and it is not the overview's image; a slicing method draws the overview level.
+#[test]
+fn a_store_over_the_memory_limit_is_ray_cast_by_bricks_from_every_level() {
+    use voxview::volume::io::{self, LoadOptions, zarr};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let v = io::load("phantom:marschner-lobb:64", &LoadOptions::default()).expect("phantom");
+    let store = dir.path().join("ml.zarr");
+    let written = zarr::write(
+        &v,
+        &store,
+        &zarr::WriteOptions {
+            chunk: 16,
+            ..zarr::WriteOptions::default()
+        },
+    )
+    .expect("write the store");
+    assert_eq!(written.levels.len(), 3, "64³, 32³, 16³");
+    let mut l = launch(Some(store.to_str().expect("utf-8")), dir.path());
+    // Level 0 (1 MiB of f32) does not fit; level 1 (128 KiB) does.
+    l.load.max_bytes = 512 << 10;
+    let mut h = harness_with(l);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    assert_eq!(h.state().document().volume.dims(), [32, 32, 32]);
+    let note = h.state().bricks_note().expect("bricked").to_string();
+    assert!(
+        note.contains("3 levels") && note.contains("64×64×64"),
+        "{note}"
+    );
+    // Stream until every wanted brick is resident and the full-quality image is refined.
+    for _ in 0..2000 {
+        h.step();
+        let _ = h.render().expect("render");
+        let s = h.state().render_stats();
+        if s.bricks.is_some_and(|b| b.settled()) && s.refining.is_none() && s.renders > 0 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    settle(&mut h);
+    let stats = h.state().render_stats();
+    let b = stats.bricks.expect("the 3D view ray casts bricks");
+    assert!(
+        b.wanted > 0 && b.resident == b.wanted && b.failed == 0 && b.over_budget == 0,
+        "{b:?}"
+    );
+    assert!(
+        (b.step_factor - 1.0).abs() < 1e-12,
+        "the view reaches the finest level: {b:?}"
+    );
+    let r = h.state().view3d_rect().expect("3D view");
+    assert_eq!(
+        stats.last_size,
+        (r.width().round() as u32, r.height().round() as u32)
+    );
+    let inner = egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, r.max.y - 24.0)).shrink(2.0);
+    let banded = crop(&h.render().expect("render"), inner);
+    // The same view in one shot.
+    h.state_mut().set_progressive(false);
+    h.state_mut().document_mut().camera.azimuth_deg += 1.0;
+    settle(&mut h);
+    h.state_mut().document_mut().camera.azimuth_deg -= 1.0;
+    settle(&mut h);
+    let one_shot = crop(&h.render().expect("render"), inner);
+    assert!(
+        banded == one_shot,
+        "the refined image is the one-shot image"
+    );
+    // The overview level alone: another image.
+    h.state_mut().set_bricked(false);
+    settle(&mut h);
+    assert!(h.state().render_stats().bricks.is_none());
+    let overview = crop(&h.render().expect("render"), inner);
+    let differing = overview
+        .chunks(3)
+        .zip(banded.chunks(3))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        differing > banded.len() / 3 / 100,
+        "the overview level draws another image: {differing} pixels differ"
+    );
+    // A slicing method draws the overview level, bricks or not.
+    h.state_mut().set_bricked(true);
+    let before = h.state().render_stats().renders;
+    h.state_mut().document_mut().method = voxview::method::Method::SliceView;
+    settle(&mut h);
+    let s = h.state().render_stats();
+    assert!(s.renders > before && s.bricks.is_none(), "{s:?}");
+}

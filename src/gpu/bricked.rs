@@ -911,6 +911,41 @@ impl BrickedScene {
     /// Ray cast a request with the bricks resident now (after [`BrickedScene::prepare`] for
     /// the same request); submitted, not waited for.
     pub fn draw(&self, req: &RenderRequest) -> Result<(wgpu::Texture, (u32, u32)), String> {
+        self.with_frame(req, |raycaster, frame| raycaster.render(frame))
+    }
+
+    /// Rows `rows` of [`BrickedScene::draw`]'s image into `target` (a
+    /// [`super::renderer::band_target`] of the request's size), each pixel as `draw` makes it
+    /// while the pool and page table stay as they are (no [`BrickedScene::prepare`] between
+    /// the bands): an image drawn in bands ends as the one-shot image.
+    pub fn draw_rows(
+        &self,
+        req: &RenderRequest,
+        target: &wgpu::Texture,
+        rows: std::ops::Range<u32>,
+    ) -> Result<bool, String> {
+        let (size, _) = self.resolved(req)?;
+        if (target.width(), target.height()) != size {
+            return Err(format!(
+                "band target {}×{} is not the image's {}×{}",
+                target.width(),
+                target.height(),
+                size.0,
+                size.1
+            ));
+        }
+        self.with_frame(req, |raycaster, frame| {
+            raycaster.render_rows(frame, target, rows)
+        })
+        .map(|(done, _)| done)
+    }
+
+    /// Run `f` on the ray caster and the frame of `req` over the pool as it is.
+    fn with_frame<R>(
+        &self,
+        req: &RenderRequest,
+        f: impl FnOnce(&Raycaster, &Frame<'_>) -> R,
+    ) -> Result<(R, (u32, u32)), String> {
         let (size, settings) = self.resolved(req)?;
         let Some(class) = self.class.as_ref() else {
             return Err("prepare the request before drawing it".into());
@@ -935,7 +970,7 @@ impl BrickedScene {
                 info: &self.info_buf,
             }),
         };
-        Ok((self.raycaster.render(&frame), size))
+        Ok((f(&self.raycaster, &frame), size))
     }
 
     /// [`BrickedScene::prepare`] and [`BrickedScene::draw`]: one frame of a refining view.

@@ -76,6 +76,8 @@ pub struct App {
     pub(super) last_frame_ms: f64,
     /// Where the workstation's state is remembered between runs.
     pub(super) session_file: Option<PathBuf>,
+    /// What the 3D view ray casts by bricks, when the open volume is a store's overview level.
+    pub(super) bricks_note: Option<String>,
 }
 
 impl App {
@@ -121,8 +123,12 @@ impl App {
             .or_else(|| restored_view.as_ref().map(|(s, _)| s.clone()))
             .unwrap_or_else(|| BUILT_IN.to_string());
         let requested = source.clone();
-        let volume = match crate::volume::io::load(&source, &load) {
-            Ok(v) => Ok((v, source.clone())),
+        let mut store = None;
+        let volume = match crate::volume::io::load_with_store(&source, &load) {
+            Ok((v, s)) => {
+                store = s;
+                Ok((v, source.clone()))
+            }
             Err(e) => {
                 errors.push(format!("{e}"));
                 crate::volume::io::load(BUILT_IN, &LoadOptions::default())
@@ -154,6 +160,7 @@ impl App {
             errors.push(format!("cannot upload the volume to the GPU: {e}"));
         }
         let mut files = Files::new(launch.recent_file.clone());
+        files.max_bytes = launch.load.max_bytes;
         if launch.source.is_some() && !source.starts_with("phantom:") {
             files.remember(&source);
         }
@@ -194,9 +201,13 @@ impl App {
             last_frame_ms: 0.0,
             history: History::default(),
             session_file: launch.session_file,
+            bricks_note: None,
         };
         if let Some(note) = app.doc.volume.note() {
             app.status.text = format!("{}: {note}", app.doc.source);
+        }
+        if let Some(store) = store {
+            app.attach_bricks(store);
         }
         if let Some(p) = &launch_preset {
             app.load_preset(p);
@@ -510,6 +521,20 @@ impl App {
         }
     }
 
+    /// Ray cast a store's every level by bricks (the default, where the open volume is a
+    /// store's overview level), or draw the loaded level alone.
+    pub fn set_bricked(&mut self, on: bool) {
+        if let Some(g) = &self.gpu {
+            scene::lock(g).bricked = on;
+        }
+    }
+
+    /// What the 3D view ray casts by bricks, when the open volume is a store's overview level.
+    #[must_use]
+    pub fn bricks_note(&self) -> Option<&str> {
+        self.bricks_note.as_deref()
+    }
+
     /// The adapter's name and the features the renderer got, if there is a GPU.
     #[must_use]
     pub fn adapter(&self) -> Option<String> {
@@ -535,8 +560,34 @@ impl App {
         }
     }
 
+    /// Ray cast the open volume's store by bricks from every level (the open volume is its
+    /// overview level); where that cannot be, the 3D view draws the open level, with a message.
+    fn attach_bricks(&mut self, store: crate::volume::io::zarr::Store) {
+        self.bricks_note = None;
+        let Some(g) = &self.gpu else {
+            return;
+        };
+        let d = self.doc.volume.dims();
+        let level = format!(
+            "level {}×{}×{} loaded for the slice views and the other methods",
+            d[0], d[1], d[2]
+        );
+        match scene::lock(g).set_bricks(self.doc.id, store) {
+            Ok(note) => self.bricks_note = Some(format!("{note}; {level}")),
+            Err(e) => self.errors.push(format!(
+                "{}: the 3D view cannot ray cast every level by bricks ({e}); it draws the {level}",
+                self.doc.source
+            )),
+        }
+    }
+
     /// Replace the volume (from the loader): all or nothing.
-    pub(super) fn open_volume(&mut self, volume: Volume, source: String) {
+    pub(super) fn open_volume(
+        &mut self,
+        volume: Volume,
+        store: Option<crate::volume::io::zarr::Store>,
+        source: String,
+    ) {
         let id = self.next_id;
         let volume = Arc::new(volume);
         if let Some(g) = &self.gpu
@@ -570,6 +621,10 @@ impl App {
         }
         if let Some(note) = self.doc.volume.note() {
             self.status.text += &format!(": {note}");
+        }
+        self.bricks_note = None;
+        if let Some(store) = store {
+            self.attach_bricks(store);
         }
     }
 
@@ -764,6 +819,15 @@ impl App {
                     &mut self.tabs.view3d.show_planes,
                     "Crosshair planes in the 3D view",
                 );
+                if let Some(g) = &self.gpu {
+                    let mut g = scene::lock(g);
+                    if g.has_bricks() {
+                        ui.checkbox(
+                            &mut g.bricked,
+                            "Ray cast every level of the store by bricks (off: the loaded level)",
+                        );
+                    }
+                }
                 ui.separator();
                 ui.label("Slice views of patient-placed scans");
                 ui.radio_value(
@@ -815,6 +879,38 @@ impl App {
                 stats.last_ms,
                 stats.renders
             ));
+            if let Some(note) = &self.bricks_note {
+                ui.separator();
+                let bricked = self.gpu.as_ref().is_some_and(|g| scene::lock(g).bricked);
+                let text = match stats.bricks {
+                    Some(b) => {
+                        if !b.settled() {
+                            ui.spinner();
+                        }
+                        format!(
+                            "bricks {}/{} ({:.0} MiB GPU, {:.0} MiB decoded)",
+                            b.resident,
+                            b.wanted,
+                            b.gpu_bytes as f64 / f64::from(1 << 20),
+                            b.cpu_bytes as f64 / f64::from(1 << 20)
+                        )
+                    }
+                    None if !bricked => "bricks off: the loaded level".into(),
+                    None => format!(
+                        "{} draws the loaded level (bricks are ray cast)",
+                        self.doc.method.label()
+                    ),
+                };
+                ui.label(text).on_hover_text(note);
+                if let Some(e) = self
+                    .gpu
+                    .as_ref()
+                    .and_then(|g| scene::lock(g).bricks_error())
+                {
+                    ui.colored_label(ui.visuals().error_fg_color, "bricks missing")
+                        .on_hover_text(e);
+                }
+            }
             if self.files.loading.is_some() {
                 ui.separator();
                 ui.spinner();
@@ -1031,8 +1127,8 @@ impl eframe::App for App {
         for v in &mut self.tabs.slices {
             v.rect = None;
         }
-        if let Some((volume, source, opts)) = self.files.poll(&ctx, &mut self.errors) {
-            self.open_volume(volume, source);
+        if let Some((volume, store, source, opts)) = self.files.poll(&ctx, &mut self.errors) {
+            self.open_volume(volume, store, source);
             self.doc.series = opts.series;
             self.doc.timepoint = opts.timepoint;
         }

@@ -10,6 +10,7 @@ use glam::DVec3;
 
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
+use crate::volume::io::zarr::Store;
 use crate::volume::io::{self, Endian, LoadOptions, RawSpec};
 
 /// Most files kept in the recent list.
@@ -20,7 +21,7 @@ pub struct Loading {
     pub source: String,
     /// What it is loaded with (the series and timepoint are remembered with the volume).
     opts: LoadOptions,
-    rx: Receiver<Result<Volume, String>>,
+    rx: Receiver<Result<(Volume, Option<Store>), String>>,
 }
 
 /// The raw-layout dialog's fields, as typed.
@@ -134,6 +135,8 @@ pub struct Files {
     pub show_path_dialog: bool,
     pub path_edit: String,
     pub raw: Option<RawDialog>,
+    /// The memory limit every load keeps to (`--max-mib`).
+    pub max_bytes: u64,
 }
 
 impl Files {
@@ -157,6 +160,7 @@ impl Files {
             loading: None,
             scanning: None,
             picker: None,
+            max_bytes: crate::volume::io::DEFAULT_MAX_BYTES,
             show_path_dialog: false,
             path_edit: String::new(),
             raw: None,
@@ -295,11 +299,15 @@ impl Files {
 
     /// Start loading in the background.
     pub fn open(&mut self, source: String, opts: LoadOptions) {
+        let opts = LoadOptions {
+            max_bytes: self.max_bytes,
+            ..opts
+        };
         let (tx, rx) = channel();
         let s = source.clone();
         let o = opts.clone();
         std::thread::spawn(move || {
-            let _ = tx.send(io::load(&s, &o).map_err(|e| e.to_string()));
+            let _ = tx.send(io::load_with_store(&s, &o).map_err(|e| e.to_string()));
         });
         self.loading = Some(Loading { source, opts, rx });
     }
@@ -309,15 +317,15 @@ impl Files {
         &mut self,
         ctx: &egui::Context,
         errors: &mut Vec<String>,
-    ) -> Option<(Volume, String, LoadOptions)> {
+    ) -> Option<(Volume, Option<Store>, String, LoadOptions)> {
         self.poll_scan(ctx, errors);
         let loading = self.loading.as_ref()?;
         match loading.rx.try_recv() {
-            Ok(Ok(v)) => {
+            Ok(Ok((v, store))) => {
                 let source = loading.source.clone();
                 let opts = loading.opts.clone();
                 self.loading = None;
-                Some((v, source, opts))
+                Some((v, store, source, opts))
             }
             Ok(Err(e)) => {
                 errors.push(format!("{e}; the open volume stays"));

@@ -17,11 +17,13 @@ use eframe::{egui, egui_wgpu};
 
 use crate::gpu::GpuContext;
 use crate::gpu::blit::{Blit, BlitSource};
+use crate::gpu::bricked::{BrickStats, BrickedOptions, BrickedScene};
 use crate::gpu::image::GpuImage;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
-use crate::method::Quality;
+use crate::method::{Method, Quality};
 use crate::volume::Volume;
+use crate::volume::io::zarr::Store;
 
 /// What a frame's share of a refinement may take (wall time, GPU work included): with the
 /// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
@@ -30,6 +32,48 @@ pub const BAND_BUDGET_MS: f64 = 80.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;
+/// Bytes of bricks one frame uploads to the pool at most while a store streams in: a brick
+/// pass's CPU work (assembling each slot's apron) stays a small share of a frame.
+pub const BRICK_UPLOAD_PER_FRAME: u64 = 8 << 20;
+/// What a frame's image of a view whose bricks are still streaming in may take (wall time):
+/// its resolution follows from the last one's time. The full-quality image is refined in bands
+/// once the view has settled.
+pub const STREAM_BUDGET_MS: f64 = 60.0;
+/// The resolution (a fraction of the view's) of those images: at most, at least, at first.
+const STREAM_SCALE: [f32; 3] = [0.5, 0.0625, 0.25];
+
+/// How far a bricked view has streamed (a summary of [`BrickStats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BrickProgress {
+    pub wanted: usize,
+    pub resident: usize,
+    pub failed: usize,
+    pub over_budget: usize,
+    pub gpu_bytes: u64,
+    pub cpu_bytes: u64,
+    /// The step's unit in finest-level voxels (1: the view reaches the finest level).
+    pub step_factor: f64,
+}
+
+impl BrickProgress {
+    fn of(s: &BrickStats) -> Self {
+        Self {
+            wanted: s.wanted,
+            resident: s.resident,
+            failed: s.failed,
+            over_budget: s.over_budget,
+            gpu_bytes: s.gpu_bytes,
+            cpu_bytes: s.cpu_bytes,
+            step_factor: s.step_factor,
+        }
+    }
+
+    /// Every wanted brick the pool has room for is resident or failed.
+    #[must_use]
+    pub fn settled(&self) -> bool {
+        self.resident + self.failed + self.over_budget == self.wanted
+    }
+}
 
 /// Counters for the status bar, the tests and the UI benchmark.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -52,6 +96,8 @@ pub struct RenderStats {
     /// and preview's sum).
     pub last_ms: f64,
     pub last_size: (u32, u32),
+    /// The bricked view's streaming, when the 3D view ray casts a store by bricks.
+    pub bricks: Option<BrickProgress>,
 }
 
 /// What a 3D rendering depends on: the volume and the renderer's request.
@@ -64,6 +110,8 @@ pub struct Request3d {
 /// A full-quality image being rendered in bands.
 struct Refinement {
     req: Request3d,
+    /// The pool it draws ([`Scene::pool_key`]).
+    pool: Option<u64>,
     texture: wgpu::Texture,
     source: BlitSource,
     rows: u32,
@@ -85,15 +133,27 @@ struct Refinement {
     started: Instant,
 }
 
+/// A store ray cast by bricks from every level, in place of the loaded (overview) level.
+struct Bricks {
+    scene: BrickedScene,
+    /// Counts the changes of the pool and page table: an image drawn before one is stale.
+    generation: u64,
+    /// The first error of a rendering, reported once.
+    error: Option<String>,
+}
+
 /// The open volume on the GPU.
 struct Scene {
     id: u64,
     volume: VolumeScene,
-    /// The last 3D image and what it shows.
-    image: Option<(Request3d, wgpu::Texture, BlitSource)>,
+    bricks: Option<Bricks>,
+    /// The last 3D image, what it shows and the pool it drew ([`Scene::pool_key`]).
+    image: Option<(Request3d, Option<u64>, wgpu::Texture, BlitSource)>,
     refining: Option<Refinement>,
     /// The row costs of the last refined image.
     profile: Option<Vec<f64>>,
+    /// The full-quality request and pool the last streaming image was drawn for.
+    streamed: Option<(Request3d, Option<u64>)>,
     slices: [SliceViewBinding; 3],
     /// Each slice view's last image and what it shows.
     slice_images: [Option<(SliceViewParams, SliceImage, BlitSource)>; 3],
@@ -108,6 +168,10 @@ pub struct Gpu {
     pub stats: RenderStats,
     /// Refine full-quality images across frames (off: one shot, the window waits).
     pub progressive: bool,
+    /// Ray cast a store that has bricks from every level (off: the loaded level alone).
+    pub bricked: bool,
+    /// The resolution of the images drawn while bricks stream in ([`STREAM_SCALE`]).
+    stream_scale: f32,
 }
 
 /// The shared handle.
@@ -135,6 +199,8 @@ impl Gpu {
             scene: None,
             stats: RenderStats::default(),
             progressive: true,
+            bricked: true,
+            stream_scale: STREAM_SCALE[2],
         }
     }
 
@@ -142,9 +208,12 @@ impl Gpu {
     pub fn set_volume(&mut self, id: u64, volume: &Volume) -> Result<(), String> {
         let volume = VolumeScene::new(&self.ctx, volume)?;
         let slices = std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture));
+        self.stats.bricks = None;
         self.scene = Some(Scene {
             id,
             volume,
+            bricks: None,
+            streamed: None,
             image: None,
             refining: None,
             profile: None,
@@ -154,25 +223,107 @@ impl Gpu {
         Ok(())
     }
 
+    /// Ray cast the open volume's store by bricks from every level (the open volume is one of
+    /// its levels); a short description of what is streamed, or why it cannot be.
+    pub fn set_bricks(&mut self, id: u64, store: Store) -> Result<String, String> {
+        let Some(scene) = self.scene.as_mut().filter(|s| s.id == id) else {
+            return Err("the volume is not open".into());
+        };
+        let opts = BrickedOptions {
+            upload_per_frame: BRICK_UPLOAD_PER_FRAME,
+            ..BrickedOptions::default()
+        };
+        let bricked = BrickedScene::open(&self.ctx, store, opts)?;
+        let levels = bricked.grid.levels.len();
+        let d = bricked.grid.levels[0].dims;
+        let mut note = format!(
+            "ray cast by bricks from {levels} levels ({}×{}×{} finest; {} slots, {:.0} MiB GPU, {:.0} MiB CPU)",
+            d[0],
+            d[1],
+            d[2],
+            bricked.capacity(),
+            opts.gpu_budget as f64 / f64::from(1 << 20),
+            opts.cpu_budget as f64 / f64::from(1 << 20),
+        );
+        for n in &bricked.notes {
+            note += &format!("; {n}");
+        }
+        scene.bricks = Some(Bricks {
+            scene: bricked,
+            generation: 0,
+            error: None,
+        });
+        scene.image = None;
+        scene.refining = None;
+        Ok(note)
+    }
+
+    /// Whether the open volume has bricks to ray cast from.
+    #[must_use]
+    pub fn has_bricks(&self) -> bool {
+        self.scene.as_ref().is_some_and(|s| s.bricks.is_some())
+    }
+
+    /// The first error of the bricked view: a brick that could not be read (its region is
+    /// drawn from a coarser level, or missing), or a rendering that failed.
+    #[must_use]
+    pub fn bricks_error(&self) -> Option<String> {
+        let b = self.scene.as_ref()?.bricks.as_ref()?;
+        b.error
+            .clone()
+            .or_else(|| b.scene.stats.first_error.clone())
+    }
+
     /// Render the 3D view unless its last image already shows `req`: in one shot, or the next
     /// band of its refinement.
     pub fn render_3d(&mut self, req: &Request3d) {
         let Some(scene) = self.scene.as_mut() else {
             return;
         };
-        let fresh = scene.image.as_ref().is_some_and(|(r, _, _)| r == req);
-        if fresh || scene.id != req.volume_id || req.render.size.0 == 0 || req.render.size.1 == 0 {
-            if fresh {
-                scene.refining = None;
-                self.stats.refining = None;
+        if scene.id != req.volume_id || req.render.size.0 == 0 || req.render.size.1 == 0 {
+            return;
+        }
+        let bricked = self.bricked && req.render.method == Method::Raycast;
+        self.stats.bricks = None;
+        if bricked && let Some(b) = scene.bricks.as_mut() {
+            // What has arrived goes to the pool, unless a refinement of this request is under
+            // way: its bands draw the pool as it began, so they end as its one-shot image.
+            if !scene.refining.as_ref().is_some_and(|r| r.req == *req) {
+                match b.scene.prepare(&req.render) {
+                    Ok(true) => b.generation += 1,
+                    Ok(false) => {}
+                    Err(e) => {
+                        b.error.get_or_insert(e);
+                    }
+                }
             }
+            self.stats.bricks = Some(BrickProgress::of(&b.scene.stats));
+        }
+        let pool = pool_key(scene.bricks.as_ref(), bricked);
+        let fresh = scene
+            .image
+            .as_ref()
+            .is_some_and(|(r, p, _, _)| r == req && *p == pool);
+        if fresh {
+            scene.refining = None;
+            self.stats.refining = None;
+            return;
+        }
+        // Bricks still streaming in: a quick image of what has arrived, redrawn as more does;
+        // the full-quality image once the view has settled.
+        if pool.is_some()
+            && self.progressive
+            && req.render.quality == Quality::Full
+            && self.stats.bricks.is_some_and(|b| !b.settled())
+        {
+            self.stream(req, pool);
             return;
         }
         if self.progressive
             && req.render.quality == Quality::Full
-            && VolumeScene::renders_in_bands(req.render.method)
+            && (pool.is_some() || VolumeScene::renders_in_bands(req.render.method))
         {
-            self.refine(req);
+            self.refine(req, pool);
             return;
         }
         scene.refining = None;
@@ -180,7 +331,9 @@ impl Gpu {
         // The time of this rendering alone: earlier frames' work (egui's painting) first.
         self.ctx.wait();
         let t0 = Instant::now();
-        let Ok((texture, size)) = scene.volume.render(&req.render) else {
+        let Ok((texture, size)) =
+            render_one(&mut scene.volume, scene.bricks.as_ref(), pool, &req.render)
+        else {
             return;
         };
         self.ctx.wait();
@@ -189,21 +342,72 @@ impl Gpu {
         self.stats.lut_uploads = scene.volume.stats.class_uploads;
         self.stats.last_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.stats.last_size = size;
-        scene.image = Some((req.clone(), texture, source));
+        scene.image = Some((req.clone(), pool, texture, source));
     }
 
-    /// The next band of the refinement of `req` (started, with a preview, when it is new).
-    fn refine(&mut self, req: &Request3d) {
+    /// An image of `req` at a reduced resolution while its bricks stream in, unless the last
+    /// one already shows this pool; the resolution adapts so it takes about
+    /// [`STREAM_BUDGET_MS`].
+    fn stream(&mut self, req: &Request3d, pool: Option<u64>) {
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        scene.refining = None;
+        self.stats.refining = None;
+        let key = (req.clone(), pool);
+        if scene.streamed.as_ref() == Some(&key) {
+            return;
+        }
+        let preview = Request3d {
+            volume_id: req.volume_id,
+            render: RenderRequest {
+                quality: Quality::Coarse {
+                    scale: self.stream_scale,
+                },
+                ..req.render.clone()
+            },
+        };
+        self.ctx.wait();
+        let t0 = Instant::now();
+        let Ok((texture, size)) = render_one(
+            &mut scene.volume,
+            scene.bricks.as_ref(),
+            pool,
+            &preview.render,
+        ) else {
+            return;
+        };
+        self.ctx.wait();
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let source = self.blit.source(&self.ctx, &texture, size);
+        scene.image = Some((preview, pool, texture, source));
+        scene.streamed = Some(key);
+        self.stats.previews += 1;
+        self.stats.last_ms = ms;
+        self.stats.last_size = size;
+        if ms > 0.0 {
+            let k = (STREAM_BUDGET_MS / ms).sqrt().clamp(0.5, 1.5) as f32;
+            self.stream_scale = (self.stream_scale * k).clamp(STREAM_SCALE[1], STREAM_SCALE[0]);
+        }
+    }
+
+    /// The next band of the refinement of `req` drawing `pool` (started, with a preview, when
+    /// it is new).
+    fn refine(&mut self, req: &Request3d, pool: Option<u64>) {
         let Some(scene) = self.scene.as_mut() else {
             return;
         };
         self.ctx.wait();
         let t0 = Instant::now();
-        if scene.refining.as_ref().is_none_or(|r| r.req != *req) {
+        if scene
+            .refining
+            .as_ref()
+            .is_none_or(|r| r.req != *req || r.pool != pool)
+        {
             let (size, _) = req.render.resolved();
             // Where the last image shows another view (not only a coarser one of this), a
             // quick preview first, so the bands refine the right picture.
-            let shows_view = scene.image.as_ref().is_some_and(|(r, _, _)| {
+            let shows_view = scene.image.as_ref().is_some_and(|(r, _, _, _)| {
                 r.render.method == req.render.method
                     && r.render.camera == req.render.camera
                     && r.render.settings == req.render.settings
@@ -220,10 +424,15 @@ impl Gpu {
                         ..req.render.clone()
                     },
                 };
-                if let Ok((texture, size)) = scene.volume.render(&preview.render) {
+                if let Ok((texture, size)) = render_one(
+                    &mut scene.volume,
+                    scene.bricks.as_ref(),
+                    pool,
+                    &preview.render,
+                ) {
                     self.ctx.wait();
                     let source = self.blit.source(&self.ctx, &texture, size);
-                    scene.image = Some((preview, texture, source));
+                    scene.image = Some((preview, pool, texture, source));
                     self.stats.previews += 1;
                     spent = t0.elapsed().as_secs_f64() * 1e3;
                 }
@@ -240,6 +449,7 @@ impl Gpu {
             let source = self.blit.source(&self.ctx, &texture, size);
             scene.refining = Some(Refinement {
                 req: req.clone(),
+                pool,
                 texture,
                 source,
                 rows: size.1,
@@ -295,9 +505,14 @@ impl Gpu {
             let expected = raw(r, rows);
             let t1 = Instant::now();
             if !matches!(
-                scene
-                    .volume
-                    .render_rows(&req.render, &r.texture, band.clone()),
+                render_rows(
+                    &mut scene.volume,
+                    scene.bricks.as_ref(),
+                    pool,
+                    &req.render,
+                    &r.texture,
+                    band.clone()
+                ),
                 Ok(true)
             ) {
                 scene.refining = None;
@@ -334,7 +549,7 @@ impl Gpu {
                 self.stats.last_refine_ms = done.started.elapsed().as_secs_f64() * 1e3;
                 self.stats.last_size = (done.texture.width(), done.texture.height());
                 self.stats.refining = None;
-                scene.image = Some((done.req, done.texture, done.source));
+                scene.image = Some((done.req, done.pool, done.texture, done.source));
                 return;
             }
         }
@@ -390,6 +605,40 @@ impl Gpu {
     pub fn classification(&self) -> Option<&crate::transfer::Classification> {
         let scene = self.scene.as_ref()?;
         Some(&scene.volume.class_table()?.key.classification)
+    }
+}
+
+/// The pool an image draws: the bricks' generation when `bricked` and the volume has them,
+/// `None` for the loaded volume.
+fn pool_key(bricks: Option<&Bricks>, bricked: bool) -> Option<u64> {
+    bricks.filter(|_| bricked).map(|b| b.generation)
+}
+
+/// One image of `req` from `pool` (the bricks, prepared for `req`, or the loaded volume).
+fn render_one(
+    volume: &mut VolumeScene,
+    bricks: Option<&Bricks>,
+    pool: Option<u64>,
+    req: &RenderRequest,
+) -> Result<(wgpu::Texture, (u32, u32)), String> {
+    match (pool, bricks) {
+        (Some(_), Some(b)) => b.scene.draw(req),
+        _ => volume.render(req),
+    }
+}
+
+/// Rows of `req`'s image from `pool` into `target`, as [`render_one`] makes them.
+fn render_rows(
+    volume: &mut VolumeScene,
+    bricks: Option<&Bricks>,
+    pool: Option<u64>,
+    req: &RenderRequest,
+    target: &wgpu::Texture,
+    rows: std::ops::Range<u32>,
+) -> Result<bool, String> {
+    match (pool, bricks) {
+        (Some(_), Some(b)) => b.scene.draw_rows(req, target, rows),
+        _ => volume.render_rows(req, target, rows),
     }
 }
 
@@ -449,7 +698,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
         let size = (v.width_px.max(0) as u32, v.height_px.max(0) as u32);
         let source = match &self.kind {
             ViewKind::View3d(r) if scene.id == r.volume_id => {
-                let last = scene.image.as_ref().map(|(_, _, s)| s);
+                let last = scene.image.as_ref().map(|(_, _, _, s)| s);
                 if let Some(refining) = scene.refining.as_ref().filter(|f| f.req == **r) {
                     // The preview (or last image), then the finished rows over it.
                     if let Some(s) = last {

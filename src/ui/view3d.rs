@@ -27,6 +27,8 @@ const MIN_BUDGET_MS: f64 = 4.0;
 const MAX_BUDGET_MS: f64 = 30.0;
 /// The coarsest resolution while dragging, as a fraction of the view's.
 const MIN_COARSE_SCALE: f32 = 0.125;
+/// How often a view whose bricks are still streaming looks for arrivals (ms).
+const BRICK_POLL_MS: u64 = 40;
 
 /// Degrees of orbit per point dragged.
 const ORBIT_DEG_PER_POINT: f64 = 0.4;
@@ -106,11 +108,24 @@ impl View3d {
             ),
             None => String::new(),
         };
+        let bricks = stats.bricks.map_or_else(String::new, |b| {
+            let mut t = format!("  bricks {}/{}", b.resident, b.wanted);
+            if b.failed > 0 {
+                t += &format!(", {} unreadable", b.failed);
+            }
+            if b.over_budget > 0 {
+                t += &format!(", {} over the budget", b.over_budget);
+            }
+            if b.step_factor > 1.0 {
+                t += &format!(", at 1/{:.0} resolution", b.step_factor);
+            }
+            t
+        });
         ui.painter_at(rect).text(
             rect.left_bottom() + egui::vec2(6.0, -6.0),
             egui::Align2::LEFT_BOTTOM,
             format!(
-                "{}{state}  {}×{}  {:.1} ms",
+                "{}{state}  {}×{}  {:.1} ms{bricks}",
                 cx.doc.method.label(),
                 stats.last_size.0,
                 stats.last_size.1,
@@ -211,6 +226,12 @@ impl View3d {
                 || cx.render_stats().refining.is_some())
         {
             ui.ctx().request_repaint();
+        }
+        // Bricks still streaming in: look for arrivals again soon (each frame uploads what
+        // has come and refines the image with it).
+        if cx.render_stats().bricks.is_some_and(|b| !b.settled()) {
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_millis(BRICK_POLL_MS));
         }
         if let Some(gpu) = cx.gpu {
             ui.painter().add(egui_wgpu::Callback::new_paint_callback(

@@ -164,6 +164,19 @@ pub fn load(source: &str, opts: &LoadOptions) -> Result<Volume, LoadError> {
     load_path(Path::new(source), opts)
 }
 
+/// [`load`], as the workstation opens a source: an OME-Zarr store whose finest level does not
+/// fit comes as its overview level and the store, for bricked ray casting
+/// ([`zarr::load_overview`]).
+pub fn load_with_store(
+    source: &str,
+    opts: &LoadOptions,
+) -> Result<(Volume, Option<zarr::Store>), LoadError> {
+    if !source.starts_with("phantom:") && opts.raw.is_none() && zarr::applies(Path::new(source)) {
+        return zarr::load_overview(Path::new(source), opts);
+    }
+    Ok((load(source, opts)?, None))
+}
+
 /// `--level` and `--channel` pick a part of an OME-Zarr image; elsewhere they are refused.
 fn refuse_zarr_selectors(path: &Path, what: &str, opts: &LoadOptions) -> Result<(), LoadError> {
     for (flag, set) in [

@@ -740,6 +740,35 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     load_level(&store, level, opts)
 }
 
+/// The most bytes [`load_overview`] reads whole when the finest level does not fit: the
+/// overview behind the slice views, the histogram and the methods other than ray casting.
+pub const OVERVIEW_BYTES: u64 = 256 << 20;
+
+/// What the workstation opens: the finest level when it fits the memory limit and a texture
+/// ([`pick_level`]), else the finest level within [`OVERVIEW_BYTES`] (and the memory limit)
+/// as the overview, with the store for bricked ray casting of every level. `--level` loads
+/// that level alone.
+pub fn load_overview(
+    path: &Path,
+    opts: &LoadOptions,
+) -> Result<(Volume, Option<Store>), LoadError> {
+    let store = scan(path)?;
+    let fits = |l: usize, bytes: u64| {
+        store.levels[l].volume_bytes(store.spatial) <= u128::from(bytes)
+            && store.dims(l).iter().all(|&d| d <= DEFAULT_MAX_SIDE)
+    };
+    if opts.level.is_some() || fits(0, opts.max_bytes) || store.levels.len() == 1 {
+        let level = pick_level(&store, opts)?;
+        return Ok((load_level(&store, level, opts)?, None));
+    }
+    let bound = opts.max_bytes.min(OVERVIEW_BYTES);
+    let level = (0..store.levels.len())
+        .find(|&l| fits(l, bound))
+        .unwrap_or(store.levels.len() - 1);
+    let volume = load_level(&store, level, opts)?;
+    Ok((volume, Some(store)))
+}
+
 /// Read level `level` of a scanned store.
 pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let path = store.path.as_path();
