@@ -356,6 +356,178 @@ impl BrickGrid {
     }
 }
 
+/// A slice view's detail: a rectangle of one level's voxels on one of its slices, read from
+/// that level's bricks and shown over the overview (the level loaded whole).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SliceDetail {
+    pub level: usize,
+    /// The voxel axes across and down the view, and the normal.
+    pub axes: [usize; 3],
+    /// The level's slice along the normal.
+    pub slice: usize,
+    /// The level's voxels along the across and down axes: `lo[k] .. hi[k]`.
+    pub lo: [usize; 2],
+    pub hi: [usize; 2],
+}
+
+impl SliceDetail {
+    /// Voxels across and down.
+    #[must_use]
+    pub fn size(&self) -> [usize; 2] {
+        [self.hi[0] - self.lo[0], self.hi[1] - self.lo[1]]
+    }
+
+    /// Its voxels as a texture's dimensions (x, y, z): the across and down sizes on their
+    /// axes, one along the normal.
+    #[must_use]
+    pub fn dims(&self) -> [usize; 3] {
+        let mut d = [1; 3];
+        let s = self.size();
+        d[self.axes[0]] = s[0];
+        d[self.axes[1]] = s[1];
+        d
+    }
+}
+
+/// What a slice view shows of its slice, in texture coordinates of the level it draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SliceViewport {
+    /// The slice along the normal.
+    pub t_slice: f64,
+    /// The range shown across and down.
+    pub visible: [[f64; 2]; 2],
+    /// Pixels across and down.
+    pub view_px: [f64; 2],
+    /// The crosshair across and down: a detail is centred on it.
+    pub focus: [f64; 2],
+}
+
+impl BrickGrid {
+    /// Level `to`'s voxel coordinate (voxel centres at integers) of texture coordinate `t`
+    /// (0 … 1 over the volume) of level `from` along `axis`.
+    #[must_use]
+    pub fn level_coordinate(&self, from: usize, to: usize, axis: usize, t: f64) -> f64 {
+        let (f, g) = (&self.levels[from], &self.levels[to]);
+        let u = t * f.dims[axis] as f64 - 0.5;
+        (f.factor[axis] * u + f.offset[axis] - g.offset[axis]) / g.factor[axis]
+    }
+
+    /// The detail a slice view of level `overview` (voxel axes across, down and the normal:
+    /// `axes`) shows: on its slice, the finest level whose voxels cover at least a pixel
+    /// where the view shows its visible range, over the visible voxels — at most `max_side`
+    /// a side, centred on the crosshair. `None` where the overview is that level or finer, or
+    /// nothing of the slice is visible.
+    #[must_use]
+    pub fn slice_detail(
+        &self,
+        overview: usize,
+        axes: [usize; 3],
+        view: &SliceViewport,
+        max_side: usize,
+    ) -> Option<SliceDetail> {
+        let SliceViewport {
+            t_slice,
+            visible,
+            view_px,
+            focus,
+        } = *view;
+        let lo_t = visible.map(|v| v[0].min(v[1]).max(0.0));
+        let hi_t = visible.map(|v| v[0].max(v[1]).min(1.0));
+        if (0..2).any(|k| hi_t[k] <= lo_t[k] || view_px[k] < 1.0) || max_side == 0 {
+            return None;
+        }
+        // Voxels of level l over the visible range, per pixel; the finest level with at most
+        // one a pixel.
+        let per_px = |l: usize, k: usize| {
+            let a = axes[k];
+            (self.level_coordinate(overview, l, a, hi_t[k])
+                - self.level_coordinate(overview, l, a, lo_t[k]))
+                / view_px[k]
+        };
+        let level = (0..self.levels.len().min(overview + 1))
+            .find(|&l| (0..2).all(|k| per_px(l, k) <= 1.0))
+            .unwrap_or(overview);
+        if level >= overview {
+            return None;
+        }
+        let lv = &self.levels[level];
+        let n = axes[2];
+        let slice = self
+            .level_coordinate(overview, level, n, t_slice)
+            .round()
+            .clamp(0.0, lv.dims[n] as f64 - 1.0) as usize;
+        let mut lo = [0; 2];
+        let mut hi = [0; 2];
+        for k in 0..2 {
+            let a = axes[k];
+            let top = lv.dims[a];
+            let to = |t: f64| self.level_coordinate(overview, level, a, t);
+            // The voxels whose footprint meets the visible range.
+            let first = (to(lo_t[k]) - 0.5).floor().clamp(0.0, top as f64) as usize;
+            let last = ((to(hi_t[k]) + 0.5).ceil().max(0.0) as usize + 1).min(top);
+            let (mut a0, mut a1) = (first, last.max(first + 1).min(top));
+            if a1 - a0 > max_side {
+                let c = to(focus[k]).round().clamp(0.0, top as f64 - 1.0) as usize;
+                a0 = c.saturating_sub(max_side / 2).clamp(a0, a1 - max_side);
+                a1 = a0 + max_side;
+            }
+            if a1 <= a0 {
+                return None;
+            }
+            lo[k] = a0;
+            hi[k] = a1;
+        }
+        Some(SliceDetail {
+            level,
+            axes,
+            slice,
+            lo,
+            hi,
+        })
+    }
+
+    /// The bricks (x, y, z) of its level that hold a slice detail's voxels.
+    #[must_use]
+    pub fn slice_detail_bricks(&self, d: &SliceDetail) -> Vec<[usize; 3]> {
+        let lv = &self.levels[d.level];
+        let mut range = [0..1, 0..1, 0..1];
+        for k in 0..2 {
+            let a = d.axes[k];
+            range[a] = d.lo[k] / lv.brick[a]..(d.hi[k] - 1) / lv.brick[a] + 1;
+        }
+        let n = d.axes[2];
+        range[n] = d.slice / lv.brick[n]..d.slice / lv.brick[n] + 1;
+        let mut out = Vec::new();
+        for z in range[2].clone() {
+            for y in range[1].clone() {
+                for x in range[0].clone() {
+                    out.push([x, y, z]);
+                }
+            }
+        }
+        out
+    }
+
+    /// The affine map from texture coordinates of level `overview` to those of a slice
+    /// detail, across and down: `d = t · scale + offset` (0 … 1 over the detail's voxels).
+    #[must_use]
+    pub fn slice_detail_map(&self, overview: usize, d: &SliceDetail) -> ([f64; 2], [f64; 2]) {
+        let size = d.size();
+        let mut scale = [0.0; 2];
+        let mut offset = [0.0; 2];
+        for k in 0..2 {
+            let a = d.axes[k];
+            let u0 = self.level_coordinate(overview, d.level, a, 0.0);
+            let u1 = self.level_coordinate(overview, d.level, a, 1.0);
+            let w = size[k] as f64;
+            // Level coordinate u → detail texture coordinate (u − lo + 0.5) / w.
+            scale[k] = (u1 - u0) / w;
+            offset[k] = (u0 - d.lo[k] as f64 + 0.5) / w;
+        }
+        (scale, offset)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -382,6 +554,63 @@ mod tests {
             frame: camera.frame(g.geometry.radius(), size, size),
             height: size,
             crop: (-g.geometry.half, g.geometry.half),
+        }
+    }
+
+    /// A slice view zoomed in on the overview (level 2) gets the finest level whose voxels
+    /// cover a pixel, over the visible voxels, capped around the crosshair; zoomed out, none.
+    #[test]
+    fn slice_details_take_the_level_a_pixel_resolves_around_the_crosshair() {
+        let g = grid();
+        let axes = [0, 1, 2];
+        let vp = |t_slice, visible, view_px, focus| SliceViewport {
+            t_slice,
+            visible,
+            view_px,
+            focus,
+        };
+        // The whole slice on 64 pixels: level 2 (64 voxels) is the overview itself.
+        let whole = [[0.0, 1.0]; 2];
+        assert_eq!(
+            g.slice_detail(2, axes, &vp(0.5, whole, [64.0; 2], [0.5; 2]), 512),
+            None
+        );
+        // On 256 pixels: level 0, every voxel (256 a side).
+        let d = g
+            .slice_detail(2, axes, &vp(32.5 / 64.0, whole, [256.0; 2], [0.5; 2]), 512)
+            .expect("detail");
+        assert_eq!((d.level, d.lo, d.hi), (0, [0, 0], [256, 256]));
+        // The overview's slice 32 of 64 (texture 32.5/64) is level 0's slice 130 (its four
+        // voxels 128…131, centred at 129.5, rounded to the nearer).
+        assert_eq!(d.slice, 130);
+        assert_eq!(g.slice_detail_bricks(&d).len(), 16);
+        // On 128 pixels: level 1.
+        let d = g
+            .slice_detail(2, axes, &vp(0.5, whole, [128.0; 2], [0.5; 2]), 512)
+            .expect("detail");
+        assert_eq!((d.level, d.hi), (1, [128, 128]));
+        // Zoomed on a quarter of the slice, 100 pixels: level 0 over that quarter (with a
+        // voxel's margin), capped to 40 voxels around the crosshair.
+        let d = g
+            .slice_detail(
+                2,
+                axes,
+                &vp(0.5, [[0.5, 0.75], [0.25, 0.5]], [100.0; 2], [0.6, 0.4]),
+                40,
+            )
+            .expect("detail");
+        assert_eq!(d.level, 0);
+        assert_eq!(d.size(), [40, 40]);
+        let c = [0.6 * 256.0 - 0.5, 0.4 * 256.0 - 0.5];
+        for (lo, c) in d.lo.iter().zip(c) {
+            assert!((*lo as f64 - (c - 20.0)).abs() <= 1.0, "{d:?}");
+        }
+        // The map puts the detail's voxel centres where the overview has them.
+        let (scale, offset) = g.slice_detail_map(2, &d);
+        for (k, (s, o)) in scale.iter().zip(offset).enumerate() {
+            let t = (d.lo[k] as f64 + 0.5) / 256.0;
+            let first = t * s + o;
+            assert!((first - 0.5 / 40.0).abs() < 1e-12, "{first}");
         }
     }
 

@@ -214,7 +214,7 @@ fn a_mirrored_slice_view_is_the_mirror_image_pixel_for_pixel() {
     let ctx = common::ctx();
     let tex = VolumeTexture::upload(ctx, &v).expect("upload");
     let renderer = SliceViewRenderer::new(ctx);
-    let binding = renderer.binding(ctx, &tex);
+    let binding = renderer.binding(ctx, &tex, None);
     let size = (96u32, 80u32);
     let view = [f64::from(size.0), f64::from(size.1)];
     let render = |axis: Axis, flip: ViewFlip| {
@@ -225,11 +225,12 @@ fn a_mirrored_slice_view_is_the_mirror_image_pixel_for_pixel() {
             map,
             flip,
             view_px: view,
+            crosshair: v.dims().map(|d| d / 2),
             window: inspect::WindowLevel::auto(v.histogram()),
             nearest: true,
             background: [0.0, 0.0, 0.0],
         };
-        let img = renderer.render(ctx, &binding, &tex, &p, size);
+        let img = renderer.render(ctx, &binding, &tex, &p, size, None);
         voxview::gpu::image::read_texture(ctx, &img.texture, size, 4).expect("read")
     };
     for axis in Axis::ALL {

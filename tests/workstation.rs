@@ -1580,6 +1580,63 @@ fn a_store_over_the_memory_limit_is_ray_cast_by_bricks_from_every_level() {
         differing > banded.len() / 3 / 100,
         "the overview level draws another image: {differing} pixels differ"
     );
+    // The axial view, zoomed in, shows level 0 around the crosshair: the four level-0 voxels
+    // inside the overview's voxel at the crosshair get their own greys, ordered as their values.
+    {
+        let sv = h.state_mut().slice_view_mut(Axis::Axial);
+        sv.framing.zoom = 4.0;
+        sv.nearest = true;
+    }
+    h.state_mut().document_mut().crosshair = [16, 16, 16];
+    for _ in 0..2000 {
+        h.step();
+        let _ = h.render().expect("render");
+        if h.state().render_stats().slice_details[0] == Some((0, true)) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    settle(&mut h);
+    assert_eq!(
+        h.state().render_stats().slice_details[0],
+        Some((0, true)),
+        "the axial view shows level 0"
+    );
+    let img = h.render().expect("render");
+    let rect = h.state().slice_rect(Axis::Axial).expect("axial view");
+    let map = h.state().slice_view(Axis::Axial).framing.view_map(
+        Axis::Axial,
+        [32, 32, 32],
+        h.state().document().volume.spacing(),
+        [f64::from(rect.width()), f64::from(rect.height())],
+    );
+    // The overview's slice 16 (of 32) is level 0's slice 33 (nearest to its centre, 32.5).
+    let z0 = 33;
+    let mut samples = Vec::new();
+    for (x, y) in [(32, 32), (33, 32), (32, 33), (33, 33)] {
+        let f = [(f64::from(x) + 0.5) / 64.0, (f64::from(y) + 0.5) / 64.0];
+        let p = map.to_pixel(f);
+        let px = img.get_pixel(
+            (f64::from(rect.left()) + p[0]) as u32,
+            (f64::from(rect.top()) + p[1]) as u32,
+        );
+        samples.push((v.value(x as usize, y as usize, z0), px.0[0]));
+    }
+    let greys: std::collections::BTreeSet<u8> = samples.iter().map(|s| s.1).collect();
+    assert!(
+        greys.len() > 1,
+        "level 0's voxels differ on screen: {samples:?}"
+    );
+    for a in &samples {
+        for b in &samples {
+            if a.1 < b.1 {
+                assert!(
+                    a.0 < b.0,
+                    "greys ordered as the level-0 values: {samples:?}"
+                );
+            }
+        }
+    }
     // A slicing method draws the overview level, bricks or not.
     h.state_mut().set_bricked(true);
     let before = h.state().render_stats().renders;

@@ -1,14 +1,18 @@
 //! One axis-aligned slice of the shared volume texture, windowed to grey
 //! (`shaders/slice_view.wgsl`), drawn into an `Rgba8Unorm` image of the view's size that is
-//! redrawn only when the view changes. The view-to-slice map, the axes and the window come
+//! redrawn only when the view changes; where a bricked store gives the view a detail (a finer
+//! level's voxels around the crosshair, [`crate::bricking::SliceDetail`]), drawn from that. The view-to-slice map, the axes and the window come
 //! from [`crate::inspect`], so what is drawn is what the readout reports.
 
 use super::GpuContext;
-use super::texture::VolumeTexture;
+use super::texture::{Encoding, Precision, VolumeTexture};
+use crate::bricking::SliceDetail;
 use crate::inspect::{Axis, ViewFlip, ViewMap, WindowLevel};
+use crate::volume::io::zarr::bricks::Brick;
+use crate::volume::{ValueMap, VoxelType};
 
 /// Words in the uniform block (`SliceView` in the shader).
-const WORDS: usize = 20;
+const WORDS: usize = 24;
 
 /// What one slice view shows.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +25,8 @@ pub struct SliceViewParams {
     /// The view's mirroring of the voxel order (the display convention).
     pub flip: ViewFlip,
     pub view_px: [f64; 2],
+    /// The crosshair (voxels): a detail is centred on it.
+    pub crosshair: [usize; 3],
     pub window: WindowLevel,
     pub nearest: bool,
     /// Display RGB outside the slice.
@@ -61,7 +67,12 @@ impl SliceViewRenderer {
         let module = super::shaders::module(ctx, "slice_view.wgsl");
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("slice view"),
-            entries: &super::common_layout_entries(wgpu::ShaderStages::FRAGMENT),
+            entries: &{
+                let [a, b, c] = super::common_layout_entries(wgpu::ShaderStages::FRAGMENT);
+                let mut detail = b;
+                detail.binding = 3;
+                [a, b, c, detail]
+            },
         });
         let pipeline = super::blit::fullscreen_pipeline(
             ctx,
@@ -80,9 +91,14 @@ impl SliceViewRenderer {
         }
     }
 
-    /// Bindings for one view of `volume`.
+    /// Bindings for one view of `volume`, with its detail texture if it has one.
     #[must_use]
-    pub fn binding(&self, ctx: &GpuContext, volume: &VolumeTexture) -> SliceViewBinding {
+    pub fn binding(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        detail: Option<&VolumeTexture>,
+    ) -> SliceViewBinding {
         let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("slice view"),
             size: (WORDS * 4) as u64,
@@ -105,12 +121,18 @@ impl SliceViewRenderer {
                     binding: 2,
                     resource: wgpu::BindingResource::Sampler(&self.sampler),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&detail.unwrap_or(volume).view),
+                },
             ],
         });
         SliceViewBinding { buffer, bind }
     }
 
-    /// Render a view into a new image of `size` pixels (submitted; not waited for).
+    /// Render a view into a new image of `size` pixels (submitted; not waited for); `detail`:
+    /// the map from the volume's texture coordinates to those of the binding's detail, across
+    /// and down ([`crate::bricking::BrickGrid::slice_detail_map`]).
     pub fn render(
         &self,
         ctx: &GpuContext,
@@ -118,9 +140,13 @@ impl SliceViewRenderer {
         volume: &VolumeTexture,
         p: &SliceViewParams,
         size: (u32, u32),
+        detail: Option<([f64; 2], [f64; 2])>,
     ) -> SliceImage {
-        ctx.queue
-            .write_buffer(&binding.buffer, 0, bytemuck::cast_slice(&words(volume, p)));
+        ctx.queue.write_buffer(
+            &binding.buffer,
+            0,
+            bytemuck::cast_slice(&words(volume, p, detail)),
+        );
         let texture = super::image::image_target(
             ctx,
             "slice view",
@@ -161,7 +187,12 @@ impl SliceViewRenderer {
 }
 
 /// The uniform block for a view.
-fn words(volume: &VolumeTexture, p: &SliceViewParams) -> [u32; WORDS] {
+fn words(
+    volume: &VolumeTexture,
+    p: &SliceViewParams,
+    detail: Option<([f64; 2], [f64; 2])>,
+) -> [u32; WORDS] {
+    let ([sa, sb], [oa, ob]) = detail.unwrap_or(([0.0; 2], [0.0; 2]));
     let (a, b, flip) = p.axis.plane_axes();
     let n = p.axis.normal();
     let dims = volume.dims.map(f64::from);
@@ -193,8 +224,99 @@ fn words(volume: &VolumeTexture, p: &SliceViewParams) -> [u32; WORDS] {
         p.background[2].to_bits(),
         1f32.to_bits(),
         u32::from(p.flip.across),
+        u32::from(detail.is_some()),
         0,
         0,
-        0,
+        f(sa),
+        f(sb),
+        f(oa),
+        f(ob),
     ]
+}
+
+/// A slice detail's voxels from its level's bricks (each holding its origin, size and voxels,
+/// x fastest), as a texture encoded like `like` (the volume texture the view shows, whose
+/// window and value map then apply unchanged). An error where `like` is not an exact encoding
+/// of `ty`, or a brick is missing.
+pub fn detail_texture(
+    ctx: &GpuContext,
+    d: &SliceDetail,
+    brick: [usize; 3],
+    bricks: &[std::sync::Arc<Brick>],
+    ty: VoxelType,
+    like: &VolumeTexture,
+    map: ValueMap,
+) -> Result<VolumeTexture, String> {
+    let encoding = Encoding::exact(ctx, ty, Precision::Exact)
+        .filter(|e| e.format() == like.format && e.scale() == like.scale && e.bias() == like.bias)
+        .ok_or("the volume texture is not an exact encoding of its voxels")?;
+    let by_brick: std::collections::HashMap<[usize; 3], &Brick> = bricks
+        .iter()
+        .map(|b| {
+            let at = [0, 1, 2].map(|a| b.origin[a] / brick[a].max(1));
+            (at, b.as_ref())
+        })
+        .collect();
+    let dims = d.dims();
+    let [a, b, n] = d.axes;
+    let mut bytes = Vec::with_capacity(dims.iter().product::<usize>() * encoding.texel_bytes());
+    let [w, h] = d.size();
+    for j in 0..h {
+        for i in 0..w {
+            let mut p = [0; 3];
+            p[a] = d.lo[0] + i;
+            p[b] = d.lo[1] + j;
+            p[n] = d.slice;
+            let at = [0, 1, 2].map(|k| p[k] / brick[k].max(1));
+            let br = by_brick
+                .get(&at)
+                .ok_or_else(|| format!("brick {at:?} of level {} is missing", d.level))?;
+            let q = [0, 1, 2].map(|k| p[k] - br.origin[k]);
+            if (0..3).any(|k| q[k] >= br.dims[k]) {
+                return Err(format!(
+                    "brick {at:?} of level {} does not hold voxel {p:?}",
+                    d.level
+                ));
+            }
+            encoding.push(
+                &br.data,
+                q[0] + br.dims[0] * (q[1] + br.dims[1] * q[2]),
+                &mut bytes,
+            );
+        }
+    }
+    // The loop runs across then down: texel order (x fastest) when across is the lower axis.
+    let bytes = if a < b {
+        bytes
+    } else {
+        let t = encoding.texel_bytes();
+        let mut out = vec![0; bytes.len()];
+        for j in 0..h {
+            for i in 0..w {
+                let (src, dst) = ((j * w + i) * t, (i * h + j) * t);
+                out[dst..dst + t].copy_from_slice(&bytes[src..src + t]);
+            }
+        }
+        out
+    };
+    let size = dims.map(|x| x as u32);
+    let texture = super::image::texture_with_data(
+        ctx,
+        "slice detail",
+        size,
+        wgpu::TextureDimension::D3,
+        encoding.format(),
+        &bytes,
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    Ok(VolumeTexture {
+        texture,
+        view,
+        format: encoding.format(),
+        scale: encoding.scale(),
+        bias: encoding.bias(),
+        slope: map.slope,
+        intercept: map.intercept,
+        dims: size,
+    })
 }

@@ -15,15 +15,18 @@ use std::time::Instant;
 
 use eframe::{egui, egui_wgpu};
 
+use crate::bricking::{SliceDetail, SliceViewport};
 use crate::gpu::GpuContext;
 use crate::gpu::blit::{Blit, BlitSource};
 use crate::gpu::bricked::{BrickStats, BrickedOptions, BrickedScene};
 use crate::gpu::image::GpuImage;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
+use crate::gpu::texture::VolumeTexture;
 use crate::method::{Method, Quality};
 use crate::volume::Volume;
 use crate::volume::io::zarr::Store;
+use crate::volume::io::zarr::bricks::{BrickCache, BrickKey};
 
 /// What a frame's share of a refinement may take (wall time, GPU work included): with the
 /// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
@@ -32,6 +35,12 @@ pub const BAND_BUDGET_MS: f64 = 80.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;
+/// Bytes of decoded bricks the slice views' details keep (their own cache, beside the 3D
+/// view's).
+pub const SLICE_CACHE_BYTES: u64 = 192 << 20;
+/// The longest side of a slice view's detail, in voxels of its level.
+pub const SLICE_DETAIL_SIDE: usize = 512;
+
 /// Bytes of bricks one frame uploads to the pool at most while a store streams in: a brick
 /// pass's CPU work (assembling each slot's apron) stays a small share of a frame.
 pub const BRICK_UPLOAD_PER_FRAME: u64 = 8 << 20;
@@ -98,6 +107,10 @@ pub struct RenderStats {
     pub last_size: (u32, u32),
     /// The bricked view's streaming, when the 3D view ray casts a store by bricks.
     pub bricks: Option<BrickProgress>,
+    /// Per slice view: the level of the detail it wants around the crosshair, and whether it
+    /// shows it (its bricks arrived), when the volume has bricks and the view is zoomed in
+    /// past the overview level's voxels.
+    pub slice_details: [Option<(usize, bool)>; 3],
 }
 
 /// What a 3D rendering depends on: the volume and the renderer's request.
@@ -136,6 +149,9 @@ struct Refinement {
 /// A store ray cast by bricks from every level, in place of the loaded (overview) level.
 struct Bricks {
     scene: BrickedScene,
+    /// The slice views' bricks, and the level the open volume is (the overview).
+    slice_cache: BrickCache,
+    overview: usize,
     /// Counts the changes of the pool and page table: an image drawn before one is stale.
     generation: u64,
     /// The first error of a rendering, reported once.
@@ -155,8 +171,23 @@ struct Scene {
     /// The full-quality request and pool the last streaming image was drawn for.
     streamed: Option<(Request3d, Option<u64>)>,
     slices: [SliceViewBinding; 3],
-    /// Each slice view's last image and what it shows.
-    slice_images: [Option<(SliceViewParams, SliceImage, BlitSource)>; 3],
+    /// Each slice view's last image and what it shows (with the detail drawn over it).
+    slice_images: [Option<SliceShown>; 3],
+    /// Each slice view's detail: wanted, and the one its binding holds with its map.
+    details: [DetailSlot; 3],
+}
+
+/// A slice view's image: what it shows (the detail drawn over it too), and its texture.
+type SliceShown = (SliceViewParams, Option<SliceDetail>, SliceImage, BlitSource);
+
+/// The map from the volume's texture coordinates to a detail's, across and down.
+type DetailMap = ([f64; 2], [f64; 2]);
+
+/// A slice view's detail from the bricks.
+#[derive(Default)]
+struct DetailSlot {
+    want: Option<SliceDetail>,
+    shown: Option<(SliceDetail, VolumeTexture, DetailMap)>,
 }
 
 /// Pipelines and the open volume; shared by the app and its paint callbacks.
@@ -207,7 +238,8 @@ impl Gpu {
     /// Upload a volume as the one shared texture (replacing the last one only on success).
     pub fn set_volume(&mut self, id: u64, volume: &Volume) -> Result<(), String> {
         let volume = VolumeScene::new(&self.ctx, volume)?;
-        let slices = std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture));
+        let slices =
+            std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture, None));
         self.stats.bricks = None;
         self.scene = Some(Scene {
             id,
@@ -219,7 +251,9 @@ impl Gpu {
             profile: None,
             slices,
             slice_images: [None, None, None],
+            details: Default::default(),
         });
+        self.stats.slice_details = [None; 3];
         Ok(())
     }
 
@@ -233,7 +267,13 @@ impl Gpu {
             upload_per_frame: BRICK_UPLOAD_PER_FRAME,
             ..BrickedOptions::default()
         };
+        let dims = scene.volume.texture.dims.map(|d| d as usize);
+        let slice_cache =
+            BrickCache::open(store.clone(), SLICE_CACHE_BYTES, 2).map_err(|e| e.to_string())?;
         let bricked = BrickedScene::open(&self.ctx, store, opts)?;
+        let overview = (0..bricked.grid.levels.len())
+            .find(|&l| bricked.grid.levels[l].dims == dims)
+            .ok_or("the open volume is not one of the store's levels")?;
         let levels = bricked.grid.levels.len();
         let d = bricked.grid.levels[0].dims;
         let mut note = format!(
@@ -250,6 +290,8 @@ impl Gpu {
         }
         scene.bricks = Some(Bricks {
             scene: bricked,
+            slice_cache,
+            overview,
             generation: 0,
             error: None,
         });
@@ -582,9 +624,19 @@ impl Gpu {
         if scene.id != volume_id || size.0 == 0 || size.1 == 0 || slot >= 3 {
             return;
         }
+        self.update_detail(slot, params);
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        let ds = &scene.details[slot];
+        let detail = ds
+            .shown
+            .as_ref()
+            .filter(|(d, _, _)| ds.want.as_ref() == Some(d));
+        let key = detail.map(|(d, _, _)| d.clone());
         let fresh = scene.slice_images[slot]
             .as_ref()
-            .is_some_and(|(p, img, _)| p == params && img.size == size);
+            .is_some_and(|(p, k, img, _)| p == params && *k == key && img.size == size);
         if fresh {
             return;
         }
@@ -594,10 +646,101 @@ impl Gpu {
             &scene.volume.texture,
             params,
             size,
+            detail.map(|(_, _, m)| *m),
         );
         let source = self.blit.source(&self.ctx, &image.texture, size);
-        scene.slice_images[slot] = Some((*params, image, source));
+        scene.slice_images[slot] = Some((*params, key, image, source));
         self.stats.slice_renders += 1;
+    }
+
+    /// The detail slice view `slot` wants (the finest level a pixel resolves, around the
+    /// crosshair): its bricks requested, and once they are all in, assembled into the view's
+    /// detail texture.
+    fn update_detail(&mut self, slot: usize, p: &SliceViewParams) {
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        let Some(b) = scene.bricks.as_mut() else {
+            self.stats.slice_details[slot] = None;
+            return;
+        };
+        let grid = &b.scene.grid;
+        let (a, bx, _) = p.axis.plane_axes();
+        let n = p.axis.normal();
+        let dims = scene.volume.texture.dims.map(f64::from);
+        let visible = [0, 1].map(|k| {
+            let lo = p.map.offset[k];
+            [lo, lo + p.view_px[k] * p.map.scale[k]]
+        });
+        let want = grid.slice_detail(
+            b.overview,
+            [a, bx, n],
+            &SliceViewport {
+                t_slice: (p.index as f64 + 0.5) / dims[n],
+                visible,
+                view_px: p.view_px,
+                focus: [a, bx].map(|k| (p.crosshair[k] as f64 + 0.5) / dims[k]),
+            },
+            SLICE_DETAIL_SIDE,
+        );
+        let ds = &mut scene.details[slot];
+        ds.want.clone_from(&want);
+        let Some(want) = want else {
+            self.stats.slice_details[slot] = None;
+            return;
+        };
+        if ds.shown.as_ref().is_some_and(|(d, _, _)| *d == want) {
+            self.stats.slice_details[slot] = Some((want.level, true));
+            return;
+        }
+        self.stats.slice_details[slot] = Some((want.level, false));
+        let keys: Vec<BrickKey> = grid
+            .slice_detail_bricks(&want)
+            .into_iter()
+            .map(|[x, y, z]| BrickKey {
+                level: want.level,
+                chunk: [z as u64, y as u64, x as u64],
+            })
+            .collect();
+        let mut bricks = Vec::with_capacity(keys.len());
+        for k in &keys {
+            match b.slice_cache.get(*k) {
+                Some(Ok(brick)) => bricks.push(brick),
+                Some(Err(e)) => {
+                    b.error.get_or_insert(e);
+                    return;
+                }
+                None => b.slice_cache.request(*k),
+            }
+        }
+        if bricks.len() < keys.len() {
+            return;
+        }
+        let store = b.slice_cache.store();
+        let (Some(ty), map) = (store.levels[want.level].voxel, store.value_map()) else {
+            return;
+        };
+        match crate::gpu::slice_view::detail_texture(
+            &self.ctx,
+            &want,
+            grid.levels[want.level].brick,
+            &bricks,
+            ty,
+            &scene.volume.texture,
+            map,
+        ) {
+            Ok(texture) => {
+                let m = grid.slice_detail_map(b.overview, &want);
+                scene.slices[slot] =
+                    self.slice_view
+                        .binding(&self.ctx, &scene.volume.texture, Some(&texture));
+                ds.shown = Some((want.clone(), texture, m));
+                self.stats.slice_details[slot] = Some((want.level, true));
+            }
+            Err(e) => {
+                b.error.get_or_insert(e);
+            }
+        }
     }
 
     /// The classification of the table in use, if any.
@@ -734,7 +877,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
             } if scene.id == *volume_id => scene
                 .slice_images
                 .get(*slot)
-                .and_then(|i| i.as_ref().map(|(_, _, s)| s)),
+                .and_then(|i| i.as_ref().map(|(_, _, _, s)| s)),
             _ => None,
         };
         if let Some(source) = source {

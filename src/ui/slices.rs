@@ -367,6 +367,7 @@ impl SliceView {
                             map,
                             flip: inspect::view_flip(&cx.doc.volume, axis, cx.doc.convention),
                             view_px: view,
+                            crosshair: cx.doc.crosshair,
                             window: cx.doc.window,
                             nearest: self.nearest,
                             background: [
@@ -522,6 +523,24 @@ impl SliceView {
             font.clone(),
             egui::Color32::from_gray(230),
         );
+        // A bricked store's finer level around the crosshair, once its bricks are in.
+        if let Some((level, shown)) = cx.render_stats().slice_details[slot(axis)] {
+            if !shown {
+                ui.ctx()
+                    .request_repaint_after(std::time::Duration::from_millis(40));
+            }
+            painter.text(
+                rect.right_top() + egui::vec2(-6.0, 20.0),
+                egui::Align2::RIGHT_TOP,
+                if shown {
+                    format!("level {level} around the crosshair")
+                } else {
+                    format!("reading level {level}…")
+                },
+                egui::FontId::monospace(11.0),
+                egui::Color32::from_gray(200),
+            );
+        }
         if let Some(v) = hover {
             let r = inspect::readout(&cx.doc.volume, v);
             let unit = cx.doc.volume.placement().unit.suffix();
