@@ -47,9 +47,9 @@ pub const BRICK_UPLOAD_PER_FRAME: u64 = 8 << 20;
 /// What a frame's image of a view whose bricks are still streaming in may take (wall time):
 /// its resolution follows from the last one's time. The full-quality image is refined in bands
 /// once the view has settled.
-pub const STREAM_BUDGET_MS: f64 = 60.0;
+pub const STREAM_BUDGET_MS: f64 = 40.0;
 /// The resolution (a fraction of the view's) of those images: at most, at least, at first.
-const STREAM_SCALE: [f32; 3] = [0.5, 0.0625, 0.25];
+const STREAM_SCALE: [f32; 3] = [0.5, 0.0625, 0.0625];
 
 /// How far a bricked view has streamed (a summary of [`BrickStats`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -265,6 +265,8 @@ impl Gpu {
         };
         let opts = BrickedOptions {
             upload_per_frame: BRICK_UPLOAD_PER_FRAME,
+            // One core decodes bricks; the other stays with the window.
+            threads: 1,
             ..BrickedOptions::default()
         };
         let dims = scene.volume.texture.dims.map(|d| d as usize);
