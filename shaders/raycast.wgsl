@@ -229,9 +229,10 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
 
 @compute @workgroup_size(8, 8, 1)
 fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
-    // A dispatch covers whole rows from params.first_row: a pixel is the same in any band.
+    // A dispatch covers rows params.first_row … params.end_row (0: to the image's last): a
+    // pixel is the same in any band.
     let y = id.y + params.first_row;
-    if (id.x >= params.width || y >= params.height) {
+    if (id.x >= params.width || y >= params.height || (params.end_row != 0u && y >= params.end_row)) {
         return;
     }
     let r = camera_ray(f32(id.x) + 0.5, f32(y) + 0.5);

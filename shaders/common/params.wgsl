@@ -66,7 +66,9 @@ struct Params {
     grad_points: array<vec4<f32>, GRAD_POINT_VEC4S>,
     grad_count: u32,
     grad_scale: f32,
-    pad5: u32,
+    // Ray casting: the row after the dispatch's last (a band of a progressive rendering; 0 for
+    // the whole image).
+    end_row: u32,
     pad6: u32,
 };
 

@@ -757,12 +757,19 @@ impl BrickedScene {
         // asks for does not evict the neighbourhoods it is assembling.
         let mut allowance = self.cache_bricks / 2;
         let plan: Vec<BrickAt> = self.plan[..take].to_vec();
+        // The coarsest level with a planned brick still arriving: finer bricks wait for it
+        // (fetched meanwhile), so the view fills coarse first, whatever arrives first.
+        let mut arriving: Option<usize> = None;
         for at in plan {
             if self.slot_of.contains_key(&at) || self.failed.contains_key(&at) {
                 continue;
             }
             match self.parts(at, &mut allowance) {
-                None => continue,
+                None => {
+                    arriving = Some(arriving.map_or(at.0, |l| l.max(at.0)));
+                    continue;
+                }
+                Some(Ok(_)) if arriving.is_some_and(|l| at.0 < l) => continue,
                 Some(Err(e)) => {
                     if self.stats.first_error.is_none() {
                         self.stats.first_error = Some(e.clone());

@@ -89,7 +89,8 @@ wgsl_struct! {
         pub grad_count: u32,
         /// Data units per texture unit: |∇f| in data units from the texture's gradient.
         pub grad_scale: f32,
-        pub pad5: u32,
+        /// Ray casting: the row after the dispatch's last (a band; 0 for the whole image).
+        pub end_row: u32,
         pub pad6: u32,
     }
 }
@@ -202,7 +203,7 @@ impl Params {
                     0.0
                 }
             },
-            pad5: 0,
+            end_row: 0,
             pad6: 0,
             clip_count: s.clip.planes.len().min(MAX_CLIP_PLANES) as u32,
             cap: u32::from(s.clip.cap && !s.clip.planes.is_empty()),

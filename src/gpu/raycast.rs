@@ -170,6 +170,7 @@ impl MethodRenderer for Raycaster {
         let device = &f.ctx.device;
         let params = f.buffer_of(&Params {
             first_row: rows.start,
+            end_row: rows.end,
             ..f.params(None)
         });
         let out_view = target.create_view(&wgpu::TextureViewDescriptor::default());

@@ -509,8 +509,9 @@ impl Gpu {
                 started: t0,
             });
         }
-        // Bands until the frame's budget is spent, each a few rows of whole workgroups (8)
-        // predicted to take at most a third of the budget: from the last image's row costs
+        // Bands until the frame's budget is spent, each a few rows of whole workgroups (8),
+        // or fewer rows where eight would be over it, predicted to take at most a third of the
+        // budget: from the last image's row costs
         // where there is one (scaled by how this image's bands compare with it so far), else
         // from this image's last band, growing at most twofold. A band measured before the
         // next is planned keeps a misprediction to one short band.
@@ -539,9 +540,17 @@ impl Gpu {
                 {
                     rows += 8;
                 }
+                // Rows so costly that a workgroup's eight are over the target: fewer (the
+                // rows past a band's end cost nothing).
+                while rows > 1 && raw(r, rows).is_some_and(|ms| ms * r.drift > target) {
+                    rows -= 1;
+                }
                 rows
             } else if r.ms_per_row > 0.0 {
-                ((target / r.ms_per_row) as u32 / 8 * 8).clamp(8, 2 * r.last_rows.max(4))
+                match (target / r.ms_per_row) as u32 {
+                    k if k >= 8 => (k / 8 * 8).clamp(8, 2 * r.last_rows.max(4)),
+                    k => k.max(1),
+                }
             } else {
                 8
             };
