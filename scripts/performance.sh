@@ -43,4 +43,9 @@ for round in 1 2; do
     "$v" render --volume "$big" --bricked --gpu-budget 700 --size 256x256 --deterministic --repeat 3 --out "$out/big.png" 2>&1 | grep -E 'warm|bricks:|first image|high-water'
     "$v" render --volume "$big" --bricked --gpu-budget 128 --cpu-budget 256 --size 256x256 --deterministic --repeat 3 --out "$out/big-small.png" 2>&1 | grep -E 'warm|bricks:|first image|high-water'
 done | tee "$out/bricked.txt"
+echo "== the workstation on the 4096×4096×1024 store: the UI benchmark, two runs"
+for round in 1 2; do
+    xvfb-run -a -s "-screen 0 1600x1000x24" "$v" "$big" --ui-bench 10 --bench-image 256x256 \
+        --bench-csv "$out/ui-bricked-$round.csv" 2>&1 | grep -E '^\||refined'
+done | tee "$out/ui-bricked.txt"
 echo "tables in $out; plots copied to docs/images/"
