@@ -932,15 +932,7 @@ impl BrickedScene {
         rows: std::ops::Range<u32>,
     ) -> Result<bool, String> {
         let (size, _) = self.resolved(req)?;
-        if (target.width(), target.height()) != size {
-            return Err(format!(
-                "band target {}×{} is not the image's {}×{}",
-                target.width(),
-                target.height(),
-                size.0,
-                size.1
-            ));
-        }
+        super::renderer::check_band_target(target, size)?;
         self.with_frame(req, |raycaster, frame| {
             raycaster.render_rows(frame, target, rows)
         })

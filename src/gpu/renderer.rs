@@ -134,6 +134,20 @@ pub trait MethodRenderer: Send + Sync {
     }
 }
 
+/// A band's target must be the image's size: `Err` naming both where it is not.
+pub fn check_band_target(target: &wgpu::Texture, size: (u32, u32)) -> Result<(), String> {
+    if (target.width(), target.height()) == size {
+        return Ok(());
+    }
+    Err(format!(
+        "band target {}×{} is not the image's {}×{}",
+        target.width(),
+        target.height(),
+        size.0,
+        size.1
+    ))
+}
+
 /// The image a method that renders in bands writes: `Rgba32Float`, storage and sampled.
 #[must_use]
 pub fn band_target(ctx: &GpuContext, size: (u32, u32)) -> wgpu::Texture {

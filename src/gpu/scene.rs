@@ -246,15 +246,7 @@ impl VolumeScene {
         rows: std::ops::Range<u32>,
     ) -> Result<bool, String> {
         let (size, _) = req.resolved();
-        if (target.width(), target.height()) != size {
-            return Err(format!(
-                "band target {}×{} is not the image's {}×{}",
-                target.width(),
-                target.height(),
-                size.0,
-                size.1
-            ));
-        }
+        super::renderer::check_band_target(target, size)?;
         self.with_frame(req, |renderer, frame| {
             renderer.render_rows(frame, target, rows)
         })
