@@ -1532,7 +1532,7 @@ fn a_store_over_the_memory_limit_is_ray_cast_by_bricks_from_every_level() {
         h.step();
         let _ = h.render().expect("render");
         let s = h.state().render_stats();
-        if s.bricks.is_some_and(|b| b.settled()) && s.refining.is_none() && s.renders > 0 {
+        if s.bricks.is_some_and(|b| b.settled) && s.refining.is_none() && s.renders > 0 {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(5));

@@ -300,23 +300,20 @@ pub fn detail_texture(
         out
     };
     let size = dims.map(|x| x as u32);
-    let texture = super::image::texture_with_data(
-        ctx,
-        "slice detail",
-        size,
-        wgpu::TextureDimension::D3,
-        encoding.format(),
+    let detail = VolumeTexture::blank(ctx, "slice detail", size, encoding, map);
+    ctx.queue.write_texture(
+        detail.texture.as_image_copy(),
         &bytes,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(size[0] * encoding.texel_bytes() as u32),
+            rows_per_image: Some(size[1]),
+        },
+        wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: size[2],
+        },
     );
-    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-    Ok(VolumeTexture {
-        texture,
-        view,
-        format: encoding.format(),
-        scale: encoding.scale(),
-        bias: encoding.bias(),
-        slope: map.slope,
-        intercept: map.intercept,
-        dims: size,
-    })
+    Ok(detail)
 }

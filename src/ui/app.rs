@@ -884,7 +884,7 @@ impl App {
                 let bricked = self.gpu.as_ref().is_some_and(|g| scene::lock(g).bricked);
                 let text = match stats.bricks {
                     Some(b) => {
-                        if !b.settled() {
+                        if !b.settled {
                             ui.spinner();
                         }
                         format!(

@@ -204,7 +204,7 @@ impl Runner {
             || app.gradient_histogram_building()
             || (app.view3d_rect().is_some() && app.render_stats().refining.is_some())
             || (app.view3d_rect().is_some()
-                && app.render_stats().bricks.is_some_and(|b| !b.settled()))
+                && app.render_stats().bricks.is_some_and(|b| !b.settled))
         {
             return;
         }

@@ -62,6 +62,8 @@ pub struct BrickProgress {
     pub cpu_bytes: u64,
     /// The step's unit in finest-level voxels (1: the view reaches the finest level).
     pub step_factor: f64,
+    /// [`BrickStats::settled`]: streaming more will not change the image.
+    pub settled: bool,
 }
 
 impl BrickProgress {
@@ -74,13 +76,8 @@ impl BrickProgress {
             gpu_bytes: s.gpu_bytes,
             cpu_bytes: s.cpu_bytes,
             step_factor: s.step_factor,
+            settled: s.settled(),
         }
-    }
-
-    /// Every wanted brick the pool has room for is resident or failed.
-    #[must_use]
-    pub fn settled(&self) -> bool {
-        self.resident + self.failed + self.over_budget == self.wanted
     }
 }
 
@@ -358,7 +355,7 @@ impl Gpu {
         if pool.is_some()
             && self.progressive
             && req.render.quality == Quality::Full
-            && self.stats.bricks.is_some_and(|b| !b.settled())
+            && self.stats.bricks.is_some_and(|b| !b.settled)
         {
             self.stream(req, pool);
             return;

@@ -229,7 +229,7 @@ impl View3d {
         }
         // Bricks still streaming in: look for arrivals again soon (each frame uploads what
         // has come and refines the image with it).
-        if cx.render_stats().bricks.is_some_and(|b| !b.settled()) {
+        if cx.render_stats().bricks.is_some_and(|b| !b.settled) {
             ui.ctx()
                 .request_repaint_after(std::time::Duration::from_millis(BRICK_POLL_MS));
         }
