@@ -122,6 +122,46 @@ fn an_enhanced_multi_frame_object_and_implicit_vr_monochrome1_read_back_the_same
     }
 }
 
+/// JPEG Lossless (process 14, first-order prediction) as PACS archives store CT: the encoder in
+/// `io::jpeg_lossless` and dicom-rs's decoder are independent, so a voxel-for-voxel round trip
+/// checks both; dcm2niix decodes the same files below.
+#[test]
+fn the_ct_as_jpeg_lossless_reads_back_voxel_for_voxel() {
+    let v = ct();
+    for ex in [
+        Export {
+            jpeg_lossless: true,
+            vary_rescale: true,
+            shuffle: Some(5),
+            ..Export::default()
+        },
+        Export {
+            jpeg_lossless: true,
+            multi_frame: true,
+            monochrome1: true,
+            ..Export::default()
+        },
+    ] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let files = write_series(&v, dir.path(), &ex).expect("write");
+        // Compressed, as the syntax promises (the CT's noise costs bits; air does not).
+        let bytes: u64 = files
+            .iter()
+            .map(|f| std::fs::metadata(f).expect("file").len())
+            .sum();
+        let native = (v.voxel_count() * 2) as u64;
+        assert!(
+            bytes < native * 7 / 10,
+            "{bytes} bytes for {native} bytes of pixels"
+        );
+        let s = scan(dir.path());
+        assert_eq!(s.series.len(), 1);
+        let back = load(dir.path()).unwrap_or_else(|e| panic!("{ex:?}: {e}"));
+        assert_eq!(back.data(), v.data(), "{ex:?}: voxels differ");
+        assert_same_geometry(&back, &v, 1e-6);
+    }
+}
+
 #[test]
 fn an_oblique_series_keeps_its_orientation_and_maps_voxels_to_patient_positions() {
     let v = ct();
@@ -480,6 +520,15 @@ fn dcm2niix_places_every_voxel_where_the_dicom_reader_does() {
             "enhanced",
             Export {
                 multi_frame: true,
+                ..Export::default()
+            },
+        ),
+        (
+            "jpeg-lossless",
+            Export {
+                jpeg_lossless: true,
+                shuffle: Some(23),
+                vary_rescale: true,
                 ..Export::default()
             },
         ),

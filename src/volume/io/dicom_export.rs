@@ -1,9 +1,9 @@
 //! Writing a volume as a DICOM series: one CT (or MR) Image Storage file per slice, or one
 //! Enhanced CT object with every slice a frame. The DICOM reader's tests and the cross-check
-//! against `dcm2niix` (`scripts/dicom-crosscheck.sh`) build their series with it, including the
+//! against `dcm2niix` (`tests/dicom.rs`) build their series with it, including the
 //! variants real exports have: files in shuffled order under meaningless names, a different
 //! rescale for every slice, an oblique orientation, a missing slice, a gantry tilt, MONOCHROME1,
-//! implicit VR.
+//! implicit VR, JPEG Lossless ([`super::jpeg_lossless`]).
 //!
 //! Voxels are written as stored integers `(v − intercept) / slope` (the slope and intercept of
 //! each slice chosen so that the integers are exact); the volume's placement becomes Image
@@ -11,7 +11,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dicom_core::value::DataSetSequence;
+use dicom_core::value::{DataSetSequence, PixelFragmentSequence};
 use dicom_core::{DataElement, PrimitiveValue, Tag, VR};
 use dicom_dictionary_std::{tags, uids};
 use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
@@ -42,6 +42,9 @@ pub struct Export {
     pub monochrome1: bool,
     /// Implicit VR little endian instead of explicit.
     pub implicit: bool,
+    /// JPEG Lossless, first-order prediction (1.2.840.10008.1.2.4.70), one fragment a frame,
+    /// instead of native pixels.
+    pub jpeg_lossless: bool,
     /// One Enhanced CT multi-frame object instead of one file per slice.
     pub multi_frame: bool,
     /// Window Center/Width to write.
@@ -62,6 +65,7 @@ impl Default for Export {
             tilt_degrees: 0.0,
             monochrome1: false,
             implicit: false,
+            jpeg_lossless: false,
             multi_frame: false,
             window: None,
         }
@@ -247,7 +251,9 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
     let orientation = [row.x, row.y, row.z, col.x, col.y, col.z];
     let pixel_spacing = [p.spacing.y, p.spacing.x];
     let write = |obj: InMemDicomObject, sop_uid: &str, name: &str| -> Result<PathBuf, String> {
-        let ts = if ex.implicit {
+        let ts = if ex.jpeg_lossless {
+            uids::JPEG_LOSSLESS_SV1
+        } else if ex.implicit {
             uids::IMPLICIT_VR_LITTLE_ENDIAN
         } else {
             uids::EXPLICIT_VR_LITTLE_ENDIAN
@@ -327,12 +333,7 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
             frames.push(item);
         }
         sequence(&mut obj, tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, frames);
-        put(
-            &mut obj,
-            tags::PIXEL_DATA,
-            VR::OW,
-            PrimitiveValue::U16(pixels.into()),
-        );
+        obj.put(pixel_data(pixels, nx, ny, ex.jpeg_lossless));
         written.push(write(obj, &sop_uid, &names[0])?);
         return Ok(written);
     }
@@ -364,13 +365,32 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
         put(&mut obj, tags::SLICE_THICKNESS, VR::DS, ds(&[p.spacing.z]));
         put(&mut obj, tags::RESCALE_SLOPE, VR::DS, ds(&[slope]));
         put(&mut obj, tags::RESCALE_INTERCEPT, VR::DS, ds(&[intercept]));
-        put(
-            &mut obj,
-            tags::PIXEL_DATA,
-            VR::OW,
-            PrimitiveValue::U16(values.into()),
-        );
+        obj.put(pixel_data(values, nx, ny, ex.jpeg_lossless));
         written.push(write(obj, &sop_uid, &names[i])?);
     }
     Ok(written)
+}
+
+/// The Pixel Data element of `frames` (`nx` × `ny` each, one after another): native 16-bit
+/// words, or one lossless JPEG fragment a frame (an empty offset table; fragments padded to an
+/// even length).
+fn pixel_data(frames: Vec<u16>, nx: usize, ny: usize, jpeg: bool) -> DataElement<InMemDicomObject> {
+    if !jpeg {
+        return DataElement::new(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(frames.into()));
+    }
+    let fragments: Vec<Vec<u8>> = frames
+        .chunks_exact(nx * ny)
+        .map(|f| {
+            let mut bytes = super::jpeg_lossless::encode(f, nx, ny);
+            if bytes.len() % 2 == 1 {
+                bytes.push(0);
+            }
+            bytes
+        })
+        .collect();
+    DataElement::new(
+        tags::PIXEL_DATA,
+        VR::OB,
+        PixelFragmentSequence::new(Vec::<u32>::new(), fragments),
+    )
 }

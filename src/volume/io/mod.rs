@@ -10,6 +10,7 @@ pub mod common;
 pub mod den;
 pub mod dicom;
 pub mod dicom_export;
+pub mod jpeg_lossless;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
