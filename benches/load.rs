@@ -2,8 +2,8 @@
 //!
 //! For each file: the median time of `voxview`'s loader (header, payload, endianness, value range
 //! and histogram) beside the floor it cannot beat, measured in the same run: reading the file's
-//! bytes into memory (`std::fs::read`), or for gzip files, reading and inflating them with the same
-//! flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
+//! bytes into memory (`std::fs::read`; for a DICOM folder every file's bytes into one buffer of
+//! their total size), or for gzip files, reading and inflating them with the same flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
 //! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
 //! The CT is also written as a DICOM series (one file a slice) and loaded from its folder, as it
 //! is and upsampled to a clinical 512 × 512 × 300.
@@ -104,18 +104,25 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
     let (floor_what, floor_ms) = if gz {
         ("read + gunzip", floor_gunzip(path))
     } else if path.is_dir() {
-        // A DICOM folder: reading every file's bytes.
-        let files: Vec<PathBuf> = std::fs::read_dir(path)
+        // A DICOM folder: every file's bytes read into one fresh buffer of their total size, as
+        // `std::fs::read` reads a single file (a loader's volume is fresh memory too).
+        let files: Vec<(PathBuf, usize)> = std::fs::read_dir(path)
             .expect("dir")
             .flatten()
-            .map(|e| e.path())
+            .map(|e| (e.path(), e.metadata().expect("size").len() as usize))
             .collect();
+        let total = files.iter().map(|f| f.1).sum();
         (
-            "read every file",
+            "read every file into one buffer",
             time(|| {
-                for f in &files {
-                    std::hint::black_box(std::fs::read(f).expect("read"));
+                let mut out = vec![0u8; total];
+                let mut at = 0;
+                for (f, len) in &files {
+                    let mut file = std::fs::File::open(f).expect("open");
+                    file.read_exact(&mut out[at..at + len]).expect("read");
+                    at += len;
                 }
+                std::hint::black_box(out);
             }),
         )
     } else {

@@ -834,6 +834,81 @@ fn geometry(headers: &[Header]) -> Result<Geometry, String> {
     })
 }
 
+/// How one object's stored words become integers: Bits Stored masked at High Bit,
+/// sign-extended for Pixel Representation 1.
+#[derive(Clone, Copy)]
+struct StoredBits {
+    shift: u32,
+    mask: u64,
+    bits: u32,
+    signed: bool,
+}
+
+impl StoredBits {
+    fn of(h: &Header) -> Self {
+        let bits = u32::from(h.bits_stored).min(32);
+        Self {
+            shift: u32::from(h.high_bit + 1 - h.bits_stored),
+            mask: (1u64 << bits) - 1,
+            bits,
+            signed: h.signed,
+        }
+    }
+
+    /// The stored value of a word. Sign extension shifts the sign bit to the top and back (no
+    /// branch per sample).
+    fn value(self, word: u64) -> i64 {
+        let v = (word >> self.shift) & self.mask;
+        if self.signed {
+            let ext = 64 - self.bits;
+            ((v << ext) as i64) >> ext
+        } else {
+            v as i64
+        }
+    }
+
+    /// An integral rescale that keeps every stored value Bits Stored allows within an `i32`:
+    /// (slope, intercept) as integers.
+    fn integral(self, slope: f64, intercept: f64) -> Option<(i64, i64)> {
+        let (smin, smax) = if self.signed {
+            (-(1i64 << (self.bits - 1)), (1i64 << (self.bits - 1)) - 1)
+        } else {
+            (0, (1i64 << self.bits) - 1)
+        };
+        let ends = [
+            smin as f64 * slope + intercept,
+            smax as f64 * slope + intercept,
+        ];
+        (slope.fract() == 0.0
+            && intercept.fract() == 0.0
+            && ends
+                .iter()
+                .all(|&e| e >= f64::from(i32::MIN) && e <= f64::from(i32::MAX)))
+        .then_some((slope as i64, intercept as i64))
+    }
+}
+
+/// The bytes of one frame of a decoded object.
+fn frame_bytes<'a>(h: &Header, data: &'a [u8], frame: usize) -> Result<&'a [u8], ErrorKind> {
+    let n = h.rows as usize * h.cols as usize * usize::from(h.bits_allocated / 8);
+    data.get(frame * n..(frame + 1) * n)
+        .ok_or(ErrorKind::Truncated {
+            expected: (h.frames.len() * n) as u64,
+            found: data.len() as u64,
+        })
+}
+
+/// The data values of one frame (an integral rescale) when they all fit `i16`, the smallest
+/// and largest.
+fn i16_range(raw: &[u8], bytes: usize, sb: StoredBits, (s, b): (i64, i64)) -> Option<(i64, i64)> {
+    let (a, z) = fold_words(raw, bytes, (i64::MAX, i64::MIN), |(a, z), w| {
+        let v = sb.value(w);
+        (a.min(v), z.max(v))
+    });
+    let (lo, hi) = ((a * s + b).min(z * s + b), (a * s + b).max(z * s + b));
+    (lo >= i64::from(i16::MIN) && hi <= i64::from(i16::MAX)).then_some((lo, hi))
+}
+
 /// The stored values of one decoded frame, each mapped to data units: integers when the
 /// rescale is integral and every result fits an `i32` (the common CT case, computed without
 /// floating point), else `stored × slope + intercept` in f64, kept as integers when every value
@@ -845,76 +920,80 @@ fn frame_values(
     slope: f64,
     intercept: f64,
 ) -> Result<SliceValues, ErrorKind> {
-    let n = h.rows as usize * h.cols as usize;
+    let raw = frame_bytes(h, data, frame)?;
     let bytes = usize::from(h.bits_allocated / 8);
-    let start = frame * n * bytes;
-    let need = (frame + 1) * n * bytes;
-    let Some(raw) = data.get(start..need) else {
-        return Err(ErrorKind::Truncated {
-            expected: (h.frames.len() * n * bytes) as u64,
-            found: data.len() as u64,
-        });
-    };
-    let shift = u32::from(h.high_bit + 1 - h.bits_stored);
-    let bits = u32::from(h.bits_stored).min(32);
-    let mask: u64 = (1u64 << bits) - 1;
-    let signed = h.signed;
-    // Sign extension by shifting the sign bit to the top and back (no branch per sample).
-    let ext = 64 - bits;
-    let stored = move |word: u64| -> i64 {
-        let v = (word >> shift) & mask;
-        if signed {
-            ((v << ext) as i64) >> ext
-        } else {
-            v as i64
-        }
-    };
-    // The stored range Bits Stored allows, and where the rescale takes it.
-    let (smin, smax) = if signed {
-        (-(1i64 << (bits - 1)), (1i64 << (bits - 1)) - 1)
-    } else {
-        (0, (1i64 << bits) - 1)
-    };
-    let ends = [
-        smin as f64 * slope + intercept,
-        smax as f64 * slope + intercept,
-    ];
-    let integral = slope.fract() == 0.0
-        && intercept.fract() == 0.0
-        && ends
-            .iter()
-            .all(|&e| e >= f64::from(i32::MIN) && e <= f64::from(i32::MAX));
-    if integral {
-        let (s, b) = (slope as i64, intercept as i64);
+    let sb = StoredBits::of(h);
+    if let Some((s, b)) = sb.integral(slope, intercept) {
         // The slice's own range decides how small its integers can be kept.
-        let (a, z) = fold_words(raw, bytes, (i64::MAX, i64::MIN), |(a, z), w| {
-            let v = stored(w);
-            (a.min(v), z.max(v))
-        });
-        let (lo, hi) = ((a * s + b).min(z * s + b), (a * s + b).max(z * s + b));
-        if lo >= i64::from(i16::MIN) && hi <= i64::from(i16::MAX) {
-            let map = |w: u64| (stored(w) * s + b) as i16;
+        if i16_range(raw, bytes, sb, (s, b)).is_some() {
+            let map = |w: u64| (sb.value(w) * s + b) as i16;
             return Ok(SliceValues::I16(words(raw, bytes, map)));
         }
-        let map = |w: u64| (stored(w) * s + b) as i32;
+        let map = |w: u64| (sb.value(w) * s + b) as i32;
         return Ok(SliceValues::Int(words(raw, bytes, map)));
     }
-    let values = words(raw, bytes, |w| stored(w) as f64 * slope + intercept);
+    let values = words(raw, bytes, |w| sb.value(w) as f64 * slope + intercept);
     Ok(compact(values))
 }
 
+/// One frame's data values written into `dst` when every one is an integer that fits `i16`
+/// (the values [`frame_values`] gives as `SliceValues::I16`); `false`, with `dst` to be
+/// discarded, when one is not.
+fn frame_into_i16(
+    h: &Header,
+    data: &[u8],
+    frame: usize,
+    slope: f64,
+    intercept: f64,
+    dst: &mut [i16],
+) -> Result<bool, ErrorKind> {
+    let raw = frame_bytes(h, data, frame)?;
+    let bytes = usize::from(h.bits_allocated / 8);
+    let sb = StoredBits::of(h);
+    let Some((s, b)) = sb.integral(slope, intercept) else {
+        // A fractional rescale (a dyadic slope, say) can still give integers: each value is
+        // checked (a float-to-integer conversion and back, no rounding call).
+        let mut exact = true;
+        fill_words(raw, bytes, dst, |w| {
+            let v = sb.value(w) as f64 * slope + intercept;
+            let i = v as i32;
+            exact &= f64::from(i) == v && i >= i32::from(i16::MIN) && i <= i32::from(i16::MAX);
+            i as i16
+        });
+        return Ok(exact);
+    };
+    if i16_range(raw, bytes, sb, (s, b)).is_none() {
+        return Ok(false);
+    }
+    fill_words(raw, bytes, dst, |w| (sb.value(w) * s + b) as i16);
+    Ok(true)
+}
+
 /// Each little-endian sample of `bytes` bytes (1, 2 or 4) through `f`.
-fn words<T>(raw: &[u8], bytes: usize, f: impl Fn(u64) -> T) -> Vec<T> {
+fn words<T: Copy + Default>(raw: &[u8], bytes: usize, f: impl Fn(u64) -> T) -> Vec<T> {
+    let mut out = vec![T::default(); raw.len() / bytes];
+    fill_words(raw, bytes, &mut out, f);
+    out
+}
+
+/// Each little-endian sample of `bytes` bytes (1, 2 or 4) through `f`, into `dst`.
+fn fill_words<T>(raw: &[u8], bytes: usize, dst: &mut [T], mut f: impl FnMut(u64) -> T) {
     match bytes {
-        1 => raw.iter().map(|&b| f(u64::from(b))).collect(),
-        2 => raw
-            .chunks_exact(2)
-            .map(|c| f(u64::from(u16::from_le_bytes([c[0], c[1]]))))
-            .collect(),
-        _ => raw
-            .chunks_exact(4)
-            .map(|c| f(u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]]))))
-            .collect(),
+        1 => {
+            for (d, &b) in dst.iter_mut().zip(raw) {
+                *d = f(u64::from(b));
+            }
+        }
+        2 => {
+            for (d, c) in dst.iter_mut().zip(raw.chunks_exact(2)) {
+                *d = f(u64::from(u16::from_le_bytes([c[0], c[1]])));
+            }
+        }
+        _ => {
+            for (d, c) in dst.iter_mut().zip(raw.chunks_exact(4)) {
+                *d = f(u64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+            }
+        }
     }
 }
 
@@ -1013,125 +1092,97 @@ fn any_syntax_name(uid: &str) -> String {
         )
 }
 
-/// Load one series of a scan into a volume.
-pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let headers = &series.headers;
+/// An object's pixel bytes decoded by dicom-rs (every syntax it reads), as little-endian
+/// samples.
+fn decoded_pixels(h: &Header) -> Result<Vec<u8>, LoadError> {
+    guarded("pixel data", || {
+        let obj: DefaultDicomObject = dicom_object::open_file(&h.path)
+            .map_err(|e| format!("cannot read the object: {}", chain(&e)))?;
+        // 32-bit samples in a big-endian OW element come back as native 16-bit words
+        // in file order: swap each pair back into one 32-bit sample.
+        let swap_words = h.bits_allocated == 32
+            && h.transfer_syntax == "1.2.840.10008.1.2.2"
+            && obj
+                .get(tags::PIXEL_DATA)
+                .is_some_and(|e| e.vr() == dicom_core::VR::OW);
+        let pixels = obj
+            .decode_pixel_data()
+            .map_err(|e| format!("cannot decode the pixel data: {}", chain(&e)))?;
+        let mut data = pixels.into_data();
+        if swap_words {
+            for c in data.chunks_exact_mut(4) {
+                c.swap(0, 2);
+                c.swap(1, 3);
+            }
+        }
+        Ok(data)
+    })
+    .map_err(|m| {
+        // A decoder that does not support a feature says so: not corruption.
+        let kind = if m.contains("unsupported") {
+            ErrorKind::Unsupported(m)
+        } else {
+            ErrorKind::Decompress(m)
+        };
+        LoadError::new(&h.path, kind)
+    })
+}
+
+/// The pixel bytes of a native little-endian object read straight from its file, when its
+/// Pixel Data element is the file's last and holds exactly the frames the header describes (its
+/// tag, VR and length are checked where they must stand). `None` sends the object through
+/// dicom-rs, which reads every element: an encapsulated, big-endian or deflated syntax, or
+/// anything after the pixels (a padding or signature element). The values are the bytes
+/// dicom-rs would return, without parsing the object a second time.
+fn native_pixels(h: &Header) -> Option<Vec<u8>> {
+    const IMPLICIT: &str = "1.2.840.10008.1.2";
+    const EXPLICIT: &str = "1.2.840.10008.1.2.1";
+    let explicit = match h.transfer_syntax.as_str() {
+        IMPLICIT => false,
+        EXPLICIT => true,
+        _ => return None,
+    };
+    let expected =
+        h.rows as usize * h.cols as usize * usize::from(h.bits_allocated / 8) * h.frames.len();
+    // A value's length is even: an odd pixel count of 8-bit samples has one byte of padding.
+    let stored = expected + (expected & 1);
+    let mut bytes = std::fs::read(&h.path).ok()?;
+    let start = bytes.len().checked_sub(stored)?;
+    let head = &bytes[start.checked_sub(if explicit { 12 } else { 8 })?..start];
+    let length = u32::try_from(stored).ok()?.to_le_bytes();
+    let ok = head[..4] == [0xE0, 0x7F, 0x10, 0x00]
+        && if explicit {
+            matches!(&head[4..6], b"OW" | b"OB") && head[6..8] == [0, 0] && head[8..] == length
+        } else {
+            head[4..] == length
+        };
+    if !ok {
+        return None;
+    }
+    bytes.drain(..start);
+    bytes.truncate(expected);
+    Some(bytes)
+}
+
+/// Every slice decoded to data values (a tilted stack resampled, MONOCHROME1 inverted) and the
+/// type chosen from their range: the voxels, their range and a note on what was done.
+fn decode_slices(
+    path: &Path,
+    headers: &[Header],
+    slot_of: &[Vec<(usize, SliceRef)>],
+    geometry: &Geometry,
+    dims: [usize; 3],
+) -> Result<(VoxelData, f64, f64, Option<String>), LoadError> {
     let first = &headers[0];
     let err = |p: &Path, m: String| LoadError::new(p, ErrorKind::Unsupported(m));
-    // Every object must agree on what a pixel is.
-    for h in headers {
-        if h.samples != 1 || !h.photometric.starts_with("MONOCHROME") {
-            return Err(err(
-                &h.path,
-                format!(
-                    "{} with {} samples per pixel: colour images are not scalar volumes",
-                    h.photometric, h.samples
-                ),
-            ));
-        }
-        if syntax_name(&h.transfer_syntax).is_none() {
-            return Err(err(
-                &h.path,
-                format!(
-                    "transfer syntax {} ({}) is not decoded by this build (supported: {})",
-                    any_syntax_name(&h.transfer_syntax),
-                    h.transfer_syntax,
-                    DECODED_SYNTAXES
-                        .iter()
-                        .map(|(_, n)| *n)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            ));
-        }
-        if h.transfer_syntax == "1.2.840.10008.1.2.5" && h.bits_allocated == 32 {
-            return Err(err(
-                &h.path,
-                "RLE Lossless with 32-bit samples is not decoded by this build (dicom-rs \
-                 decodes 8- and 16-bit RLE)"
-                    .into(),
-            ));
-        }
-        if (h.rows, h.cols) != (first.rows, first.cols) {
-            return Err(LoadError::new(
-                &h.path,
-                ErrorKind::BadDimensions(format!(
-                    "{} × {} pixels, but {} has {} × {}: one series, inconsistent slice sizes",
-                    h.cols,
-                    h.rows,
-                    first.path.display(),
-                    first.cols,
-                    first.rows
-                )),
-            ));
-        }
-        if h.photometric != first.photometric {
-            return Err(err(
-                &h.path,
-                format!(
-                    "{} in a series of {} images",
-                    h.photometric, first.photometric
-                ),
-            ));
-        }
-    }
-    // A stated Gantry/Detector Tilt with positions along the normal means the scanner resampled
-    // already; the positions decide (`geometry` refuses a sheared stack and names the angle).
-    let geometry = geometry(headers).map_err(|m| {
-        let tilt = first.gantry_tilt;
-        if tilt.abs() > 1e-3 {
-            err(path, format!("{m} (Gantry/Detector Tilt {tilt}°)"))
-        } else {
-            err(path, m)
-        }
-    })?;
-    let dims = [
-        first.cols as usize,
-        first.rows as usize,
-        geometry.order.len(),
-    ];
-    // The working copy keeps four bytes a voxel; the result needs at most four.
-    super::common::check_dims(path, dims, super::common::DiskType::F32, opts)?;
-    // Decode object by object (in parallel), frames into their slice's place.
-    let mut slot_of: Vec<Vec<(usize, SliceRef)>> = vec![Vec::new(); headers.len()];
-    for (z, s) in geometry.order.iter().enumerate() {
-        slot_of[s.header].push((z, *s));
-    }
     let decoded: Vec<Vec<(usize, SliceValues)>> = headers
         .par_iter()
         .zip(slot_of.par_iter())
         .map(|(h, slots)| {
-            let data = guarded("pixel data", || {
-                let obj: DefaultDicomObject = dicom_object::open_file(&h.path)
-                    .map_err(|e| format!("cannot read the object: {}", chain(&e)))?;
-                // 32-bit samples in a big-endian OW element come back as native 16-bit words
-                // in file order: swap each pair back into one 32-bit sample.
-                let swap_words = h.bits_allocated == 32
-                    && h.transfer_syntax == "1.2.840.10008.1.2.2"
-                    && obj
-                        .get(tags::PIXEL_DATA)
-                        .is_some_and(|e| e.vr() == dicom_core::VR::OW);
-                let pixels = obj
-                    .decode_pixel_data()
-                    .map_err(|e| format!("cannot decode the pixel data: {}", chain(&e)))?;
-                let mut data = pixels.into_data();
-                if swap_words {
-                    for c in data.chunks_exact_mut(4) {
-                        c.swap(0, 2);
-                        c.swap(1, 3);
-                    }
-                }
-                Ok(data)
-            })
-            .map_err(|m| {
-                // A decoder that does not support a feature says so: not corruption.
-                let kind = if m.contains("unsupported") {
-                    ErrorKind::Unsupported(m)
-                } else {
-                    ErrorKind::Decompress(m)
-                };
-                LoadError::new(&h.path, kind)
-            })?;
+            let data = match native_pixels(h) {
+                Some(data) => data,
+                None => decoded_pixels(h)?,
+            };
             slots
                 .iter()
                 .map(|&(z, s)| {
@@ -1254,6 +1305,169 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
         }
         VoxelData::F32(out)
     };
+    Ok((data, lo, hi, note))
+}
+
+/// Where one frame's values go, and what it is.
+type SliceTarget<'a> = (&'a mut [i16], SliceRef);
+
+/// The common CT case in one pass: 16-bit samples whose integral rescale keeps every slice in
+/// the i16 range, on an untilted stack, written straight into the volume (no copy a slice).
+/// `None` when a slice does not fit (the caller decodes again, the general way).
+fn direct_i16(
+    headers: &[Header],
+    slot_of: &[Vec<(usize, SliceRef)>],
+    dims: [usize; 3],
+    untilted: bool,
+) -> Result<Option<Vec<i16>>, LoadError> {
+    if !untilted || headers[0].bits_allocated != 16 {
+        return Ok(None);
+    }
+    let n = dims[0] * dims[1];
+    let mut out = vec![0i16; n * dims[2]];
+    let mut chunks: Vec<Option<&mut [i16]>> = out.chunks_mut(n).map(Some).collect();
+    let jobs: Vec<(&Header, Vec<SliceTarget>)> = headers
+        .iter()
+        .zip(slot_of)
+        .map(|(h, slots)| {
+            let dst = slots
+                .iter()
+                .map(|&(z, s)| (chunks[z].take().expect("one object a slice"), s))
+                .collect();
+            (h, dst)
+        })
+        .collect();
+    let fits = jobs
+        .into_par_iter()
+        .map(|(h, slots)| {
+            let data = match native_pixels(h) {
+                Some(data) => data,
+                None => decoded_pixels(h)?,
+            };
+            for (dst, s) in slots {
+                let fit = frame_into_i16(h, &data, s.frame, s.slope, s.intercept, dst)
+                    .map_err(|k| LoadError::new(&h.path, k))?;
+                if !fit {
+                    return Ok(false);
+                }
+            }
+            Ok(true)
+        })
+        .collect::<Result<Vec<bool>, LoadError>>()?;
+    Ok(fits.into_iter().all(|f| f).then_some(out))
+}
+
+/// Load one series of a scan into a volume.
+pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    let headers = &series.headers;
+    let first = &headers[0];
+    let err = |p: &Path, m: String| LoadError::new(p, ErrorKind::Unsupported(m));
+    // Every object must agree on what a pixel is.
+    for h in headers {
+        if h.samples != 1 || !h.photometric.starts_with("MONOCHROME") {
+            return Err(err(
+                &h.path,
+                format!(
+                    "{} with {} samples per pixel: colour images are not scalar volumes",
+                    h.photometric, h.samples
+                ),
+            ));
+        }
+        if syntax_name(&h.transfer_syntax).is_none() {
+            return Err(err(
+                &h.path,
+                format!(
+                    "transfer syntax {} ({}) is not decoded by this build (supported: {})",
+                    any_syntax_name(&h.transfer_syntax),
+                    h.transfer_syntax,
+                    DECODED_SYNTAXES
+                        .iter()
+                        .map(|(_, n)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        }
+        if h.transfer_syntax == "1.2.840.10008.1.2.5" && h.bits_allocated == 32 {
+            return Err(err(
+                &h.path,
+                "RLE Lossless with 32-bit samples is not decoded by this build (dicom-rs \
+                 decodes 8- and 16-bit RLE)"
+                    .into(),
+            ));
+        }
+        if (h.rows, h.cols) != (first.rows, first.cols) {
+            return Err(LoadError::new(
+                &h.path,
+                ErrorKind::BadDimensions(format!(
+                    "{} × {} pixels, but {} has {} × {}: one series, inconsistent slice sizes",
+                    h.cols,
+                    h.rows,
+                    first.path.display(),
+                    first.cols,
+                    first.rows
+                )),
+            ));
+        }
+        if h.photometric != first.photometric {
+            return Err(err(
+                &h.path,
+                format!(
+                    "{} in a series of {} images",
+                    h.photometric, first.photometric
+                ),
+            ));
+        }
+    }
+    // A stated Gantry/Detector Tilt with positions along the normal means the scanner resampled
+    // already; the positions decide (`geometry` refuses a sheared stack and names the angle).
+    let geometry = geometry(headers).map_err(|m| {
+        let tilt = first.gantry_tilt;
+        if tilt.abs() > 1e-3 {
+            err(path, format!("{m} (Gantry/Detector Tilt {tilt}°)"))
+        } else {
+            err(path, m)
+        }
+    })?;
+    let dims = [
+        first.cols as usize,
+        first.rows as usize,
+        geometry.order.len(),
+    ];
+    // The working copy keeps four bytes a voxel; the result needs at most four.
+    super::common::check_dims(path, dims, super::common::DiskType::F32, opts)?;
+    // Decode object by object (in parallel), frames into their slice's place.
+    let mut slot_of: Vec<Vec<(usize, SliceRef)>> = vec![Vec::new(); headers.len()];
+    for (z, s) in geometry.order.iter().enumerate() {
+        slot_of[s.header].push((z, *s));
+    }
+    let (data, lo, hi, note) = match direct_i16(headers, &slot_of, dims, geometry.shear.is_none())?
+    {
+        Some(v) => {
+            let (lo, hi) = v
+                .par_chunks(1 << 16)
+                .map(|c| {
+                    c.iter()
+                        .fold((i16::MAX, i16::MIN), |(a, b), &x| (a.min(x), b.max(x)))
+                })
+                .reduce(
+                    || (i16::MAX, i16::MIN),
+                    |(a, b), (c, d)| (a.min(c), b.max(d)),
+                );
+            let (lo, hi) = (f64::from(lo), f64::from(hi));
+            let mut v = v;
+            if first.photometric == "MONOCHROME1" {
+                // Inverting maps [lo, hi] onto itself.
+                let flip = (lo + hi) as i32;
+                v.par_iter_mut()
+                    .for_each(|x| *x = (flip - i32::from(*x)) as i16);
+            }
+            (VoxelData::I16(v), lo, hi, None)
+        }
+        None => decode_slices(path, headers, &slot_of, &geometry, dims)?,
+    };
+    let invert = first.photometric == "MONOCHROME1";
+    let flip = lo + hi;
     let mut placement = Placement {
         spacing: DVec3::ONE,
         origin: geometry.origin,
@@ -1355,4 +1569,154 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let scan = scan(path)?;
     let series = scan.pick(path, opts.series.as_deref())?;
     load_series(path, series, opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use dicom_core::{DataElement, PrimitiveValue, VR};
+    use dicom_dictionary_std::uids;
+    use dicom_object::FileMetaTableBuilder;
+
+    use super::*;
+    use crate::volume::io::dicom_export::{Export, write_series};
+    use crate::volume::phantom::Phantom;
+
+    /// A small signed volume with values over the whole 16-bit stored range.
+    fn volume() -> Volume {
+        let mut s = 9u32;
+        let dims = [7, 5, 4];
+        let voxels = (0..dims.iter().product::<usize>())
+            .map(|_| {
+                s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                ((s >> 16) as i16) / 2
+            })
+            .collect();
+        Volume::new(
+            "noise",
+            dims,
+            VoxelData::I16(voxels),
+            ValueMap::IDENTITY,
+            Phantom::placement(dims),
+        )
+    }
+
+    fn headers(dir: &Path) -> Vec<Header> {
+        let scan = scan(dir).expect("scan");
+        assert_eq!(scan.series.len(), 1);
+        scan.series[0].headers.clone()
+    }
+
+    #[test]
+    fn pixels_read_past_the_header_are_the_bytes_dicom_rs_decodes() {
+        let v = volume();
+        for ex in [
+            Export::default(),
+            Export {
+                implicit: true,
+                vary_rescale: true,
+                ..Export::default()
+            },
+            Export {
+                multi_frame: true,
+                ..Export::default()
+            },
+        ] {
+            let dir = tempfile::tempdir().expect("tempdir");
+            write_series(&v, dir.path(), &ex).expect("write");
+            let hs = headers(dir.path());
+            for h in &hs {
+                let direct = native_pixels(h).expect("a native object is read directly");
+                assert_eq!(direct, decoded_pixels(h).expect("decode"), "{:?}", h.path);
+            }
+            let series = &scan(dir.path()).expect("scan").series[0];
+            let back = load_series(dir.path(), series, &LoadOptions::default()).expect("load");
+            assert_eq!(back.data(), v.data());
+        }
+    }
+
+    #[test]
+    fn values_beyond_i16_are_decoded_the_general_way_into_u16() {
+        let dims = [6, 4, 3];
+        let voxels: Vec<u16> = (0..72u16).map(|i| i * 900).collect();
+        let v = Volume::new(
+            "wide",
+            dims,
+            VoxelData::U16(voxels),
+            ValueMap::IDENTITY,
+            Phantom::placement(dims),
+        );
+        let dir = tempfile::tempdir().expect("tempdir");
+        write_series(&v, dir.path(), &Export::default()).expect("write");
+        let series = &scan(dir.path()).expect("scan").series[0];
+        let back = load_series(dir.path(), series, &LoadOptions::default()).expect("load");
+        assert!(matches!(back.data(), VoxelData::U16(_)));
+        assert_eq!(back.data(), v.data());
+    }
+
+    #[test]
+    fn anything_after_the_pixels_sends_the_object_through_dicom_rs() {
+        let v = volume();
+        let dir = tempfile::tempdir().expect("tempdir");
+        let files = write_series(&v, dir.path(), &Export::default()).expect("write");
+        // Trailing padding after the pixel data, as some scanners write it.
+        let mut obj = dicom_object::open_file(&files[0]).expect("open");
+        obj.put(DataElement::new(
+            Tag(0xFFFC, 0xFFFC),
+            VR::OB,
+            PrimitiveValue::from(vec![0u8; 6]),
+        ));
+        obj.write_to_file(&files[0]).expect("write");
+        let hs = headers(dir.path());
+        let padded = hs.iter().find(|h| h.path == files[0]).expect("header");
+        assert!(native_pixels(padded).is_none());
+        let series = &scan(dir.path()).expect("scan").series[0];
+        let back = load_series(dir.path(), series, &LoadOptions::default()).expect("load");
+        assert_eq!(back.data(), v.data());
+    }
+
+    #[test]
+    fn an_odd_number_of_8_bit_samples_is_read_without_its_padding_byte() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("odd.dcm");
+        let mut obj = InMemDicomObject::new_empty();
+        let us = |obj: &mut InMemDicomObject, tag, v: u16| {
+            obj.put(DataElement::new(tag, VR::US, PrimitiveValue::from(v)));
+        };
+        us(&mut obj, tags::ROWS, 3);
+        us(&mut obj, tags::COLUMNS, 3);
+        us(&mut obj, tags::SAMPLES_PER_PIXEL, 1);
+        us(&mut obj, tags::BITS_ALLOCATED, 8);
+        us(&mut obj, tags::BITS_STORED, 8);
+        us(&mut obj, tags::HIGH_BIT, 7);
+        us(&mut obj, tags::PIXEL_REPRESENTATION, 0);
+        obj.put(DataElement::new(
+            tags::PHOTOMETRIC_INTERPRETATION,
+            VR::CS,
+            PrimitiveValue::from("MONOCHROME2"),
+        ));
+        obj.put(DataElement::new(
+            tags::SOP_INSTANCE_UID,
+            VR::UI,
+            PrimitiveValue::from("1.2.3.4"),
+        ));
+        obj.put(DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OB,
+            PrimitiveValue::from(vec![1u8, 2, 3, 4, 5, 6, 7, 8, 9, 0]),
+        ));
+        let file = obj
+            .with_meta(
+                FileMetaTableBuilder::new()
+                    .transfer_syntax(uids::EXPLICIT_VR_LITTLE_ENDIAN)
+                    .media_storage_sop_class_uid(uids::SECONDARY_CAPTURE_IMAGE_STORAGE)
+                    .media_storage_sop_instance_uid("1.2.3.4"),
+            )
+            .expect("meta");
+        file.write_to_file(&path).expect("write");
+        let hs = headers(dir.path());
+        let direct = native_pixels(&hs[0]).expect("read directly");
+        assert_eq!(direct, vec![1, 2, 3, 4, 5, 6, 7, 8, 9]);
+        let decoded = decoded_pixels(&hs[0]).expect("decode");
+        assert_eq!(direct[..], decoded[..9]);
+    }
 }
