@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3};
 use voxview::volume::io::dicom::{self, Scan};
-use voxview::volume::io::dicom_export::{Export, write_series};
+use voxview::volume::io::dicom_export::{Compression, Export, write_series};
 use voxview::volume::io::{self, LoadOptions};
 use voxview::volume::{Volume, VoxelData};
 
@@ -130,13 +130,13 @@ fn the_ct_as_jpeg_lossless_reads_back_voxel_for_voxel() {
     let v = ct();
     for ex in [
         Export {
-            jpeg_lossless: true,
+            compression: Compression::JpegLossless,
             vary_rescale: true,
             shuffle: Some(5),
             ..Export::default()
         },
         Export {
-            jpeg_lossless: true,
+            compression: Compression::JpegLossless,
             multi_frame: true,
             monochrome1: true,
             ..Export::default()
@@ -160,6 +160,64 @@ fn the_ct_as_jpeg_lossless_reads_back_voxel_for_voxel() {
         assert_eq!(back.data(), v.data(), "{ex:?}: voxels differ");
         assert_same_geometry(&back, &v, 1e-6);
     }
+}
+
+/// JPEG Baseline (8-bit, lossy) as old MR and secondary-capture archives hold it: the MRI
+/// (Colin27, 8-bit) written at quality 95 by the `image` crate's encoder. dicom-rs's decoder
+/// (jpeg-decoder) must give each slice what an independent decoder (the `image` crate's,
+/// zune-jpeg) gives, within one grey level (IDCT rounding); the volume must be the MRI within
+/// the codec's loss, in place and in order.
+#[test]
+fn the_mri_as_jpeg_baseline_decodes_as_an_independent_decoder_does() {
+    use dicom_pixeldata::PixelDecoder;
+    let v = common::load_data("ch2.nii.gz");
+    assert!(matches!(v.data(), VoxelData::U8(_)));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ex = Export {
+        compression: Compression::JpegBaseline(95),
+        modality: "MR".into(),
+        shuffle: Some(9),
+        ..Export::default()
+    };
+    let files = write_series(&v, dir.path(), &ex).expect("write");
+    let mut worst = 0i32;
+    for f in files.iter().step_by(6) {
+        let obj = dicom_object::open_file(f).expect("open");
+        let ours = obj.decode_pixel_data().expect("decode").into_data();
+        let fragment = &obj
+            .element(dicom_dictionary_std::tags::PIXEL_DATA)
+            .expect("pixels")
+            .fragments()
+            .expect("encapsulated")[0];
+        let theirs = image::load_from_memory_with_format(fragment, image::ImageFormat::Jpeg)
+            .expect("image decodes the fragment")
+            .into_luma8();
+        assert_eq!(ours.len(), theirs.len());
+        for (a, b) in ours.iter().zip(theirs.as_raw()) {
+            worst = worst.max((i32::from(*a) - i32::from(*b)).abs());
+        }
+    }
+    assert!(
+        worst <= 1,
+        "the two JPEG decoders differ by up to {worst} grey levels"
+    );
+    let back = load(dir.path()).expect("load");
+    assert!(matches!(back.data(), VoxelData::U8(_)));
+    assert_same_geometry(&back, &v, 1e-6);
+    let (VoxelData::U8(a), VoxelData::U8(b)) = (back.data(), v.data()) else {
+        unreachable!()
+    };
+    let n = a.len() as f64;
+    let rmse = (a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    // Quality 95 on an MRI: about one grey level; a slice out of order would be tens.
+    println!("JPEG Baseline q95 round trip: RMSE {rmse:.3} grey levels, decoders within {worst}");
+    assert!(rmse < 1.5, "RMSE {rmse:.3} grey levels against the MRI");
 }
 
 #[test]
@@ -526,7 +584,7 @@ fn dcm2niix_places_every_voxel_where_the_dicom_reader_does() {
         (
             "jpeg-lossless",
             Export {
-                jpeg_lossless: true,
+                compression: Compression::JpegLossless,
                 shuffle: Some(23),
                 vary_rescale: true,
                 ..Export::default()

@@ -3,7 +3,7 @@
 //! against `dcm2niix` (`tests/dicom.rs`) build their series with it, including the
 //! variants real exports have: files in shuffled order under meaningless names, a different
 //! rescale for every slice, an oblique orientation, a missing slice, a gantry tilt, MONOCHROME1,
-//! implicit VR, JPEG Lossless ([`super::jpeg_lossless`]).
+//! implicit VR, JPEG Lossless ([`super::jpeg_lossless`]) and JPEG Baseline.
 //!
 //! Voxels are written as stored integers `(v − intercept) / slope` (the slope and intercept of
 //! each slice chosen so that the integers are exact); the volume's placement becomes Image
@@ -18,6 +18,28 @@ use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
 use glam::{DMat3, DVec3};
 
 use crate::volume::Volume;
+
+/// How the pixel data is stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// Native 16-bit words.
+    None,
+    /// JPEG Lossless, first-order prediction (1.2.840.10008.1.2.4.70), 16-bit samples.
+    JpegLossless,
+    /// JPEG Baseline (1.2.840.10008.1.2.4.50) at this quality (1–100), 8-bit samples: every
+    /// stored value must fit 0–255. Lossy.
+    JpegBaseline(u8),
+}
+
+impl Compression {
+    fn bits(self) -> u16 {
+        if matches!(self, Self::JpegBaseline(_)) {
+            8
+        } else {
+            16
+        }
+    }
+}
 
 /// How to write the series.
 #[derive(Debug, Clone)]
@@ -42,9 +64,8 @@ pub struct Export {
     pub monochrome1: bool,
     /// Implicit VR little endian instead of explicit.
     pub implicit: bool,
-    /// JPEG Lossless, first-order prediction (1.2.840.10008.1.2.4.70), one fragment a frame,
-    /// instead of native pixels.
-    pub jpeg_lossless: bool,
+    /// How the pixels are stored: native, or one JPEG fragment a frame.
+    pub compression: Compression,
     /// One Enhanced CT multi-frame object instead of one file per slice.
     pub multi_frame: bool,
     /// Window Center/Width to write.
@@ -65,7 +86,7 @@ impl Default for Export {
             tilt_degrees: 0.0,
             monochrome1: false,
             implicit: false,
-            jpeg_lossless: false,
+            compression: Compression::None,
             multi_frame: false,
             window: None,
         }
@@ -221,14 +242,15 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
                 "MONOCHROME2"
             },
         );
+        let bits = ex.compression.bits();
         put(
             obj,
             tags::BITS_ALLOCATED,
             VR::US,
-            PrimitiveValue::from(16u16),
+            PrimitiveValue::from(bits),
         );
-        put(obj, tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16));
-        put(obj, tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16));
+        put(obj, tags::BITS_STORED, VR::US, PrimitiveValue::from(bits));
+        put(obj, tags::HIGH_BIT, VR::US, PrimitiveValue::from(bits - 1));
         put(
             obj,
             tags::PIXEL_REPRESENTATION,
@@ -251,8 +273,10 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
     let orientation = [row.x, row.y, row.z, col.x, col.y, col.z];
     let pixel_spacing = [p.spacing.y, p.spacing.x];
     let write = |obj: InMemDicomObject, sop_uid: &str, name: &str| -> Result<PathBuf, String> {
-        let ts = if ex.jpeg_lossless {
+        let ts = if ex.compression == Compression::JpegLossless {
             uids::JPEG_LOSSLESS_SV1
+        } else if matches!(ex.compression, Compression::JpegBaseline(_)) {
+            uids::JPEG_BASELINE8_BIT
         } else if ex.implicit {
             uids::IMPLICIT_VR_LITTLE_ENDIAN
         } else {
@@ -333,7 +357,7 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
             frames.push(item);
         }
         sequence(&mut obj, tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, frames);
-        obj.put(pixel_data(pixels, nx, ny, ex.jpeg_lossless));
+        obj.put(pixel_data(pixels, nx, ny, ex.compression)?);
         written.push(write(obj, &sop_uid, &names[0])?);
         return Ok(written);
     }
@@ -365,32 +389,59 @@ pub fn write_series(volume: &Volume, dir: &Path, ex: &Export) -> Result<Vec<Path
         put(&mut obj, tags::SLICE_THICKNESS, VR::DS, ds(&[p.spacing.z]));
         put(&mut obj, tags::RESCALE_SLOPE, VR::DS, ds(&[slope]));
         put(&mut obj, tags::RESCALE_INTERCEPT, VR::DS, ds(&[intercept]));
-        obj.put(pixel_data(values, nx, ny, ex.jpeg_lossless));
+        obj.put(pixel_data(values, nx, ny, ex.compression)?);
         written.push(write(obj, &sop_uid, &names[i])?);
     }
     Ok(written)
 }
 
 /// The Pixel Data element of `frames` (`nx` × `ny` each, one after another): native 16-bit
-/// words, or one lossless JPEG fragment a frame (an empty offset table; fragments padded to an
-/// even length).
-fn pixel_data(frames: Vec<u16>, nx: usize, ny: usize, jpeg: bool) -> DataElement<InMemDicomObject> {
-    if !jpeg {
-        return DataElement::new(tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(frames.into()));
+/// words, or one JPEG fragment a frame (an empty offset table; fragments padded to an even
+/// length). JPEG Baseline needs every value within 8 bits.
+fn pixel_data(
+    frames: Vec<u16>,
+    nx: usize,
+    ny: usize,
+    compression: Compression,
+) -> Result<DataElement<InMemDicomObject>, String> {
+    let encode = |f: &[u16]| -> Result<Vec<u8>, String> {
+        Ok(match compression {
+            Compression::None => unreachable!("native pixels are not encoded"),
+            Compression::JpegLossless => super::jpeg_lossless::encode(f, nx, ny),
+            Compression::JpegBaseline(quality) => {
+                let grey: Vec<u8> = f
+                    .iter()
+                    .map(|&v| u8::try_from(v))
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| "JPEG Baseline stores 8 bits: a value is over 255".to_string())?;
+                let mut out = Vec::new();
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+                    .encode(&grey, nx as u32, ny as u32, image::ExtendedColorType::L8)
+                    .map_err(|e| format!("JPEG encoder: {e}"))?;
+                out
+            }
+        })
+    };
+    if compression == Compression::None {
+        return Ok(DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OW,
+            PrimitiveValue::U16(frames.into()),
+        ));
     }
-    let fragments: Vec<Vec<u8>> = frames
+    let fragments = frames
         .chunks_exact(nx * ny)
         .map(|f| {
-            let mut bytes = super::jpeg_lossless::encode(f, nx, ny);
+            let mut bytes = encode(f)?;
             if bytes.len() % 2 == 1 {
                 bytes.push(0);
             }
-            bytes
+            Ok(bytes)
         })
-        .collect();
-    DataElement::new(
+        .collect::<Result<Vec<Vec<u8>>, String>>()?;
+    Ok(DataElement::new(
         tags::PIXEL_DATA,
         VR::OB,
         PixelFragmentSequence::new(Vec::<u32>::new(), fragments),
-    )
+    ))
 }
