@@ -326,12 +326,13 @@ impl Runner {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let p90 = |mut v: Vec<f64>| -> f64 {
+        // The nearest-rank percentile.
+        let pct = |mut v: Vec<f64>, p: usize| -> f64 {
             if v.is_empty() {
                 return f64::NAN;
             }
             v.sort_by(f64::total_cmp);
-            v[(v.len() * 9 / 10).min(v.len() - 1)]
+            v[(v.len() * p).div_ceil(100).clamp(1, v.len()) - 1]
         };
         let rect = app.view3d_rect().unwrap_or(egui::Rect::NOTHING);
         if let Some(a) = app.adapter() {
@@ -350,9 +351,9 @@ impl Runner {
             self.azimuth_offset
         );
         println!(
-            "| phase | frames | median frame ms | p90 frame ms | max frame ms | median ms building the UI | 3D images | median 3D render ms | 3D image |"
+            "| phase | frames | median frame ms | p90 frame ms | p99 frame ms | max frame ms | median ms building the UI | 3D images | median 3D render ms | 3D image |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
         let mut one_shot = f64::NAN;
         for phase in [Phase::Drag, Phase::Refine, Phase::Full, Phase::Idle] {
             // The first two frames of a phase still carry the previous one.
@@ -375,11 +376,12 @@ impl Runner {
                 one_shot = median(render.clone());
             }
             println!(
-                "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {size} |",
+                "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {} | {:.1} | {size} |",
                 phase.name(),
                 frame.len(),
                 median(frame.clone()),
-                p90(frame),
+                pct(frame.clone(), 90),
+                pct(frame, 99),
                 max,
                 median(ui_ms),
                 render.len(),

@@ -31,7 +31,7 @@ use crate::volume::io::zarr::bricks::{BrickCache, BrickKey};
 /// What a frame's share of a refinement may take (wall time, GPU work included): with the
 /// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
 /// one-shot time.
-pub const BAND_BUDGET_MS: f64 = 80.0;
+pub const BAND_BUDGET_MS: f64 = 72.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;

@@ -22,11 +22,13 @@ pub const PLANE_COLOURS: [egui::Color32; 3] = [
 
 /// What a frame should take while dragging; the coarse resolution adapts to it.
 const FRAME_TARGET_MS: f64 = 45.0;
-/// Bounds on what the coarse rendering may take of it.
-const MIN_BUDGET_MS: f64 = 4.0;
+/// Bounds on what the coarse rendering may take of it: at least 12 ms even when the window's
+/// own frame leaves nothing (a 3D view's share of a dragging frame stays well within 25 ms).
+const MIN_BUDGET_MS: f64 = 12.0;
 const MAX_BUDGET_MS: f64 = 30.0;
-/// The coarsest resolution while dragging, as a fraction of the view's.
-const MIN_COARSE_SCALE: f32 = 0.125;
+/// The coarsest resolution while dragging, as a fraction of the view's (32² of a 512² view,
+/// for scenes whose rays are dear: an iso value in an MRI's noise).
+const MIN_COARSE_SCALE: f32 = 0.0625;
 /// How often a view whose bricks are still streaming looks for arrivals (ms).
 const BRICK_POLL_MS: u64 = 40;
 
@@ -52,7 +54,8 @@ impl Default for View3d {
     fn default() -> Self {
         Self {
             rect: None,
-            coarse_scale: 0.5,
+            // Until an image's cost is known, start small and grow (at most 1.3× a frame).
+            coarse_scale: 0.125,
             last_coarse: None,
             last_request: None,
             show_planes: true,
@@ -198,11 +201,22 @@ impl View3d {
             // The coarse resolution adapts so the whole frame takes about FRAME_TARGET_MS: the
             // rendering gets what the rest of the last frame left of it.
             let stats = cx.render_stats();
-            if self.last_coarse == Some(stats.last_size) && stats.last_ms > 0.0 {
+            let last_px = f64::from(stats.last_size.0) * f64::from(stats.last_size.1);
+            if stats.last_ms > 0.0 && last_px > 0.0 {
                 let rest = (cx.last_frame_ms - stats.last_ms).max(0.0);
                 let budget = (FRAME_TARGET_MS - rest).clamp(MIN_BUDGET_MS, MAX_BUDGET_MS);
-                let k = (budget / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
-                self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
+                if self.last_coarse == Some(stats.last_size) {
+                    let k = (budget / stats.last_ms).sqrt().clamp(0.7, 1.3) as f32;
+                    self.coarse_scale = (self.coarse_scale * k).clamp(MIN_COARSE_SCALE, 0.5);
+                } else {
+                    // The first coarse image after another one (a full image, another scene):
+                    // sized from that image's cost a pixel (its step is finer, so this errs
+                    // small), never larger than the scale learnt so far, so a first drag over
+                    // a dear scene does not begin with a frame of hundreds of ms.
+                    let full_px = f64::from(full.0) * f64::from(full.1);
+                    let fit = (budget * last_px / stats.last_ms / full_px).sqrt() as f32;
+                    self.coarse_scale = self.coarse_scale.min(fit).clamp(MIN_COARSE_SCALE, 0.5);
+                }
             }
             let q = Quality::Coarse {
                 scale: self.coarse_scale,
