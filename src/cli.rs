@@ -93,6 +93,7 @@ impl LayoutArgs {
             timepoint: self.timepoint,
             level: self.level,
             channel: self.channel,
+            progress: None,
         })
     }
 

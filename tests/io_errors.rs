@@ -1,6 +1,8 @@
 //! Bad input: every case gets an error that names the file and what is wrong; nothing panics and
 //! nothing large is allocated before the header has been checked.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -453,4 +455,55 @@ fn mutated_headers_never_panic() {
         failures > 100 && loads > 100,
         "{failures} errors, {loads} loads"
     );
+}
+
+/// A load reports how far it is and stops when cancelled: the raw CT (.nhdr), the gzipped MRI
+/// (.nii.gz), the CT as a DICOM series and an OME-Zarr store each end at 100 % when left alone,
+/// and with an error that says "loading cancelled" (and no volume) when cancelled before they
+/// read anything.
+#[test]
+fn a_load_reports_its_progress_and_a_cancelled_one_stops_with_a_clear_error() {
+    use std::sync::Arc;
+    use voxview::volume::io::LoadProgress;
+    use voxview::volume::io::dicom_export::{Export, write_series};
+    let data = common::data_dir();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ct = io::load_path(&data.join("cranium.nhdr"), &LoadOptions::default()).expect("ct");
+    let series = dir.path().join("series");
+    write_series(&ct, &series, &Export::default()).expect("dicom");
+    let store = dir.path().join("ml.zarr");
+    let ml = io::load("phantom:marschner-lobb:40", &LoadOptions::default()).expect("phantom");
+    io::zarr::write(
+        &ml,
+        &store,
+        &io::zarr::WriteOptions {
+            chunk: 16,
+            ..io::zarr::WriteOptions::default()
+        },
+    )
+    .expect("zarr");
+    for source in [
+        data.join("cranium.nhdr"),
+        data.join("ch2.nii.gz"),
+        series,
+        store,
+    ] {
+        let with = |p: &Arc<LoadProgress>| LoadOptions {
+            progress: Some(p.clone()),
+            ..LoadOptions::default()
+        };
+        let p = Arc::new(LoadProgress::default());
+        assert_eq!(p.fraction(), None, "nothing known before the load");
+        io::load(&source.to_string_lossy(), &with(&p)).expect("load");
+        assert_eq!(p.fraction(), Some(1.0), "{}", source.display());
+        let p = Arc::new(LoadProgress::default());
+        p.cancel();
+        let e = io::load(&source.to_string_lossy(), &with(&p)).expect_err("cancelled");
+        assert!(
+            matches!(e.kind, ErrorKind::Cancelled),
+            "{}: {e}",
+            source.display()
+        );
+        assert!(e.to_string().contains("loading cancelled"), "{e}");
+    }
 }

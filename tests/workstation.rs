@@ -477,6 +477,86 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
     );
 }
 
+/// A load shows how far it is and can be cancelled: a gzipped NRRD whose data arrives through a
+/// pipe a little at a time (so the load is still under way whatever this machine's speed), its
+/// fraction shown in the status bar; Cancel stops the loader (the pipe's writer sees it stop
+/// reading) and the open volume stays.
+#[test]
+fn a_load_shows_its_progress_and_cancel_keeps_the_open_volume() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let id0 = h.state().document().id;
+    let pipe = dir.path().join("slow.raw.gz");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&pipe)
+        .status()
+        .expect("mkfifo");
+    assert!(made.success());
+    let header = dir.path().join("slow.nhdr");
+    std::fs::write(
+        &header,
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 64 64 64\nencoding: gzip\ndata file: slow.raw.gz\n",
+    )
+    .expect("header");
+    // Noise, so the stream stays about as long as the voxels.
+    let mut state = 3u32;
+    let voxels: Vec<u8> = (0..64 * 64 * 64)
+        .map(|_| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 24) as u8
+        })
+        .collect();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    gz.write_all(&voxels).expect("gzip");
+    let stream = gz.finish().expect("gzip");
+    let writer = std::thread::spawn(move || {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&pipe)
+            .expect("open the pipe");
+        for piece in stream.chunks(512) {
+            if f.write_all(piece).is_err() {
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        true
+    });
+    h.state_mut().open(&header.display().to_string());
+    let mut seen = None;
+    for _ in 0..500 {
+        h.step();
+        if let Some(f) = h.state().loading_progress().filter(|&f| f > 0.01) {
+            seen = Some(f);
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let f = seen.expect("the load reports a fraction");
+    assert!(f < 1.0, "still loading: {f}");
+    h.step();
+    assert!(h.state().loading());
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert!(!h.state().loading(), "cancelled");
+    assert!(
+        h.state().status_text().contains("loading cancelled"),
+        "{}",
+        h.state().status_text()
+    );
+    assert!(
+        !writer.join().expect("writer"),
+        "the loader stopped reading the pipe"
+    );
+    for _ in 0..20 {
+        h.step();
+    }
+    assert_eq!(h.state().document().id, id0, "the open volume stays");
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+}
+
 #[test]
 fn dragging_the_3d_view_orbits_coarse_and_ends_at_full_quality() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -402,6 +402,18 @@ impl App {
         self.files.loading.is_some() || self.files.scanning.is_some()
     }
 
+    /// How far the load under way is, once its loader knows how much there is to read.
+    #[must_use]
+    pub fn loading_progress(&self) -> Option<f32> {
+        self.files.loading.as_ref()?.progress.fraction()
+    }
+
+    /// The status bar's message.
+    #[must_use]
+    pub fn status_text(&self) -> &str {
+        &self.status.text
+    }
+
     /// Open series `n` (0-based) from the DICOM series picker, as its Open button does.
     pub fn choose_series(&mut self, n: usize) {
         self.files.open_series(n);
@@ -911,10 +923,35 @@ impl App {
                         .on_hover_text(e);
                 }
             }
-            if self.files.loading.is_some() {
+            if let Some(l) = &self.files.loading {
                 ui.separator();
                 ui.spinner();
-                ui.label("loading…");
+                let name = Path::new(&l.source)
+                    .file_name()
+                    .map_or_else(|| l.source.clone(), |n| n.to_string_lossy().into_owned());
+                match l.progress.fraction() {
+                    Some(f) => {
+                        ui.add(
+                            egui::ProgressBar::new(f)
+                                .desired_width(140.0)
+                                .text(format!("loading {name} {:.0} %", f * 100.0)),
+                        );
+                    }
+                    None => {
+                        ui.label(format!("loading {name}…"));
+                    }
+                }
+                if ui
+                    .button("Cancel")
+                    .on_hover_text("Stop loading; the open volume stays")
+                    .clicked()
+                    && let Some(m) = self.files.cancel_loading()
+                {
+                    self.status = Status {
+                        text: m,
+                        error: false,
+                    };
+                }
             }
             if !self.status.text.is_empty() {
                 ui.separator();

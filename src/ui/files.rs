@@ -3,6 +3,7 @@
 //! background so the window stays responsive. A load that fails leaves the open volume alone.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, channel};
 
 use eframe::egui;
@@ -11,7 +12,7 @@ use glam::DVec3;
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
 use crate::volume::io::zarr::Store;
-use crate::volume::io::{self, Endian, LoadOptions, RawSpec};
+use crate::volume::io::{self, Endian, LoadOptions, LoadProgress, RawSpec};
 
 /// Most files kept in the recent list.
 const MAX_RECENT: usize = 10;
@@ -21,6 +22,8 @@ pub struct Loading {
     pub source: String,
     /// What it is loaded with (the series and timepoint are remembered with the volume).
     opts: LoadOptions,
+    /// How far the loader is, and where Cancel asks it to stop.
+    pub progress: Arc<LoadProgress>,
     rx: Receiver<Result<(Volume, Option<Store>), String>>,
 }
 
@@ -305,11 +308,31 @@ impl Files {
         };
         let (tx, rx) = channel();
         let s = source.clone();
-        let o = opts.clone();
+        let progress = Arc::new(LoadProgress::default());
+        let o = LoadOptions {
+            progress: Some(progress.clone()),
+            ..opts.clone()
+        };
         std::thread::spawn(move || {
             let _ = tx.send(io::load_with_store(&s, &o).map_err(|e| e.to_string()));
         });
-        self.loading = Some(Loading { source, opts, rx });
+        self.loading = Some(Loading {
+            source,
+            opts,
+            progress,
+            rx,
+        });
+    }
+
+    /// Stop the load under way: the loader stops at its next count, what it read is dropped,
+    /// and the open volume stays. What to tell the user.
+    pub fn cancel_loading(&mut self) -> Option<String> {
+        let l = self.loading.take()?;
+        l.progress.cancel();
+        Some(format!(
+            "{}: loading cancelled; the open volume stays",
+            l.source
+        ))
     }
 
     /// A finished load: the volume, or its error pushed to `errors`.

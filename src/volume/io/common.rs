@@ -6,6 +6,8 @@ use std::fmt;
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use glam::DVec3;
 
@@ -33,6 +35,83 @@ pub struct LoadOptions {
     pub level: Option<usize>,
     /// OME-Zarr: which channel to read, from 1; the first when `None`.
     pub channel: Option<usize>,
+    /// Where the load reports how far it is, and is asked to stop ([`LoadProgress::cancel`]).
+    pub progress: Option<Arc<LoadProgress>>,
+}
+
+/// How far a load is, shared between the loading thread and whoever shows it. Loaders count
+/// what they have read (decoded bytes of a payload, DICOM objects, OME-Zarr slabs) against what
+/// they will read; a cancelled load stops at its next count with [`ErrorKind::Cancelled`] and
+/// returns nothing.
+#[derive(Debug, Default)]
+pub struct LoadProgress {
+    done: AtomicU64,
+    total: AtomicU64,
+    cancelled: AtomicBool,
+}
+
+impl LoadProgress {
+    /// The fraction read, once the loader knows how much there is.
+    #[must_use]
+    pub fn fraction(&self) -> Option<f32> {
+        let total = self.total.load(Ordering::Relaxed);
+        (total > 0)
+            .then(|| (self.done.load(Ordering::Relaxed) as f64 / total as f64).min(1.0) as f32)
+    }
+
+    /// Ask the load to stop.
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    #[must_use]
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+
+    /// More work ahead (in the loader's unit).
+    pub(crate) fn expect(&self, n: u64) {
+        self.total.fetch_add(n, Ordering::Relaxed);
+    }
+
+    /// Work done; an error when the load was cancelled.
+    pub(crate) fn advance(&self, path: &Path, n: u64) -> Result<(), LoadError> {
+        self.done.fetch_add(n, Ordering::Relaxed);
+        self.check(path)
+    }
+
+    /// An error when the load was cancelled.
+    pub(crate) fn check(&self, path: &Path) -> Result<(), LoadError> {
+        if self.is_cancelled() {
+            Err(LoadError::new(path, ErrorKind::Cancelled))
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// [`LoadProgress::check`] and [`LoadProgress::advance`] for an optional progress.
+pub(crate) fn advance(p: Option<&LoadProgress>, path: &Path, n: u64) -> Result<(), LoadError> {
+    p.map_or(Ok(()), |p| p.advance(path, n))
+}
+
+/// A reader that counts what it reads into a [`LoadProgress`], at most 8 MiB a call (so a
+/// large read reports as it goes), and fails once the load is cancelled.
+struct Counted<'a, R> {
+    inner: R,
+    progress: &'a LoadProgress,
+}
+
+impl<R: Read> Read for Counted<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        if self.progress.is_cancelled() {
+            return Err(io::Error::other("loading cancelled"));
+        }
+        let n = buf.len().min(8 << 20);
+        let got = self.inner.read(&mut buf[..n])?;
+        self.progress.done.fetch_add(got as u64, Ordering::Relaxed);
+        Ok(got)
+    }
 }
 
 impl Default for LoadOptions {
@@ -44,6 +123,7 @@ impl Default for LoadOptions {
             timepoint: None,
             level: None,
             channel: None,
+            progress: None,
         }
     }
 }
@@ -82,6 +162,8 @@ pub enum ErrorKind {
     Decompress(String),
     /// A valid file that uses a feature this program does not support.
     Unsupported(String),
+    /// The load was cancelled ([`LoadProgress::cancel`]).
+    Cancelled,
 }
 
 impl fmt::Display for LoadError {
@@ -119,6 +201,7 @@ impl fmt::Display for LoadError {
             ),
             ErrorKind::Decompress(m) => write!(f, "corrupt compressed data: {m}"),
             ErrorKind::Unsupported(m) => write!(f, "unsupported: {m}"),
+            ErrorKind::Cancelled => write!(f, "loading cancelled"),
         }
     }
 }
@@ -294,6 +377,8 @@ pub(crate) struct Payload<'a> {
     pub strict_end: bool,
     /// Bytes of the decoded stream to skip before the voxels (NIfTI's `vox_offset` in a `.nii.gz`).
     pub skip: u64,
+    /// Where the decoded bytes are counted, and the load cancelled.
+    pub progress: Option<&'a LoadProgress>,
 }
 
 /// Read a payload into voxels of the payload's in-memory type.
@@ -317,18 +402,35 @@ pub(crate) fn read_payload(p: &Payload<'_>) -> Result<VoxelData, LoadError> {
             return Err(LoadError::new(path, ErrorKind::TrailingData { expected }));
         }
     }
-    file.seek(SeekFrom::Start(p.offset))
-        .map_err(|e| LoadError::io(path, e))?;
+    // No seek to the start: a compressed payload may come through a pipe.
+    if p.offset > 0 {
+        file.seek(SeekFrom::Start(p.offset))
+            .map_err(|e| LoadError::io(path, e))?;
+    }
     let file = BufReader::with_capacity(1 << 20, file);
-    let mut reader: Box<dyn Read> = match p.encoding {
+    let decoder: Box<dyn Read> = match p.encoding {
         Encoding::Raw => Box::new(file),
         Encoding::Gzip => Box::new(flate2::read::MultiGzDecoder::new(file)),
         Encoding::Zlib => Box::new(flate2::read::ZlibDecoder::new(file)),
     };
+    let mut reader: Box<dyn Read + '_> = match p.progress {
+        Some(progress) => {
+            progress.expect(p.skip + expected);
+            Box::new(Counted {
+                inner: decoder,
+                progress,
+            })
+        }
+        None => decoder,
+    };
+    let cancelled = |e: LoadError| match p.progress {
+        Some(progress) if progress.is_cancelled() => LoadError::new(path, ErrorKind::Cancelled),
+        _ => e,
+    };
     let compressed = p.encoding != Encoding::Raw;
     if p.skip > 0 {
         let skipped = io::copy(&mut (&mut reader).take(p.skip), &mut io::sink())
-            .map_err(|e| stream_error(path, DecodeError::Io(e), expected, compressed))?;
+            .map_err(|e| cancelled(stream_error(path, DecodeError::Io(e), expected, compressed)))?;
         if skipped < p.skip {
             return Err(LoadError::new(
                 path,
@@ -337,7 +439,7 @@ pub(crate) fn read_payload(p: &Payload<'_>) -> Result<VoxelData, LoadError> {
         }
     }
     let data = decode(&mut reader, p.ty, p.endian, p.count)
-        .map_err(|e| stream_error(path, e, expected, compressed))?;
+        .map_err(|e| cancelled(stream_error(path, e, expected, compressed)))?;
     if compressed && p.strict_end {
         let mut probe = [0u8; 1];
         match reader.read(&mut probe) {

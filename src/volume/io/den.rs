@@ -86,6 +86,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         count,
         strict_end: true,
         skip: 0,
+        progress: opts.progress.as_deref(),
     })?;
     Ok(Volume::new(
         display_name(path),

@@ -35,7 +35,7 @@ use dicom_pixeldata::PixelDecoder;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use super::common::{ErrorKind, LoadError, LoadOptions, MAX_DIM};
+use super::common::{ErrorKind, LoadError, LoadOptions, LoadProgress, MAX_DIM, advance};
 use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData};
 
 /// Directory records' SOP class: a DICOMDIR is an index, not an image.
@@ -1172,17 +1172,23 @@ fn decode_slices(
     slot_of: &[Vec<(usize, SliceRef)>],
     geometry: &Geometry,
     dims: [usize; 3],
+    progress: Option<&LoadProgress>,
 ) -> Result<(VoxelData, f64, f64, Option<String>), LoadError> {
     let first = &headers[0];
+    if let Some(p) = progress {
+        p.expect(headers.len() as u64);
+    }
     let err = |p: &Path, m: String| LoadError::new(p, ErrorKind::Unsupported(m));
     let decoded: Vec<Vec<(usize, SliceValues)>> = headers
         .par_iter()
         .zip(slot_of.par_iter())
         .map(|(h, slots)| {
+            advance(progress, &h.path, 0)?;
             let data = match native_pixels(h) {
                 Some(data) => data,
                 None => decoded_pixels(h)?,
             };
+            advance(progress, &h.path, 1)?;
             slots
                 .iter()
                 .map(|&(z, s)| {
@@ -1319,9 +1325,13 @@ fn direct_i16(
     slot_of: &[Vec<(usize, SliceRef)>],
     dims: [usize; 3],
     untilted: bool,
+    progress: Option<&LoadProgress>,
 ) -> Result<Option<Vec<i16>>, LoadError> {
     if !untilted || headers[0].bits_allocated != 16 {
         return Ok(None);
+    }
+    if let Some(p) = progress {
+        p.expect(headers.len() as u64);
     }
     let n = dims[0] * dims[1];
     let mut out = vec![0i16; n * dims[2]];
@@ -1340,10 +1350,12 @@ fn direct_i16(
     let fits = jobs
         .into_par_iter()
         .map(|(h, slots)| {
+            advance(progress, &h.path, 0)?;
             let data = match native_pixels(h) {
                 Some(data) => data,
                 None => decoded_pixels(h)?,
             };
+            advance(progress, &h.path, 1)?;
             for (dst, s) in slots {
                 let fit = frame_into_i16(h, &data, s.frame, s.slope, s.intercept, dst)
                     .map_err(|k| LoadError::new(&h.path, k))?;
@@ -1441,8 +1453,13 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
     for (z, s) in geometry.order.iter().enumerate() {
         slot_of[s.header].push((z, *s));
     }
-    let (data, lo, hi, note) = match direct_i16(headers, &slot_of, dims, geometry.shear.is_none())?
-    {
+    let (data, lo, hi, note) = match direct_i16(
+        headers,
+        &slot_of,
+        dims,
+        geometry.shear.is_none(),
+        opts.progress.as_deref(),
+    )? {
         Some(v) => {
             let (lo, hi) = v
                 .par_chunks(1 << 16)
@@ -1464,7 +1481,14 @@ pub fn load_series(path: &Path, series: &Series, opts: &LoadOptions) -> Result<V
             }
             (VoxelData::I16(v), lo, hi, None)
         }
-        None => decode_slices(path, headers, &slot_of, &geometry, dims)?,
+        None => decode_slices(
+            path,
+            headers,
+            &slot_of,
+            &geometry,
+            dims,
+            opts.progress.as_deref(),
+        )?,
     };
     let invert = first.photometric == "MONOCHROME1";
     let flip = lo + hi;

@@ -310,6 +310,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         count,
         strict_end,
         skip: 0,
+        progress: opts.progress.as_deref(),
     })?;
     Ok(Volume::new(
         display_name(path),

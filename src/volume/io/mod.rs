@@ -24,8 +24,8 @@ use std::path::Path;
 
 pub(crate) use common::parse_triple;
 pub use common::{
-    DEFAULT_MAX_BYTES, DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, MAX_DIM,
-    RawSpec, write_atomic,
+    DEFAULT_MAX_BYTES, DiskType, Encoding, Endian, ErrorKind, LoadError, LoadOptions, LoadProgress,
+    MAX_DIM, RawSpec, write_atomic,
 };
 
 use super::Volume;

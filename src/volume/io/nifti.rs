@@ -440,6 +440,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         count,
         strict_end: false,
         skip: if gz { offset } else { 0 },
+        progress: opts.progress.as_deref(),
     })?;
     let mut notes = Vec::new();
     if volumes > 1 {

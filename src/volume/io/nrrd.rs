@@ -377,6 +377,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
                 count,
                 strict_end,
                 skip: 0,
+                progress: opts.progress.as_deref(),
             })?
         }
     };

@@ -146,6 +146,7 @@ fn load_text(path: &Path, text: &str, opts: &LoadOptions) -> Result<Volume, Load
         count,
         strict_end: true,
         skip: 0,
+        progress: opts.progress.as_deref(),
     })?;
     let placement = spacing.map_or_else(Placement::default, Placement::with_spacing);
     Ok(Volume::new(
@@ -193,6 +194,7 @@ fn load_binary(
         count,
         strict_end: true,
         skip: 0,
+        progress: opts.progress.as_deref(),
     })?;
     Ok(Volume::new(
         display_name(path),

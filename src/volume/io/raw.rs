@@ -27,6 +27,7 @@ pub fn load(path: &Path, spec: &RawSpec, opts: &LoadOptions) -> Result<Volume, L
         count,
         strict_end: true,
         skip: 0,
+        progress: opts.progress.as_deref(),
     })?;
     Ok(Volume::new(
         display_name(path),

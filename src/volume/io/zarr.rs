@@ -28,7 +28,9 @@ use zarrs::filesystem::FilesystemStore;
 use zarrs::group::{Group, GroupBuilder};
 use zarrs::storage::{ReadableStorage, ReadableStorageTraits, StoreKey};
 
-use super::common::{DiskType, ErrorKind, LoadError, LoadOptions, check_dims, display_name};
+use super::common::{
+    DiskType, ErrorKind, LoadError, LoadOptions, LoadProgress, check_dims, display_name,
+};
 use crate::volume::{PatientFrame, Placement, SpacingUnit, ValueMap, Volume, VoxelData, VoxelType};
 
 pub mod bricks;
@@ -792,20 +794,12 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
     for (axis, i) in [t, c].into_iter().flatten() {
         ranges[axis] = i..i + 1;
     }
-    let read = |e| array_error(path, &format!("level {}", lv.path), e);
+    let progress = opts.progress.as_deref();
     let data = match voxel {
-        VoxelType::U8 => {
-            VoxelData::U8(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
-        }
-        VoxelType::U16 => {
-            VoxelData::U16(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
-        }
-        VoxelType::I16 => {
-            VoxelData::I16(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
-        }
-        VoxelType::F32 => {
-            VoxelData::F32(read_level(&array, &ranges, store, &lv.shape).map_err(read)?)
-        }
+        VoxelType::U8 => VoxelData::U8(read_level(&array, &ranges, store, lv, progress)?),
+        VoxelType::U16 => VoxelData::U16(read_level(&array, &ranges, store, lv, progress)?),
+        VoxelType::I16 => VoxelData::I16(read_level(&array, &ranges, store, lv, progress)?),
+        VoxelType::F32 => VoxelData::F32(read_level(&array, &ranges, store, lv, progress)?),
     };
     if data.len() != count {
         return Err(LoadError::new(
@@ -858,15 +852,41 @@ pub fn load_level(store: &Store, level: usize, opts: &LoadOptions) -> Result<Vol
     Ok(volume.with_note(notes.join("; ")))
 }
 
-/// One level's subset (time point and channel fixed), in voxview's order.
+/// One level's subset (time point and channel fixed), in voxview's order. Read in slabs of
+/// whole chunks along the slowest spatial axis (C order, so the slabs follow one another), each
+/// counted into `progress`, which can cancel the read between slabs.
 fn read_level<T: zarrs::array::ElementOwned + Copy>(
     array: &Array<dyn ReadableStorageTraits>,
     ranges: &[std::ops::Range<u64>],
     store: &Store,
-    shape: &[u64],
-) -> Result<Vec<T>, zarrs::array::ArrayError> {
-    let data = array.retrieve_array_subset::<Vec<T>>(&ranges.to_vec())?;
-    Ok(reorder(data, store, shape))
+    level: &Level,
+    progress: Option<&LoadProgress>,
+) -> Result<Vec<T>, LoadError> {
+    let path = store.path.as_path();
+    let read = |e| array_error(path, &format!("level {}", level.path), e);
+    let Some(p) = progress else {
+        let data = array
+            .retrieve_array_subset::<Vec<T>>(&ranges.to_vec())
+            .map_err(read)?;
+        return Ok(reorder(data, store, &level.shape));
+    };
+    let axis = *store.spatial.iter().min().expect("three spatial axes");
+    let whole = ranges[axis].clone();
+    let step = level.chunks.get(axis).copied().unwrap_or(1).max(1);
+    let slabs: Vec<std::ops::Range<u64>> = (whole.start..whole.end)
+        .step_by(step as usize)
+        .map(|a| a..(a + step).min(whole.end))
+        .collect();
+    p.expect(slabs.len() as u64);
+    let mut data = Vec::new();
+    for slab in slabs {
+        p.check(path)?;
+        let mut r = ranges.to_vec();
+        r[axis] = slab;
+        data.extend(array.retrieve_array_subset::<Vec<T>>(&r).map_err(read)?);
+        p.advance(path, 1)?;
+    }
+    Ok(reorder(data, store, &level.shape))
 }
 
 /// A whole array's values as f64.
