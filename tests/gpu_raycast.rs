@@ -961,3 +961,43 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
     let wrong = scene.band_target((8, 8));
     assert!(scene.render_rows(&req, &wrong, 0..8).is_err());
 }
+
+/// GPU timestamps measure what they bracket, in milliseconds: a band of ray casting timed by
+/// [`GpuTimer`] against the wall clock around the same work and a wait. On lavapipe both clocks
+/// see the same CPU threads, so the GPU time is most of the wall time, never more; a unit
+/// mistake (ticks as nanoseconds, microseconds) would be off by a factor of a thousand.
+#[test]
+fn gpu_timestamps_time_a_band_in_milliseconds() {
+    use voxview::gpu::timer::{FEATURES, GpuTimer};
+    let ctx = common::ctx();
+    let Some(timer) = GpuTimer::new(ctx) else {
+        assert!(!ctx.device.features().contains(FEATURES));
+        eprintln!("this adapter has no timestamp queries: bands are timed by the wall clock");
+        return;
+    };
+    let ml = phantom::from_spec("marschner-lobb:64").expect("phantom");
+    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.2)));
+    s.step = 0.25;
+    let mut scene = common::scene(&ml);
+    let size = (192, 192);
+    let req = RenderRequest::new(Method::Raycast, s, OrbitCamera::default(), size);
+    let target = scene.band_target(size);
+    let mut ratios = Vec::new();
+    for _ in 0..3 {
+        ctx.wait();
+        let t = std::time::Instant::now();
+        timer.start(ctx);
+        assert!(scene.render_rows(&req, &target, 0..size.1).expect("band"));
+        let gpu = timer.stop_ms(ctx).expect("timestamps");
+        let wall = t.elapsed().as_secs_f64() * 1e3;
+        assert!(gpu > 0.0, "{gpu} ms");
+        ratios.push(gpu / wall);
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[1];
+    eprintln!("GPU time / wall time of a band: {ratios:?}");
+    assert!(
+        (0.2..=1.05).contains(&median),
+        "GPU time {median:.3} of the wall time"
+    );
+}

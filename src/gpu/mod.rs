@@ -36,6 +36,7 @@ pub mod shaders;
 pub mod slice;
 pub mod slice_view;
 pub mod texture;
+pub mod timer;
 
 use std::sync::Arc;
 
@@ -60,11 +61,12 @@ impl std::fmt::Display for GpuError {
 
 impl std::error::Error for GpuError {}
 
-/// Features used when the adapter has them.
+/// Features used when the adapter has them (timestamps: [`timer::GpuTimer`]).
 pub fn wanted_features() -> wgpu::Features {
     wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
         | wgpu::Features::FLOAT32_FILTERABLE
         | wgpu::Features::FLOAT32_BLENDABLE
+        | timer::FEATURES
 }
 
 impl GpuContext {

@@ -396,6 +396,11 @@ impl Runner {
             self.refine_ms.len(),
             refine / one_shot
         );
+        let stats = app.render_stats();
+        println!(
+            "bands: {}, {} of them timed by GPU timestamps (the rest by the wall clock)",
+            stats.bands, stats.gpu_timed_bands
+        );
         if let Some(path) = out {
             let mut csv = String::from("phase,frame_ms,ui_ms,render_ms,width,height\n");
             for s in &self.samples {

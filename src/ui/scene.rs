@@ -23,6 +23,7 @@ use crate::gpu::image::GpuImage;
 use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
 use crate::gpu::texture::VolumeTexture;
+use crate::gpu::timer::GpuTimer;
 use crate::method::{Method, Quality};
 use crate::volume::Volume;
 use crate::volume::io::zarr::Store;
@@ -89,6 +90,9 @@ pub struct RenderStats {
     pub renders: u64,
     /// Bands of refinements rendered, and previews.
     pub bands: u64,
+    /// Bands whose cost (for planning the next ones) came from GPU timestamps, not the wall
+    /// clock ([`crate::gpu::timer`]; only where the device has timestamp queries).
+    pub gpu_timed_bands: u64,
     pub previews: u64,
     /// The refinement under way: rows done and rows.
     pub refining: Option<(u32, u32)>,
@@ -200,6 +204,8 @@ pub struct Gpu {
     pub bricked: bool,
     /// The resolution of the images drawn while bricks stream in ([`STREAM_SCALE`]).
     stream_scale: f32,
+    /// Times each band on the GPU, where the device has timestamp queries.
+    timer: Option<GpuTimer>,
 }
 
 /// The shared handle.
@@ -223,12 +229,13 @@ impl Gpu {
         Self {
             blit: Blit::new(&ctx, target),
             slice_view: SliceViewRenderer::new(&ctx),
-            ctx,
             scene: None,
             stats: RenderStats::default(),
             progressive: true,
             bricked: true,
             stream_scale: STREAM_SCALE[2],
+            timer: GpuTimer::new(&ctx),
+            ctx,
         }
     }
 
@@ -554,6 +561,9 @@ impl Gpu {
             let band = r.rows_done..(r.rows_done + rows).min(r.rows);
             let expected = raw(r, rows);
             let t1 = Instant::now();
+            if let Some(t) = &self.timer {
+                t.start(&self.ctx);
+            }
             if !matches!(
                 render_rows(
                     &mut scene.volume,
@@ -569,8 +579,15 @@ impl Gpu {
                 self.stats.refining = None;
                 return;
             }
+            // The band's cost for planning: its GPU time where timestamps exist (no submission
+            // or wake-up latency in it), else the wall clock around a wait.
+            let gpu_ms = self.timer.as_ref().and_then(|t| t.stop_ms(&self.ctx));
             self.ctx.wait();
-            let ms = t1.elapsed().as_secs_f64() * 1e3;
+            let wall_ms = t1.elapsed().as_secs_f64() * 1e3;
+            if gpu_ms.is_some() {
+                self.stats.gpu_timed_bands += 1;
+            }
+            let ms = gpu_ms.unwrap_or(wall_ms);
             let n = band.end - band.start;
             r.ms_per_row = ms / f64::from(n);
             for c in &mut r.row_ms[band.start as usize..band.end as usize] {
@@ -587,7 +604,7 @@ impl Gpu {
             }
             r.last_rows = n;
             r.rows_done = band.end;
-            r.render_ms += ms;
+            r.render_ms += wall_ms;
             self.stats.bands += 1;
             self.stats.refining = Some((r.rows_done, r.rows));
             if r.rows_done >= r.rows {
