@@ -1092,6 +1092,18 @@ fn any_syntax_name(uid: &str) -> String {
         )
 }
 
+/// One object's pixel bytes, the fast way where it applies ([`native_pixels`]), else through
+/// dicom-rs; counted as one object into `progress`, which can cancel before and after.
+fn object_pixels(h: &Header, progress: Option<&LoadProgress>) -> Result<Vec<u8>, LoadError> {
+    advance(progress, &h.path, 0)?;
+    let data = match native_pixels(h) {
+        Some(data) => data,
+        None => decoded_pixels(h)?,
+    };
+    advance(progress, &h.path, 1)?;
+    Ok(data)
+}
+
 /// An object's pixel bytes decoded by dicom-rs (every syntax it reads), as little-endian
 /// samples.
 fn decoded_pixels(h: &Header) -> Result<Vec<u8>, LoadError> {
@@ -1183,12 +1195,7 @@ fn decode_slices(
         .par_iter()
         .zip(slot_of.par_iter())
         .map(|(h, slots)| {
-            advance(progress, &h.path, 0)?;
-            let data = match native_pixels(h) {
-                Some(data) => data,
-                None => decoded_pixels(h)?,
-            };
-            advance(progress, &h.path, 1)?;
+            let data = object_pixels(h, progress)?;
             slots
                 .iter()
                 .map(|&(z, s)| {
@@ -1350,12 +1357,7 @@ fn direct_i16(
     let fits = jobs
         .into_par_iter()
         .map(|(h, slots)| {
-            advance(progress, &h.path, 0)?;
-            let data = match native_pixels(h) {
-                Some(data) => data,
-                None => decoded_pixels(h)?,
-            };
-            advance(progress, &h.path, 1)?;
+            let data = object_pixels(h, progress)?;
             for (dst, s) in slots {
                 let fit = frame_into_i16(h, &data, s.frame, s.slope, s.intercept, dst)
                     .map_err(|k| LoadError::new(&h.path, k))?;
