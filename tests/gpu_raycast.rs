@@ -968,10 +968,11 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
 /// mistake (ticks as nanoseconds, microseconds) would be off by a factor of a thousand.
 #[test]
 fn gpu_timestamps_time_a_band_in_milliseconds() {
-    use voxview::gpu::timer::{FEATURES, GpuTimer};
+    use voxview::gpu::TIMESTAMP_FEATURES;
+    use voxview::gpu::timer::GpuTimer;
     let ctx = common::ctx();
     let Some(timer) = GpuTimer::new(ctx) else {
-        assert!(!ctx.device.features().contains(FEATURES));
+        assert!(!ctx.device.features().contains(TIMESTAMP_FEATURES));
         eprintln!("this adapter has no timestamp queries: bands are timed by the wall clock");
         return;
     };

@@ -61,12 +61,16 @@ impl std::fmt::Display for GpuError {
 
 impl std::error::Error for GpuError {}
 
-/// Features used when the adapter has them (timestamps: [`timer::GpuTimer`]).
+/// The features a GPU timer needs (`timer::GpuTimer`): timestamps between commands.
+pub const TIMESTAMP_FEATURES: wgpu::Features =
+    wgpu::Features::TIMESTAMP_QUERY.union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+
+/// Features used when the adapter has them.
 pub fn wanted_features() -> wgpu::Features {
     wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
         | wgpu::Features::FLOAT32_FILTERABLE
         | wgpu::Features::FLOAT32_BLENDABLE
-        | timer::FEATURES
+        | TIMESTAMP_FEATURES
 }
 
 impl GpuContext {

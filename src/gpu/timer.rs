@@ -4,11 +4,7 @@
 //! queue is idle. Without the features there is no timer, and callers time the wall clock
 //! around a wait instead.
 
-use super::GpuContext;
-
-/// The features a [`GpuTimer`] needs.
-pub const FEATURES: wgpu::Features =
-    wgpu::Features::TIMESTAMP_QUERY.union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+use super::{GpuContext, TIMESTAMP_FEATURES};
 
 /// Two timestamps and the buffers that bring them back.
 pub struct GpuTimer {
@@ -23,7 +19,7 @@ impl GpuTimer {
     /// A timer, when the device has the features.
     #[must_use]
     pub fn new(ctx: &GpuContext) -> Option<Self> {
-        if !ctx.device.features().contains(FEATURES) {
+        if !ctx.device.features().contains(TIMESTAMP_FEATURES) {
             return None;
         }
         let set = ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
