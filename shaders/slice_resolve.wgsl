@@ -14,10 +14,14 @@
 
 @compute @workgroup_size(8, 8, 1)
 fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.width || id.y >= params.height) {
+    // A dispatch covers rows params.first_row … params.end_row (0: to the image's last): a
+    // band of a progressive rendering.
+    let y = id.y + params.first_row;
+    if (id.x >= params.width || y >= params.height || (params.end_row != 0u && y >= params.end_row)) {
         return;
     }
-    let a = textureLoad(accumulated, vec2<i32>(id.xy), 0);
+    let xy = vec2<i32>(i32(id.x), i32(y));
+    let a = textureLoad(accumulated, xy, 0);
     var out = vec4<f32>(params.background, 0.0);
     var covered = a.a > 0.0;
     var m = a.r;
@@ -29,5 +33,5 @@ fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
         let c = classify(m);
         out = vec4<f32>(c.rgb * c.a + (1.0 - c.a) * params.background, c.a);
     }
-    textureStore(output, vec2<i32>(id.xy), out);
+    textureStore(output, xy, out);
 }

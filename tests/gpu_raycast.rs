@@ -922,44 +922,76 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
         ..OrbitCamera::default()
     };
     let size = (61, 47);
+    let mut methods = vec![(Method::Raycast, BlendMode::Composite)];
+    for m in [Method::SliceView, Method::SliceObject] {
+        for b in [BlendMode::Composite, BlendMode::Maximum, BlendMode::Average] {
+            methods.push((m, b));
+        }
+    }
+    methods.push((Method::SliceSingle, BlendMode::Composite));
+    let mut shown = Vec::new();
     for (name, volume, settings) in &cases {
         let mut scene = common::scene(volume);
-        let req = RenderRequest::new(Method::Raycast, settings.clone(), cam, size);
-        let one = scene.render_image(&req).expect("render");
-        let target = scene.band_target(size);
-        let mut row = 0;
-        for band in [1, 7, 8, 13, 100] {
+        for &(method, blend) in &methods {
+            let settings = RenderSettings {
+                blend,
+                ..settings.clone()
+            };
+            let req = RenderRequest::new(method, settings, cam, size);
+            let one = scene.render_image(&req).expect("render");
+            let target = scene.band_target(&req);
+            let mut row = 0;
+            for band in [1, 7, 8, 13, 100] {
+                assert!(
+                    scene
+                        .render_rows(&req, &target, row..row + band)
+                        .expect("band"),
+                    "{} renders in bands",
+                    method.label()
+                );
+                row += band;
+            }
+            let banded = GpuImage::read(common::ctx(), &target, size);
+            let differ = one
+                .pixels
+                .iter()
+                .zip(&banded.pixels)
+                .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
+                .count();
+            let label = format!("{name}, {} {blend:?}", method.label());
+            assert_eq!(differ, 0, "{label}: {differ} pixels differ");
+            // (A MIP or average through a bone TF, or a transparent one beside iso layers,
+            // classifies to nothing: such an image is checked bit for bit only.)
+            let shows = one.pixels.iter().any(|p| p[3] > 0.0);
             assert!(
-                scene
-                    .render_rows(&req, &target, row..row + band)
-                    .expect("band"),
-                "ray casting renders in bands"
+                blend != BlendMode::Composite || shows,
+                "{label}: the image shows something"
             );
-            row += band;
+            if shows {
+                shown.push((method, blend));
+            }
         }
-        let banded = GpuImage::read(common::ctx(), &target, size);
-        let differ = one
-            .pixels
-            .iter()
-            .zip(&banded.pixels)
-            .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
-            .count();
-        assert_eq!(differ, 0, "{name}: {differ} pixels differ");
-        assert!(
-            one.pixels.iter().any(|p| p[3] > 0.0),
-            "{name}: the image shows something"
-        );
     }
-    // Methods that render whole images only say so and leave the target alone.
+    for m in &methods {
+        assert!(shown.contains(m), "{m:?} showed something in some case");
+    }
     let mut scene = common::scene(&phantom::from_spec("box:8").expect("phantom"));
-    let req = RenderRequest::new(Method::SliceView, cases[0].2.clone(), cam, size);
-    let target = scene.band_target(size);
-    assert!(!scene.render_rows(&req, &target, 0..8).expect("band"));
-    assert!(!VolumeScene::renders_in_bands(Method::SliceView));
-    // A target of another size is refused.
+    assert!(VolumeScene::renders_in_bands(Method::SliceView));
+    assert!(!VolumeScene::renders_in_bands(Method::Reference));
+    // A target of another size or format is refused.
     let req = RenderRequest::new(Method::Raycast, cases[0].2.clone(), cam, size);
-    let wrong = scene.band_target((8, 8));
+    let wrong = scene.band_target(&RenderRequest {
+        size: (8, 8),
+        ..req.clone()
+    });
     assert!(scene.render_rows(&req, &wrong, 0..8).is_err());
+    // Ray casting writes its image as storage, compositing slices render to theirs: neither
+    // takes the other's.
+    let slicing = RenderRequest::new(Method::SliceView, cases[0].2.clone(), cam, size);
+    let ray_target = scene.band_target(&req);
+    let slice_target = scene.band_target(&slicing);
+    assert!(scene.render_rows(&slicing, &ray_target, 0..8).is_err());
+    assert!(scene.render_rows(&req, &slice_target, 0..8).is_err());
 }
 
 /// GPU timestamps measure what they bracket, in milliseconds: a band of ray casting timed by
@@ -982,7 +1014,7 @@ fn gpu_timestamps_time_a_band_in_milliseconds() {
     let mut scene = common::scene(&ml);
     let size = (192, 192);
     let req = RenderRequest::new(Method::Raycast, s, OrbitCamera::default(), size);
-    let target = scene.band_target(size);
+    let target = scene.band_target(&req);
     let mut ratios = Vec::new();
     for _ in 0..3 {
         ctx.wait();

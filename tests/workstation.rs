@@ -948,6 +948,57 @@ fn an_input_during_refinement_is_answered_next_frame_and_restarts_it() {
     );
 }
 
+/// Slicing is refined in bands as ray casting is: a changed view at full quality shows part of
+/// its rows after one frame, and the finished image is the one-shot image on screen.
+#[test]
+fn a_slicing_method_is_refined_in_bands_into_its_one_shot_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    {
+        let doc = h.state_mut().document_mut();
+        doc.method = voxview::method::Method::SliceView;
+        doc.settings.step = 0.25;
+        doc.settings.shading.enabled = true;
+    }
+    settle(&mut h);
+    let r = h.state().view3d_rect().expect("3D view");
+    let full = (r.width().round() as u32, r.height().round() as u32);
+    h.state_mut().document_mut().camera.azimuth_deg += 15.0;
+    h.step();
+    let _ = h.render().expect("render");
+    let first = h.state().render_stats();
+    let Some((done, rows)) = first.refining else {
+        panic!("a changed view at full quality is refined in bands: {first:?}");
+    };
+    assert!(
+        done < rows && rows == full.1,
+        "one frame refines part of the image: {done}/{rows}"
+    );
+    for _ in 0..400 {
+        if h.state().render_stats().refining.is_none() {
+            break;
+        }
+        h.step();
+        let _ = h.render().expect("render");
+    }
+    settle(&mut h);
+    let refined = h.state().render_stats();
+    assert_eq!(refined.last_size, full);
+    assert!(refined.bands > first.bands, "refined in bands: {refined:?}");
+    let banded = h.render().expect("render");
+    h.state_mut().set_progressive(false);
+    h.state_mut().document_mut().camera.azimuth_deg += 1.0;
+    settle(&mut h);
+    h.state_mut().document_mut().camera.azimuth_deg -= 1.0;
+    settle(&mut h);
+    let one_shot = h.render().expect("render");
+    let inner = egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, r.max.y - 24.0)).shrink(2.0);
+    assert!(
+        crop(&banded, inner) == crop(&one_shot, inner),
+        "the refined image is the one-shot image"
+    );
+}
+
 /// The layout, the last volume and its view state come back on the next start; a corrupted,
 /// truncated or old-version stored state is ignored with a message naming the file, and the
 /// workstation starts as on a first run; a volume named on the command line keeps its own view.

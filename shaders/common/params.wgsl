@@ -44,8 +44,8 @@ struct Params {
     // classic methods do).
     slice_normal: vec3<f32>,
     correct_path: u32,
-    // Ray casting: the image row of the dispatch's first row (a band of a progressive rendering;
-    // 0 for the whole image).
+    // Ray casting and slicing's resolve pass: the image row of the dispatch's first row (a
+    // band of a progressive rendering; 0 for the whole image).
     first_row: u32,
     // Whether a crop box smaller than the volume's box or a clip plane is set: slicing discards
     // fragments outside (rays are clipped to crop_lo … crop_hi, the box itself when nothing is
@@ -66,8 +66,8 @@ struct Params {
     grad_points: array<vec4<f32>, GRAD_POINT_VEC4S>,
     grad_count: u32,
     grad_scale: f32,
-    // Ray casting: the row after the dispatch's last (a band of a progressive rendering; 0 for
-    // the whole image).
+    // Ray casting and slicing's resolve pass: the row after the dispatch's last (a band of a
+    // progressive rendering; 0 for the whole image).
     end_row: u32,
     pad6: u32,
 };

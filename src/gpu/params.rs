@@ -65,8 +65,8 @@ wgsl_struct! {
         pub layer_color: [[f32; 4]; 4],
         pub slice_normal: [f32; 3],
         pub correct_path: u32,
-        /// Ray casting: the image row of the dispatch's first row (a band of a progressive
-        /// rendering; 0 for the whole image).
+        /// Ray casting and slicing's resolve pass: the image row of the dispatch's first row
+        /// (a band of a progressive rendering; 0 for the whole image).
         pub first_row: u32,
         /// Whether a crop box smaller than the volume's box or a clip plane is set (slicing
         /// discards what lies outside; rays are clipped to `crop_lo`…`crop_hi` and the planes
@@ -89,7 +89,8 @@ wgsl_struct! {
         pub grad_count: u32,
         /// Data units per texture unit: |∇f| in data units from the texture's gradient.
         pub grad_scale: f32,
-        /// Ray casting: the row after the dispatch's last (a band; 0 for the whole image).
+        /// Ray casting and slicing's resolve pass: the row after the dispatch's last (a band; 0
+        /// for the whole image).
         pub end_row: u32,
         pub pad6: u32,
     }

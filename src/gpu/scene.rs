@@ -18,9 +18,19 @@ use super::slice::{Proxy, Slicer};
 use super::texture::{Precision, VolumeTexture};
 use crate::camera::OrbitCamera;
 use crate::method::{Method, MethodOptions, Quality};
-use crate::render::{BoxGeometry, RenderSettings};
+use crate::render::{BlendMode, BoxGeometry, RenderSettings};
 use crate::skipping::MinMaxGrid;
 use crate::volume::Volume;
+
+/// How a slicing method of `req` blends (the single slice composites); `None` for other
+/// methods.
+fn slicing_blend(req: &RenderRequest) -> Option<BlendMode> {
+    match req.method {
+        Method::SliceView | Method::SliceObject => Some(req.settings.blend),
+        Method::SliceSingle => Some(BlendMode::Composite),
+        _ => None,
+    }
+}
 
 /// The renderer of a GPU method; `None` for the CPU reference.
 fn renderer_for(
@@ -230,15 +240,16 @@ impl VolumeScene {
         self.with_frame(req, |renderer, frame| renderer.render(frame))
     }
 
-    /// Whether `method` renders in bands ([`Self::render_rows`]).
+    /// Whether `method` renders in bands ([`Self::render_rows`]): every GPU method.
     #[must_use]
     pub fn renders_in_bands(method: Method) -> bool {
-        method == Method::Raycast
+        method != Method::Reference
     }
 
-    /// Render rows `rows` of `req` into `target` (a [`band_target`] of the request's resolved
-    /// size; submitted, not waited for): the rows as [`Self::render`] makes them. `Ok(false)`
-    /// (nothing rendered) for a method that renders whole images only.
+    /// Render rows `rows` of `req` into `target` (a [`Self::band_target`] of the request;
+    /// submitted, not waited for): the rows as [`Self::render`] makes them, once every band
+    /// before them in the image has been drawn into `target` (a refinement draws them from
+    /// row 0 down). `Ok(false)` (nothing rendered) for a method that renders whole images only.
     pub fn render_rows(
         &mut self,
         req: &RenderRequest,
@@ -247,16 +258,44 @@ impl VolumeScene {
     ) -> Result<bool, String> {
         let (size, _) = req.resolved();
         super::renderer::check_band_target(target, size)?;
+        let (format, usage) = self.band_needs(req);
+        if target.format() != format || !target.usage().contains(usage) {
+            return Err(format!(
+                "band target ({:?}, {:?}) is not {}'s image ({format:?}, {usage:?})",
+                target.format(),
+                target.usage(),
+                req.method.label()
+            ));
+        }
         self.with_frame(req, |renderer, frame| {
             renderer.render_rows(frame, target, rows)
         })
         .map(|(done, _)| done)
     }
 
-    /// An image for [`Self::render_rows`] of `size`.
+    /// An image for [`Self::render_rows`] of `req`: its resolved size, the format its
+    /// method renders (ray casting: [`band_target`]; slicing: [`super::slice::image_for`]).
     #[must_use]
-    pub fn band_target(&self, size: (u32, u32)) -> wgpu::Texture {
-        band_target(&self.ctx, size)
+    pub fn band_target(&self, req: &RenderRequest) -> wgpu::Texture {
+        let (size, _) = req.resolved();
+        match slicing_blend(req) {
+            Some(blend) => super::slice::image_for(&self.ctx, blend, size),
+            None => band_target(&self.ctx, size),
+        }
+    }
+
+    /// The format and usage a band target of `req` must have.
+    fn band_needs(&self, req: &RenderRequest) -> (wgpu::TextureFormat, wgpu::TextureUsages) {
+        match slicing_blend(req) {
+            Some(BlendMode::Composite) => (
+                super::slice::accumulation_format(&self.ctx),
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            ),
+            _ => (
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::STORAGE_BINDING,
+            ),
+        }
     }
 
     /// Prepare what `req` needs and run `f` on its method and frame.

@@ -15,11 +15,11 @@ use glam::DVec3;
 use wgpu::util::DeviceExt;
 
 use super::GpuContext;
-use super::params::SliceParams;
+use super::params::{Params, SliceParams};
 use super::renderer::{Frame, MethodRenderer, Variant};
 use crate::camera::OrbitCamera;
 use crate::method::Plane;
-use crate::render::{BoxGeometry, RenderSettings};
+use crate::render::{BlendMode, BoxGeometry, RenderSettings};
 use crate::slicing;
 
 /// Most slices drawn in one frame.
@@ -122,11 +122,7 @@ impl Slicer {
                 immediate_size: 0,
             });
         let sampler = super::volume_sampler(ctx, "slice volume");
-        let format = if ctx.features.contains(wgpu::Features::FLOAT32_BLENDABLE) {
-            wgpu::TextureFormat::Rgba32Float
-        } else {
-            wgpu::TextureFormat::Rgba16Float
-        };
+        let format = accumulation_format(ctx);
         Self {
             proxy,
             module,
@@ -272,21 +268,29 @@ impl Slicer {
     ) -> (Vec<[f32; 3]>, DVec3) {
         let frame = camera.frame(geometry.radius(), size.0, size.1);
         let spacing = settings.step * geometry.voxel();
-        let keep = |n: DVec3, poly: &[DVec3]| -> bool {
-            let Some((dims, occ)) = cells else {
-                return true;
-            };
-            let depth = n.dot(poly[0]);
-            match slicing::occupied_depths(
-                geometry.half,
-                geometry.spacing,
-                *dims,
-                occ,
-                crate::skipping::CELL,
-                n,
-            ) {
-                None => false,
-                Some((lo, hi)) => depth >= lo - 1.01 * spacing && depth <= hi + 1.01 * spacing,
+        // The occupied cells' depth range along a stack's normal (found once a stack: every
+        // slice of it shares the normal), and whether a slice at `depth` is within a slice
+        // of it.
+        let occupied = |n: DVec3| {
+            cells.map(|(dims, occ)| {
+                slicing::occupied_depths(
+                    geometry.half,
+                    geometry.spacing,
+                    *dims,
+                    occ,
+                    crate::skipping::CELL,
+                    n,
+                )
+            })
+        };
+        let keep = |range: Option<Option<(f64, f64)>>, n: DVec3, poly: &[DVec3]| -> bool {
+            match range {
+                None => true,
+                Some(None) => false,
+                Some(Some((lo, hi))) => {
+                    let depth = n.dot(poly[0]);
+                    depth >= lo - 1.01 * spacing && depth <= hi + 1.01 * spacing
+                }
             }
         };
         // A crop box: the slices are cut to it (a hundredth of a slice beyond, so no fragment
@@ -328,15 +332,17 @@ impl Slicer {
                     slicing::object_aligned(geometry.half, frame.forward, spacing, MAX_SLICES);
                 let mut n = DVec3::ZERO;
                 n[stack.axis] = 1.0;
-                for q in stack.quads.iter().filter(|q| keep(n, &q[..])) {
+                let range = occupied(n);
+                for q in stack.quads.iter().filter(|q| keep(range, n, &q[..])) {
                     fan(q);
                 }
                 n
             }
             Proxy::ViewAligned => {
+                let range = occupied(frame.forward);
                 for poly in slicing::view_aligned(geometry.half, frame.forward, spacing, MAX_SLICES)
                     .iter()
-                    .filter(|p| keep(frame.forward, p))
+                    .filter(|p| keep(range, frame.forward, p))
                 {
                     fan(poly);
                 }
@@ -394,17 +400,81 @@ fn fan_out(poly: &[DVec3], tris: &mut Vec<[f32; 3]>) {
     }
 }
 
+/// The accumulation format of slicing on `ctx`: `Rgba32Float` where the adapter blends it,
+/// else `Rgba16Float`.
+#[must_use]
+pub fn accumulation_format(ctx: &GpuContext) -> wgpu::TextureFormat {
+    if ctx.features.contains(wgpu::Features::FLOAT32_BLENDABLE) {
+        wgpu::TextureFormat::Rgba32Float
+    } else {
+        wgpu::TextureFormat::Rgba16Float
+    }
+}
+
+/// The image a slicing method makes with `blend` (the single slice composites): the
+/// accumulation target itself for compositing, the resolved `Rgba32Float` image for MIP, MinIP
+/// and average. [`MethodRenderer::render_rows`] draws bands into one of these.
+#[must_use]
+pub fn image_for(ctx: &GpuContext, blend: BlendMode, size: (u32, u32)) -> wgpu::Texture {
+    if blend == BlendMode::Composite {
+        accumulation(ctx, size)
+    } else {
+        super::image::image_target(
+            ctx,
+            "slice resolve",
+            size,
+            wgpu::TextureFormat::Rgba32Float,
+            wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+        )
+    }
+}
+
+fn accumulation(ctx: &GpuContext, size: (u32, u32)) -> wgpu::Texture {
+    super::image::image_target(
+        ctx,
+        "slice accumulation",
+        size,
+        accumulation_format(ctx),
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+    )
+}
+
 impl MethodRenderer for Slicer {
     /// [`Slicer::format`] for compositing, `Rgba32Float` for MIP, MinIP and average (the
-    /// resolved image).
+    /// resolved image): [`image_for`].
     fn render(&self, f: &Frame<'_>) -> wgpu::Texture {
+        let blend = if self.proxy == Proxy::Single {
+            BlendMode::Composite
+        } else {
+            f.settings.blend
+        };
+        let target = image_for(f.ctx, blend, f.size);
+        self.render_rows(f, &target, 0..f.size.1);
+        target
+    }
+
+    /// The slices drawn with a scissor around the rows, so every fragment in them is the
+    /// one-shot image's. Compositing draws straight into `target`: a band starting at row 0
+    /// clears the whole image, later bands keep what the earlier ones drew (bands come in
+    /// order, as a refinement draws them). MIP, MinIP and average accumulate the band in an
+    /// image of their own and resolve its rows into `target`.
+    fn render_rows(
+        &self,
+        f: &Frame<'_>,
+        target: &wgpu::Texture,
+        rows: std::ops::Range<u32>,
+    ) -> bool {
         let (ctx, settings, size) = (f.ctx, f.settings, f.size);
+        let rows = rows.start.min(size.1)..rows.end.min(size.1);
+        if rows.is_empty() {
+            return true;
+        }
         let device = &ctx.device;
         let cells = f
             .occupancy
             .cells
             .as_ref()
-            .filter(|_| settings.blend == crate::render::BlendMode::Composite);
+            .filter(|_| settings.blend == BlendMode::Composite);
         let (mut tris, normal) = Self::geometry(
             self.proxy,
             f.geometry,
@@ -419,10 +489,14 @@ impl MethodRenderer for Slicer {
         if !single {
             tris.extend(Self::cap_geometry(f.geometry, f.camera, settings, size));
         }
-        let params = f.params_buffer(Some(SliceParams {
-            normal,
-            correct_path: f.options.correct_path && !single,
-        }));
+        let params = f.buffer_of(&Params {
+            first_row: rows.start,
+            end_row: rows.end,
+            ..f.params(Some(SliceParams {
+                normal,
+                correct_path: f.options.correct_path && !single,
+            }))
+        });
         let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("slices"),
             contents: if tris.is_empty() {
@@ -432,14 +506,6 @@ impl MethodRenderer for Slicer {
             },
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let target = super::image::image_target(
-            ctx,
-            "slice accumulation",
-            size,
-            self.format,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-        );
-        let view = target.create_view(&wgpu::TextureViewDescriptor::default());
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
             layout: &self.layout,
@@ -486,6 +552,19 @@ impl MethodRenderer for Slicer {
             },
             _ => wgpu::Color::TRANSPARENT,
         };
+        // Compositing accumulates in the image itself; the others in an image of their own.
+        let scratch = (blend != 0).then(|| accumulation(ctx, size));
+        let view = scratch
+            .as_ref()
+            .unwrap_or(target)
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let load = if blend != 0 || rows.start == 0 {
+            // Background colour with zero opacity: "over" blending then leaves the composite
+            // over the background in RGB and the accumulated opacity in A.
+            wgpu::LoadOp::Clear(clear)
+        } else {
+            wgpu::LoadOp::Load
+        };
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("slice"),
         });
@@ -497,9 +576,7 @@ impl MethodRenderer for Slicer {
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        // Background colour with zero opacity: "over" blending then leaves the
-                        // composite over the background in RGB and the accumulated opacity in A.
-                        load: wgpu::LoadOp::Clear(clear),
+                        load,
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -509,6 +586,7 @@ impl MethodRenderer for Slicer {
                 multiview_mask: None,
             });
             if !tris.is_empty() {
+                pass.set_scissor_rect(0, rows.start, size.0, rows.len() as u32);
                 pass.set_pipeline(&pipeline);
                 pass.set_bind_group(0, &bind, &[]);
                 pass.set_bind_group(1, &f.class.bind_group, &[]);
@@ -521,46 +599,35 @@ impl MethodRenderer for Slicer {
                 }
             }
         }
-        if blend == 0 {
-            ctx.queue.submit([enc.finish()]);
-            return target;
-        }
-        // MIP / MinIP / average: classify the blended values.
-        let out = super::image::image_target(
-            ctx,
-            "slice resolve",
-            size,
-            wgpu::TextureFormat::Rgba32Float,
-            wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
-        );
-        let out_view = out.create_view(&wgpu::TextureViewDescriptor::default());
-        let resolve = self.resolve_pipeline(ctx, blend);
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("slice resolve"),
-            layout: &self.resolve_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: wgpu::BindingResource::TextureView(&out_view),
-                },
-            ],
-        });
-        {
+        if blend != 0 {
+            // MIP / MinIP / average: classify the blended values of the band's rows.
+            let out_view = target.create_view(&wgpu::TextureViewDescriptor::default());
+            let resolve = self.resolve_pipeline(ctx, blend);
+            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("slice resolve"),
+                layout: &self.resolve_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: wgpu::BindingResource::TextureView(&view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: wgpu::BindingResource::TextureView(&out_view),
+                    },
+                ],
+            });
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
             pass.set_pipeline(&resolve);
             pass.set_bind_group(0, &bind, &[]);
             pass.set_bind_group(1, &f.class.bind_group, &[]);
-            pass.dispatch_workgroups(size.0.div_ceil(8), size.1.div_ceil(8), 1);
+            pass.dispatch_workgroups(size.0.div_ceil(8), rows.len().div_ceil(8) as u32, 1);
         }
         ctx.queue.submit([enc.finish()]);
-        out
+        true
     }
 }

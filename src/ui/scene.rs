@@ -4,10 +4,11 @@
 //! rendering is redone only when what it depends on (the request) changed; otherwise the last
 //! image is composited again.
 //!
-//! A full-quality image of a method that renders in bands (ray casting) is refined across
-//! frames: a quick preview first where the last image shows another view, then bands of rows,
-//! each sized from the last band's measured time so a frame's rendering stays within
-//! [`BAND_BUDGET_MS`], drawn over the preview as they finish. The finished image is the one-shot
+//! A full-quality image (every GPU method renders in bands: ray casting by rows of its dispatch,
+//! slicing through a scissor) is refined across frames: a quick preview first where the last
+//! image shows another view, then bands of rows, each sized from the last band's measured time
+//! so a frame's rendering stays within [`BAND_BUDGET_MS`], drawn over the preview as they
+//! finish. The finished image is the one-shot
 //! image bit for bit; any other request (a drag's coarse image, a new camera) abandons it.
 
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -130,10 +131,16 @@ struct Refinement {
     source: BlitSource,
     rows: u32,
     rows_done: u32,
-    /// Rows of the last band and its wall time per row (ms).
+    /// Rows of the last band and its time per row less the fixed cost (ms).
     last_rows: u32,
     ms_per_row: f64,
-    /// Each row's cost (ms, its band's time shared evenly), to size the next image's bands.
+    /// What a band costs whatever its rows (ms): the time of the first band, image row 0
+    /// alone, lowered by any band that costs less. Slicing draws every slice for a band, so
+    /// this is most of a thin band's time there (tens of ms on lavapipe at 2000 slices); ray
+    /// casting's is a dispatch's few ms.
+    fixed_ms: Option<f64>,
+    /// Each row's cost (ms, its band's time less the fixed cost, shared evenly), to size the
+    /// next image's bands.
     row_ms: Vec<f64>,
     /// The last image's row costs (same height), and how this image's bands compare with it
     /// so far (measured / predicted).
@@ -493,7 +500,11 @@ impl Gpu {
                 .map(|r| r.profile.clone())
                 .unwrap_or_else(|| scene.profile.clone())
                 .filter(|p| p.len() == size.1 as usize);
-            let texture = scene.volume.band_target(size);
+            let texture = if pool.is_some() {
+                crate::gpu::renderer::band_target(&self.ctx, size)
+            } else {
+                scene.volume.band_target(&req.render)
+            };
             let source = self.blit.source(&self.ctx, &texture, size);
             scene.refining = Some(Refinement {
                 req: req.clone(),
@@ -504,6 +515,7 @@ impl Gpu {
                 rows_done: 0,
                 last_rows: 0,
                 ms_per_row: 0.0,
+                fixed_ms: None,
                 row_ms: vec![0.0; size.1 as usize],
                 profile,
                 drift: 1.0,
@@ -513,12 +525,14 @@ impl Gpu {
                 started: t0,
             });
         }
-        // Bands until the frame's budget is spent, each a few rows of whole workgroups (8),
-        // or fewer rows where eight would be over it, predicted to take at most a third of the
-        // budget: from the last image's row costs
-        // where there is one (scaled by how this image's bands compare with it so far), else
-        // from this image's last band, growing at most twofold. A band measured before the
-        // next is planned keeps a misprediction to one short band.
+        // Bands until the frame's budget is spent. The first is row 0 alone, to measure the
+        // fixed cost of a band; then each a few rows of whole workgroups (8), or fewer rows
+        // where eight would be over it, predicted (the fixed cost plus the rows') to take at
+        // most a third of the budget, or all of what is left where the fixed cost is over a
+        // third of that: from the last image's row costs where there is one (scaled by how
+        // this image's bands compare with it so far), else from this image's last band,
+        // growing at most twofold. A band measured before the next is planned keeps a
+        // misprediction to one short band.
         loop {
             let Some(r) = scene.refining.as_mut() else {
                 return;
@@ -528,7 +542,11 @@ impl Gpu {
             if r.last_rows > 0 && left < BAND_BUDGET_MS / 6.0 {
                 return;
             }
-            let target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
+            let fixed = r.fixed_ms.unwrap_or(0.0);
+            let mut target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
+            if fixed > target / 3.0 {
+                target = left.max(BAND_BUDGET_MS / 6.0);
+            }
             let raw = |r: &Refinement, rows: u32| -> Option<f64> {
                 let p = r.profile.as_ref()?;
                 let (a, b) = (
@@ -537,21 +555,23 @@ impl Gpu {
                 );
                 Some(p[a..b].iter().sum::<f64>())
             };
-            let rows = if r.profile.is_some() {
+            let rows = if r.fixed_ms.is_none() {
+                1
+            } else if r.profile.is_some() {
                 let mut rows = 8;
                 while r.rows_done + rows < r.rows
-                    && raw(r, rows + 8).is_some_and(|ms| ms * r.drift <= target)
+                    && raw(r, rows + 8).is_some_and(|ms| fixed + ms * r.drift <= target)
                 {
                     rows += 8;
                 }
                 // Rows so costly that a workgroup's eight are over the target: fewer (the
                 // rows past a band's end cost nothing).
-                while rows > 1 && raw(r, rows).is_some_and(|ms| ms * r.drift > target) {
+                while rows > 1 && raw(r, rows).is_some_and(|ms| fixed + ms * r.drift > target) {
                     rows -= 1;
                 }
                 rows
             } else if r.ms_per_row > 0.0 {
-                match (target / r.ms_per_row) as u32 {
+                match ((target - fixed).max(0.0) / r.ms_per_row) as u32 {
                     k if k >= 8 => (k / 8 * 8).clamp(8, 2 * r.last_rows.max(4)),
                     k => k.max(1),
                 }
@@ -589,12 +609,14 @@ impl Gpu {
             }
             let ms = gpu_ms.unwrap_or(wall_ms);
             let n = band.end - band.start;
-            r.ms_per_row = ms / f64::from(n);
+            let fixed = r.fixed_ms.map_or(ms, |f| f.min(ms));
+            r.fixed_ms = Some(fixed);
+            r.ms_per_row = (ms - fixed) / f64::from(n);
             for c in &mut r.row_ms[band.start as usize..band.end as usize] {
                 *c = r.ms_per_row;
             }
             if let Some(e) = expected {
-                r.measured += ms;
+                r.measured += ms - fixed;
                 r.expected += e;
                 // Bands long enough to measure (not a few rows of background, where a band's
                 // fixed cost dominates) set the scale, within a factor of two.
