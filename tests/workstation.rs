@@ -932,15 +932,19 @@ fn an_input_during_refinement_is_answered_next_frame_and_restarts_it() {
     let refined = h.state().render_stats();
     assert_eq!(refined.last_size, full);
     assert!(refined.bands > dragged.bands + 1, "refined again, in bands");
+    assert_refined_is_one_shot(&mut h, r);
+}
+
+/// The 3D view `r` as refined now and as rendered in one shot (refinement off, the same view
+/// after a detour): the same pixels, less the bottom strip where the render time is written.
+fn assert_refined_is_one_shot(h: &mut Harness<'static, App>, r: egui::Rect) {
     let banded = h.render().expect("render");
-    // The same view in one shot: the same pixels in the 3D view.
     h.state_mut().set_progressive(false);
     h.state_mut().document_mut().camera.azimuth_deg += 1.0;
-    settle(&mut h);
+    settle(h);
     h.state_mut().document_mut().camera.azimuth_deg -= 1.0;
-    settle(&mut h);
+    settle(h);
     let one_shot = h.render().expect("render");
-    // Less the bottom strip, where the render time is written.
     let inner = egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, r.max.y - 24.0)).shrink(2.0);
     assert!(
         crop(&banded, inner) == crop(&one_shot, inner),
@@ -985,18 +989,7 @@ fn a_slicing_method_is_refined_in_bands_into_its_one_shot_image() {
     let refined = h.state().render_stats();
     assert_eq!(refined.last_size, full);
     assert!(refined.bands > first.bands, "refined in bands: {refined:?}");
-    let banded = h.render().expect("render");
-    h.state_mut().set_progressive(false);
-    h.state_mut().document_mut().camera.azimuth_deg += 1.0;
-    settle(&mut h);
-    h.state_mut().document_mut().camera.azimuth_deg -= 1.0;
-    settle(&mut h);
-    let one_shot = h.render().expect("render");
-    let inner = egui::Rect::from_min_max(r.min, egui::pos2(r.max.x, r.max.y - 24.0)).shrink(2.0);
-    assert!(
-        crop(&banded, inner) == crop(&one_shot, inner),
-        "the refined image is the one-shot image"
-    );
+    assert_refined_is_one_shot(&mut h, r);
 }
 
 /// The layout, the last volume and its view state come back on the next start; a corrupted,

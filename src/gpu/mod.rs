@@ -147,7 +147,9 @@ pub fn volume_sampler(ctx: &GpuContext, label: &str) -> wgpu::Sampler {
 /// it again whenever one changes: with the parameters in a uniform buffer every new camera cost
 /// the ray caster an LLVM compile (0.3 s for a 64² image with two iso-surfaces, against 10 ms;
 /// docs/PERFORMANCE.md). The rasterizer's slicing shaders read them per fragment, where a
-/// uniform buffer is the cheaper (10–15 % on CT bone) and new cameras cost no compile.
+/// uniform buffer is the cheaper (10–15 % on CT bone; 1.6× at 512² against the camera alone
+/// from storage), though there too a new camera costs a compile (about 105 ms; a drag's
+/// coarse slicing images pay it every frame).
 #[must_use]
 pub fn params_binding(visibility: wgpu::ShaderStages) -> wgpu::BufferBindingType {
     if visibility == wgpu::ShaderStages::COMPUTE {
