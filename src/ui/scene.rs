@@ -8,8 +8,8 @@
 //! slicing through a scissor) is refined across frames: a quick preview first where the last
 //! image shows another view, then bands of rows, each sized from the last band's measured time
 //! so a frame's rendering stays within [`BAND_BUDGET_MS`], drawn over the preview as they
-//! finish. The finished image is the one-shot
-//! image bit for bit; any other request (a drag's coarse image, a new camera) abandons it.
+//! finish. The finished image is the one-shot image bit for bit; any other request (a drag's
+//! coarse image, a new camera) abandons it.
 
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
