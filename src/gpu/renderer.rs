@@ -120,10 +120,11 @@ pub trait MethodRenderer: Send + Sync {
     /// opacity. The work is submitted, not waited for.
     fn render(&self, frame: &Frame<'_>) -> wgpu::Texture;
 
-    /// Render image rows `rows` of the frame into `target` (an image of the frame's size from
-    /// [`band_target`]), each pixel exactly as [`MethodRenderer::render`] makes it: a
-    /// rendering in bands, one band a frame, ends as the one-shot image. `false` (nothing
-    /// rendered) for a method that renders whole images only.
+    /// Render image rows `rows` of the frame into `target` (an image of the frame's size, of
+    /// the kind [`MethodRenderer::render`] returns: [`band_target`] for ray casting,
+    /// `super::slice::image_for` for slicing), each pixel exactly as `render` makes it: a
+    /// rendering in bands, from row 0 down, one band a frame, ends as the one-shot image.
+    /// `false` (nothing rendered) for a method that renders whole images only.
     fn render_rows(
         &self,
         _frame: &Frame<'_>,
