@@ -1097,16 +1097,7 @@ fn the_compare_reference_shows_progress_and_cancels() {
     h.run();
     h.state_mut().run_compare();
     assert!(h.state().compare_busy(), "the methods render first");
-    for _ in 0..100 {
-        if h.state().compare_renders().is_none() {
-            break;
-        }
-        h.step();
-    }
-    assert!(
-        h.state().compare_renders().is_none(),
-        "the renders finished"
-    );
+    wait_compare_renders(&mut h);
     assert!(
         h.state().compare_busy(),
         "the reference is computed in the background"
@@ -1563,11 +1554,27 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     assert!(h.state().document().settings.tf2d.is_off());
 }
 
-/// The compare tab renders its methods one render a frame (a warm-up and the timed runs of
-/// each), so the window draws a frame between any two, with a progress bar; Cancel keeps the
-/// images made so far.
+/// Step (a few milliseconds apart) until the compare tab's methods have rendered; the frames
+/// stepped.
+fn wait_compare_renders(h: &mut Harness<'static, App>) -> usize {
+    let mut frames = 0;
+    while h.state().compare_renders().is_some() && frames < 20_000 {
+        h.step();
+        frames += 1;
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(
+        h.state().compare_renders().is_none(),
+        "the renders finished"
+    );
+    frames
+}
+
+/// The compare tab renders its methods in the background (a warm-up and the timed runs of
+/// each), so the window goes on drawing frames, with a progress bar; each image is the one the
+/// window's own GPU makes of the same request, bit for bit; Cancel keeps the images made so far.
 #[test]
-fn the_compare_tab_renders_one_image_a_frame_and_cancels() {
+fn the_compare_tab_renders_in_the_background_and_cancels() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut h = harness(dir.path());
     h.state_mut().focus_tab(Tab::Compare);
@@ -1583,22 +1590,18 @@ fn the_compare_tab_renders_one_image_a_frame_and_cancels() {
         h.state().compare_shots().is_empty(),
         "nothing rendered in the call itself"
     );
-    let mut last = 0;
-    for frame in 1..=7 {
+    // Frames go on while the first method renders, and show the progress.
+    let mut frames = 0;
+    let mut progress_shown = false;
+    while h.state().compare_shots().is_empty() && frames < 20_000 {
         h.step();
-        let (done, _) = h.state().compare_renders().expect("still rendering");
-        assert_eq!(done, last + 1, "frame {frame}: one render a frame");
-        last = done;
+        frames += 1;
+        progress_shown |= h.query_all_by_label_contains("rendering ").count() >= 1;
+        std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    assert_eq!(
-        h.state().compare_shots().len(),
-        1,
-        "the first method's image after 6 renders"
-    );
-    assert!(
-        h.query_all_by_label_contains("rendering 7/18").count() >= 1,
-        "its progress is shown"
-    );
+    assert!(frames > 3, "frames went on while it rendered: {frames}");
+    assert!(progress_shown, "its progress is shown");
+    assert!(h.state().compare_busy(), "two methods still to render");
     h.get_by_label("Cancel").click();
     h.step();
     assert!(
@@ -1608,15 +1611,27 @@ fn the_compare_tab_renders_one_image_a_frame_and_cancels() {
     let shots = h.state().compare_shots();
     assert_eq!(shots.len(), 1, "the finished image stays");
     assert!(shots[0].1.is_finite() && shots[0].1 > 0.0, "{shots:?}");
-    // Render again: every method, then the reference.
+    // Render again: every method, each the image the window's GPU renders of its request.
     h.state_mut().run_compare();
-    for _ in 0..100 {
-        if h.state().compare_renders().is_none() {
-            break;
-        }
-        h.step();
-    }
+    let frames = wait_compare_renders(&mut h);
+    assert!(frames > 3, "frames went on while it rendered: {frames}");
     assert_eq!(h.state().compare_shots().len(), 3);
+    let doc = h.state().document();
+    for (i, m) in voxview::method::Method::VOLUME_GPU.into_iter().enumerate() {
+        let req = voxview::gpu::scene::RenderRequest::new(
+            m,
+            doc.settings.clone(),
+            doc.camera,
+            (256, 256),
+        );
+        let (window, _) = h.state().render_on_window_gpu(&req).expect("window render");
+        let shot = h.state().compare_shot_image(i).expect("shot");
+        assert!(window.iter().any(|&v| v > 40), "{m:?} shows something");
+        assert!(
+            shot == window.as_slice(),
+            "{m:?}: the shot is the window's image"
+        );
+    }
 }
 
 /// An OME-Zarr store whose finest level does not fit the memory limit opens as its overview

@@ -17,6 +17,7 @@ use super::view3d::View3d;
 use super::{compare, screenshot, tf_editor};
 pub use crate::document::{Document, History};
 use crate::gpu::GpuContext;
+use crate::gpu::scene::RenderRequest;
 use crate::inspect::Axis;
 use crate::transfer::preset::{self, Preset};
 use crate::volume::Volume;
@@ -378,7 +379,7 @@ impl App {
         )
     }
 
-    /// Start rendering every chosen method in the compare tab, one render a frame (and the
+    /// Start rendering every chosen method in the compare tab, in the background (and the
     /// reference after them when asked).
     pub fn run_compare(&mut self) {
         let (cx, tabs) = self.context();
@@ -482,6 +483,19 @@ impl App {
             .iter()
             .map(|s| (s.name.clone(), s.ms))
             .collect()
+    }
+
+    /// The compare tab's finished image `i` (8-bit RGBA, opaque).
+    #[must_use]
+    pub fn compare_shot_image(&self, i: usize) -> Option<&[u8]> {
+        self.tabs.compare.shots.get(i).map(|s| s.rgba.as_slice())
+    }
+
+    /// `req` rendered on the window's GPU and read back as 8-bit RGBA (opaque), with its wall
+    /// time in milliseconds; `None` without a GPU or a volume.
+    #[must_use]
+    pub fn render_on_window_gpu(&self, req: &RenderRequest) -> Option<(Vec<u8>, f64)> {
+        scene::lock(self.gpu.as_ref()?).render_rgba8(req)
     }
 
     /// Whether the compare tab is still working (its renders or its CPU reference).

@@ -1,61 +1,89 @@
 //! Compare: the 3D view's camera and settings rendered by each chosen method at one size, side
-//! by side, with each method's median frame time, its error against the f64 CPU reference (on
-//! request; computed in the background) and an absolute-difference image. The methods render on
-//! the window's GPU one render a frame (a warm-up and the timed runs of each in turn), so the
-//! window keeps answering, with a progress bar and Cancel; the reference starts when they are
-//! done, so its threads do not share the cores with renders being timed.
+//! by side, with each method's median render time, its error against the f64 CPU reference (on
+//! request; computed in the background) and an absolute-difference image. The methods render
+//! in a background thread on a device of their own (a warm-up, which is the image shown, and
+//! the timed runs of each in turn, timed as `voxview bench` times them), so the window never
+//! waits for a render; it shows a progress bar and Cancel, and redraws twice a second while
+//! they run (its frames share the processor with the renders on a software rasterizer). The
+//! reference starts when they are done, so its threads do not share the cores with renders
+//! being timed.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, channel};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::time::{Duration, Instant};
 
 use eframe::egui;
 
 use super::context::TabContext;
-use super::scene;
 use crate::cpu::{self, Scene, Trilinear};
-use crate::gpu::scene::RenderRequest;
+use crate::gpu::GpuContext;
+use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::Method;
 use crate::metrics::{Metrics, abs_diff_rgba8, compare_rgba8};
 use crate::render::{BoxGeometry, Integration};
+use crate::volume::Volume;
 
-/// The renders still to make, one a frame.
-struct Queue {
-    /// Each shot's method, classification and name.
-    runs: Vec<(Method, Integration, String)>,
-    /// The shot being rendered, and its renders done (the first a warm-up).
-    next: usize,
-    renders: usize,
-    image: Option<Vec<u8>>,
-    times: Vec<f64>,
+/// What the background renders report.
+enum Msg {
+    /// A method's image (its warm-up render) and its median time.
+    Shot {
+        name: String,
+        rgba: Vec<u8>,
+        ms: f64,
+    },
+    /// A method that cannot render this, and why.
+    Skipped { name: String, why: String },
+    /// No device or no volume texture: nothing was rendered.
+    Failed(String),
+    /// Every method is done (or the renders were cancelled).
+    Done,
+}
+
+/// The methods rendering in the background.
+struct Job {
+    rx: Receiver<Msg>,
+    /// Renders done, of how many.
+    done: Arc<AtomicUsize>,
+    total: usize,
+    cancel: Arc<AtomicBool>,
     /// What every shot renders, and for which document.
     base: RenderRequest,
     doc_id: u64,
 }
 
-impl Queue {
-    fn total(&self) -> usize {
-        self.runs.len() * (1 + TIMED_RUNS)
-    }
-    fn done(&self) -> usize {
-        self.next * (1 + TIMED_RUNS) + self.renders
-    }
-}
-
 /// Timed renders per method (after one warm-up); the median is reported.
 pub const TIMED_RUNS: usize = 5;
+
+/// How often the window redraws while the methods render: often enough for the progress bar,
+/// rarely enough not to slow what is timed.
+const REDRAW_WHILE_RENDERING: Duration = Duration::from_millis(500);
 
 /// One method's result.
 pub struct Shot {
     pub name: String,
     pub rgba: Vec<u8>,
-    /// Median wall time of a render with readback (ms).
+    /// Median time of a render, submitted and waited for (ms), as `voxview bench` reports it;
+    /// for the reference, its one render.
     pub ms: f64,
     /// Against the reference (or, without one, against the first method).
     pub metrics: Option<Metrics>,
     texture: Option<egui::TextureHandle>,
     /// The difference image and the gain it was made with.
     diff: Option<(f32, egui::TextureHandle)>,
+}
+
+impl Shot {
+    fn new(name: String, rgba: Vec<u8>, ms: f64) -> Self {
+        Self {
+            name,
+            rgba,
+            ms,
+            metrics: None,
+            texture: None,
+            diff: None,
+        }
+    }
 }
 
 /// The compare tab's state.
@@ -71,6 +99,8 @@ pub struct Compare {
     pub shots: Vec<Shot>,
     /// The CPU reference, once computed.
     pub reference: Option<Shot>,
+    /// Methods that could not render the last request, and why; or why nothing rendered.
+    pub notes: Vec<String>,
     job: Option<Receiver<(Vec<u8>, f64)>>,
     /// The reference's pixels done, of how many, and its cancel flag.
     job_progress: Arc<AtomicU64>,
@@ -80,8 +110,8 @@ pub struct Compare {
     made_for: Option<(u64, RenderRequest)>,
     /// Time against error over steps.
     pub sweep: super::sweep::Sweep,
-    /// Renders still to make.
-    queue: Option<Queue>,
+    /// The methods rendering.
+    renders: Option<Job>,
 }
 
 impl Default for Compare {
@@ -95,13 +125,14 @@ impl Default for Compare {
             gain: 4.0,
             shots: Vec::new(),
             reference: None,
+            notes: Vec::new(),
             job: None,
             job_progress: Arc::new(AtomicU64::new(0)),
             job_pixels: 0,
             job_cancel: Arc::new(AtomicBool::new(false)),
             made_for: None,
             sweep: super::sweep::Sweep::default(),
-            queue: None,
+            renders: None,
         }
     }
 }
@@ -110,13 +141,15 @@ impl Compare {
     /// Whether the methods are still rendering or the reference is still being computed.
     #[must_use]
     pub fn busy(&self) -> bool {
-        self.job.is_some() || self.queue.is_some()
+        self.job.is_some() || self.renders.is_some()
     }
 
     /// The renders done and to do, while the methods render.
     #[must_use]
     pub fn renders(&self) -> Option<(usize, usize)> {
-        self.queue.as_ref().map(|q| (q.done(), q.total()))
+        self.renders
+            .as_ref()
+            .map(|j| (j.done.load(Ordering::Relaxed).min(j.total), j.total))
     }
 
     /// The reference's fraction done, while it is computed.
@@ -130,34 +163,30 @@ impl Compare {
     /// Stop rendering the methods (the shots made so far stay) and computing the reference
     /// (the shots stay, unscored against it).
     pub fn cancel(&mut self) {
-        self.queue = None;
+        if let Some(j) = self.renders.take() {
+            j.cancel.store(true, Ordering::Relaxed);
+        }
         self.job_cancel.store(true, Ordering::Relaxed);
         self.job = None;
     }
 
-    /// One render of the queue (the window's GPU, this frame), and a finished reference.
+    /// Collect what the background renders finished, start the reference after the last, and
+    /// collect a finished reference.
     pub fn poll(&mut self, ctx: &egui::Context, cx: &TabContext<'_>) {
-        self.render_one(ctx, cx);
+        self.collect_renders(ctx, cx);
         let Some(rx) = &self.job else {
             return;
         };
         match rx.try_recv() {
             Ok((rgba, ms)) => {
                 self.job = None;
-                self.reference = Some(Shot {
-                    name: "CPU reference (f64)".into(),
-                    rgba,
-                    ms,
-                    metrics: None,
-                    texture: None,
-                    diff: None,
-                });
+                self.reference = Some(Shot::new("CPU reference (f64)".into(), rgba, ms));
                 self.score();
             }
-            Err(std::sync::mpsc::TryRecvError::Empty) => {
-                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+            Err(TryRecvError::Empty) => {
+                ctx.request_repaint_after(Duration::from_millis(100));
             }
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => self.job = None,
+            Err(TryRecvError::Disconnected) => self.job = None,
         }
     }
 
@@ -179,8 +208,8 @@ impl Compare {
 }
 
 impl Compare {
-    /// Start rendering every chosen method (one render a frame from the next frame on; the
-    /// reference, when asked, once they are done).
+    /// Start rendering every chosen method in the background (the reference, when asked, once
+    /// they are done).
     pub fn run(&mut self, cx: &TabContext<'_>) {
         if cx.gpu.is_none() {
             return;
@@ -198,7 +227,7 @@ impl Compare {
             vec![cx.doc.settings.integration]
         };
         let both = self.both_classifications;
-        let runs = Method::VOLUME_GPU
+        let runs: Vec<(Method, Integration, String)> = Method::VOLUME_GPU
             .into_iter()
             .zip(self.methods)
             .filter(|(_, on)| *on)
@@ -215,80 +244,71 @@ impl Compare {
         // Whatever was under way for an earlier request stops.
         self.cancel();
         self.shots.clear();
+        self.notes.clear();
         self.shot_size = n;
         self.reference = None;
         self.made_for = Some((cx.doc.id, base.clone()));
-        self.queue = Some(Queue {
-            runs,
-            next: 0,
-            renders: 0,
-            image: None,
-            times: Vec::new(),
+        let (tx, rx) = channel();
+        let done = Arc::new(AtomicUsize::new(0));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let total = runs.len() * (1 + TIMED_RUNS);
+        let volume = cx.doc.volume.clone();
+        let (d, c, b) = (done.clone(), cancel.clone(), base.clone());
+        std::thread::spawn(move || {
+            let end = match render_all(&volume, &b, runs, &tx, &d, &c) {
+                Ok(()) => Msg::Done,
+                Err(e) => Msg::Failed(e),
+            };
+            let _ = tx.send(end);
+        });
+        self.renders = Some(Job {
+            rx,
+            done,
+            total,
+            cancel,
             base,
             doc_id: cx.doc.id,
         });
     }
 
-    /// The next render of the queue; the reference starts after the last.
-    fn render_one(&mut self, ctx: &egui::Context, cx: &TabContext<'_>) {
-        let Some(q) = &mut self.queue else {
+    /// The background renders' results so far; the reference starts after the last.
+    fn collect_renders(&mut self, ctx: &egui::Context, cx: &TabContext<'_>) {
+        let Some(j) = &self.renders else {
             return;
         };
-        let Some(gpu) = cx.gpu else {
-            self.queue = None;
-            return;
-        };
-        if q.doc_id != cx.doc.id {
+        if j.doc_id != cx.doc.id {
             // Another volume: these shots would not be of it.
-            self.queue = None;
+            self.cancel();
             return;
         }
-        if let Some((m, c, name)) = q.runs.get(q.next).cloned() {
-            let mut req = RenderRequest {
-                method: m,
-                ..q.base.clone()
-            };
-            req.settings.integration = c;
-            let out = scene::lock(gpu).render_rgba8(&req);
-            match out {
-                None => {
-                    // The method cannot render this: skip it.
-                    q.next += 1;
-                    q.renders = 0;
+        let mut finished = false;
+        loop {
+            match j.rx.try_recv() {
+                Ok(Msg::Shot { name, rgba, ms }) => self.shots.push(Shot::new(name, rgba, ms)),
+                Ok(Msg::Skipped { name, why }) => self.notes.push(format!("{name}: {why}")),
+                Ok(Msg::Failed(e)) => {
+                    self.notes
+                        .push(format!("the methods could not render: {e}"));
+                    finished = true;
+                    break;
                 }
-                Some((rgba, ms)) => {
-                    if q.renders == 0 {
-                        q.image = Some(rgba);
-                    } else {
-                        q.times.push(ms);
-                    }
-                    q.renders += 1;
-                    if q.renders > TIMED_RUNS {
-                        let mut times = std::mem::take(&mut q.times);
-                        times.sort_by(f64::total_cmp);
-                        self.shots.push(Shot {
-                            name,
-                            rgba: q.image.take().unwrap_or_default(),
-                            ms: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
-                            metrics: None,
-                            texture: None,
-                            diff: None,
-                        });
-                        q.next += 1;
-                        q.renders = 0;
-                    }
+                Ok(Msg::Done) | Err(TryRecvError::Disconnected) => {
+                    finished = true;
+                    break;
                 }
-            }
-            ctx.request_repaint();
-            if q.next < q.runs.len() {
-                return;
+                Err(TryRecvError::Empty) => break,
             }
         }
-        let Some(q) = self.queue.take() else {
+        if !finished {
+            ctx.request_repaint_after(REDRAW_WHILE_RENDERING);
+            return;
+        }
+        ctx.request_repaint();
+        let Some(j) = self.renders.take() else {
             return;
         };
         if self.with_reference {
-            self.start_reference(cx, &q.base);
+            self.start_reference(cx, &j.base);
         }
         self.score();
     }
@@ -399,6 +419,9 @@ impl Compare {
                 "the view changed since these images were made: Render again to compare it",
             );
         }
+        for n in &self.notes {
+            ui.colored_label(ui.visuals().warn_fg_color, n);
+        }
         if self.shots.is_empty() && self.reference.is_none() {
             ui.label("Render shows the 3D view's camera and settings by each method chosen.");
             return;
@@ -470,4 +493,59 @@ impl Compare {
             }
         });
     }
+}
+
+/// Render each of `runs` (a method, a classification, a name) of `base` on a device of its own:
+/// a warm-up, read back as the shot's image, then [`TIMED_RUNS`] renders timed as `voxview
+/// bench` times them (submitted and waited for). Stops between renders when `cancel` is set.
+fn render_all(
+    volume: &Volume,
+    base: &RenderRequest,
+    runs: Vec<(Method, Integration, String)>,
+    tx: &Sender<Msg>,
+    done: &AtomicUsize,
+    cancel: &AtomicBool,
+) -> Result<(), String> {
+    let ctx = GpuContext::headless().map_err(|e| e.to_string())?;
+    let mut scene = VolumeScene::new(&ctx, volume)?;
+    let cancelled = || cancel.load(Ordering::Relaxed);
+    for (method, integration, name) in runs {
+        if cancelled() {
+            return Ok(());
+        }
+        let mut req = RenderRequest {
+            method,
+            ..base.clone()
+        };
+        req.settings.integration = integration;
+        let image = match scene.render_image(&req) {
+            Ok(image) => image,
+            Err(why) => {
+                done.fetch_add(1 + TIMED_RUNS, Ordering::Relaxed);
+                let _ = tx.send(Msg::Skipped { name, why });
+                continue;
+            }
+        };
+        done.fetch_add(1, Ordering::Relaxed);
+        let mut times = Vec::with_capacity(TIMED_RUNS);
+        for _ in 0..TIMED_RUNS {
+            if cancelled() {
+                return Ok(());
+            }
+            let t = Instant::now();
+            scene.render(&req)?;
+            ctx.wait();
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            done.fetch_add(1, Ordering::Relaxed);
+        }
+        times.sort_by(f64::total_cmp);
+        let mut rgba = image.to_rgba8();
+        rgba.iter_mut().skip(3).step_by(4).for_each(|a| *a = 255);
+        let _ = tx.send(Msg::Shot {
+            name,
+            rgba,
+            ms: times[times.len() / 2],
+        });
+    }
+    Ok(())
 }

@@ -644,8 +644,9 @@ impl Gpu {
         }
     }
 
-    /// Render `req` and read it back as 8-bit RGBA (opaque), for the compare tab; also the
-    /// wall time in milliseconds. `None` without a volume.
+    /// Render `req` on the window's device and read it back as 8-bit RGBA (opaque), with the
+    /// wall time in milliseconds (checks of the compare tab's background renders against the
+    /// window's). `None` without a volume.
     pub fn render_rgba8(&mut self, req: &RenderRequest) -> Option<(Vec<u8>, f64)> {
         let scene = self.scene.as_mut()?;
         let t0 = Instant::now();
