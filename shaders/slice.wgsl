@@ -3,7 +3,7 @@
 // (premultiplied "over": src × 1 + dst × (1 − src alpha)). Classification, shading and iso layers
 // are the ray caster's, included from shaders/common/.
 
-#include "common/params.wgsl"
+#include "common/params_uniform.wgsl"
 #include "common/ray.wgsl"
 #include "common/sampling.wgsl"
 #include "common/classify.wgsl"
@@ -11,8 +11,6 @@
 #include "common/composite.wgsl"
 #include "common/iso.wgsl"
 #include "common/cap.wgsl"
-
-@group(0) @binding(0) var<uniform> params: Params;
 
 // The single textured slice of thesis Fig. 5.2 (opaque normalized value) instead of a stack.
 override SINGLE: bool = false;

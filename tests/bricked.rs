@@ -267,6 +267,7 @@ fn level_image(
             ..voxview::method::MethodOptions::default()
         },
         bricks: None,
+        transient: false,
     };
     let tex = Raycaster::new(ctx, &classifier.layout).render(&frame);
     GpuImage::read(ctx, &tex, SIZE)

@@ -8,7 +8,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
-use voxview::method::Method;
+use voxview::method::{Method, Quality};
 use voxview::render::{
     BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Shading,
 };
@@ -896,7 +896,9 @@ fn pre_integration_stress_agrees_with_the_reference() {
 
 /// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
 /// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
-/// iso layers, skipping, the CT and its presets where the scans are present.
+/// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
+/// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
+/// the same image drawn at full quality.
 #[test]
 fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
     let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
@@ -960,6 +962,30 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
                 .count();
             let label = format!("{name}, {} {blend:?}", method.label());
             assert_eq!(differ, 0, "{label}: {differ} pixels differ");
+            // Drawn once (a coarse image of a moving view; slicing then reads its parameters
+            // from storage, shaders/slice_transient.wgsl): the pixels of the same image at
+            // full quality, bit for bit.
+            let coarse = RenderRequest {
+                quality: Quality::Coarse { scale: 0.5 },
+                ..req.clone()
+            };
+            let (coarse_size, coarse_settings) = coarse.resolved();
+            let once = scene.render_image(&coarse).expect("coarse");
+            let full = scene
+                .render_image(&RenderRequest::new(
+                    method,
+                    coarse_settings,
+                    cam,
+                    coarse_size,
+                ))
+                .expect("full");
+            let differ = once
+                .pixels
+                .iter()
+                .zip(&full.pixels)
+                .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
+                .count();
+            assert_eq!(differ, 0, "{label}: drawn once, {differ} pixels differ");
             // (A MIP or average through a bone TF, or a transparent one beside iso layers,
             // classifies to nothing: such an image is checked bit for bit only.)
             let shows = one.pixels.iter().any(|p| p[3] > 0.0);

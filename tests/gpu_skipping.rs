@@ -177,6 +177,7 @@ fn skipping_takes_effect() {
         gradients: &voxview::gpu::gradients::placeholder(ctx),
         options: &MethodOptions::default(),
         bricks: None,
+        transient: false,
     };
     let tex = Raycaster::new(ctx, &classifier.layout).render(&frame);
     let img = voxview::gpu::image::GpuImage::read(ctx, &tex, (64, 64));

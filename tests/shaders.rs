@@ -162,7 +162,7 @@ fn validated_shared(name: &str) {
 /// (which each entry shader declares itself).
 fn standalone_source(name: &str) -> String {
     let mut src = voxview::gpu::shaders::shader_source(name);
-    if src.contains("struct Params") {
+    if src.contains("struct Params") && !src.contains(" params: Params;") {
         src += "\n@group(0) @binding(0) var<storage, read> params: Params;\n";
     }
     src
@@ -179,8 +179,9 @@ fn each_shared_file_validates_on_its_own() {
 }
 
 /// Compute shaders read the parameters from a read-only storage buffer, the rasterizer's from
-/// a uniform buffer, as `voxview::gpu::params_binding` binds them: lavapipe compiles a compute
-/// shader again for every new value of a uniform that steers a branch (every new camera).
+/// a uniform buffer, except the slicing shader for images drawn once (storage), as
+/// `voxview::gpu::params_binding_of` binds them: lavapipe compiles a shader again for every new
+/// value of a uniform that steers a branch (every new camera).
 #[test]
 fn compute_shaders_bind_the_parameters_as_storage() {
     let mut seen = 0;
@@ -202,7 +203,7 @@ fn compute_shaders_bind_the_parameters_as_storage() {
         } else {
             wgpu::ShaderStages::VERTEX_FRAGMENT
         };
-        let expected = match voxview::gpu::params_binding(stages) {
+        let expected = match voxview::gpu::params_binding_of(name, stages) {
             wgpu::BufferBindingType::Storage { read_only: true } => naga::AddressSpace::Storage {
                 access: naga::StorageAccess::LOAD,
             },

@@ -968,6 +968,7 @@ impl BrickedScene {
                 pages: &self.pages_buf,
                 info: &self.info_buf,
             }),
+            transient: matches!(req.quality, crate::method::Quality::Coarse { .. }),
         };
         Ok((f(&self.raycaster, &frame), size))
     }

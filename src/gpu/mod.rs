@@ -148,14 +148,29 @@ pub fn volume_sampler(ctx: &GpuContext, label: &str) -> wgpu::Sampler {
 /// the ray caster an LLVM compile (0.3 s for a 64² image with two iso-surfaces, against 10 ms;
 /// docs/PERFORMANCE.md). The rasterizer's slicing shaders read them per fragment, where a
 /// uniform buffer is the cheaper (10–15 % on CT bone; 1.6× at 512² against the camera alone
-/// from storage), though there too a new camera costs a compile (about 105 ms; a drag's
-/// coarse slicing images pay it every frame).
+/// from storage), though there too a new camera costs a compile (about 105 ms), which is why
+/// images drawn once (a drag's coarse images) are sliced by `slice_transient.wgsl`, reading
+/// them from storage ([`params_binding_of`]).
 #[must_use]
 pub fn params_binding(visibility: wgpu::ShaderStages) -> wgpu::BufferBindingType {
     if visibility == wgpu::ShaderStages::COMPUTE {
         wgpu::BufferBindingType::Storage { read_only: true }
     } else {
         wgpu::BufferBindingType::Uniform
+    }
+}
+
+/// The entry shader that slices images drawn once, with the parameters in storage.
+pub const TRANSIENT_SLICE_SHADER: &str = "slice_transient.wgsl";
+
+/// How entry shader `name` (of these stages) binds the parameters: as [`params_binding`] says,
+/// except [`TRANSIENT_SLICE_SHADER`], which reads them from a read-only storage buffer.
+#[must_use]
+pub fn params_binding_of(name: &str, visibility: wgpu::ShaderStages) -> wgpu::BufferBindingType {
+    if name == TRANSIENT_SLICE_SHADER {
+        wgpu::BufferBindingType::Storage { read_only: true }
+    } else {
+        params_binding(visibility)
     }
 }
 

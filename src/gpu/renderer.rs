@@ -30,6 +30,11 @@ pub struct Frame<'a> {
     pub options: &'a MethodOptions,
     /// A brick pool's page tables, when `volume` is a pool (src/gpu/bricked.rs).
     pub bricks: Option<BrickBuffers<'a>>,
+    /// The image is drawn once (a coarse image of a moving view), not band after band from
+    /// one camera: a method may choose code that compiles once for every view over code that
+    /// runs faster (slicing on lavapipe: [`super::TRANSIENT_SLICE_SHADER`]). The image is the
+    /// same either way.
+    pub transient: bool,
 }
 
 /// The buffers a bricked ray caster reads besides the pool (`shaders/common/bricks.wgsl`).

@@ -338,6 +338,7 @@ impl VolumeScene {
                 .map_or(&self.no_gradients, |g| &g.view),
             options: &req.options,
             bricks: None,
+            transient: matches!(req.quality, Quality::Coarse { .. }),
         };
         Ok((f(renderer.as_ref(), &frame), size))
     }

@@ -50,10 +50,12 @@ enum Draw {
 #[derive(Debug)]
 pub struct Slicer {
     proxy: Proxy,
-    module: wgpu::ShaderModule,
-    layout: wgpu::BindGroupLayout,
-    pipeline_layout: wgpu::PipelineLayout,
-    pipelines: Mutex<HashMap<(Variant, Draw), wgpu::RenderPipeline>>,
+    /// `slice.wgsl` (parameters in a uniform buffer) for images drawn band after band from one
+    /// camera, and `slice_transient.wgsl` (parameters in storage) for images drawn once
+    /// ([`Frame::transient`]).
+    shaders: [SliceShader; 2],
+    /// Per variant, draw and shader (transient or not).
+    pipelines: Mutex<HashMap<(Variant, Draw, bool), wgpu::RenderPipeline>>,
     resolve_module: wgpu::ShaderModule,
     resolve_layout: wgpu::BindGroupLayout,
     resolve_pipeline_layout: wgpu::PipelineLayout,
@@ -63,28 +65,54 @@ pub struct Slicer {
     pub format: wgpu::TextureFormat,
 }
 
+/// A slicing entry shader and the layouts of its bindings.
+#[derive(Debug)]
+struct SliceShader {
+    module: wgpu::ShaderModule,
+    layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+}
+
+impl SliceShader {
+    fn new(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, name: &str) -> Self {
+        let device = &ctx.device;
+        let stages = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let [mut params, volume, sampler] = super::common_layout_entries(stages);
+        params.ty = wgpu::BindingType::Buffer {
+            ty: super::params_binding_of(name, stages),
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(name),
+            entries: &[
+                params,
+                volume,
+                sampler,
+                super::gradients::layout_entry(stages),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(name),
+            bind_group_layouts: &[Some(&layout), Some(classification)],
+            immediate_size: 0,
+        });
+        Self {
+            module: super::shaders::module(ctx, name),
+            layout,
+            pipeline_layout,
+        }
+    }
+}
+
 impl Slicer {
     #[must_use]
     pub fn new(ctx: &GpuContext, classification: &wgpu::BindGroupLayout, proxy: Proxy) -> Self {
         let device = &ctx.device;
-        let module = super::shaders::module(ctx, "slice.wgsl");
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("slice"),
-            entries: &{
-                let [a, b, c] = super::common_layout_entries(wgpu::ShaderStages::VERTEX_FRAGMENT);
-                [
-                    a,
-                    b,
-                    c,
-                    super::gradients::layout_entry(wgpu::ShaderStages::VERTEX_FRAGMENT),
-                ]
-            },
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("slice"),
-            bind_group_layouts: &[Some(&layout), Some(classification)],
-            immediate_size: 0,
-        });
+        let shaders = [
+            SliceShader::new(ctx, classification, "slice.wgsl"),
+            SliceShader::new(ctx, classification, super::TRANSIENT_SLICE_SHADER),
+        ];
         let resolve_module = super::shaders::module(ctx, "slice_resolve.wgsl");
         let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,
@@ -125,9 +153,7 @@ impl Slicer {
         let format = accumulation_format(ctx);
         Self {
             proxy,
-            module,
-            layout,
-            pipeline_layout,
+            shaders,
             pipelines: Mutex::default(),
             resolve_module,
             resolve_layout,
@@ -163,13 +189,20 @@ impl Slicer {
             .clone()
     }
 
-    fn pipeline(&self, ctx: &GpuContext, v: Variant, draw: Draw) -> wgpu::RenderPipeline {
+    fn pipeline(
+        &self,
+        ctx: &GpuContext,
+        v: Variant,
+        draw: Draw,
+        transient: bool,
+    ) -> wgpu::RenderPipeline {
+        let shader = &self.shaders[usize::from(transient)];
         let mut cache = self
             .pipelines
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         cache
-            .entry((v, draw))
+            .entry((v, draw, transient))
             .or_insert_with(|| {
                 let constants = [
                     ("SHADING", f64::from(u8::from(v.shading))),
@@ -210,9 +243,9 @@ impl Slicer {
                 ctx.device
                     .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                         label: Some("slice"),
-                        layout: Some(&self.pipeline_layout),
+                        layout: Some(&shader.pipeline_layout),
                         vertex: wgpu::VertexState {
-                            module: &self.module,
+                            module: &shader.module,
                             entry_point: Some("vs_main"),
                             compilation_options: wgpu::PipelineCompilationOptions {
                                 constants: &constants,
@@ -228,7 +261,7 @@ impl Slicer {
                         depth_stencil: None,
                         multisample: wgpu::MultisampleState::default(),
                         fragment: Some(wgpu::FragmentState {
-                            module: &self.module,
+                            module: &shader.module,
                             entry_point: Some(if draw == Draw::Cap {
                                 "fs_cap"
                             } else {
@@ -506,9 +539,10 @@ impl MethodRenderer for Slicer {
             },
             usage: wgpu::BufferUsages::VERTEX,
         });
+        let transient = f.transient;
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("slice"),
-            layout: &self.layout,
+            layout: &self.shaders[usize::from(transient)].layout,
             entries: &{
                 let [a, b, c] = super::common_entries(&params, &f.volume.view, &self.sampler);
                 [
@@ -529,6 +563,7 @@ impl MethodRenderer for Slicer {
             ctx,
             variant,
             if single { Draw::Single } else { Draw::Slices },
+            transient,
         );
         let bg = settings.background;
         let clear = match blend {
@@ -594,7 +629,7 @@ impl MethodRenderer for Slicer {
                 pass.draw(0..slice_count, 0..1);
                 if tris.len() as u32 > slice_count {
                     // The caps, in front of every slice ("over" blending, drawn last).
-                    pass.set_pipeline(&self.pipeline(ctx, variant, Draw::Cap));
+                    pass.set_pipeline(&self.pipeline(ctx, variant, Draw::Cap, transient));
                     pass.draw(slice_count..tris.len() as u32, 0..1);
                 }
             }
