@@ -34,7 +34,8 @@ enum Msg {
     },
     /// A method that cannot render this, and why.
     Skipped { name: String, why: String },
-    /// No device or no volume texture: nothing was rendered.
+    /// The renders stopped on an error (no device, no volume texture, a timed render that
+    /// failed); the shots sent before it stay.
     Failed(String),
     /// Every method is done (or the renders were cancelled).
     Done,
