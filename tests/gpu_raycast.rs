@@ -899,6 +899,20 @@ fn pre_integration_stress_agrees_with_the_reference() {
 /// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
 /// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
 /// the same image drawn at full quality.
+/// Pixels of `a` and `b` (images of one size) that are not the same bits.
+fn differing(a: &GpuImage, b: &GpuImage) -> usize {
+    assert_eq!(
+        (a.width, a.height),
+        (b.width, b.height),
+        "images of one size"
+    );
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .filter(|(p, q)| p.map(f32::to_bits) != q.map(f32::to_bits))
+        .count()
+}
+
 #[test]
 fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
     let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
@@ -954,12 +968,7 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
                 row += band;
             }
             let banded = GpuImage::read(common::ctx(), &target, size);
-            let differ = one
-                .pixels
-                .iter()
-                .zip(&banded.pixels)
-                .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
-                .count();
+            let differ = differing(&one, &banded);
             let label = format!("{name}, {} {blend:?}", method.label());
             assert_eq!(differ, 0, "{label}: {differ} pixels differ");
             // Drawn once (a coarse image of a moving view; slicing then reads its parameters
@@ -979,12 +988,7 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
                     coarse_size,
                 ))
                 .expect("full");
-            let differ = once
-                .pixels
-                .iter()
-                .zip(&full.pixels)
-                .filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits))
-                .count();
+            let differ = differing(&once, &full);
             assert_eq!(differ, 0, "{label}: drawn once, {differ} pixels differ");
             // (A MIP or average through a bone TF, or a transparent one beside iso layers,
             // classifies to nothing: such an image is checked bit for bit only.)

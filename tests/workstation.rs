@@ -1480,8 +1480,10 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     let r3d = h.state().view3d_rect().expect("3D view");
     let plain = crop(&h.render().expect("render"), r3d);
     assert!(h.state().document().settings.tf2d.is_off());
-    click_label(&mut h, "Add triangle");
-    // The value × gradient histogram is built in the background.
+    // The value × gradient plot: its histogram is built in the background once it is shown,
+    // and a widget added after it spans the histogram's gradients (before it, a guess from the
+    // value range; the test waits for it, so it sees one path).
+    click_label(&mut h, "value × gradient");
     for _ in 0..400 {
         if h.state().gradient_histogram().is_some() {
             break;
@@ -1491,10 +1493,14 @@ fn a_2d_tf_widget_added_and_dragged_in_the_tf_editor_changes_the_3d_image() {
     }
     let hist = h.state().gradient_histogram().expect("histogram built");
     assert!(hist.gradient_top > 0.0 && hist.max_count > 0);
-    settle(&mut h);
+    let top = hist.gradient_top;
+    click_label(&mut h, "Add triangle");
     let tf0 = h.state().document().settings.tf2d.clone();
     assert_eq!(tf0.widgets.len(), 1, "{tf0:?}");
-    assert!(tf0.gradient_max > 0.0);
+    assert_eq!(
+        tf0.gradient_max, top,
+        "the plot's gradient axis is the histogram's"
+    );
     let added = crop(&h.render().expect("render"), r3d);
     // The phantom's skull boundary, a thin shell: pixels changed by more than 8 levels.
     let changed = |a: &[u8], b: &[u8]| {
