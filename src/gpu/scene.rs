@@ -32,6 +32,21 @@ fn slicing_blend(req: &RenderRequest) -> Option<BlendMode> {
     }
 }
 
+/// How a method's image is best cut into bands of rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Banding {
+    /// The rows a band is best a multiple of: ray casting dispatches workgroups 8 rows high
+    /// (`shaders/raycast.wgsl`), so a band of 9 rows costs about what 16 do; slicing
+    /// rasterizes through a scissor, so each row costs its own (1).
+    pub granule: u32,
+    /// Whether a band costs so much whatever its rows that a frame should draw one band, as
+    /// many rows as its budget holds. Slicing draws every slice for every band: on lavapipe
+    /// about 13 ms a band through the CT head at 512² (1350 scissored triangles), against a
+    /// few ms for a band of background rows, so the cheapest band seen understates it. Ray
+    /// casting's band is one dispatch.
+    pub whole_frame: bool,
+}
+
 /// The renderer of a GPU method; `None` for the CPU reference.
 fn renderer_for(
     ctx: &GpuContext,
@@ -244,6 +259,22 @@ impl VolumeScene {
     #[must_use]
     pub fn renders_in_bands(method: Method) -> bool {
         method != Method::Reference
+    }
+
+    /// How a refinement of `req` is best cut into bands ([`Self::render_rows`]).
+    #[must_use]
+    pub fn banding(req: &RenderRequest) -> Banding {
+        if slicing_blend(req).is_some() {
+            Banding {
+                granule: 1,
+                whole_frame: true,
+            }
+        } else {
+            Banding {
+                granule: 8,
+                whole_frame: false,
+            }
+        }
     }
 
     /// Render rows `rows` of `req` into `target` (a [`Self::band_target`] of the request;

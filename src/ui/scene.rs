@@ -526,13 +526,20 @@ impl Gpu {
             });
         }
         // Bands until the frame's budget is spent. The first is row 0 alone, to measure the
-        // fixed cost of a band; then each a few rows of whole workgroups (8), or fewer rows
-        // where eight would be over it, predicted (the fixed cost plus the rows') to take at
-        // most a third of the budget, or all of what is left where the fixed cost is over a
-        // third of that: from the last image's row costs where there is one (scaled by how
-        // this image's bands compare with it so far), else from this image's last band,
-        // growing at most twofold. A band measured before the next is planned keeps a
+        // fixed cost of a band; then each a few rows in whole granules (ray casting: its
+        // workgroups' 8 rows; slicing: 1), or fewer rows where one granule would be over it,
+        // predicted (the fixed cost plus the rows') to take at most a third of the budget, or
+        // all of what is left where the fixed cost is over a third of that or the method's
+        // bands cost much whatever their rows (slicing, `Banding::whole_frame`): from the last
+        // image's row costs where there is one (scaled by how this image's bands compare with
+        // it so far), else from this image's last band, growing at most twofold. A band after
+        // the frame's first goes to the next frame where what is left would not hold one row,
+        // or would spend more on the fixed cost than on rows (slicing's ~13 ms fixed cost
+        // would buy one row of 5 ms). A band measured before the next is planned keeps a
         // misprediction to one short band.
+        let banding = VolumeScene::banding(&req.render);
+        let granule = banding.granule;
+        let mut bands_now = 0;
         loop {
             let Some(r) = scene.refining.as_mut() else {
                 return;
@@ -544,7 +551,7 @@ impl Gpu {
             }
             let fixed = r.fixed_ms.unwrap_or(0.0);
             let mut target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
-            if fixed > target / 3.0 {
+            if banding.whole_frame || fixed > target / 3.0 {
                 target = left.max(BAND_BUDGET_MS / 6.0);
             }
             let raw = |r: &Refinement, rows: u32| -> Option<f64> {
@@ -555,14 +562,21 @@ impl Gpu {
                 );
                 Some(p[a..b].iter().sum::<f64>())
             };
+            let predict = |r: &Refinement, rows: u32| -> f64 {
+                fixed + raw(r, rows).map_or(r.ms_per_row * f64::from(rows), |ms| ms * r.drift)
+            };
+            if bands_now > 0 && r.fixed_ms.is_some() && (left < 2.0 * fixed || predict(r, 1) > left)
+            {
+                return;
+            }
             let rows = if r.fixed_ms.is_none() {
                 1
             } else if r.profile.is_some() {
-                let mut rows = 8;
+                let mut rows = granule;
                 while r.rows_done + rows < r.rows
-                    && raw(r, rows + 8).is_some_and(|ms| fixed + ms * r.drift <= target)
+                    && raw(r, rows + granule).is_some_and(|ms| fixed + ms * r.drift <= target)
                 {
-                    rows += 8;
+                    rows += granule;
                 }
                 // Rows so costly that a workgroup's eight are over the target: fewer (the
                 // rows past a band's end cost nothing).
@@ -572,7 +586,9 @@ impl Gpu {
                 rows
             } else if r.ms_per_row > 0.0 {
                 match ((target - fixed).max(0.0) / r.ms_per_row) as u32 {
-                    k if k >= 8 => (k / 8 * 8).clamp(8, 2 * r.last_rows.max(4)),
+                    k if k >= granule => {
+                        (k / granule * granule).clamp(granule, 2 * r.last_rows.max(4))
+                    }
                     k => k.max(1),
                 }
             } else {
@@ -626,6 +642,7 @@ impl Gpu {
             }
             r.last_rows = n;
             r.rows_done = band.end;
+            bands_now += 1;
             r.render_ms += wall_ms;
             self.stats.bands += 1;
             self.stats.refining = Some((r.rows_done, r.rows));
