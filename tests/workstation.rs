@@ -170,12 +170,45 @@ fn whole_app_snapshot_on_the_built_in_volume() {
     );
     h.mask(status);
     h.mask(timing);
+    // The window's background is its clear colour (`App::clear_color`); kittest clears to
+    // transparent, so the snapshot holds what egui paints over a transparent background.
     h.snapshot_options(
         "workstation",
         &egui_kittest::SnapshotOptions::new().output_path(
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots/workstation"),
         ),
     );
+}
+
+/// The window's background is the frame's clear, in the theme's panel colour: egui fills none
+/// of the panels and tab bodies (a software rasterizer shades every pixel egui fills).
+#[test]
+fn panels_leave_the_background_to_the_clear() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    settle(&mut h);
+    let img = h.render().expect("render");
+    // kittest clears to transparent: a pixel egui did not fill keeps alpha 0.
+    let p = img.get_pixel(img.width() - 4, img.height() - 6);
+    assert_eq!(p.0[3], 0, "the status bar's empty end is not filled: {p:?}");
+    let unfilled = img.pixels().filter(|p| p.0[3] == 0).count();
+    let total = img.pixels().len();
+    assert!(
+        unfilled * 20 > total,
+        "{unfilled} of {total} pixels are left to the clear"
+    );
+    // The 3D view's image is drawn over its whole area.
+    let r3d = h.state().view3d_rect().expect("3D view");
+    let c = r3d.center();
+    assert_eq!(img.get_pixel(c.x as u32, c.y as u32).0[3], 255);
+    for v in [egui::Visuals::dark(), egui::Visuals::light()] {
+        assert_eq!(
+            eframe::App::clear_color(h.state(), &v),
+            v.panel_fill.to_normalized_gamma_f32(),
+            "the window clears to the panel colour (dark mode {})",
+            v.dark_mode
+        );
+    }
 }
 
 #[test]

@@ -84,6 +84,9 @@ pub struct App {
 impl App {
     /// Make the app in eframe's creation context (its wgpu render state gives the device).
     pub fn new(cc: &eframe::CreationContext<'_>, launch: Launch) -> Self {
+        // The window's background is the frame's clear (`clear_color`), not egui's panels.
+        cc.egui_ctx
+            .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
         let gpu = cc.wgpu_render_state.as_ref().map(|rs| {
             let ctx = GpuContext::from_device(
                 Arc::new(rs.device.clone()),
@@ -1142,11 +1145,6 @@ impl TabViewer for Viewer<'_> {
         }
     }
 
-    fn clear_background(&self, tab: &Tab) -> bool {
-        // The GPU views cover their whole area.
-        !matches!(tab, Tab::View3d | Tab::Slice(_))
-    }
-
     fn scroll_bars(&self, tab: &Tab) -> [bool; 2] {
         match tab {
             Tab::Transfer | Tab::Compare => [false, true],
@@ -1160,6 +1158,10 @@ impl TabViewer for Viewer<'_> {
 }
 
 impl eframe::App for App {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        super::background(visuals).to_normalized_gamma_f32()
+    }
+
     fn on_exit(&mut self) {
         self.save_session();
     }
@@ -1214,8 +1216,10 @@ impl eframe::App for App {
             .frame(egui::Frame::NONE)
             .show(ui, |ui| {
                 let mut dock = std::mem::replace(&mut self.dock, DockState::new(Vec::new()));
+                let mut style = egui_dock::Style::from_egui(ui.style().as_ref());
+                style.tab.tab_body.bg_fill = egui::Color32::TRANSPARENT;
                 DockArea::new(&mut dock)
-                    .style(egui_dock::Style::from_egui(ui.style().as_ref()))
+                    .style(style)
                     .show_leaf_collapse_buttons(false)
                     .show_inside(ui, &mut Viewer { app: self });
                 self.dock = dock;

@@ -35,6 +35,10 @@ impl eframe::App for Scripted {
         self.app.ui(ui, frame);
         self.runner.after_frame(&mut self.app, &ctx);
     }
+
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        self.app.clear_color(visuals)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

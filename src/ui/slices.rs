@@ -6,7 +6,7 @@ use eframe::{egui, egui_wgpu};
 
 use super::context::TabContext;
 use super::scene::{ViewCallback, ViewKind};
-use super::tab::{Tab, fmt_value, frame_around, slot};
+use super::tab::{Tab, fmt_value, slot};
 use super::view3d::PLANE_COLOURS;
 use crate::gpu::slice_view::SliceViewParams;
 use crate::inspect::{self, Axis, Framing, Ruler, WindowLevel};
@@ -84,16 +84,10 @@ impl SliceView {
         let n = axis.normal();
         let dims = cx.doc.volume.dims();
         let spacing = cx.doc.volume.spacing();
-        // The tab does not clear its background (the image covers it): the toolbar gets one.
-        let background = ui.painter().add(egui::Shape::Noop);
         let top = ui.max_rect();
         self.toolbar(ui, cx, top);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
-        ui.painter().set(
-            background,
-            frame_around(ui, top.union(ui.clip_rect()), rect),
-        );
         self.rect = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;

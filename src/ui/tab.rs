@@ -1,7 +1,5 @@
 //! The dock's tabs and what every tab shares that needs no state: the tab names, the slice
-//! views' slots, the status message, number formatting, the frame around a GPU view.
-
-use eframe::egui;
+//! views' slots, the status message, number formatting.
 
 use crate::inspect::Axis;
 
@@ -63,27 +61,6 @@ pub fn slot(axis: Axis) -> usize {
 pub struct Status {
     pub text: String,
     pub error: bool,
-}
-
-/// The panel background of `outer` around `inner` (four strips), for tabs whose image covers
-/// the rest.
-pub fn frame_around(ui: &egui::Ui, outer: egui::Rect, inner: egui::Rect) -> egui::Shape {
-    let fill = ui.visuals().panel_fill;
-    let strip = |min: egui::Pos2, max: egui::Pos2| {
-        egui::Shape::rect_filled(egui::Rect::from_min_max(min, max), 0.0, fill)
-    };
-    egui::Shape::Vec(vec![
-        strip(outer.min, egui::pos2(outer.right(), inner.top())),
-        strip(egui::pos2(outer.left(), inner.bottom()), outer.max),
-        strip(
-            egui::pos2(outer.left(), inner.top()),
-            egui::pos2(inner.left(), inner.bottom()),
-        ),
-        strip(
-            egui::pos2(inner.right(), inner.top()),
-            egui::pos2(outer.right(), inner.bottom()),
-        ),
-    ])
 }
 
 /// Value with a sensible number of digits.

@@ -5,7 +5,7 @@ use eframe::{egui, egui_wgpu};
 
 use super::context::TabContext;
 use super::scene::{Request3d, ViewCallback, ViewKind};
-use super::tab::{Tab, frame_around, slot};
+use super::tab::{Tab, slot};
 use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
@@ -65,16 +65,10 @@ impl Default for View3d {
 
 impl View3d {
     pub fn ui(&mut self, ui: &mut egui::Ui, cx: &mut TabContext<'_>) {
-        // The tab does not clear its background (the image covers it): the toolbar gets one.
-        let background = ui.painter().add(egui::Shape::Noop);
         let top = ui.max_rect();
         self.toolbar(ui, cx, top);
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
-        ui.painter().set(
-            background,
-            frame_around(ui, top.union(ui.clip_rect()), rect),
-        );
         self.rect = Some(rect);
         if rect.width() < 2.0 || rect.height() < 2.0 {
             return;
