@@ -578,7 +578,7 @@ impl Gpu {
                 {
                     rows += granule;
                 }
-                // Rows so costly that a workgroup's eight are over the target: fewer (the
+                // Rows so costly that one granule's are over the target: fewer (the
                 // rows past a band's end cost nothing).
                 while rows > 1 && raw(r, rows).is_some_and(|ms| fixed + ms * r.drift > target) {
                     rows -= 1;
