@@ -1157,9 +1157,21 @@ impl TabViewer for Viewer<'_> {
     }
 }
 
+/// The window's background for `visuals`' theme: its panel colour, painted by the frame's clear.
+/// egui's panels and dock tabs are transparent (`App::new`): a software rasterizer shades every
+/// pixel egui fills, and a clear costs next to nothing (on lavapipe the idle frame's fragment
+/// shading was more than half of it, docs/PERFORMANCE.md).
+fn background(visuals: &egui::Visuals) -> egui::Color32 {
+    if visuals.dark_mode {
+        egui::Visuals::dark().panel_fill
+    } else {
+        egui::Visuals::light().panel_fill
+    }
+}
+
 impl eframe::App for App {
     fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
-        super::background(visuals).to_normalized_gamma_f32()
+        background(visuals).to_normalized_gamma_f32()
     }
 
     fn on_exit(&mut self) {

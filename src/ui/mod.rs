@@ -62,19 +62,6 @@ pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
     egui_wgpu::WgpuSetup::CreateNew(setup)
 }
 
-/// The window's background for `visuals`' theme: its panel colour, painted by the frame's clear.
-/// The app makes egui's panels and dock tabs transparent (`App::new`), since a software
-/// rasterizer shades every pixel egui fills, and a clear costs next to nothing: on lavapipe the
-/// idle frame's fragment shading was more than half of it (docs/PERFORMANCE.md).
-#[must_use]
-pub fn background(visuals: &eframe::egui::Visuals) -> eframe::egui::Color32 {
-    if visuals.dark_mode {
-        eframe::egui::Visuals::dark().panel_fill
-    } else {
-        eframe::egui::Visuals::light().panel_fill
-    }
-}
-
 /// Open the workstation window and run until it is closed.
 pub fn run(launch: Launch) -> anyhow::Result<()> {
     let bench = matches!(launch.automation, Some(Automation::Bench { .. }));
