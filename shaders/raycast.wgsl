@@ -21,6 +21,11 @@
 
 // Empty-space skipping compiled in (compositing only: MIP and friends see every sample).
 override SKIP: bool = false;
+// Adaptive sampling compiled in: the occupancy texture holds each cell's segment length in steps
+// (src/skipping.rs `StepGrid`, a power of two), and no cell is leapt.
+override ADAPTIVE: bool = false;
+// src/skipping.rs `EMPTY`: a cell with nothing visible and no iso value.
+const EMPTY_CELL: u32 = 0x80u;
 // A skipping cell's side in voxels: the macrocells' (src/skipping.rs), or a brick pool's bricks
 // (the occupancy then one texel a brick: 0 where the page table says empty).
 override SKIP_CELL: f32 = CELL;
@@ -163,7 +168,27 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         if (i >= n) {
             break;
         }
-        let t = sample_t(t0, t1, dt, i, j);
+        // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
+        // rule's segment.
+        var m = 1u;
+        var empty_cell = vec3<i32>(-1);
+        if (ADAPTIVE) {
+            let c = cell_of(position(r, t0 + f32(i) * dt));
+            let o = textureLoad(occupancy, c, 0).r;
+            if (o == EMPTY_CELL) {
+                empty_cell = c;
+            } else {
+                m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
+            }
+        }
+        var t = sample_t(t0, t1, dt, i, j);
+        var long_seg = 0.0;
+        if (m > 1u) {
+            let a = t0 + f32(i) * dt;
+            // Midpoint samples (adaptive segments take no other).
+            long_seg = min(a + f32(m) * dt, t1) - a;
+            t = a + j * long_seg;
+        }
         let p = position(r, t);
         // Iso layers test every sample pair once, before the branch below: one copy of the
         // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
@@ -195,6 +220,23 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
                 continue;
             }
         }
+        if (ADAPTIVE && empty_cell.x >= 0) {
+            // Out of an empty cell to the first one-step sample past it (src/render.rs): the
+            // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
+            let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
+            if (next >= f32(i) + 1.0) {
+                let f = u32(next);
+                if (LAYERS > 0u) {
+                    let last = min(f, n) - 1u;
+                    if (last > i) {
+                        t_prev = sample_t(t0, t1, dt, last, j);
+                        v_prev = sample_volume(position(r, t_prev));
+                    }
+                }
+                i = f;
+                continue;
+            }
+        }
         if (LAYERS == 0u) {
             v = sample_volume(p);
         }
@@ -208,7 +250,10 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         }
         if (c.a > 0.0) {
             let a0 = t0 + f32(i) * dt;
-            let seg = min(a0 + dt, t1) - a0;
+            var seg = min(a0 + dt, t1) - a0;
+            if (m > 1u) {
+                seg = long_seg;
+            }
             if (!TF2D) {
                 g = sample_gradient(p);
             }
@@ -219,7 +264,7 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
             terminated = true;
             break;
         }
-        i++;
+        i += m;
     }
     if (MID && LAYERS > 0u && !terminated) {
         iso_hits(&acc, r, t_prev, v_prev, t1, sample_volume(position(r, t1)));

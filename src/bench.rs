@@ -13,8 +13,9 @@ use crate::gpu::scene::{RenderRequest, VolumeScene};
 use crate::method::{Method, MethodOptions};
 use crate::metrics::{self, Metrics};
 use crate::render::{
-    BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, ray_span, segments,
+    BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Sampling, ray_span, segments,
 };
+use crate::skipping::StepGrid;
 use crate::volume::Volume;
 
 /// One measurement.
@@ -24,6 +25,7 @@ pub struct Row {
     pub method: Method,
     pub sample_at: SampleAt,
     pub integration: Integration,
+    pub sampling: Sampling,
     pub gradients: Gradients,
     /// Step in voxels.
     pub step: f64,
@@ -64,15 +66,54 @@ pub fn sample_count(
     geo: &BoxGeometry,
     cam: &OrbitCamera,
     s: &RenderSettings,
+    size: (u32, u32),
+) -> u64 {
+    count_segments(geo, cam, s, size, None)
+}
+
+/// [`sample_count`], with adaptive segments counted as the ray caster takes them: one sample a
+/// segment, its multipliers from the volume (segments leapt out of empty cells count one each,
+/// as [`sample_count`] counts the segments skipping leaps over).
+#[must_use]
+pub fn sample_count_of(
+    volume: &Volume,
+    geo: &BoxGeometry,
+    cam: &OrbitCamera,
+    s: &RenderSettings,
+    size: (u32, u32),
+) -> u64 {
+    let steps = s.adaptive().then(|| StepGrid::of_volume(volume, s));
+    count_segments(geo, cam, s, size, steps.as_ref())
+}
+
+fn count_segments(
+    geo: &BoxGeometry,
+    cam: &OrbitCamera,
+    s: &RenderSettings,
     (w, h): (u32, u32),
+    steps: Option<&StepGrid>,
 ) -> u64 {
     let frame = cam.frame(geo.radius(), w, h);
+    let offset = crate::render::sample_offset(s.sample_at, None);
     let mut total = 0u64;
     for y in 0..h {
         for x in 0..w {
             let r = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, w, h);
-            if let Some(sp) = ray_span(geo, &s.crop, &s.clip, r.origin, r.dir) {
-                total += u64::from(segments(sp.t0, sp.t1, s.step * geo.voxel(), s.max_steps).0);
+            let Some(sp) = ray_span(geo, &s.crop, &s.clip, r.origin, r.dir) else {
+                continue;
+            };
+            let (n, dt) = segments(sp.t0, sp.t1, s.step * geo.voxel(), s.max_steps);
+            let Some(steps) = steps else {
+                total += u64::from(n);
+                continue;
+            };
+            let mut i = 0u32;
+            while i < n {
+                let (m, leap) = steps.segment(geo, r.origin, r.dir, sp.t0, dt, n, i, offset);
+                // A long segment is one sample; leapt segments count one each.
+                let next = leap.unwrap_or((i + m).min(n));
+                total += u64::from(if leap.is_some() { next - i } else { 1 });
+                i = next;
             }
         }
     }
@@ -90,6 +131,9 @@ pub struct Axes<'a> {
     pub sample_at: &'a [SampleAt],
     /// Post-classified and/or pre-integrated segments (sample positions apply to the first).
     pub classification: &'a [Integration],
+    /// Fixed and/or adaptive segments (adaptive runs only where it applies: ray casting,
+    /// midpoint samples, post-classified).
+    pub sampling: &'a [Sampling],
     /// Gradient sources (they matter only to shaded settings).
     pub gradients: &'a [Gradients],
     pub steps: &'a [f64],
@@ -101,6 +145,7 @@ struct Config {
     method: Method,
     sample_at: SampleAt,
     integration: Integration,
+    sampling: Sampling,
     gradients: Gradients,
     step: f64,
 }
@@ -117,15 +162,25 @@ impl Axes<'_> {
                     Integration::Pre => &self.sample_at[..self.sample_at.len().min(1)],
                 };
                 for &sample_at in positions {
-                    for &gradients in self.gradients {
-                        for &step in self.steps {
-                            out.push(Config {
-                                method,
-                                sample_at,
-                                integration,
-                                gradients,
-                                step,
-                            });
+                    for &sampling in self.sampling {
+                        if sampling == Sampling::Adaptive
+                            && (method != Method::Raycast
+                                || integration != Integration::Post
+                                || sample_at != SampleAt::Mid)
+                        {
+                            continue;
+                        }
+                        for &gradients in self.gradients {
+                            for &step in self.steps {
+                                out.push(Config {
+                                    method,
+                                    sample_at,
+                                    integration,
+                                    sampling,
+                                    gradients,
+                                    step,
+                                });
+                            }
                         }
                     }
                 }
@@ -165,6 +220,7 @@ pub fn run(
     truth_settings.sample_at = SampleAt::Mid;
     truth_settings.shading.gradients = Gradients::OnTheFly;
     truth_settings.step = finest / 4.0;
+    truth_settings.sampling = Sampling::Fixed;
     progress(0, total, &format!("{}: CPU reference", job.name));
     let scene = Scene {
         geometry: geo,
@@ -185,6 +241,7 @@ pub fn run(
             method,
             sample_at,
             integration,
+            sampling,
             gradients,
             step,
         } = *c;
@@ -192,11 +249,12 @@ pub fn run(
             k,
             total,
             &format!(
-                "{} {} {} {} {} step {step}",
+                "{} {} {} {} {} {} step {step}",
                 job.name,
                 method.name(),
                 integration.name(),
                 sample_at.name(),
+                sampling.name(),
                 gradients.name()
             ),
         );
@@ -205,6 +263,7 @@ pub fn run(
         s.step = step;
         s.sample_at = sample_at;
         s.integration = integration;
+        s.sampling = sampling;
         s.shading.gradients = gradients;
         // Every method as it ships: with empty-space skipping (empty cells for the ray
         // caster, empty slices for slicing), slicing with path-corrected opacity.
@@ -235,10 +294,11 @@ pub fn run(
             method,
             sample_at,
             integration,
+            sampling,
             gradients,
             step,
             median_ms,
-            samples: sample_count(&geo, job.camera, &s, size),
+            samples: sample_count_of(v, &geo, job.camera, &s, size),
             error,
         });
     }
@@ -250,16 +310,17 @@ pub fn run(
 #[must_use]
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "volume,method,classification,sample_at,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+        "volume,method,classification,sample_at,sampling,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            "{},{},{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
             r.volume,
             r.method.name(),
             r.integration.name(),
             r.samples_at(),
+            r.sampling.name(),
             r.gradients.name(),
             r.step,
             r.median_ms,
@@ -278,16 +339,17 @@ pub fn csv(rows: &[Row]) -> String {
 #[must_use]
 pub fn markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| volume | method | classification | sample at | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| volume | method | classification | sample at | sampling | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
             r.volume,
             r.method.name(),
             r.integration.name(),
             r.samples_at(),
+            r.sampling.name(),
             r.gradients.name(),
             r.step,
             r.median_ms,
@@ -326,10 +388,15 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             || "none meets it".to_string(),
             |r| {
                 format!(
-                    "{} {} {} step {}: {:.1} ms ({:.2} LSB)",
+                    "{} {} {}{} step {}: {:.1} ms ({:.2} LSB)",
                     r.method.name(),
                     r.samples_at(),
                     r.gradients.name(),
+                    if r.sampling == Sampling::Adaptive {
+                        " adaptive"
+                    } else {
+                        ""
+                    },
                     r.step,
                     r.median_ms,
                     r.error.rmse
@@ -351,6 +418,7 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             let base = fastest(&|r| {
                 r.sample_at == SampleAt::Start
                     && r.integration == Integration::Post
+                    && r.sampling == Sampling::Fixed
                     && (r.gradients == Gradients::OnTheFly || !measured)
             });
             let post = fastest(&|r| r.integration == Integration::Post);
@@ -435,19 +503,24 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             RGBColor(214, 39, 40),
             RGBColor(44, 160, 44),
         ];
-        let series: Vec<(SampleAt, Integration)> = vec![
-            (SampleAt::Start, Integration::Post),
-            (SampleAt::Mid, Integration::Post),
-            (SampleAt::Start, Integration::Pre),
-            (SampleAt::Mid, Integration::Pre),
+        let series: Vec<(SampleAt, Integration, Sampling)> = vec![
+            (SampleAt::Start, Integration::Post, Sampling::Fixed),
+            (SampleAt::Mid, Integration::Post, Sampling::Fixed),
+            (SampleAt::Start, Integration::Pre, Sampling::Fixed),
+            (SampleAt::Mid, Integration::Pre, Sampling::Fixed),
+            (SampleAt::Start, Integration::Post, Sampling::Adaptive),
+            (SampleAt::Mid, Integration::Post, Sampling::Adaptive),
         ];
         for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
-            for &(at, integration) in &series {
+            for &(at, integration, sampling) in &series {
                 // In step order, coarse to fine.
                 let mut by_step: Vec<&Row> = rows
                     .iter()
                     .filter(|r| {
-                        r.method == method && r.sample_at == at && r.integration == integration
+                        r.method == method
+                            && r.sample_at == at
+                            && r.integration == integration
+                            && r.sampling == sampling
                     })
                     .collect();
                 if by_step.is_empty() {
@@ -458,15 +531,30 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                 // Midpoint samples in the method's colour, start-of-segment lighter,
                 // pre-integrated darker (and drawn with squares).
                 let RGBColor(r, g, b) = colours[k];
+                // Adaptive segments in purple shades.
+                let (r, g, b) = if sampling == Sampling::Adaptive {
+                    (148, 103, 189)
+                } else {
+                    (r, g, b)
+                };
                 let c = match (integration, at) {
                     (Integration::Pre, _) => RGBColor(r / 2, g / 2, b / 2),
-                    (Integration::Post, SampleAt::Mid) => colours[k],
+                    (Integration::Post, SampleAt::Mid) => RGBColor(r, g, b),
                     (Integration::Post, SampleAt::Start) => {
                         let light = |v: u8| v + (255 - v) / 2;
                         RGBColor(light(r), light(g), light(b))
                     }
                 };
-                let name = format!("{} {}", method.name(), by_step[0].samples_at());
+                let name = format!(
+                    "{} {}{}",
+                    method.name(),
+                    by_step[0].samples_at(),
+                    if sampling == Sampling::Adaptive {
+                        " adaptive"
+                    } else {
+                        ""
+                    }
+                );
                 let drawn = chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                     .map_err(|e| e.to_string())?;

@@ -150,6 +150,24 @@ impl clap::ValueEnum for crate::method::Method {
     }
 }
 
+/// Segment lengths on the command line.
+impl clap::ValueEnum for crate::render::Sampling {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(
+            clap::builder::PossibleValue::new(self.name()).help(match self {
+                Self::Fixed => "every segment one step long",
+                Self::Adaptive => {
+                    "segments of up to 64 steps where the cells bound the classification's change"
+                }
+            }),
+        )
+    }
+}
+
 /// Sample positions on the command line.
 impl clap::ValueEnum for crate::render::SampleAt {
     fn value_variants<'a>() -> &'a [Self] {

@@ -16,6 +16,7 @@ use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::{Method, MethodOptions, Plane};
 use voxview::render::{
     BlendMode, BoxGeometry, ClipPlane, Crop, Gradients, Integration, RenderSettings, SampleAt,
+    Sampling,
 };
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::tf2d::{Widget, WidgetShape};
@@ -157,6 +158,11 @@ struct RenderArgs {
     /// the preset's, else post)
     #[arg(long, value_enum)]
     classification: Option<Integration>,
+    /// Segment lengths: fixed (every segment one step) or adaptive (long segments where the
+    /// classification cannot change; ray casting and the reference, midpoint samples,
+    /// post-classified compositing; default: the preset's, else fixed)
+    #[arg(long, value_enum)]
+    sampling: Option<Sampling>,
     /// Image size WxH
     #[arg(long, default_value = "512x512")]
     size: String,
@@ -587,6 +593,10 @@ struct BenchArgs {
     /// segments, sampled at their ends)
     #[arg(long, default_value = "post")]
     classification: String,
+    /// Comma-separated segment lengths: fixed, adaptive (ray casting, midpoint samples,
+    /// post-classified; other combinations are not run)
+    #[arg(long, default_value = "fixed")]
+    sampling: String,
     /// Comma-separated gradient sources (shaded presets): on-the-fly, precomputed (default: the
     /// preset's)
     #[arg(long)]
@@ -789,6 +799,9 @@ fn settings_from(
     }
     if let Some(c) = args.classification {
         s.integration = c;
+    }
+    if let Some(m) = args.sampling {
+        s.sampling = m;
     }
     if args.deterministic {
         s.jitter = false;
@@ -1022,6 +1035,14 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("--classification: '{s}' is not post or pre"))
         })
         .collect::<anyhow::Result<_>>()?;
+    let sampling: Vec<Sampling> = args
+        .sampling
+        .split(',')
+        .map(|s| {
+            Sampling::parse(s.trim())
+                .with_context(|| format!("--sampling: '{s}' is not fixed or adaptive"))
+        })
+        .collect::<anyhow::Result<_>>()?;
     let gradients: Option<Vec<Gradients>> = args
         .gradients
         .as_deref()
@@ -1096,6 +1117,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             methods: &methods,
             sample_at: &sample_at,
             classification: &classification,
+            sampling: &sampling,
             gradients: gradients.as_deref().unwrap_or(&preset_gradients),
             steps: &steps,
         };

@@ -15,6 +15,14 @@
 //!   t0 + (i + j)Δ clamped to t1 (`start`: the left Riemann sum, first order). Jitter moves the
 //!   sample within its segment by a per-pixel offset ([`sample_offset`]). The segment's opacity
 //!   is corrected for its real length: α′ = 1 − (1 − α)^(Lᵢ / voxel).
+//! - Adaptive sampling ([`Sampling::Adaptive`], midpoint samples, post-classified compositing
+//!   with the 1D classification): a segment starting at aₖ = t0 + kΔ spans m = 2ʲ steps, m the
+//!   multiplier of the macrocell holding aₖ ([`crate::skipping::StepGrid`]), halved until k is a
+//!   multiple of m, so segments are aligned and a run of one-step segments is the fixed rule's;
+//!   its length is Lₖ = min(aₖ + mΔ, t1) − aₖ and it is sampled at aₖ + offset · Lₖ. From a segment
+//!   starting in a cell with nothing visible and no iso value the ray leaps to the first
+//!   one-step segment whose sample lies past the cell (the samples leapt lie in the cell and are
+//!   transparent; with iso layers the leap's last sample is taken, so brackets stay one step).
 //! - Pre-integrated classification ([`Integration::Pre`], compositing only): the samples are
 //!   the segments' ends, aᵢ and aᵢ + Lᵢ (t0 and t1 included; `sample_at` and jitter do not
 //!   apply), and segment i contributes the integral of the classification along it with the
@@ -161,6 +169,42 @@ impl Integration {
     }
 }
 
+/// How long each segment is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Every segment is one step Δ long (the last one shorter).
+    #[default]
+    Fixed,
+    /// A segment spans 2ᵏ steps where the macrocells around its start bound the change of the
+    /// classification along it ([`crate::skipping::StepGrid`]): long segments where the
+    /// classified value cannot change by more than [`ADAPTIVE_TOLERANCE`] from the sample, one
+    /// step at boundaries. Ray casting of post-classified compositing; elsewhere it is fixed.
+    Adaptive,
+}
+
+impl Sampling {
+    pub const ALL: [Self; 2] = [Self::Fixed, Self::Adaptive];
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fixed => "fixed",
+            Self::Adaptive => "adaptive",
+        }
+    }
+
+    #[must_use]
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+/// Adaptive sampling's bound: along a lengthened segment no point's classified contribution
+/// (opacity per voxel, and opacity × colour, shaded or not) differs from the segment sample's
+/// by more than this.
+pub const ADAPTIVE_TOLERANCE: f64 = 0.5 / 255.0;
+
 /// Where shading's gradients come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -234,6 +278,9 @@ pub struct RenderSettings {
     /// Post-classified samples or pre-integrated segments.
     #[serde(default)]
     pub integration: Integration,
+    /// Fixed or adaptive segment lengths.
+    #[serde(default)]
+    pub sampling: Sampling,
     pub jitter: bool,
     pub early_termination: bool,
     /// Bound on samples per ray.
@@ -497,6 +544,20 @@ impl RenderSettings {
         self.shading.enabled || self.gradient_opacity_on() || self.tf2d_on()
     }
 
+    /// Whether segments are adaptive: asked for, with midpoint samples (a long segment sampled
+    /// at its start would carry the first-order rule's bias m times as far), and post-classified
+    /// compositing with the 1D classification (a 2D transfer function or gradient opacity
+    /// depends on gradients, which the cells do not bound).
+    #[must_use]
+    pub fn adaptive(&self) -> bool {
+        self.sampling == Sampling::Adaptive
+            && self.sample_at == SampleAt::Mid
+            && self.blend == BlendMode::Composite
+            && self.integration == Integration::Post
+            && !self.tf2d_on()
+            && !self.gradient_opacity_on()
+    }
+
     /// Whether segments are pre-integrated: asked for, and compositing, without a 2D transfer
     /// function (whose samples are classified one by one; [`Self::validate`] refuses the pair).
     #[must_use]
@@ -544,6 +605,7 @@ impl RenderSettings {
             step: 0.5,
             sample_at: SampleAt::Mid,
             integration: Integration::Post,
+            sampling: Sampling::Fixed,
             jitter: true,
             early_termination: true,
             max_steps: DEFAULT_MAX_STEPS,

@@ -179,6 +179,8 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         "start,mid",
         "--classification",
         "post,pre",
+        "--sampling",
+        "fixed,adaptive",
         "--size",
         "32x32",
         "--runs",
@@ -197,9 +199,18 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
         .collect();
     assert_eq!(
         rows.len(),
-        18,
-        "3 methods × (2 sample positions post-classified + pre-integrated) × 2 steps:\n{csv}"
+        20,
+        "3 methods × (2 sample positions post-classified + pre-integrated) × 2 steps, and \
+         adaptive ray casting (midpoints, post-classified) × 2 steps:\n{csv}"
     );
+    let adaptive: Vec<&Vec<&str>> = rows
+        .iter()
+        .filter(|r| r[col("sampling")] == "adaptive")
+        .collect();
+    assert_eq!(adaptive.len(), 2, "{csv}");
+    assert!(adaptive.iter().all(|r| r[col("method")] == "raycast"
+        && r[col("classification")] == "post"
+        && r[col("sample_at")] == "mid"));
     for method in ["raycast", "slice-view", "slice-object"] {
         for (class, at) in [("post", "start"), ("post", "mid"), ("pre", "ends")] {
             let rmse: Vec<f64> = rows
@@ -208,6 +219,7 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
                     r[col("method")] == method
                         && r[col("classification")] == class
                         && r[col("sample_at")] == at
+                        && r[col("sampling")] == "fixed"
                 })
                 .map(|r| r[col("rmse_lsb")].parse().expect("rmse"))
                 .collect();
@@ -254,6 +266,20 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     ]);
     assert!(
         !bad.status.success() && stderr(&bad).contains("--sample-at: 'end'"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = voxview(&[
+        "bench",
+        "--volume",
+        "phantom:box:8",
+        "--sampling",
+        "fixed,smart",
+        "--out",
+        out,
+    ]);
+    assert!(
+        !bad.status.success() && stderr(&bad).contains("--sampling: 'smart'"),
         "{}",
         stderr(&bad)
     );

@@ -8,10 +8,12 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::method::MethodOptions;
 use voxview::method::{Method, Quality};
 use voxview::render::{
-    BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Shading,
+    BlendMode, BoxGeometry, Gradients, Integration, RenderSettings, SampleAt, Sampling, Shading,
 };
+use voxview::skipping::{EMPTY, StepGrid};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::phantom::{self, Field};
 use voxview::volume::{Placement, ValueMap, Volume, VoxelData};
@@ -1063,4 +1065,129 @@ fn gpu_timestamps_time_a_band_in_milliseconds() {
         (0.2..=1.05).contains(&median),
         "GPU time {median:.3} of the wall time"
     );
+}
+
+/// Adaptive sampling where no cell may lengthen a segment (shaded presets: the bound counts the
+/// normal's change as unbounded) only leaps over empty cells, as skipping does: the image is
+/// the fixed rule's, bit for bit, on the GPU and in the reference.
+#[test]
+fn adaptive_sampling_without_long_segments_is_the_fixed_image() {
+    let size = (96, 96);
+    for (v, fixed, cam, name) in
+        common::preset_cases(&["brainsmall/mri-brain.toml", "ch2/mri-head.toml"])
+    {
+        let adaptive = RenderSettings {
+            sampling: Sampling::Adaptive,
+            ..fixed.clone()
+        };
+        assert!(adaptive.adaptive(), "{name}");
+        let steps = StepGrid::of_volume(&v, &adaptive);
+        assert!(!steps.lengthens(), "{name}: a cell lengthens segments");
+        let empty = steps.multipliers.iter().filter(|&&m| m == EMPTY).count();
+        assert!(empty > 0, "{name}: no empty cell to leap");
+        let mut scene = common::scene(&v);
+        let options = MethodOptions::default();
+        let a = common::render_with(&mut scene, Method::Raycast, options, &fixed, &cam, size);
+        let b = common::render_with(&mut scene, Method::Raycast, options, &adaptive, &cam, size);
+        let off = differing(&a, &b);
+        assert_eq!(off, 0, "{name}: {off} GPU pixels differ");
+        let ra = common::reference(&v, &fixed, &cam, size);
+        let rb = common::reference(&v, &adaptive, &cam, size);
+        let off = ra
+            .pixels
+            .iter()
+            .zip(&rb.pixels)
+            .filter(|(x, y)| x != y)
+            .count();
+        assert_eq!(off, 0, "{name}: {off} reference pixels differ");
+        eprintln!("{name}: {empty} empty cells, images identical");
+    }
+}
+
+/// Where the classification is flat over cells (a plateau of the TF) or changes slowly (a faint
+/// ramp), unshaded, adaptive segments span many steps: fewer samples, the GPU following the
+/// reference's rule, and the image the fixed rule's within half an 8-bit step.
+#[test]
+fn adaptive_segments_lengthen_where_the_classification_is_flat_and_agree_with_the_reference() {
+    let v = common::smooth_volume(40);
+    let point = |value: f64, alpha: f64| ControlPoint {
+        value,
+        color: [0.9, 0.6, 0.3],
+        alpha,
+    };
+    // The field spans 0.1 … 0.9: a plateau over most of it; a faint ramp over all of it.
+    let tfs = [
+        (
+            "plateau",
+            TransferFunction::new(vec![point(0.12, 0.0), point(0.18, 0.08), point(1.0, 0.08)])
+                .expect("tf"),
+        ),
+        ("faint ramp", TransferFunction::ramp(0.0, 1.0, 0.03)),
+    ];
+    let cam = OrbitCamera {
+        azimuth_deg: 30.0,
+        elevation_deg: 20.0,
+        ..OrbitCamera::default()
+    };
+    let size = (64, 64);
+    let mut failures = Vec::new();
+    for (name, tf) in tfs {
+        let fixed = common::deterministic(Classification::Lut(tf), 0.25);
+        let adaptive = RenderSettings {
+            sampling: Sampling::Adaptive,
+            ..fixed.clone()
+        };
+        let steps = StepGrid::of_volume(&v, &adaptive);
+        let long = steps
+            .multipliers
+            .iter()
+            .filter(|&&m| m > 1 && m != EMPTY)
+            .count();
+        let geo = BoxGeometry::of(&v);
+        let (nf, na) = (
+            voxview::bench::sample_count_of(&v, &geo, &cam, &fixed, size),
+            voxview::bench::sample_count_of(&v, &geo, &cam, &adaptive, size),
+        );
+        let tag = name;
+        // Start-of-segment samples keep fixed segments.
+        assert!(
+            !RenderSettings {
+                sample_at: SampleAt::Start,
+                ..adaptive.clone()
+            }
+            .adaptive()
+        );
+        eprintln!(
+            "{tag}: {long} of {} cells lengthen; {na} samples against {nf}",
+            steps.multipliers.len()
+        );
+        assert!(long > 0, "{tag}: no cell lengthens");
+        assert!(
+            (na as f64) < 0.6 * nf as f64,
+            "{tag}: {na} adaptive samples against {nf} fixed"
+        );
+        let truth_fixed = common::reference(&v, &fixed, &cam, size);
+        let truth = common::reference(&v, &adaptive, &cam, size);
+        let gpu = render_gpu(&v, &adaptive, &cam, size);
+        let (rmse, max) = common::lsb(&truth.pixels, &gpu.pixels);
+        let (own, own_max) = common::lsb(
+            &truth_fixed.pixels,
+            &truth
+                .pixels
+                .iter()
+                .map(|p| p.map(|c| c as f32))
+                .collect::<Vec<_>>(),
+        );
+        eprintln!(
+            "{tag}: GPU against the adaptive reference RMSE {rmse:.4} LSB (max {max:.2}); \
+             adaptive against fixed {own:.4} LSB (max {own_max:.2})"
+        );
+        if rmse > 0.1 {
+            failures.push(format!("{tag}: GPU off the reference by {rmse} LSB"));
+        }
+        if own > 0.5 {
+            failures.push(format!("{tag}: adaptive off fixed by {own} LSB"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
 }

@@ -160,6 +160,7 @@ fn skipping_takes_effect() {
         true,
         &scene.texture,
         v.range(),
+        geometry.spacing,
         &scene.grid,
         None,
     );

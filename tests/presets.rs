@@ -10,7 +10,7 @@ use common::{data_dir, root};
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::method::Method;
-use voxview::render::{BoxGeometry, RenderSettings};
+use voxview::render::{BoxGeometry, RenderSettings, Sampling};
 use voxview::transfer::preset::{self, Preset};
 use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
@@ -72,6 +72,7 @@ fn settings_round_trip_through_a_file() {
     s.shading.gradient_step = 0.75;
     s.step = 0.3;
     s.jitter = false;
+    s.sampling = Sampling::Adaptive;
     let cam = OrbitCamera {
         azimuth_deg: 12.5,
         elevation_deg: -33.0,
@@ -247,6 +248,11 @@ fn malformed_presets_get_errors_naming_file_line_and_field() {
             "name = \"t\"",
             "name = \"t\"\n[camera]\ndistance = 0",
             &["distance"],
+        ),
+        (
+            "name = \"t\"",
+            "name = \"t\"\n[render]\nsampling = \"smart\"",
+            &["line 4", "sampling", "smart"],
         ),
         (
             "version = 1",

@@ -12,7 +12,7 @@ use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Scene, Trilinear};
 use voxview::gpu::image::GpuImage;
 use voxview::method::Method;
-use voxview::render::{BlendMode, BoxGeometry, Integration, RenderSettings, SampleAt};
+use voxview::render::{BlendMode, BoxGeometry, Integration, RenderSettings, SampleAt, Sampling};
 use voxview::transfer::{Classification, IsoLayer, TransferFunction};
 use voxview::volume::{Volume, phantom};
 
@@ -113,6 +113,11 @@ fn random_cases_agree_with_the_reference() {
         if case % 4 == 3 {
             s.integration = Integration::Pre;
         }
+        // Every fourth other case with adaptive segments (where they apply: ray casting,
+        // post-classified compositing).
+        if case % 4 == 1 {
+            s.sampling = Sampling::Adaptive;
+        }
         let method = if case < RAYCAST_CASES {
             Method::Raycast
         } else {
@@ -130,13 +135,14 @@ fn random_cases_agree_with_the_reference() {
             }
         };
         let label = format!(
-            "case {case}: {} {method:?} step {step:.4} {blend:?} shade {} layers {} {:?} {:?} \
+            "case {case}: {} {method:?} step {step:.4} {blend:?} shade {} layers {} {:?} {:?} {:?} \
              az {:.1} el {:.1} dist {:.4} ortho {}",
             v.name,
             s.shading.enabled,
             s.layers.len(),
             s.sample_at,
             s.integration,
+            s.sampling,
             cam.azimuth_deg,
             cam.elevation_deg,
             cam.distance,

@@ -1183,6 +1183,7 @@ fn the_compare_sweep_matches_bench_and_runs_in_the_background() {
         methods: &[voxview::method::Method::Raycast],
         sample_at: &[doc.settings.sample_at],
         classification: &[doc.settings.integration],
+        sampling: &[doc.settings.sampling],
         gradients: &[doc.settings.shading.gradients],
         steps: &[2.0, 1.0, 0.5, 0.25],
     };

@@ -12,6 +12,7 @@ use crate::render::{
     BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, RenderSettings, SampleAt,
     Span, TERMINATION_ALPHA, jitter, ray_span, sample_offset, sample_t, segments,
 };
+use crate::skipping::StepGrid;
 use crate::transfer::preintegrate::{breakpoints, segment};
 use crate::transfer::segment_opacity;
 use crate::volume::Volume;
@@ -24,6 +25,11 @@ pub trait Sampler: Sync {
     /// Gradient in data units per world unit; `h` is the central-difference step in world units
     /// per axis (samplers with an exact gradient ignore it).
     fn gradient(&self, p: DVec3, h: DVec3) -> DVec3;
+    /// The voxels sampled, if any: adaptive sampling's cells bound them (an analytic sampler
+    /// has none and samples with fixed steps).
+    fn volume(&self) -> Option<&Volume> {
+        None
+    }
 }
 
 /// Trilinear interpolation of a volume's voxels, clamped at the edges like a texture sampler.
@@ -58,6 +64,10 @@ impl Sampler for Trilinear<'_> {
 
     fn gradient(&self, p: DVec3, h: DVec3) -> DVec3 {
         central_difference(self, p, h)
+    }
+
+    fn volume(&self) -> Option<&Volume> {
+        Some(self.volume)
     }
 }
 
@@ -269,7 +279,7 @@ pub fn render_cancellable(
     let done = std::sync::atomic::AtomicU64::new(0);
     let frame = scene.camera.frame(scene.geometry.radius(), width, height);
     let grid = gradient_grid(sampler, scene);
-    let bends = pre_bends(scene);
+    let prepared = Prepared::new(sampler, scene, grid.as_ref());
     let pixels = (0..width * height)
         .into_par_iter()
         .map(|i| {
@@ -280,7 +290,7 @@ pub fn render_cancellable(
             let ray = frame.ray(f64::from(x) + 0.5, f64::from(y) + 0.5, width, height);
             let s = scene.settings;
             let offset = sample_offset(s.sample_at, s.jitter.then(|| jitter(x, y)));
-            let px = trace_ray(sampler, scene, &ray, offset, grid.as_ref(), &bends);
+            let px = trace_ray(sampler, scene, &ray, offset, &prepared);
             if x + 1 == width {
                 let n = u64::from(width);
                 progress(done.fetch_add(n, Ordering::Relaxed) + n);
@@ -314,16 +324,34 @@ pub fn trace_with(
     offset: f64,
     grid: Option<&GradientGrid>,
 ) -> [f64; 4] {
-    trace_ray(sampler, scene, ray, offset, grid, &pre_bends(scene))
+    let prepared = Prepared::new(sampler, scene, grid);
+    trace_ray(sampler, scene, ray, offset, &prepared)
 }
 
-/// Where the classification bends, for pre-integrated segments (none otherwise): once a render.
-fn pre_bends(scene: &Scene<'_>) -> Vec<f64> {
-    let s = scene.settings;
-    if s.pre_integrated() {
-        breakpoints(&s.classification, scene.range)
-    } else {
-        Vec::new()
+/// What a render computes once for all its rays.
+struct Prepared<'g> {
+    /// Precomputed gradients, when shading asks for them.
+    grid: Option<&'g GradientGrid>,
+    /// Where the classification bends, for pre-integrated segments (none otherwise).
+    bends: Vec<f64>,
+    /// Adaptive sampling's segment lengths, when they apply and the sampler has voxels.
+    steps: Option<StepGrid>,
+}
+
+impl<'g> Prepared<'g> {
+    fn new(sampler: &dyn Sampler, scene: &Scene<'_>, grid: Option<&'g GradientGrid>) -> Self {
+        let s = scene.settings;
+        let bends = if s.pre_integrated() {
+            breakpoints(&s.classification, scene.range)
+        } else {
+            Vec::new()
+        };
+        let steps = if s.adaptive() {
+            sampler.volume().map(|v| StepGrid::of_volume(v, s))
+        } else {
+            None
+        };
+        Self { grid, bends, steps }
     }
 }
 
@@ -333,9 +361,10 @@ fn trace_ray(
     scene: &Scene<'_>,
     ray: &Ray,
     offset: f64,
-    grid: Option<&GradientGrid>,
-    bends: &[f64],
+    prepared: &Prepared<'_>,
 ) -> [f64; 4] {
+    let grid = prepared.grid;
+    let bends = &prepared.bends[..];
     let s = scene.settings;
     let bg = s.background;
     let geo = &scene.geometry;
@@ -514,17 +543,41 @@ fn trace_ray(
     let ends = s.sample_at == SampleAt::Mid && !s.layers.is_empty();
     let mut prev: Option<(f64, f64)> = ends.then(|| (t0, sampler.value(at(t0))));
     let mut terminated = false;
-    for i in 0..n {
-        let t = sample_t(i);
+    let mut i = 0u32;
+    while i < n {
+        // Adaptive (src/render.rs): m aligned steps, or a leap out of an empty cell; one step
+        // is the fixed rule's segment.
+        let (m, leap) = prepared.steps.as_ref().map_or((1, None), |g| {
+            g.segment(geo, ray.origin, ray.dir, t0, dt, n, i, offset)
+        });
+        let (t, len) = if m == 1 {
+            (sample_t(i), seg_len(i))
+        } else {
+            // Midpoint samples (adaptive segments take no other).
+            let a = t0 + f64::from(i) * dt;
+            let len = (a + f64::from(m) * dt).min(t1) - a;
+            (a + offset * len, len)
+        };
         let p = at(t);
         let v = sampler.value(p);
         if let Some(pv) = prev {
             iso_hits(pv, (t, v), &mut col, &mut alpha);
         }
         prev = Some((t, v));
+        if let Some(next) = leap {
+            // Out of an empty cell: the samples leapt lie in it and are transparent; iso
+            // layers keep one-step brackets (the leap's last sample is taken).
+            let last = next.min(n) - 1;
+            if last > i && !s.layers.is_empty() {
+                let tl = sample_t(last);
+                prev = Some((tl, sampler.value(at(tl))));
+            }
+            i = next;
+            continue;
+        }
+        i += m;
         let c = classify(v, p);
         if c[3] > 0.0 {
-            let len = seg_len(i);
             let a = segment_opacity(c[3], len / voxel) * gradient_factor(p);
             let rgb = shade([c[0], c[1], c[2]], p);
             add(rgb, a, &mut col, &mut alpha);

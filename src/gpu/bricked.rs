@@ -564,6 +564,7 @@ impl BrickedScene {
                     let mm = MinMaxGrid {
                         cells: lv.grid,
                         ranges: ranges.clone(),
+                        slopes: Vec::new(),
                     };
                     let occ =
                         cell_occupancy(settings, &self.pool, self.range, &mm, self.class.as_ref());

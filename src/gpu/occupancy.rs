@@ -6,7 +6,7 @@ use super::GpuContext;
 use super::classify::{ClassTable, LUT_SIZE, TF2D_COLUMNS};
 use super::texture::VolumeTexture;
 use crate::render::{BlendMode, RenderSettings};
-use crate::skipping::MinMaxGrid;
+use crate::skipping::{MinMaxGrid, StepGrid};
 use crate::transfer::{Classification, IsoLayer, Tf2d};
 
 /// What an occupancy depends on (besides the volume): the classification, the iso layers and
@@ -16,8 +16,19 @@ use crate::transfer::{Classification, IsoLayer, Tf2d};
 pub struct OccupancyKey(pub Option<OccupancyInputs>);
 
 /// What an occupancy depends on: the classification, the iso layers, the pre-integration
-/// table's step (f64 bits) and the 2D transfer function, when they apply.
-pub type OccupancyInputs = (Classification, Vec<IsoLayer>, Option<u64>, Option<Tf2d>);
+/// table's step (f64 bits), the 2D transfer function and adaptive sampling's inputs, when they
+/// apply.
+pub type OccupancyInputs = (
+    Classification,
+    Vec<IsoLayer>,
+    Option<u64>,
+    Option<Tf2d>,
+    Option<AdaptiveInputs>,
+);
+
+/// What adaptive sampling's multipliers depend on besides the classification and iso layers
+/// (f64 bits): the step, and shading's on/off, ambient, diffuse and specular factors.
+pub type AdaptiveInputs = [u64; 5];
 
 impl OccupancyKey {
     #[must_use]
@@ -28,8 +39,23 @@ impl OccupancyKey {
                 settings.layers.clone(),
                 Self::pre_step(settings),
                 settings.tf2d_on().then(|| settings.tf2d.clone()),
+                Self::adaptive(settings),
             )
         }))
+    }
+
+    /// Adaptive sampling's inputs, if it applies.
+    fn adaptive(settings: &RenderSettings) -> Option<AdaptiveInputs> {
+        let sh = &settings.shading;
+        settings.adaptive().then(|| {
+            [
+                settings.step.to_bits(),
+                u64::from(sh.enabled),
+                sh.ambient.to_bits(),
+                sh.diffuse.to_bits(),
+                sh.specular.to_bits(),
+            ]
+        })
     }
 
     /// The step of the pre-integration table, if segments are pre-integrated.
@@ -37,9 +63,9 @@ impl OccupancyKey {
         settings.pre_integrated().then(|| settings.step.to_bits())
     }
 
-    /// Whether anything is skipped with these settings.
+    /// Whether cells are looked up with these settings: anything skipped, or adaptive segments.
     fn skips(settings: &RenderSettings, skip: bool) -> bool {
-        skip && settings.blend == BlendMode::Composite
+        (skip && settings.blend == BlendMode::Composite) || settings.adaptive()
     }
 
     /// Whether an occupancy of this key serves these settings (`*self == Self::of(…)`, without
@@ -48,7 +74,7 @@ impl OccupancyKey {
     pub fn matches(&self, settings: &RenderSettings, skip: bool) -> bool {
         match &self.0 {
             None => !Self::skips(settings, skip),
-            Some((c, layers, pre, tf2d)) => {
+            Some((c, layers, pre, tf2d, adaptive)) => {
                 Self::skips(settings, skip)
                     && *c == settings.classification
                     && *layers == settings.layers
@@ -57,6 +83,7 @@ impl OccupancyKey {
                         Some(t) => settings.tf2d_on() && *t == settings.tf2d,
                         None => !settings.tf2d_on(),
                     }
+                    && *adaptive == Self::adaptive(settings)
             }
         }
     }
@@ -70,6 +97,10 @@ pub struct Occupancy {
     pub view: wgpu::TextureView,
     /// Whether the ray caster leaps over empty cells.
     pub skip: bool,
+    /// Whether the texture holds adaptive sampling's multipliers
+    /// ([`crate::skipping::StepGrid`]) instead: the ray caster then takes segments of that many
+    /// steps and leaps over nothing.
+    pub adaptive: bool,
     /// The occupancy on the CPU (cells along x, y, z; one byte a cell), for the slicing
     /// methods to drop slices that only cross empty cells.
     pub cells: Option<([usize; 3], Vec<u8>)>,
@@ -145,6 +176,7 @@ impl Occupancy {
             key: OccupancyKey(None),
             view: texture(ctx, [1, 1, 1], &[1]),
             skip: false,
+            adaptive: false,
             cells: None,
         }
     }
@@ -157,6 +189,7 @@ impl Occupancy {
             key: OccupancyKey(None),
             view: texture(ctx, cells, occ),
             skip: true,
+            adaptive: false,
             cells: None,
         }
     }
@@ -164,12 +197,14 @@ impl Occupancy {
     /// The occupancy for these settings (skipping applies to compositing; MIP, MinIP and
     /// average sample everything).
     #[must_use]
+    #[allow(clippy::too_many_arguments)] // the volume's parts the cells are classified with
     pub fn build(
         ctx: &GpuContext,
         settings: &RenderSettings,
         skip: bool,
         volume: &VolumeTexture,
         range: [f64; 2],
+        spacing: glam::DVec3,
         grid: &MinMaxGrid,
         class: Option<&ClassTable>,
     ) -> Self {
@@ -179,17 +214,51 @@ impl Occupancy {
                 key,
                 view: texture(ctx, [1, 1, 1], &[1]),
                 skip: false,
+                adaptive: false,
                 cells: None,
             };
         }
-        let occ = cell_occupancy(settings, volume, range, grid, class);
-        // Nothing to leap over (a dense scene): no cell lookups at every sample either.
-        let skip = occ.contains(&0);
-        Self {
-            key,
-            view: texture(ctx, grid.cells.map(|c| c as u32), &occ),
-            skip,
-            cells: skip.then_some((grid.cells, occ)),
+        let dims = grid.cells.map(|c| c as u32);
+        // The slicing methods drop slices by the occupancy when skipping.
+        let occ = (skip && settings.blend == BlendMode::Composite)
+            .then(|| cell_occupancy(settings, volume, range, grid, class))
+            // Nothing to leap over (a dense scene): no cell lookups at every sample either.
+            .filter(|occ| occ.contains(&0));
+        let cells = occ.clone().map(|occ| (grid.cells, occ));
+        if settings.adaptive() {
+            let map = crate::volume::ValueMap {
+                slope: volume.slope,
+                intercept: volume.intercept,
+            };
+            let steps = StepGrid::build(grid, range, map, spacing, settings);
+            // Where no cell lengthens a segment the rule is the fixed one with skipping's
+            // leaps: the same image (tests/gpu_raycast.rs), drawn by the fixed path, which
+            // makes no cell lookups where nothing is empty.
+            if steps.lengthens() {
+                return Self {
+                    key,
+                    view: texture(ctx, dims, &steps.multipliers),
+                    skip: false,
+                    adaptive: true,
+                    cells,
+                };
+            }
+        }
+        match occ {
+            Some(occ) => Self {
+                key,
+                view: texture(ctx, dims, &occ),
+                skip: true,
+                adaptive: false,
+                cells,
+            },
+            None => Self {
+                key,
+                view: texture(ctx, [1, 1, 1], &[1]),
+                skip: false,
+                adaptive: false,
+                cells: None,
+            },
         }
     }
 }

@@ -128,6 +128,7 @@ impl Raycaster {
                     ("CLASSIFY", f64::from(u8::from(v.classify))),
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),
+                    ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
                 ];
                 if let Some(c) = self.skip_cell {
                     constants.push(("SKIP_CELL", c));
@@ -226,6 +227,7 @@ impl MethodRenderer for Raycaster {
             });
             let variant = Variant {
                 skip: f.occupancy.skip && f.settings.blend == BlendMode::Composite,
+                adaptive: f.occupancy.adaptive,
                 ..Variant::of(f.settings)
             };
             pass.set_pipeline(&self.pipeline(f.ctx, variant));

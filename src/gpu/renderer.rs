@@ -98,6 +98,8 @@ pub struct Variant {
     pub grad_opacity: bool,
     /// The 2D transfer function ([`RenderSettings::tf2d_on`]).
     pub tf2d: bool,
+    /// Adaptive segments from the cells' multipliers (an occupancy that holds them).
+    pub adaptive: bool,
 }
 
 impl Variant {
@@ -114,6 +116,7 @@ impl Variant {
             pre: settings.pre_integrated(),
             grad_opacity: settings.gradient_opacity_on(),
             tf2d: settings.tf2d_on(),
+            adaptive: false,
         }
     }
 }

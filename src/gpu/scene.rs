@@ -242,6 +242,7 @@ impl VolumeScene {
                 skip,
                 &self.texture,
                 self.range,
+                self.geometry.spacing,
                 &self.grid,
                 self.class.as_ref(),
             ));

@@ -15,7 +15,7 @@ use crate::camera::OrbitCamera;
 use crate::method::Method;
 use crate::render::{
     BlendMode, Clip, Crop, DEFAULT_MAX_STEPS, Gradients, Integration, RenderSettings, SampleAt,
-    Shading,
+    Sampling, Shading,
 };
 use crate::volume::Volume;
 
@@ -189,6 +189,9 @@ pub struct RenderSpec {
     /// `post` (each segment classified at its sample, the default) or `pre` (pre-integrated).
     #[serde(skip_serializing_if = "is_post")]
     pub classification: Integration,
+    /// `fixed` segments (the default) or `adaptive` ones (ray casting, post-classified).
+    #[serde(skip_serializing_if = "is_fixed")]
+    pub sampling: Sampling,
     pub jitter: bool,
     pub early_termination: bool,
     pub background: [Unit; 3],
@@ -204,6 +207,10 @@ fn is_no_clip(c: &Clip) -> bool {
     *c == Clip::default()
 }
 
+fn is_fixed(s: &Sampling) -> bool {
+    *s == Sampling::Fixed
+}
+
 fn is_post(i: &Integration) -> bool {
     *i == Integration::Post
 }
@@ -216,6 +223,7 @@ impl Default for RenderSpec {
             step: Positive(0.5),
             sample_at: SampleAt::Mid,
             classification: Integration::Post,
+            sampling: Sampling::Fixed,
             jitter: true,
             early_termination: true,
             background: [Unit(0.0); 3],
@@ -608,6 +616,7 @@ impl Preset {
             step: self.render.step.0,
             sample_at: self.render.sample_at,
             integration: self.render.classification,
+            sampling: self.render.sampling,
             jitter: self.render.jitter,
             early_termination: self.render.early_termination,
             max_steps: DEFAULT_MAX_STEPS,
@@ -698,6 +707,7 @@ impl Preset {
                 } else {
                     Integration::Post
                 },
+                sampling: settings.sampling,
                 jitter: settings.jitter,
                 early_termination: settings.early_termination,
                 background: unit3(settings.background),

@@ -91,6 +91,7 @@ impl Sweep {
                     let axes = bench::Axes {
                         methods: &methods,
                         sample_at: &[settings.sample_at],
+                        sampling: &[settings.sampling],
                         classification: &classification,
                         gradients: &[settings.shading.gradients],
                         steps: &STEPS,

@@ -10,7 +10,7 @@ use crate::camera::{OrbitCamera, ViewPreset};
 use crate::gpu::scene::RenderRequest;
 use crate::inspect::{self, Axis};
 use crate::method::{Method, Quality};
-use crate::render::{BlendMode, Gradients, Integration, SampleAt};
+use crate::render::{BlendMode, Gradients, Integration, SampleAt, Sampling};
 
 /// Colours of the three crosshair planes (axial, coronal, sagittal), also used for the lines
 /// in the slice views.
@@ -336,6 +336,19 @@ impl View3d {
                 .response
                 .on_hover_text(
                     "where each segment between samples is sampled: mid (second order) or start",
+                );
+            egui::ComboBox::from_id_salt("sampling")
+                .selected_text(format!("{} steps", doc.settings.sampling.name()))
+                .show_ui(ui, |ui| {
+                    for m in Sampling::ALL {
+                        ui.selectable_value(&mut doc.settings.sampling, m, m.name());
+                    }
+                })
+                .response
+                .on_hover_text(
+                    "fixed: every segment one step; adaptive: up to 64 steps where the \
+                     classification cannot change by more than half an 8-bit step along the \
+                     segment (ray casting, post-classified compositing)",
                 );
             egui::ComboBox::from_id_salt("classification")
                 .selected_text(format!("{}-classified", doc.settings.integration.name()))
