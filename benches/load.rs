@@ -6,13 +6,15 @@
 //! their total size), or for gzip files, reading and inflating them with the same flate2 decoder. The ratio loader / floor says how much per-voxel overhead the loader adds.
 //! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
 //! The CT is also written as a DICOM series (one file a slice) and loaded from its folder, as it
-//! is and upsampled to a clinical 512 × 512 × 300.
+//! is and upsampled to a clinical 512 × 512 × 300. The last column, not part of loading, is the
+//! min–max grid a GPU scene builds when it uploads the volume, on every thread and on one.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::DVec3;
+use voxview::skipping::MinMaxGrid;
 use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
 use voxview::volume::{Histogram, Placement, ValueMap, Volume, VoxelData};
 
@@ -61,6 +63,8 @@ struct Row {
     floor_ms: f64,
     load_ms: f64,
     hist_ms: f64,
+    grid_ms: f64,
+    grid_one_thread_ms: f64,
 }
 
 /// `v` resampled to `dims` by nearest voxel, over the same extent.
@@ -101,6 +105,20 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
     let hist_ms = time(|| {
         std::hint::black_box(Histogram::compute(v.data(), v.value_map()));
     });
+    // Not part of loading: the min–max grid (value ranges and neighbour differences per 8³ cell)
+    // that every GPU scene of the volume builds when it uploads it.
+    let grid_ms = time(|| {
+        std::hint::black_box(MinMaxGrid::build(&v));
+    });
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let grid_one_thread_ms = one.install(|| {
+        time(|| {
+            std::hint::black_box(MinMaxGrid::build(&v));
+        })
+    });
     let (floor_what, floor_ms) = if gz {
         ("read + gunzip", floor_gunzip(path))
     } else if path.is_dir() {
@@ -135,6 +153,8 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
         floor_ms,
         load_ms,
         hist_ms,
+        grid_ms,
+        grid_one_thread_ms,
     }
 }
 
@@ -251,19 +271,21 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor |"
+        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for r in rows {
         println!(
-            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} |",
+            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} ({:.1}) |",
             r.name,
             r.mib,
             r.floor_what,
             r.floor_ms,
             r.load_ms,
             r.hist_ms,
-            r.load_ms / r.floor_ms
+            r.load_ms / r.floor_ms,
+            r.grid_ms,
+            r.grid_one_thread_ms
         );
     }
     if let Some(ms) = dicom_scan_ms {

@@ -11,7 +11,9 @@
 //! sampling ([`StepGrid`]): each cell also keeps the largest difference between neighbouring
 //! voxels along each axis, which bounds the trilinear interpolant's gradient in it.
 
-use crate::volume::{ValueMap, Volume};
+use rayon::prelude::*;
+
+use crate::volume::{ValueMap, Volume, VoxelData};
 
 /// Voxels per cell side.
 pub const CELL: usize = 8;
@@ -31,63 +33,23 @@ pub struct MinMaxGrid {
 }
 
 impl MinMaxGrid {
-    /// Build the grid (once per volume).
+    /// Build the grid (once per volume; the cells in parallel).
     #[must_use]
     pub fn build(volume: &Volume) -> Self {
         let dims = volume.dims();
         let cells = dims.map(|n| n.div_ceil(CELL));
-        let data = volume.data();
-        let idx = |x: usize, y: usize, z: usize| x + dims[0] * (y + dims[1] * z);
-        let mut ranges = Vec::with_capacity(cells.iter().product());
-        let mut slopes = Vec::with_capacity(cells.iter().product());
-        for cz in 0..cells[2] {
-            for cy in 0..cells[1] {
-                for cx in 0..cells[0] {
-                    let span = |c: usize, n: usize| {
-                        let lo = (c * CELL).saturating_sub(1);
-                        let hi = ((c + 1) * CELL + 1).min(n);
-                        lo..hi
-                    };
-                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                    let mut slope = [0.0f64; 3];
-                    let (sx, sy, sz) = (span(cx, dims[0]), span(cy, dims[1]), span(cz, dims[2]));
-                    for z in sz.clone() {
-                        for y in sy.clone() {
-                            for x in sx.clone() {
-                                let v = data.get_f64(idx(x, y, z));
-                                if v.is_finite() {
-                                    lo = lo.min(v);
-                                    hi = hi.max(v);
-                                }
-                                // Differences to the next voxel along each axis, in the span.
-                                let next = [
-                                    (x + 1 < sx.end).then(|| idx(x + 1, y, z)),
-                                    (y + 1 < sy.end).then(|| idx(x, y + 1, z)),
-                                    (z + 1 < sz.end).then(|| idx(x, y, z + 1)),
-                                ];
-                                for (a, n) in next.into_iter().enumerate() {
-                                    if let Some(n) = n {
-                                        let d = (data.get_f64(n) - v).abs();
-                                        // A non-finite voxel bounds nothing.
-                                        slope[a] = if d.is_nan() {
-                                            f64::INFINITY
-                                        } else {
-                                            slope[a].max(d)
-                                        };
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    slopes.push(slope);
-                    if lo > hi {
-                        // All non-finite: an empty range that nothing classifies.
-                        (lo, hi) = (f64::NAN, f64::NAN);
-                    }
-                    ranges.push([lo, hi]);
-                }
-            }
-        }
+        let per_cell: Vec<([f64; 2], [f64; 3])> = (0..cells.iter().product::<usize>())
+            .into_par_iter()
+            .map(|i| {
+                let (cx, cy, cz) = (
+                    i % cells[0],
+                    (i / cells[0]) % cells[1],
+                    i / (cells[0] * cells[1]),
+                );
+                cell_range_and_slopes(volume, [cx, cy, cz])
+            })
+            .collect();
+        let (ranges, slopes) = per_cell.into_iter().unzip();
         Self {
             cells,
             ranges,
@@ -398,6 +360,74 @@ impl StepGrid {
     }
 }
 
+/// Cell `c`'s range of finite stored values over the cell and its one-voxel apron (NaN, NaN where
+/// none is finite), and its largest neighbour differences along x, y, z over the same voxels
+/// (infinite where one is not finite).
+fn cell_range_and_slopes(volume: &Volume, c: [usize; 3]) -> ([f64; 2], [f64; 3]) {
+    let dims = volume.dims();
+    match volume.data() {
+        VoxelData::U8(v) => cell_of(v, dims, c),
+        VoxelData::U16(v) => cell_of(v, dims, c),
+        VoxelData::I16(v) => cell_of(v, dims, c),
+        VoxelData::F32(v) => cell_of(v, dims, c),
+    }
+}
+
+/// [`cell_range_and_slopes`] on the stored values, a row of the cell's span at a time.
+fn cell_of<T: Copy + Into<f64>>(
+    data: &[T],
+    dims: [usize; 3],
+    c: [usize; 3],
+) -> ([f64; 2], [f64; 3]) {
+    let span = |c: usize, n: usize| {
+        let lo = (c * CELL).saturating_sub(1);
+        let hi = ((c + 1) * CELL + 1).min(n);
+        lo..hi
+    };
+    let (sx, sy, sz) = (
+        span(c[0], dims[0]),
+        span(c[1], dims[1]),
+        span(c[2], dims[2]),
+    );
+    let row = |y: usize, z: usize| {
+        let at = dims[0] * (y + dims[1] * z);
+        &data[at + sx.start..at + sx.end]
+    };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut slope = [0.0f64; 3];
+    // A non-finite voxel bounds nothing.
+    let widen = |s: &mut f64, d: f64| *s = if d.is_nan() { f64::INFINITY } else { s.max(d) };
+    for z in sz.clone() {
+        for y in sy.clone() {
+            let here = row(y, z);
+            // The next rows along y and z, where they lie in the span.
+            let next_y = (y + 1 < sy.end).then(|| row(y + 1, z));
+            let next_z = (z + 1 < sz.end).then(|| row(y, z + 1));
+            for (x, &a) in here.iter().enumerate() {
+                let a: f64 = a.into();
+                if a.is_finite() {
+                    lo = lo.min(a);
+                    hi = hi.max(a);
+                }
+                if let Some(&b) = here.get(x + 1) {
+                    widen(&mut slope[0], (b.into() - a).abs());
+                }
+                if let Some(r) = next_y {
+                    widen(&mut slope[1], (r[x].into() - a).abs());
+                }
+                if let Some(r) = next_z {
+                    widen(&mut slope[2], (r[x].into() - a).abs());
+                }
+            }
+        }
+    }
+    if lo > hi {
+        // All non-finite: an empty range that nothing classifies.
+        (lo, hi) = (f64::NAN, f64::NAN);
+    }
+    ([lo, hi], slope)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -427,6 +457,95 @@ mod tests {
         assert_eq!(g.occupancy(&lut, |s| s, &[]), vec![0, 0]);
         assert_eq!(g.occupancy(&lut, |s| s, &[100.0]), vec![1, 1]);
         assert_eq!(g.occupancy(&lut, |s| s, &[250.0]), vec![0, 0]);
+    }
+
+    /// The grid, built a row at a time, in parallel, against every voxel of every cell's span
+    /// read one by one: ranges and neighbour differences, on sizes that are no multiple of a
+    /// cell, with NaN and infinite voxels.
+    #[test]
+    fn the_grid_is_every_cells_span_read_voxel_by_voxel() {
+        let dims = [19, 10, 13];
+        let n = dims.iter().product::<usize>();
+        let mut seed = 7u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            seed >> 8
+        };
+        let mut f: Vec<f32> = (0..n)
+            .map(|_| (next() % 1000) as f32 * 0.25 - 40.0)
+            .collect();
+        f[5] = f32::NAN;
+        f[300] = f32::INFINITY;
+        f[1000] = f32::NEG_INFINITY;
+        // A cell with nothing finite: x 16..19, y 8..10, z 8..13 and its apron.
+        for z in 7..13 {
+            for y in 7..10 {
+                for x in 15..19 {
+                    f[x + 19 * (y + 10 * z)] = f32::NAN;
+                }
+            }
+        }
+        let u: Vec<u16> = (0..n).map(|_| (next() % 65_536) as u16).collect();
+        for data in [VoxelData::F32(f), VoxelData::U16(u)] {
+            let vol = Volume::new("t", dims, data, ValueMap::IDENTITY, Placement::default());
+            let g = MinMaxGrid::build(&vol);
+            assert_eq!(g.cells, [3, 2, 2]);
+            let d = vol.data();
+            let at = |x: usize, y: usize, z: usize| d.get_f64(x + 19 * (y + 10 * z));
+            let mut i = 0;
+            for cz in 0..2 {
+                for cy in 0..2 {
+                    for cx in 0..3 {
+                        let span = |c: usize, n: usize| {
+                            (c * 8).saturating_sub(1)..((c + 1) * 8 + 1).min(n)
+                        };
+                        let (sx, sy, sz) = (span(cx, 19), span(cy, 10), span(cz, 13));
+                        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                        let mut slope = [0.0f64; 3];
+                        for z in sz.clone() {
+                            for y in sy.clone() {
+                                for x in sx.clone() {
+                                    let v = at(x, y, z);
+                                    if v.is_finite() {
+                                        lo = lo.min(v);
+                                        hi = hi.max(v);
+                                    }
+                                    let pairs = [
+                                        (x + 1 < sx.end).then(|| at(x + 1, y, z)),
+                                        (y + 1 < sy.end).then(|| at(x, y + 1, z)),
+                                        (z + 1 < sz.end).then(|| at(x, y, z + 1)),
+                                    ];
+                                    for (a, w) in pairs.into_iter().enumerate() {
+                                        if let Some(w) = w {
+                                            let diff = (w - v).abs();
+                                            slope[a] = if diff.is_nan() {
+                                                f64::INFINITY
+                                            } else {
+                                                slope[a].max(diff)
+                                            };
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                        let range = if lo > hi { [f64::NAN; 2] } else { [lo, hi] };
+                        let same = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
+                        assert!(
+                            same(g.ranges[i][0], range[0]) && same(g.ranges[i][1], range[1]),
+                            "cell {i}: range {:?}, voxel by voxel {range:?}",
+                            g.ranges[i]
+                        );
+                        assert_eq!(g.slopes[i], slope, "cell {i}: neighbour differences");
+                        i += 1;
+                    }
+                }
+            }
+            if let VoxelData::F32(_) = d {
+                // The all-NaN cell, and infinite differences beside the infinite voxels.
+                assert!(g.ranges[11][0].is_nan());
+                assert!(g.slopes[0].iter().any(|s| s.is_infinite()));
+            }
+        }
     }
 
     #[test]
