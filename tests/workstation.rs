@@ -469,6 +469,8 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
     settle(&mut h);
     let id0 = h.state().document().id;
     let renders0 = h.state().render_stats().renders;
+    let window_uploads = h.state().render_stats().window_uploads;
+    assert_eq!(window_uploads, 1, "the volume the window starts with");
     let missing = dir.path().join("missing.nrrd");
     h.state_mut().open(&missing.display().to_string());
     wait_loaded(&mut h);
@@ -507,6 +509,11 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
     assert!(
         h.state().render_stats().renders > renders0,
         "the new volume is rendered"
+    );
+    assert_eq!(
+        h.state().render_stats().window_uploads,
+        window_uploads,
+        "the loader's thread uploaded the new volume, not the window's"
     );
 }
 

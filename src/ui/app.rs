@@ -159,12 +159,13 @@ impl App {
             doc.timepoint = load.timepoint;
         }
         if let Some(g) = &gpu
-            && let Err(e) = scene::lock(g).set_volume(doc.id, &doc.volume)
+            && let Err(e) = scene::lock(g).set_volume(doc.id, &doc.volume, None)
         {
             errors.push(format!("cannot upload the volume to the GPU: {e}"));
         }
         let mut files = Files::new(launch.recent_file.clone());
         files.max_bytes = launch.load.max_bytes;
+        files.gpu = gpu.as_ref().map(|g| scene::lock(g).ctx.clone());
         if launch.source.is_some() && !source.starts_with("phantom:") {
             files.remember(&source);
         }
@@ -610,17 +611,19 @@ impl App {
         }
     }
 
-    /// Replace the volume (from the loader): all or nothing.
+    /// Replace the volume (from the loader, with its upload where it made one): all or
+    /// nothing.
     pub(super) fn open_volume(
         &mut self,
         volume: Volume,
         store: Option<crate::volume::io::zarr::Store>,
+        uploaded: Option<Result<crate::gpu::scene::VolumeScene, String>>,
         source: String,
     ) {
         let id = self.next_id;
         let volume = Arc::new(volume);
         if let Some(g) = &self.gpu
-            && let Err(e) = scene::lock(g).set_volume(id, &volume)
+            && let Err(e) = scene::lock(g).set_volume(id, &volume, uploaded)
         {
             self.errors.push(format!(
                 "{source}: cannot upload to the GPU: {e}; the open volume stays"
@@ -947,6 +950,10 @@ impl App {
                     .file_name()
                     .map_or_else(|| l.source.clone(), |n| n.to_string_lossy().into_owned());
                 match l.progress.fraction() {
+                    // Read; the loader is uploading it to the GPU.
+                    _ if l.progress.is_read() => {
+                        ui.label(format!("uploading {name}…"));
+                    }
                     Some(f) => {
                         ui.add(
                             egui::ProgressBar::new(f)
@@ -1192,8 +1199,10 @@ impl eframe::App for App {
         for v in &mut self.tabs.slices {
             v.rect = None;
         }
-        if let Some((volume, store, source, opts)) = self.files.poll(&ctx, &mut self.errors) {
-            self.open_volume(volume, store, source);
+        if let Some(((volume, store, uploaded), source, opts)) =
+            self.files.poll(&ctx, &mut self.errors)
+        {
+            self.open_volume(volume, store, uploaded, source);
             self.doc.series = opts.series;
             self.doc.timepoint = opts.timepoint;
         }

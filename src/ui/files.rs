@@ -9,6 +9,8 @@ use std::sync::mpsc::{Receiver, channel};
 use eframe::egui;
 use glam::DVec3;
 
+use crate::gpu::GpuContext;
+use crate::gpu::scene::VolumeScene;
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
 use crate::volume::io::zarr::Store;
@@ -24,8 +26,13 @@ pub struct Loading {
     opts: LoadOptions,
     /// How far the loader is, and where Cancel asks it to stop.
     pub progress: Arc<LoadProgress>,
-    rx: Receiver<Result<(Volume, Option<Store>), String>>,
+    rx: Receiver<Result<Loaded, String>>,
 }
+
+/// What the loader thread hands the window: the volume, its store where it is a multi-level
+/// one (for bricks), and where the window has a device, the volume uploaded to it (its scene,
+/// min–max grid and all) or why it could not be, so that the window's thread only swaps it in.
+pub type Loaded = (Volume, Option<Store>, Option<Result<VolumeScene, String>>);
 
 /// The raw-layout dialog's fields, as typed.
 #[derive(Debug, Clone)]
@@ -140,6 +147,8 @@ pub struct Files {
     pub raw: Option<RawDialog>,
     /// The memory limit every load keeps to (`--max-mib`).
     pub max_bytes: u64,
+    /// The window's device, which loads upload to (none without a GPU).
+    pub gpu: Option<GpuContext>,
 }
 
 impl Files {
@@ -167,6 +176,7 @@ impl Files {
             show_path_dialog: false,
             path_edit: String::new(),
             raw: None,
+            gpu: None,
         }
     }
 
@@ -308,13 +318,28 @@ impl Files {
         };
         let (tx, rx) = channel();
         let s = source.clone();
+        let gpu = self.gpu.clone();
         let progress = Arc::new(LoadProgress::default());
         let o = LoadOptions {
             progress: Some(progress.clone()),
             ..opts.clone()
         };
         std::thread::spawn(move || {
-            let _ = tx.send(io::load_with_store(&s, &o).map_err(|e| e.to_string()));
+            let loaded = match io::load_with_store(&s, &o) {
+                Ok((v, store)) => {
+                    // A load cancelled meanwhile has nobody to receive it: no upload for it.
+                    if let Some(p) = &o.progress {
+                        if p.is_cancelled() {
+                            return;
+                        }
+                        p.finish_reading();
+                    }
+                    let scene = gpu.map(|ctx| VolumeScene::new(&ctx, &v));
+                    Ok((v, store, scene))
+                }
+                Err(e) => Err(e.to_string()),
+            };
+            let _ = tx.send(loaded);
         });
         self.loading = Some(Loading {
             source,
@@ -340,15 +365,15 @@ impl Files {
         &mut self,
         ctx: &egui::Context,
         errors: &mut Vec<String>,
-    ) -> Option<(Volume, Option<Store>, String, LoadOptions)> {
+    ) -> Option<(Loaded, String, LoadOptions)> {
         self.poll_scan(ctx, errors);
         let loading = self.loading.as_ref()?;
         match loading.rx.try_recv() {
-            Ok(Ok((v, store))) => {
+            Ok(Ok(loaded)) => {
                 let source = loading.source.clone();
                 let opts = loading.opts.clone();
                 self.loading = None;
-                Some((v, store, source, opts))
+                Some((loaded, source, opts))
             }
             Ok(Err(e)) => {
                 errors.push(format!("{e}; the open volume stays"));

@@ -101,6 +101,9 @@ pub struct RenderStats {
     pub last_refine_ms: f64,
     /// Classification table uploads.
     pub lut_uploads: u64,
+    /// Volumes uploaded on the window's thread (a load uploads on the loader's; only the
+    /// volume the window starts with is uploaded here).
+    pub window_uploads: u64,
     /// Slice images drawn (a slice view redraws only when it changed).
     pub slice_renders: u64,
     /// Wall time of the last 3D rendering, GPU work included (a refined image: its bands'
@@ -246,9 +249,22 @@ impl Gpu {
         }
     }
 
-    /// Upload a volume as the one shared texture (replacing the last one only on success).
-    pub fn set_volume(&mut self, id: u64, volume: &Volume) -> Result<(), String> {
-        let volume = VolumeScene::new(&self.ctx, volume)?;
+    /// Make `volume` the one shared texture (replacing the last one only on success): its
+    /// upload where it was made beforehand (on this device, by the loader's thread), else
+    /// uploaded here.
+    pub fn set_volume(
+        &mut self,
+        id: u64,
+        volume: &Volume,
+        uploaded: Option<Result<VolumeScene, String>>,
+    ) -> Result<(), String> {
+        let volume = match uploaded {
+            Some(scene) => scene?,
+            None => {
+                self.stats.window_uploads += 1;
+                VolumeScene::new(&self.ctx, volume)?
+            }
+        };
         let slices =
             std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture, None));
         self.stats.bricks = None;

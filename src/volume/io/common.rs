@@ -48,6 +48,8 @@ pub struct LoadProgress {
     done: AtomicU64,
     total: AtomicU64,
     cancelled: AtomicBool,
+    /// Everything is read; what follows (the caller's own work on the volume) is not counted.
+    read: AtomicBool,
 }
 
 impl LoadProgress {
@@ -67,6 +69,17 @@ impl LoadProgress {
     #[must_use]
     pub fn is_cancelled(&self) -> bool {
         self.cancelled.load(Ordering::Relaxed)
+    }
+
+    /// Say that everything is read (the caller goes on with the volume, uncounted).
+    pub fn finish_reading(&self) {
+        self.read.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether everything is read ([`Self::finish_reading`]).
+    #[must_use]
+    pub fn is_read(&self) -> bool {
+        self.read.load(Ordering::Relaxed)
     }
 
     /// More work ahead (in the loader's unit).
