@@ -7,13 +7,16 @@
 //! The page cache is warm after the first run, so "disk" here is the page-cache read bandwidth.
 //! The CT is also written as a DICOM series (one file a slice) and loaded from its folder, as it
 //! is and upsampled to a clinical 512 × 512 × 300. The last column, not part of loading, is the
-//! min–max grid a GPU scene builds when it uploads the volume, on every thread and on one.
+//! min–max grid a GPU scene builds when it uploads the volume, on every thread and on one, and the
+//! whole upload to a GPU scene (what the workstation's loader thread does after loading).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::DVec3;
+use voxview::gpu::GpuContext;
+use voxview::gpu::scene::VolumeScene;
 use voxview::skipping::MinMaxGrid;
 use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
 use voxview::volume::{Histogram, Placement, ValueMap, Volume, VoxelData};
@@ -65,6 +68,7 @@ struct Row {
     hist_ms: f64,
     grid_ms: f64,
     grid_one_thread_ms: f64,
+    upload_ms: Option<f64>,
 }
 
 /// `v` resampled to `dims` by nearest voxel, over the same extent.
@@ -96,7 +100,7 @@ fn upsampled(v: &Volume, dims: [usize; 3]) -> Volume {
     )
 }
 
-fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
+fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&GpuContext>) -> Row {
     let load_ms = time(|| {
         let v = io::load_path(path, opts).expect("load");
         std::hint::black_box(v);
@@ -117,6 +121,15 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
     let grid_one_thread_ms = one.install(|| {
         time(|| {
             std::hint::black_box(MinMaxGrid::build(&v));
+        })
+    });
+    // The whole upload to a GPU scene (the texture and the grid), waited for: what the
+    // workstation's loader thread does after loading.
+    let upload_ms = gpu.map(|ctx| {
+        time(|| {
+            let scene = VolumeScene::new(ctx, &v).expect("upload");
+            ctx.wait();
+            std::hint::black_box(scene);
         })
     });
     let (floor_what, floor_ms) = if gz {
@@ -155,6 +168,7 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool) -> Row {
         hist_ms,
         grid_ms,
         grid_one_thread_ms,
+        upload_ms,
     }
 }
 
@@ -168,6 +182,7 @@ fn data_dir() -> PathBuf {
 fn main() {
     let mut rows = Vec::new();
     let data = data_dir();
+    let gpu = GpuContext::headless().ok();
     for (name, file, gz) in [
         (
             "CT head 256×256×108 i16 (.nhdr + raw)",
@@ -183,7 +198,7 @@ fn main() {
             } else {
                 data.join("cranium_256x256x108_i16.raw")
             };
-            let mut r = bench(name, &p, &LoadOptions::default(), gz);
+            let mut r = bench(name, &p, &LoadOptions::default(), gz, gpu.as_ref());
             if !gz {
                 r.floor_ms = floor_read(&target);
             }
@@ -211,6 +226,7 @@ fn main() {
             dicom_dir.path(),
             &LoadOptions::default(),
             false,
+            gpu.as_ref(),
         ));
         dicom_scan_ms = Some(time(|| {
             std::hint::black_box(io::dicom::scan(dicom_dir.path()).expect("scan"));
@@ -224,6 +240,7 @@ fn main() {
             big_dir.path(),
             &LoadOptions::default(),
             false,
+            gpu.as_ref(),
         ));
     }
     // A generated 512³ u16 raw file (256 MiB).
@@ -250,7 +267,13 @@ fn main() {
         }),
         ..LoadOptions::default()
     };
-    rows.push(bench("generated 512³ u16 (.raw)", &big, &opts, false));
+    rows.push(bench(
+        "generated 512³ u16 (.raw)",
+        &big,
+        &opts,
+        false,
+        gpu.as_ref(),
+    ));
     // The same data big-endian: the byte swap is the only extra work.
     let opts_be = LoadOptions {
         raw: opts.raw.clone().map(|r| RawSpec {
@@ -264,6 +287,7 @@ fn main() {
         &big,
         &opts_be,
         false,
+        gpu.as_ref(),
     ));
 
     println!(
@@ -271,12 +295,12 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) |"
+        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) | GPU upload ms, grid included |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         println!(
-            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} ({:.1}) |",
+            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} ({:.1}) | {} |",
             r.name,
             r.mib,
             r.floor_what,
@@ -285,7 +309,9 @@ fn main() {
             r.hist_ms,
             r.load_ms / r.floor_ms,
             r.grid_ms,
-            r.grid_one_thread_ms
+            r.grid_one_thread_ms,
+            r.upload_ms
+                .map_or_else(|| "no GPU".to_string(), |ms| format!("{ms:.1}"))
         );
     }
     if let Some(ms) = dicom_scan_ms {
