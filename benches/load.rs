@@ -123,12 +123,12 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&Gpu
             std::hint::black_box(MinMaxGrid::build(&v));
         })
     });
-    // The whole upload to a GPU scene (the texture and the grid), waited for: what the
-    // workstation's loader thread does after loading.
+    // The whole upload to a GPU scene (the texture and the grid), its copies submitted and
+    // waited for: what the workstation's loader thread does after loading.
     let upload_ms = gpu.map(|ctx| {
         time(|| {
             let scene = VolumeScene::new(ctx, &v).expect("upload");
-            ctx.wait();
+            ctx.flush();
             std::hint::black_box(scene);
         })
     });

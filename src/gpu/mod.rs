@@ -124,6 +124,13 @@ impl GpuContext {
     pub fn wait(&self) {
         let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
     }
+
+    /// Submit what the queue holds (texture and buffer writes) and block until it is done: a
+    /// thread that uploads runs the copies itself, not the next submission of another.
+    pub fn flush(&self) {
+        self.queue.submit(std::iter::empty());
+        self.wait();
+    }
 }
 
 /// The sampler of the volume (and of textures that live on its grid): trilinear, clamped to the

@@ -334,7 +334,11 @@ impl Files {
                         }
                         p.finish_reading();
                     }
-                    let scene = gpu.map(|ctx| VolumeScene::new(&ctx, &v));
+                    let scene = gpu.map(|ctx| {
+                        let scene = VolumeScene::new(&ctx, &v);
+                        ctx.flush();
+                        scene
+                    });
                     Ok((v, store, scene))
                 }
                 Err(e) => Err(e.to_string()),
