@@ -623,6 +623,16 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     s.shading.gradients = Gradients::OnTheFly;
     render(&mut scene, &s);
     assert!(scene.gradient_volume().is_none(), "freed when not needed");
+    // Built beforehand (as the workstation's loader does) for the step a rendering then asks
+    // for: that rendering builds none, and its image is the one built on demand gives.
+    s.shading.gradients = Gradients::Precomputed;
+    let on_demand = render(&mut scene, &s);
+    let mut early = common::scene(&v);
+    early.build_gradients(s.shading.gradient_step);
+    assert_eq!(early.stats.gradient_builds, 1);
+    let built_before = render(&mut early, &s);
+    assert_eq!(early.stats.gradient_builds, 1, "the rendering built none");
+    assert_eq!(built_before.pixels, on_demand.pixels, "the same image");
 }
 
 /// A value linear along the ray and a TF of constant colour with opacity piecewise linear in

@@ -193,23 +193,30 @@ impl VolumeScene {
         self.gradients.as_ref()
     }
 
+    /// Build the gradient volume for central differences `step` voxels apart, unless it is
+    /// built (submitted, not waited for). The workstation's loader builds it beforehand for
+    /// the settings it expects, so that a shaded first image does not wait for it; a rendering
+    /// that does not need it frees it.
+    pub fn build_gradients(&mut self, step: f64) {
+        if self
+            .gradients
+            .as_ref()
+            .is_none_or(|g| g.step_bits != step.to_bits())
+        {
+            let builder = self
+                .gradient_builder
+                .get_or_insert_with(|| GradientBuilder::new(&self.ctx));
+            self.gradients =
+                Some(builder.build(&self.ctx, &self.texture, &self.geometry, self.range, step));
+            self.stats.gradient_builds += 1;
+        }
+    }
+
     /// Make the classification table, the occupancy and the gradient volume current for these
     /// (resolved) settings.
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
         if super::gradients::needed(settings) {
-            let step = settings.shading.gradient_step;
-            if self
-                .gradients
-                .as_ref()
-                .is_none_or(|g| g.step_bits != step.to_bits())
-            {
-                let builder = self
-                    .gradient_builder
-                    .get_or_insert_with(|| GradientBuilder::new(&self.ctx));
-                self.gradients =
-                    Some(builder.build(&self.ctx, &self.texture, &self.geometry, self.range, step));
-                self.stats.gradient_builds += 1;
-            }
+            self.build_gradients(settings.shading.gradient_step);
         } else {
             // Freed when a rendering does not need it: 8 bytes a voxel.
             self.gradients = None;

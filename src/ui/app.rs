@@ -1199,6 +1199,8 @@ impl eframe::App for App {
         for v in &mut self.tabs.slices {
             v.rect = None;
         }
+        self.files.gradient_step = crate::gpu::gradients::needed(&self.doc.settings)
+            .then_some(self.doc.settings.shading.gradient_step);
         if let Some(((volume, store, uploaded), source, opts)) =
             self.files.poll(&ctx, &mut self.errors)
         {

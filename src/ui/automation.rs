@@ -48,6 +48,7 @@ enum Phase {
     Refine,
     Full,
     Idle,
+    Open,
     Done,
 }
 
@@ -62,6 +63,9 @@ impl Phase {
             Self::Refine => "refining (after one turn of the camera)",
             Self::Full => "full quality in one shot",
             Self::Idle => "idle (nothing changed)",
+            Self::Open => {
+                "opening the volume again (read and uploaded in the background; then the frames after)"
+            }
             Self::Done => "done",
         }
     }
@@ -102,6 +106,10 @@ struct Runner {
     /// time from each turn to its finished image (ms).
     turned: Option<(Instant, u64)>,
     refine_ms: Vec<f64>,
+    /// Opening phase: the document open when the volume was asked for again, and the frames
+    /// drawn since the new one came in.
+    reopened: Option<(u64, usize)>,
+    open_error: Option<String>,
 }
 
 impl Runner {
@@ -124,6 +132,8 @@ impl Runner {
                 .map_or(0.0, |d| f64::from(d.subsec_nanos() % 1_000_000) / 1e6),
             turned: None,
             refine_ms: Vec::new(),
+            reopened: None,
+            open_error: None,
         }
     }
 
@@ -309,9 +319,32 @@ impl Runner {
             }
             Phase::Full if self.in_phase >= frames => self.next_phase(Phase::Idle),
             Phase::Idle if self.in_phase >= frames => {
-                self.phase = Phase::Done;
-                self.report(app, ctx, out);
-                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                // The same volume opened again, as File > Open would: the frames while it is
+                // read and uploaded in the background, and `frames` after it came in.
+                let doc = app.document();
+                self.reopened = Some((doc.id, 0));
+                let source = doc.source.clone();
+                app.open(&source);
+                self.next_phase(Phase::Open);
+            }
+            Phase::Open => {
+                let Some((id, after)) = self.reopened else {
+                    return;
+                };
+                if app.document().id != id {
+                    self.reopened = Some((id, after + 1));
+                } else if !app.loading() {
+                    self.open_error = Some(format!(
+                        "the volume did not open again: {:?}",
+                        app.errors().last()
+                    ));
+                }
+                if after + 1 >= frames || self.open_error.is_some() || self.in_phase >= 100 * frames
+                {
+                    self.phase = Phase::Done;
+                    self.report(app, ctx, out);
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                }
             }
             _ => {}
         }
@@ -359,13 +392,21 @@ impl Runner {
         );
         println!("|---|---|---|---|---|---|---|---|---|---|");
         let mut one_shot = f64::NAN;
-        for phase in [Phase::Drag, Phase::Refine, Phase::Full, Phase::Idle] {
-            // The first two frames of a phase still carry the previous one.
+        for phase in [
+            Phase::Drag,
+            Phase::Refine,
+            Phase::Full,
+            Phase::Idle,
+            Phase::Open,
+        ] {
+            // The first two frames of a phase still carry the previous one (not so opening:
+            // its first frame asks for the volume, and every frame after is the load's).
+            let skip = if phase == Phase::Open { 0 } else { 2 };
             let s: Vec<&Sample> = self
                 .samples
                 .iter()
                 .filter(|s| s.phase == phase)
-                .skip(2)
+                .skip(skip)
                 .collect();
             let frame: Vec<f64> = s.iter().map(|x| x.frame_ms).collect();
             let ui_ms: Vec<f64> = s.iter().map(|x| x.ui_ms).collect();
@@ -404,6 +445,13 @@ impl Runner {
         println!(
             "bands: {}, {} of them timed by GPU timestamps (the rest by the wall clock)",
             stats.bands, stats.gpu_timed_bands
+        );
+        println!(
+            "volumes uploaded on the window's thread: {}{}",
+            stats.window_uploads,
+            self.open_error
+                .as_ref()
+                .map_or_else(String::new, |e| format!("; {e}"))
         );
         if let Some(path) = out {
             let mut csv = String::from("phase,frame_ms,ui_ms,render_ms,width,height\n");

@@ -149,6 +149,9 @@ pub struct Files {
     pub max_bytes: u64,
     /// The window's device, which loads upload to (none without a GPU).
     pub gpu: Option<GpuContext>,
+    /// The gradient step of the open document's precomputed gradients, where it shades with
+    /// them: a load builds the new volume's gradient volume for it beforehand.
+    pub gradient_step: Option<f64>,
 }
 
 impl Files {
@@ -177,6 +180,7 @@ impl Files {
             path_edit: String::new(),
             raw: None,
             gpu: None,
+            gradient_step: None,
         }
     }
 
@@ -319,6 +323,7 @@ impl Files {
         let (tx, rx) = channel();
         let s = source.clone();
         let gpu = self.gpu.clone();
+        let gradient_step = self.gradient_step;
         let progress = Arc::new(LoadProgress::default());
         let o = LoadOptions {
             progress: Some(progress.clone()),
@@ -335,7 +340,10 @@ impl Files {
                         p.finish_reading();
                     }
                     let scene = gpu.map(|ctx| {
-                        let scene = VolumeScene::new(&ctx, &v);
+                        let mut scene = VolumeScene::new(&ctx, &v);
+                        if let (Ok(scene), Some(step)) = (&mut scene, gradient_step) {
+                            scene.build_gradients(step);
+                        }
                         ctx.flush();
                         scene
                     });
