@@ -16,6 +16,7 @@ use std::time::Instant;
 
 use glam::DVec3;
 use voxview::gpu::GpuContext;
+use voxview::gpu::gradients::Pacing;
 use voxview::gpu::scene::VolumeScene;
 use voxview::skipping::MinMaxGrid;
 use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
@@ -28,10 +29,15 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time(mut f: impl FnMut()) -> f64 {
+fn time(f: impl FnMut()) -> f64 {
+    time_runs(RUNS, f)
+}
+
+/// The median of `runs` timed runs after one warm-up.
+fn time_runs(runs: usize, mut f: impl FnMut()) -> f64 {
     f(); // warm-up: page cache, allocator
     median(
-        (0..RUNS)
+        (0..runs)
             .map(|_| {
                 let t = Instant::now();
                 f();
@@ -69,7 +75,12 @@ struct Row {
     grid_ms: f64,
     grid_one_thread_ms: f64,
     upload_ms: Option<f64>,
+    /// The gradient volume: one submission, and in the loader's slabs.
+    gradients_ms: Option<(f64, f64, u32)>,
 }
+
+/// Runs of the gradient-volume columns (a 512³ build takes seconds on lavapipe).
+const GRADIENT_RUNS: usize = 3;
 
 /// `v` resampled to `dims` by nearest voxel, over the same extent.
 fn upsampled(v: &Volume, dims: [usize; 3]) -> Volume {
@@ -132,6 +143,26 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&Gpu
             std::hint::black_box(scene);
         })
     });
+    // The gradient volume the loader builds where the open document shades with precomputed
+    // gradients: one dispatch, and the loader's slabs each waited for; both waited for.
+    let gradients_ms = gpu.map(|ctx| {
+        let mut scene = VolumeScene::new(ctx, &v).expect("upload");
+        ctx.flush();
+        let mut build = |pacing| {
+            let (mut slabs, mut run) = (0, 0u32);
+            let ms = time_runs(GRADIENT_RUNS, || {
+                // A new step each run: the scene keeps a volume built for the same step.
+                run += 1;
+                scene.build_gradients(1.0 + f64::from(run) * 1e-9, pacing);
+                ctx.wait();
+                slabs = scene.gradient_volume().map_or(0, |g| g.submissions);
+            });
+            (ms, slabs)
+        };
+        let (whole, _) = build(Pacing::Whole);
+        let (slabs, n) = build(Pacing::BESIDE_WINDOW);
+        (whole, slabs, n)
+    });
     let (floor_what, floor_ms) = if gz {
         ("read + gunzip", floor_gunzip(path))
     } else if path.is_dir() {
@@ -169,6 +200,7 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&Gpu
         grid_ms,
         grid_one_thread_ms,
         upload_ms,
+        gradients_ms,
     }
 }
 
@@ -295,12 +327,12 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) | GPU upload ms, grid included |"
+        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) | GPU upload ms, grid included | gradient volume ms: one dispatch, in slabs (slabs) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         println!(
-            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} ({:.1}) | {} |",
+            "| {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} ({:.1}) | {} | {} |",
             r.name,
             r.mib,
             r.floor_what,
@@ -311,7 +343,11 @@ fn main() {
             r.grid_ms,
             r.grid_one_thread_ms,
             r.upload_ms
-                .map_or_else(|| "no GPU".to_string(), |ms| format!("{ms:.1}"))
+                .map_or_else(|| "no GPU".to_string(), |ms| format!("{ms:.1}")),
+            r.gradients_ms.map_or_else(
+                || "no GPU".to_string(),
+                |(whole, slabs, n)| format!("{whole:.1}, {slabs:.1} ({n})")
+            )
         );
     }
     if let Some(ms) = dicom_scan_ms {

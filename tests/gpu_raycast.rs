@@ -6,6 +6,7 @@ use common::Rng;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
+use voxview::gpu::gradients::Pacing;
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
 use voxview::method::MethodOptions;
@@ -628,11 +629,57 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     s.shading.gradients = Gradients::Precomputed;
     let on_demand = render(&mut scene, &s);
     let mut early = common::scene(&v);
-    early.build_gradients(s.shading.gradient_step);
+    early.build_gradients(s.shading.gradient_step, Pacing::Whole);
     assert_eq!(early.stats.gradient_builds, 1);
     let built_before = render(&mut early, &s);
     assert_eq!(early.stats.gradient_builds, 1, "the rendering built none");
     assert_eq!(built_before.pixels, on_demand.pixels, "the same image");
+}
+
+#[test]
+fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
+    // 18 slices: slabs of 4 slices (one row of workgroups) leave a last slab of 2, and slabs
+    // of 8 one of 2 too. Every slab's texels must be those of the one dispatch: the same image,
+    // bit for bit, from a camera that sees every slice.
+    let v = phantom::from_spec("ml:18").expect("phantom");
+    let cam = OrbitCamera {
+        azimuth_deg: 30.0,
+        elevation_deg: 35.0,
+        ..OrbitCamera::default()
+    };
+    let mut s = common::deterministic(
+        Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
+        0.5,
+    );
+    s.shading.enabled = true;
+    s.shading.gradients = Gradients::Precomputed;
+    let image = |pacing: Pacing| {
+        let mut scene = common::scene(&v);
+        scene.build_gradients(s.shading.gradient_step, pacing);
+        let submissions = scene.gradient_volume().expect("built").submissions;
+        let img = common::render_with(
+            &mut scene,
+            Method::Raycast,
+            common::plain(false),
+            &s,
+            &cam,
+            (48, 48),
+        );
+        assert_eq!(scene.stats.gradient_builds, 1, "the rendering built none");
+        (submissions, img.pixels)
+    };
+    let (one, whole) = image(Pacing::Whole);
+    assert_eq!(one, 1);
+    let slice = 18 * 18;
+    for (voxels, slabs) in [(slice, 5), (8 * slice, 3), (100 * slice, 1)] {
+        let (n, pixels) = image(Pacing::Slabs { voxels });
+        assert_eq!(n, slabs, "slabs of {voxels} voxels");
+        assert_eq!(pixels, whole, "slabs of {voxels} voxels: the same image");
+    }
+    assert!(
+        whole.iter().any(|p| p[3] > 0.0),
+        "the image shows the volume"
+    );
 }
 
 /// A value linear along the ray and a TF of constant colour with opacity piecewise linear in

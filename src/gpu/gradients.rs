@@ -20,12 +20,49 @@ pub fn needed(settings: &RenderSettings) -> bool {
     settings.needs_gradients() && settings.shading.gradients == Gradients::Precomputed
 }
 
+/// How a gradient build goes onto the queue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// One dispatch over the whole volume, submitted, not waited for: for a rendering that
+    /// needs it now.
+    Whole,
+    /// Slabs of whole z-slices, about `voxels` voxels each (at least one row of workgroups),
+    /// each submitted and waited for before the next. For a thread beside the window's: on a
+    /// GPU with one queue (lavapipe), a frame the window submits meanwhile then waits behind
+    /// one slab, not the whole build.
+    Slabs { voxels: u64 },
+}
+
+impl Pacing {
+    /// For a thread beside the window's (the workstation's loader): slabs of 2^18 voxels
+    /// (a 181×217×181 head in 23 slabs), each waited for before the next: of 2^18, 2^20 and one
+    /// dispatch, the one whose slowest window frame during the open was shortest
+    /// (docs/PERFORMANCE.md).
+    pub const BESIDE_WINDOW: Self = Self::Slabs { voxels: 1 << 18 };
+
+    /// The slices of one submission for a volume of `dims` (a multiple of the workgroup's 4
+    /// slices).
+    fn slices(self, dims: [u32; 3]) -> u32 {
+        let [x, y, z] = dims;
+        match self {
+            Pacing::Whole => z.next_multiple_of(4),
+            Pacing::Slabs { voxels } => {
+                let slice = u64::from(x) * u64::from(y);
+                let n = (voxels / slice.max(1)).clamp(1, u64::from(z));
+                (n as u32).next_multiple_of(4)
+            }
+        }
+    }
+}
+
 /// A built gradient volume.
 pub struct GradientVolume {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
     /// The central-difference step (voxels, f64 bits) it was built with.
     pub step_bits: u64,
+    /// The submissions it was built in.
+    pub submissions: u32,
 }
 
 /// The pipeline that builds gradient volumes.
@@ -47,6 +84,18 @@ impl GradientBuilder {
                 e0,
                 e1,
                 e2,
+                wgpu::BindGroupLayoutEntry {
+                    binding: 5,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        // Storage, not uniform: lavapipe would compile the shader again for
+                        // every slab's origin.
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: true,
+                        min_binding_size: wgpu::BufferSize::new(4),
+                    },
+                    count: None,
+                },
                 wgpu::BindGroupLayoutEntry {
                     binding: 4,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -80,7 +129,8 @@ impl GradientBuilder {
     }
 
     /// Build the gradient volume of a volume texture for central differences of
-    /// `gradient_step` voxels (submitted, not waited for).
+    /// `gradient_step` voxels, onto the queue as `pacing` says. The texels do not depend on the
+    /// pacing.
     #[must_use]
     pub fn build(
         &self,
@@ -89,6 +139,7 @@ impl GradientBuilder {
         geometry: &BoxGeometry,
         range: [f64; 2],
         gradient_step: f64,
+        pacing: Pacing,
     ) -> GradientVolume {
         let device = &ctx.device;
         let texture = volume_texture(ctx, "gradient volume", volume.dims);
@@ -113,6 +164,24 @@ impl GradientBuilder {
                 usage: wgpu::BufferUsages::STORAGE,
             })
         };
+        let [x, y, z] = volume.dims;
+        let slices = pacing.slices(volume.dims);
+        let slabs = z.div_ceil(slices);
+        // Each slab's first slice, one to an aligned offset.
+        let align = ctx.device.limits().min_storage_buffer_offset_alignment;
+        let origins = {
+            let mut bytes = vec![0u8; (slabs * align) as usize];
+            for i in 0..slabs {
+                let at = (i * align) as usize;
+                bytes[at..at + 4].copy_from_slice(&(i * slices).to_le_bytes());
+            }
+            use wgpu::util::DeviceExt;
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("gradient slabs"),
+                contents: &bytes,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        };
         let [a, b, c] = super::common_entries(&buffer, &volume.view, &self.sampler);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("gradients"),
@@ -125,26 +194,43 @@ impl GradientBuilder {
                     binding: 4,
                     resource: wgpu::BindingResource::TextureView(&view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &origins,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(4),
+                    }),
+                },
             ],
         });
-        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("gradients"),
-        });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        for i in 0..slabs {
+            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("gradients"),
-                timestamp_writes: None,
             });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind, &[]);
-            let [x, y, z] = volume.dims;
-            pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), z.div_ceil(4));
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("gradients"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &bind, &[i * align]);
+                let depth = slices.min(z - i * slices);
+                pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), depth.div_ceil(4));
+            }
+            let submitted = ctx.queue.submit([enc.finish()]);
+            if matches!(pacing, Pacing::Slabs { .. }) {
+                let _ = ctx.device.poll(wgpu::PollType::Wait {
+                    submission_index: Some(submitted),
+                    timeout: None,
+                });
+            }
         }
-        ctx.queue.submit([enc.finish()]);
         GradientVolume {
             texture,
             view,
             step_bits: gradient_step.to_bits(),
+            submissions: slabs,
         }
     }
 }

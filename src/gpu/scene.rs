@@ -194,10 +194,11 @@ impl VolumeScene {
     }
 
     /// Build the gradient volume for central differences `step` voxels apart, unless it is
-    /// built (submitted, not waited for). The workstation's loader builds it beforehand for
-    /// the settings it expects, so that a shaded first image does not wait for it; a rendering
-    /// that does not need it frees it.
-    pub fn build_gradients(&mut self, step: f64) {
+    /// built, onto the queue as `pacing` says. The workstation's loader builds it beforehand,
+    /// in slabs, for the settings it expects, so that a shaded first image does not wait for it
+    /// and the window's frames meanwhile wait for one slab at most; a rendering that does not
+    /// need it frees it.
+    pub fn build_gradients(&mut self, step: f64, pacing: super::gradients::Pacing) {
         if self
             .gradients
             .as_ref()
@@ -206,8 +207,14 @@ impl VolumeScene {
             let builder = self
                 .gradient_builder
                 .get_or_insert_with(|| GradientBuilder::new(&self.ctx));
-            self.gradients =
-                Some(builder.build(&self.ctx, &self.texture, &self.geometry, self.range, step));
+            self.gradients = Some(builder.build(
+                &self.ctx,
+                &self.texture,
+                &self.geometry,
+                self.range,
+                step,
+                pacing,
+            ));
             self.stats.gradient_builds += 1;
         }
     }
@@ -216,7 +223,10 @@ impl VolumeScene {
     /// (resolved) settings.
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
         if super::gradients::needed(settings) {
-            self.build_gradients(settings.shading.gradient_step);
+            self.build_gradients(
+                settings.shading.gradient_step,
+                super::gradients::Pacing::Whole,
+            );
         } else {
             // Freed when a rendering does not need it: 8 bytes a voxel.
             self.gradients = None;

@@ -10,6 +10,7 @@ use eframe::egui;
 use glam::DVec3;
 
 use crate::gpu::GpuContext;
+use crate::gpu::gradients::Pacing;
 use crate::gpu::scene::VolumeScene;
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
@@ -314,7 +315,9 @@ impl Files {
         }
     }
 
-    /// Start loading in the background.
+    /// Start loading in the background. The loader's thread also uploads the volume to the
+    /// window's device and, where the open document shades with precomputed gradients, builds
+    /// the gradient volume in slabs ([`Pacing::BESIDE_WINDOW`]).
     pub fn open(&mut self, source: String, opts: LoadOptions) {
         let opts = LoadOptions {
             max_bytes: self.max_bytes,
@@ -342,7 +345,7 @@ impl Files {
                     let scene = gpu.map(|ctx| {
                         let mut scene = VolumeScene::new(&ctx, &v);
                         if let (Ok(scene), Some(step)) = (&mut scene, gradient_step) {
-                            scene.build_gradients(step);
+                            scene.build_gradients(step, Pacing::BESIDE_WINDOW);
                         }
                         ctx.flush();
                         scene
