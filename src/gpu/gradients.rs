@@ -88,8 +88,7 @@ impl GradientBuilder {
                     binding: 5,
                     visibility: wgpu::ShaderStages::COMPUTE,
                     ty: wgpu::BindingType::Buffer {
-                        // Storage, not uniform: lavapipe would compile the shader again for
-                        // every slab's origin.
+                        // Every slab's origin in one buffer, one bind group for all slabs.
                         ty: wgpu::BufferBindingType::Storage { read_only: true },
                         has_dynamic_offset: true,
                         min_binding_size: wgpu::BufferSize::new(4),
