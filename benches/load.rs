@@ -8,7 +8,8 @@
 //! The CT is also written as a DICOM series (one file a slice) and loaded from its folder, as it
 //! is and upsampled to a clinical 512 × 512 × 300. The last column, not part of loading, is the
 //! min–max grid a GPU scene builds when it uploads the volume, on every thread and on one, and the
-//! whole upload to a GPU scene (what the workstation's loader thread does after loading).
+//! whole upload to a GPU scene (what the workstation's loader thread does after loading), in one
+//! submission and in the loader's slabs, then the gradient volume, in one dispatch and in slabs.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -16,8 +17,9 @@ use std::time::Instant;
 
 use glam::DVec3;
 use voxview::gpu::GpuContext;
-use voxview::gpu::gradients::Pacing;
+use voxview::gpu::Pacing;
 use voxview::gpu::scene::VolumeScene;
+use voxview::gpu::texture::Precision;
 use voxview::skipping::MinMaxGrid;
 use voxview::volume::io::{self, DiskType, Endian, LoadOptions, RawSpec};
 use voxview::volume::{Histogram, Placement, ValueMap, Volume, VoxelData};
@@ -74,7 +76,8 @@ struct Row {
     hist_ms: f64,
     grid_ms: f64,
     grid_one_thread_ms: f64,
-    upload_ms: Option<f64>,
+    /// The upload: one submission, and in the loader's slabs.
+    upload_ms: Option<(f64, f64, u32)>,
     /// The gradient volume: one submission, and in the loader's slabs.
     gradients_ms: Option<(f64, f64, u32)>,
 }
@@ -135,13 +138,20 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&Gpu
         })
     });
     // The whole upload to a GPU scene (the texture and the grid), its copies submitted and
-    // waited for: what the workstation's loader thread does after loading.
+    // waited for: what the workstation's loader thread does after loading; in one submission,
+    // and in the loader's slabs.
     let upload_ms = gpu.map(|ctx| {
-        time(|| {
-            let scene = VolumeScene::new(ctx, &v).expect("upload");
-            ctx.flush();
-            std::hint::black_box(scene);
-        })
+        let upload = |pacing| {
+            time(|| {
+                let scene = VolumeScene::paced(ctx, &v, Precision::Exact, pacing).expect("upload");
+                ctx.flush();
+                std::hint::black_box(scene);
+            })
+        };
+        let pacing = voxview::gpu::texture::BESIDE_WINDOW;
+        let dims = v.dims().map(|n| n as u32);
+        let slabs = dims[2].div_ceil(pacing.slices(dims, 1));
+        (upload(Pacing::Whole), upload(pacing), slabs)
     });
     // The gradient volume the loader builds where the open document shades with precomputed
     // gradients: one dispatch, and the loader's slabs each waited for; both waited for.
@@ -160,7 +170,7 @@ fn bench(name: &str, path: &Path, opts: &LoadOptions, gz: bool, gpu: Option<&Gpu
             (ms, slabs)
         };
         let (whole, _) = build(Pacing::Whole);
-        let (slabs, n) = build(Pacing::BESIDE_WINDOW);
+        let (slabs, n) = build(voxview::gpu::gradients::BESIDE_WINDOW);
         (whole, slabs, n)
     });
     let (floor_what, floor_ms) = if gz {
@@ -327,7 +337,7 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) | GPU upload ms, grid included | gradient volume ms: one dispatch, in slabs (slabs) |"
+        "| volume | voxel MiB | floor | floor ms | load ms | of which histogram ms | load / floor | min–max grid ms (one thread) | GPU upload ms, grid included: one submission, in slabs (slabs) | gradient volume ms: one dispatch, in slabs (slabs) |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
@@ -342,8 +352,10 @@ fn main() {
             r.load_ms / r.floor_ms,
             r.grid_ms,
             r.grid_one_thread_ms,
-            r.upload_ms
-                .map_or_else(|| "no GPU".to_string(), |ms| format!("{ms:.1}")),
+            r.upload_ms.map_or_else(
+                || "no GPU".to_string(),
+                |(whole, slabs, n)| format!("{whole:.1}, {slabs:.1} ({n})")
+            ),
             r.gradients_ms.map_or_else(
                 || "no GPU".to_string(),
                 |(whole, slabs, n)| format!("{whole:.1}, {slabs:.1} ({n})")

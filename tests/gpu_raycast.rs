@@ -6,9 +6,10 @@ use common::Rng;
 use glam::DVec3;
 use voxview::camera::OrbitCamera;
 use voxview::cpu::{self, Analytic, Scene, Trilinear};
-use voxview::gpu::gradients::Pacing;
+use voxview::gpu::Pacing;
 use voxview::gpu::image::GpuImage;
 use voxview::gpu::scene::{RenderRequest, VolumeScene};
+use voxview::gpu::texture::Precision;
 use voxview::method::MethodOptions;
 use voxview::method::{Method, Quality};
 use voxview::render::{
@@ -680,6 +681,84 @@ fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
         whole.iter().any(|p| p[3] > 0.0),
         "the image shows the volume"
     );
+}
+
+#[test]
+fn a_volume_uploaded_in_slabs_is_the_one_uploaded_whole() {
+    // 19 slices of 18×17: slabs of one slice, of 4 (a last slab of 3) and of 100 (one slab),
+    // for every stored type (each its own texel encoding: u8 widened, u16, i16 biased, f32).
+    // Every slab's texels must land where the one copy puts them: the same image, bit for bit,
+    // from two cameras that see every slice through a TF that sees every value.
+    let dims = [18usize, 17, 19];
+    let n: usize = dims.iter().product();
+    // A different value in every voxel of a slice and a different pattern in every slice.
+    let field = |i: usize| {
+        let (x, y, z) = (i % 18, (i / 18) % 17, i / (18 * 17));
+        ((x * 7 + y * 13 + z * 29) % 61) as f64 + (z as f64) * 0.5
+    };
+    let volumes = [
+        VoxelData::U8((0..n).map(|i| (field(i) * 3.0) as u8).collect()),
+        VoxelData::U16((0..n).map(|i| (field(i) * 700.0) as u16).collect()),
+        VoxelData::I16((0..n).map(|i| (field(i) * 300.0 - 9000.0) as i16).collect()),
+        VoxelData::F32((0..n).map(|i| (field(i) * 0.25 - 3.0) as f32).collect()),
+    ];
+    let cams = [
+        OrbitCamera {
+            azimuth_deg: 30.0,
+            elevation_deg: 35.0,
+            ..OrbitCamera::default()
+        },
+        OrbitCamera {
+            azimuth_deg: 100.0,
+            elevation_deg: -70.0,
+            ..OrbitCamera::default()
+        },
+    ];
+    for data in volumes {
+        let v = Volume::new(
+            "slabs",
+            dims,
+            data,
+            ValueMap::IDENTITY,
+            Placement::default(),
+        );
+        let [lo, hi] = v.range();
+        let s = common::deterministic(
+            Classification::Lut(TransferFunction::ramp(lo, hi, 0.3)),
+            0.5,
+        );
+        let image = |pacing: Pacing| {
+            let mut scene =
+                VolumeScene::paced(common::ctx(), &v, Precision::Exact, pacing).expect("upload");
+            cams.iter()
+                .map(|cam| {
+                    common::render_with(
+                        &mut scene,
+                        Method::Raycast,
+                        common::plain(false),
+                        &s,
+                        cam,
+                        (40, 40),
+                    )
+                    .pixels
+                })
+                .collect::<Vec<_>>()
+        };
+        let whole = image(Pacing::Whole);
+        let ty = v.voxel_type();
+        assert!(
+            whole.iter().all(|img| img.iter().any(|p| p[3] > 0.1)),
+            "{ty:?}: the images show the volume"
+        );
+        let slice = 18 * 17;
+        for voxels in [slice, 4 * slice, 100 * slice] {
+            assert_eq!(
+                image(Pacing::Slabs { voxels }),
+                whole,
+                "{ty:?}, slabs of {voxels} voxels: the same images"
+            );
+        }
+    }
 }
 
 /// A value linear along the ray and a TF of constant colour with opacity piecewise linear in

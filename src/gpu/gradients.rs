@@ -4,9 +4,9 @@
 //! times. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
 //! gradient step stays the same, and frees it when a rendering does not need it.
 
-use super::GpuContext;
 use super::params::Params;
 use super::texture::VolumeTexture;
+use super::{GpuContext, Pacing};
 use crate::camera::OrbitCamera;
 use crate::render::{BoxGeometry, Gradients, RenderSettings};
 
@@ -20,40 +20,10 @@ pub fn needed(settings: &RenderSettings) -> bool {
     settings.needs_gradients() && settings.shading.gradients == Gradients::Precomputed
 }
 
-/// How a gradient build goes onto the queue.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Pacing {
-    /// One dispatch over the whole volume, submitted, not waited for: for a rendering that
-    /// needs it now.
-    Whole,
-    /// Slabs of whole z-slices, about `voxels` voxels each (at least one row of workgroups),
-    /// each submitted and waited for before the next. For a thread beside the window's: on a
-    /// GPU with one queue (lavapipe), a frame the window submits meanwhile then waits behind
-    /// one slab, not the whole build.
-    Slabs { voxels: u64 },
-}
-
-impl Pacing {
-    /// For a thread beside the window's (the workstation's loader): slabs of 2^18 voxels
-    /// (a 181×217×181 head in 23 slabs), each waited for before the next: of 2^18, 2^20 and one
-    /// dispatch, the one whose slowest window frame during the open was shortest
-    /// (docs/PERFORMANCE.md).
-    pub const BESIDE_WINDOW: Self = Self::Slabs { voxels: 1 << 18 };
-
-    /// The slices of one submission for a volume of `dims` (a multiple of the workgroup's 4
-    /// slices).
-    fn slices(self, dims: [u32; 3]) -> u32 {
-        let [x, y, z] = dims;
-        match self {
-            Pacing::Whole => z.next_multiple_of(4),
-            Pacing::Slabs { voxels } => {
-                let slice = u64::from(x) * u64::from(y);
-                let n = (voxels / slice.max(1)).clamp(1, u64::from(z));
-                (n as u32).next_multiple_of(4)
-            }
-        }
-    }
-}
+/// The loader's pacing (a thread beside the window's): slabs of 2^18 voxels (a 181×217×181
+/// head in 23 slabs), each waited for before the next: of 2^18, 2^20 and one dispatch, the one
+/// whose slowest window frame during the open was shortest (docs/PERFORMANCE.md).
+pub const BESIDE_WINDOW: Pacing = Pacing::Slabs { voxels: 1 << 18 };
 
 /// A built gradient volume.
 pub struct GradientVolume {
@@ -164,7 +134,8 @@ impl GradientBuilder {
             })
         };
         let [x, y, z] = volume.dims;
-        let slices = pacing.slices(volume.dims);
+        // Workgroups are 4 slices deep (shaders/gradients.wgsl).
+        let slices = pacing.slices(volume.dims, 4);
         let slabs = z.div_ceil(slices);
         // Each slab's first slice, one to an aligned offset.
         let align = ctx.device.limits().min_storage_buffer_offset_alignment;
@@ -217,13 +188,7 @@ impl GradientBuilder {
                 let depth = slices.min(z - i * slices);
                 pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), depth.div_ceil(4));
             }
-            let submitted = ctx.queue.submit([enc.finish()]);
-            if matches!(pacing, Pacing::Slabs { .. }) {
-                let _ = ctx.device.poll(wgpu::PollType::Wait {
-                    submission_index: Some(submitted),
-                    timeout: None,
-                });
-            }
+            ctx.submit_paced(pacing, Some(enc.finish()));
         }
         GradientVolume {
             texture,

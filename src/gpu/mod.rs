@@ -131,6 +131,47 @@ impl GpuContext {
         self.queue.submit(std::iter::empty());
         self.wait();
     }
+
+    /// Submit what the queue holds and, where `pacing` asks for slabs, block until it is done.
+    pub fn submit_paced(&self, pacing: Pacing, commands: Option<wgpu::CommandBuffer>) {
+        let submitted = self.queue.submit(commands);
+        if matches!(pacing, Pacing::Slabs { .. }) {
+            let _ = self.device.poll(wgpu::PollType::Wait {
+                submission_index: Some(submitted),
+                timeout: None,
+            });
+        }
+    }
+}
+
+/// How a long piece of GPU work over a volume (its texture's copy, its gradient volume) goes onto
+/// the queue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// One submission over the whole volume, not waited for: for work a rendering needs now.
+    Whole,
+    /// Slabs of whole z-slices, about `voxels` voxels each (at least one slice), each
+    /// submitted and waited for before the next. For a thread beside the window's: on a GPU
+    /// with one queue (lavapipe), a frame the window submits meanwhile then waits behind one
+    /// slab, not the whole piece of work.
+    Slabs { voxels: u64 },
+}
+
+impl Pacing {
+    /// The z-slices of one submission for a volume of `dims`, a multiple of `granule` (the
+    /// slices of a compute workgroup; 1 for a copy).
+    #[must_use]
+    pub fn slices(self, dims: [u32; 3], granule: u32) -> u32 {
+        let [x, y, z] = dims;
+        match self {
+            Pacing::Whole => z.next_multiple_of(granule),
+            Pacing::Slabs { voxels } => {
+                let slice = u64::from(x) * u64::from(y);
+                let n = (voxels / slice.max(1)).clamp(1, u64::from(z));
+                (n as u32).next_multiple_of(granule)
+            }
+        }
+    }
 }
 
 /// The sampler of the volume (and of textures that live on its grid): trilinear, clamped to the

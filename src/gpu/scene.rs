@@ -7,7 +7,6 @@
 
 use std::collections::HashMap;
 
-use super::GpuContext;
 use super::classify::{ClassTable, Classifier};
 use super::gradients::{GradientBuilder, GradientVolume};
 use super::image::GpuImage;
@@ -16,6 +15,7 @@ use super::raycast::Raycaster;
 use super::renderer::{Frame, MethodRenderer, band_target};
 use super::slice::{Proxy, Slicer};
 use super::texture::{Precision, VolumeTexture};
+use super::{GpuContext, Pacing};
 use crate::camera::OrbitCamera;
 use crate::method::{Method, MethodOptions, Quality};
 use crate::render::{BlendMode, BoxGeometry, RenderSettings};
@@ -156,8 +156,19 @@ impl VolumeScene {
         volume: &Volume,
         precision: Precision,
     ) -> Result<Self, String> {
+        Self::paced(ctx, volume, precision, Pacing::Whole)
+    }
+
+    /// Upload a volume, its texture's copy onto the queue as `pacing` says (the workstation's
+    /// loader: in slabs, [`super::texture::BESIDE_WINDOW`]).
+    pub fn paced(
+        ctx: &GpuContext,
+        volume: &Volume,
+        precision: Precision,
+        pacing: Pacing,
+    ) -> Result<Self, String> {
         Ok(Self {
-            texture: VolumeTexture::upload_with(ctx, volume, precision)?,
+            texture: VolumeTexture::upload_paced(ctx, volume, precision, pacing)?,
             grid: MinMaxGrid::build(volume),
             range: volume.range(),
             geometry: BoxGeometry::of(volume),
@@ -198,7 +209,7 @@ impl VolumeScene {
     /// in slabs, for the settings it expects, so that a shaded first image does not wait for it
     /// and the window's frames meanwhile wait for one slab at most; a rendering that does not
     /// need it frees it.
-    pub fn build_gradients(&mut self, step: f64, pacing: super::gradients::Pacing) {
+    pub fn build_gradients(&mut self, step: f64, pacing: Pacing) {
         if self
             .gradients
             .as_ref()
@@ -223,10 +234,7 @@ impl VolumeScene {
     /// (resolved) settings.
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
         if super::gradients::needed(settings) {
-            self.build_gradients(
-                settings.shading.gradient_step,
-                super::gradients::Pacing::Whole,
-            );
+            self.build_gradients(settings.shading.gradient_step, Pacing::Whole);
         } else {
             // Freed when a rendering does not need it: 8 bytes a voxel.
             self.gradients = None;

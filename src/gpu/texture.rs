@@ -18,8 +18,15 @@
 //! normalized over their range into `R16Float`, which keeps 11 significant bits: a relative error
 //! up to 2⁻¹¹ of the value (about 2 HU on 12-bit CT), reported by [`VolumeTexture::precision`].
 
-use super::GpuContext;
+use super::{GpuContext, Pacing};
 use crate::volume::{Volume, VoxelData, VoxelType};
+
+/// The loader's pacing for the copy (a thread beside the window's): slabs of 2^20 voxels, each
+/// written and waited for before the next, about 0.5 ms of lavapipe's queue a slab. The first
+/// slab also carries wgpu's zero-fill of the whole texture (a 3D texture's first partial write
+/// clears all of it): 160–170 ms for 512³ u16, against 196–212 ms for the one copy of the whole
+/// (docs/PERFORMANCE.md, "Opening a volume").
+pub const BESIDE_WINDOW: Pacing = Pacing::Slabs { voxels: 1 << 20 };
 
 /// How 8-bit volumes are stored on the GPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,11 +60,24 @@ impl VolumeTexture {
         Self::upload_with(ctx, volume, Precision::Exact)
     }
 
-    /// Upload a volume with the given precision for 8-bit data.
+    /// Upload a volume with the given precision for 8-bit data, in one submission.
     pub fn upload_with(
         ctx: &GpuContext,
         volume: &Volume,
         precision: Precision,
+    ) -> Result<Self, String> {
+        Self::upload_paced(ctx, volume, precision, Pacing::Whole)
+    }
+
+    /// Upload a volume with the given precision for 8-bit data, its copy onto the queue as
+    /// `pacing` says: in slabs of z-slices, each encoded, written and waited for in turn (one
+    /// slab's texels in memory at a time besides the volume), or as one texture with its data.
+    /// The texels do not depend on the pacing.
+    pub fn upload_paced(
+        ctx: &GpuContext,
+        volume: &Volume,
+        precision: Precision,
+        pacing: Pacing,
     ) -> Result<Self, String> {
         let limit = ctx.device.limits().max_texture_dimension_3d;
         let dims = volume.dims();
@@ -82,30 +102,67 @@ impl VolumeTexture {
                 0.0
             }
         };
-        let (format, bytes, scale, bias) =
-            match Encoding::exact(ctx, volume.voxel_type(), precision) {
-                Some(e) => (e.format(), e.encode(volume.data()), e.scale(), e.bias()),
-                None => {
-                    let d = volume.data();
-                    let h: Vec<u16> = (0..d.len())
-                        .map(|i| half_bits(norm(d.get_f64(i)) as f32))
-                        .collect();
-                    (
-                        wgpu::TextureFormat::R16Float,
-                        bytemuck::cast_slice(&h).to_vec(),
-                        s_hi - s_lo,
-                        s_lo,
-                    )
+        let data = volume.data();
+        let exact = Encoding::exact(ctx, volume.voxel_type(), precision);
+        let (format, texel_bytes, scale, bias) = match exact {
+            Some(e) => (e.format(), e.texel_bytes(), e.scale(), e.bias()),
+            None => (wgpu::TextureFormat::R16Float, 2, s_hi - s_lo, s_lo),
+        };
+        // The texels of voxels `r` (x fastest, then y, then z).
+        let encode = |r: std::ops::Range<usize>| match exact {
+            Some(e) => e.encode_range(data, r),
+            None => {
+                let h: Vec<u16> = r.map(|i| half_bits(norm(data.get_f64(i)) as f32)).collect();
+                bytemuck::cast_slice(&h).to_vec()
+            }
+        };
+        let texture = match pacing {
+            Pacing::Whole => super::image::texture_with_data(
+                ctx,
+                "volume",
+                dims,
+                wgpu::TextureDimension::D3,
+                format,
+                &encode(0..data.len()),
+            ),
+            Pacing::Slabs { .. } => {
+                let texture = super::image::texture_3d(
+                    ctx,
+                    "volume",
+                    dims,
+                    format,
+                    wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                );
+                let [x, y, z] = dims;
+                let slice = x as usize * y as usize;
+                let slices = pacing.slices(dims, 1);
+                for z0 in (0..z).step_by(slices as usize) {
+                    let depth = slices.min(z - z0);
+                    let first = z0 as usize * slice;
+                    ctx.queue.write_texture(
+                        wgpu::TexelCopyTextureInfo {
+                            texture: &texture,
+                            mip_level: 0,
+                            origin: wgpu::Origin3d { x: 0, y: 0, z: z0 },
+                            aspect: wgpu::TextureAspect::All,
+                        },
+                        &encode(first..first + depth as usize * slice),
+                        wgpu::TexelCopyBufferLayout {
+                            offset: 0,
+                            bytes_per_row: Some(x * texel_bytes as u32),
+                            rows_per_image: Some(y),
+                        },
+                        wgpu::Extent3d {
+                            width: x,
+                            height: y,
+                            depth_or_array_layers: depth,
+                        },
+                    );
+                    ctx.submit_paced(pacing, None);
                 }
-            };
-        let texture = super::image::texture_with_data(
-            ctx,
-            "volume",
-            dims,
-            wgpu::TextureDimension::D3,
-            format,
-            &bytes,
-        );
+                texture
+            }
+        };
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         Ok(Self {
             texture,
@@ -250,15 +307,15 @@ impl Encoding {
         }
     }
 
-    /// Every voxel of `data` as texel bytes.
+    /// Voxels `r` of `data` as texel bytes.
     #[must_use]
-    pub fn encode(self, data: &VoxelData) -> Vec<u8> {
+    pub fn encode_range(self, data: &VoxelData, r: std::ops::Range<usize>) -> Vec<u8> {
         match (self, data) {
-            (Self::U8, VoxelData::U8(v)) => v.clone(),
-            (Self::U16, VoxelData::U16(v)) => bytemuck::cast_slice(v).to_vec(),
+            (Self::U8, VoxelData::U8(v)) => v[r].to_vec(),
+            (Self::U16, VoxelData::U16(v)) => bytemuck::cast_slice(&v[r]).to_vec(),
             _ => {
-                let mut out = Vec::with_capacity(data.len() * self.texel_bytes());
-                for i in 0..data.len() {
+                let mut out = Vec::with_capacity(r.len() * self.texel_bytes());
+                for i in r {
                     self.push(data, i, &mut out);
                 }
                 out

@@ -10,8 +10,8 @@ use eframe::egui;
 use glam::DVec3;
 
 use crate::gpu::GpuContext;
-use crate::gpu::gradients::Pacing;
 use crate::gpu::scene::VolumeScene;
+use crate::gpu::{gradients, texture};
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
 use crate::volume::io::zarr::Store;
@@ -316,8 +316,9 @@ impl Files {
     }
 
     /// Start loading in the background. The loader's thread also uploads the volume to the
-    /// window's device and, where the open document shades with precomputed gradients, builds
-    /// the gradient volume in slabs ([`Pacing::BESIDE_WINDOW`]).
+    /// window's device in slabs ([`texture::BESIDE_WINDOW`]) and, where the open document shades
+    /// with precomputed gradients, builds the gradient volume in slabs
+    /// ([`gradients::BESIDE_WINDOW`]).
     pub fn open(&mut self, source: String, opts: LoadOptions) {
         let opts = LoadOptions {
             max_bytes: self.max_bytes,
@@ -343,9 +344,14 @@ impl Files {
                         p.finish_reading();
                     }
                     let scene = gpu.map(|ctx| {
-                        let mut scene = VolumeScene::new(&ctx, &v);
+                        let mut scene = VolumeScene::paced(
+                            &ctx,
+                            &v,
+                            texture::Precision::Exact,
+                            texture::BESIDE_WINDOW,
+                        );
                         if let (Ok(scene), Some(step)) = (&mut scene, gradient_step) {
-                            scene.build_gradients(step, Pacing::BESIDE_WINDOW);
+                            scene.build_gradients(step, gradients::BESIDE_WINDOW);
                         }
                         ctx.flush();
                         scene
