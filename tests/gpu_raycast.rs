@@ -684,6 +684,118 @@ fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
 }
 
 #[test]
+fn a_scene_shades_on_the_fly_until_its_gradient_volume_built_elsewhere_comes() {
+    // The workstation's loader hands the scene to the window and builds its gradient volume on
+    // its own thread: meanwhile the scene's shaded images are the on-the-fly ones, afterwards
+    // the precomputed ones, bit for bit, and the scene itself builds none.
+    let v = phantom::from_spec("ml:18").expect("phantom");
+    let cam = OrbitCamera {
+        azimuth_deg: 30.0,
+        elevation_deg: 35.0,
+        ..OrbitCamera::default()
+    };
+    let mut s = common::deterministic(
+        Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
+        0.5,
+    );
+    s.shading.enabled = true;
+    s.shading.gradients = Gradients::Precomputed;
+    let render = |scene: &mut VolumeScene, s: &RenderSettings| {
+        common::render_with(
+            scene,
+            Method::Raycast,
+            common::plain(false),
+            s,
+            &cam,
+            (40, 40),
+        )
+        .pixels
+    };
+    let mut on_the_fly = s.clone();
+    on_the_fly.shading.gradients = Gradients::OnTheFly;
+    let expect_on_the_fly = render(&mut common::scene(&v), &on_the_fly);
+    let expect_precomputed = render(&mut common::scene(&v), &s);
+    assert_ne!(
+        expect_on_the_fly, expect_precomputed,
+        "the two gradients are told apart"
+    );
+
+    let mut scene = common::scene(&v);
+    let job = scene.gradient_job(s.shading.gradient_step);
+    assert!(scene.gradients_coming());
+    assert_eq!(
+        render(&mut scene, &s),
+        expect_on_the_fly,
+        "meanwhile: on the fly"
+    );
+    assert_eq!(scene.stats.gradient_builds, 0, "the scene built none");
+    let mut told = Vec::new();
+    let built = std::thread::spawn(move || {
+        let built = job.run(
+            Pacing::Slabs {
+                voxels: 4 * 18 * 18,
+            },
+            &mut |done, total| {
+                told.push((done, total));
+                true
+            },
+        );
+        (built, told)
+    })
+    .join()
+    .expect("the job's thread");
+    let (built, told) = built;
+    assert_eq!(
+        told,
+        (1..=5).map(|d| (d, 5)).collect::<Vec<_>>(),
+        "each slab told"
+    );
+    assert!(scene.install_gradients(built.expect("built")));
+    assert!(!scene.gradients_coming());
+    assert_eq!(
+        render(&mut scene, &s),
+        expect_precomputed,
+        "then: precomputed"
+    );
+    assert_eq!(
+        (scene.stats.gradient_builds, scene.stats.gradients_installed),
+        (0, 1),
+        "the one built elsewhere, none by the scene"
+    );
+
+    // A job stopped part way builds nothing.
+    let mut other = common::scene(&v);
+    let job = other.gradient_job(s.shading.gradient_step);
+    let mut calls = 0;
+    let stopped = job.run(
+        Pacing::Slabs {
+            voxels: 4 * 18 * 18,
+        },
+        &mut |_, _| {
+            calls += 1;
+            calls < 2
+        },
+    );
+    assert!(stopped.is_none(), "stopped after its second slab");
+    assert_eq!(calls, 2);
+
+    // Another scene's job is not taken; nor a job's volume once the scene built its own for
+    // a step a rendering asked for meanwhile.
+    let job = other.gradient_job(s.shading.gradient_step);
+    let foreign = common::scene(&v).gradient_job(s.shading.gradient_step);
+    let go = &mut |_, _| true;
+    assert!(!other.install_gradients(foreign.run(Pacing::Whole, go).expect("built")));
+    assert!(other.gradients_coming(), "still waiting for its own");
+    let mut finer = s.clone();
+    finer.shading.gradient_step = 0.5;
+    let own = render(&mut other, &finer);
+    assert_eq!(other.stats.gradient_builds, 1, "built its own for step 0.5");
+    assert!(!other.install_gradients(job.run(Pacing::Whole, go).expect("built")));
+    assert!(!other.gradients_coming());
+    assert_eq!(render(&mut other, &finer), own, "kept its own");
+}
+
+#[test]
 fn a_volume_uploaded_in_slabs_is_the_one_uploaded_whole() {
     // 19 slices of 18×17: slabs of one slice, of 4 (a last slab of 3) and of 100 (one slab),
     // for every stored type (each its own texel encoding: u8 widened, u16, i16 biased, f32).

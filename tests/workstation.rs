@@ -34,11 +34,12 @@ fn harness(shots: &std::path::Path) -> Harness<'static, App> {
     harness_with(launch(None, shots))
 }
 
-/// Step until a background load (or DICOM folder search) has finished.
+/// Step until a background load (or DICOM folder search) has finished, the volume's gradient
+/// volume included.
 fn wait_loaded(h: &mut Harness<'static, App>) {
     for _ in 0..400 {
         h.step();
-        if !h.state().loading() {
+        if !h.state().loading() && !h.state().gradients_coming() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
@@ -515,6 +516,62 @@ fn a_file_that_fails_to_load_keeps_the_open_volume_and_a_good_one_replaces_it() 
         window_uploads,
         "the loader's thread uploaded the new volume, not the window's"
     );
+}
+
+/// A volume opened while the document shades with precomputed gradients shows as soon as it is
+/// uploaded: the loader builds its gradient volume afterwards (the status bar showing how far)
+/// while the 3D view shades with gradients on the fly, then hands it over; the window builds
+/// none itself, and the finished image is the one-shot image with the gradient volume.
+#[test]
+fn a_shaded_volume_shows_before_its_gradient_volume_and_is_redrawn_with_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    {
+        let doc = h.state_mut().document_mut();
+        doc.settings.shading.enabled = true;
+        doc.settings.shading.gradients = voxview::render::Gradients::Precomputed;
+    }
+    settle(&mut h);
+    // 128³: eight slabs of the loader's gradient build.
+    let drawn = |s: &App| s.render_stats().renders + s.render_stats().previews;
+    let before = drawn(h.state());
+    h.state_mut().open("phantom:sphere:128");
+    let mut shown_meanwhile = false;
+    for _ in 0..2000 {
+        h.step();
+        let _ = h.render().expect("render");
+        let s = h.state();
+        if s.document().volume.dims() == [128; 3] && s.gradients_coming() {
+            shown_meanwhile |= drawn(s) > before;
+        }
+        if !s.loading() && !s.gradients_coming() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!(h.state().document().volume.dims(), [128; 3]);
+    assert!(!h.state().gradients_coming(), "the gradient volume came");
+    for _ in 0..400 {
+        if h.state().render_stats().refining.is_none() {
+            break;
+        }
+        h.step();
+        let _ = h.render().expect("render");
+    }
+    settle(&mut h);
+    let stats = h.state().scene_stats().expect("a GPU scene");
+    assert_eq!(
+        (stats.gradient_builds, stats.gradients_installed),
+        (0, 1),
+        "the loader's gradient volume, none built by the window: {stats:?}"
+    );
+    let r = h.state().view3d_rect().expect("3D view");
+    assert_refined_is_one_shot(&mut h, r);
+    let stats = h.state().scene_stats().expect("a GPU scene");
+    assert_eq!(stats.gradient_builds, 0, "the one-shot image used it too");
+    // Whether a frame came between the swap and the gradient volume depends on this machine's
+    // speed; say which path was taken.
+    eprintln!("3D view drawn while the gradient volume was built: {shown_meanwhile}");
 }
 
 /// A load shows how far it is and can be cancelled: a gzipped NRRD whose data arrives through a

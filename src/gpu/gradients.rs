@@ -110,6 +110,32 @@ impl GradientBuilder {
         gradient_step: f64,
         pacing: Pacing,
     ) -> GradientVolume {
+        self.build_until(
+            ctx,
+            volume,
+            geometry,
+            range,
+            gradient_step,
+            pacing,
+            &mut |_, _| true,
+        )
+        .expect("a build that is never stopped ends with its volume")
+    }
+
+    /// [`Self::build`], told after each submission how many of how many are done (`go(done,
+    /// total)`); it stops, with no volume, when `go` answers `false` before the last.
+    #[must_use]
+    #[allow(clippy::too_many_arguments)]
+    pub fn build_until(
+        &self,
+        ctx: &GpuContext,
+        volume: &VolumeTexture,
+        geometry: &BoxGeometry,
+        range: [f64; 2],
+        gradient_step: f64,
+        pacing: Pacing,
+        go: &mut dyn FnMut(u32, u32) -> bool,
+    ) -> Option<GradientVolume> {
         let device = &ctx.device;
         let texture = volume_texture(ctx, "gradient volume", volume.dims);
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
@@ -189,13 +215,16 @@ impl GradientBuilder {
                 pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), depth.div_ceil(4));
             }
             ctx.submit_paced(pacing, Some(enc.finish()));
+            if !go(i + 1, slabs) && i + 1 < slabs {
+                return None;
+            }
         }
-        GradientVolume {
+        Some(GradientVolume {
             texture,
             view,
             step_bits: gradient_step.to_bits(),
             submissions: slabs,
-        }
+        })
     }
 }
 

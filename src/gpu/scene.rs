@@ -110,8 +110,51 @@ pub struct SceneStats {
     pub class_uploads: u64,
     /// Occupancies computed.
     pub occupancy_builds: u64,
-    /// Gradient volumes built.
+    /// Gradient volumes built by the scene.
     pub gradient_builds: u64,
+    /// Gradient volumes built elsewhere and installed ([`VolumeScene::install_gradients`]).
+    pub gradients_installed: u64,
+}
+
+/// A scene's gradient volume to build on another thread ([`VolumeScene::gradient_job`]).
+pub struct GradientJob {
+    ctx: GpuContext,
+    texture: VolumeTexture,
+    geometry: BoxGeometry,
+    range: [f64; 2],
+    step: f64,
+    token: u64,
+}
+
+/// What a [`GradientJob`] built, for [`VolumeScene::install_gradients`].
+pub struct BuiltGradients {
+    volume: GradientVolume,
+    token: u64,
+}
+
+impl GradientJob {
+    /// Build the gradient volume onto the queue as `pacing` says, telling `go` after each
+    /// submission how many of how many are done; `None` when `go` stopped it.
+    #[must_use]
+    pub fn run(
+        self,
+        pacing: Pacing,
+        go: &mut dyn FnMut(u32, u32) -> bool,
+    ) -> Option<BuiltGradients> {
+        let volume = GradientBuilder::new(&self.ctx).build_until(
+            &self.ctx,
+            &self.texture,
+            &self.geometry,
+            self.range,
+            self.step,
+            pacing,
+            go,
+        )?;
+        Some(BuiltGradients {
+            volume,
+            token: self.token,
+        })
+    }
 }
 
 /// A volume on the GPU and everything rendering it needs.
@@ -129,6 +172,10 @@ pub struct VolumeScene {
     /// The gradient volume, while renderings shade with precomputed gradients.
     gradients: Option<GradientVolume>,
     gradient_builder: Option<GradientBuilder>,
+    /// A gradient volume being built elsewhere ([`Self::gradient_job`]): its job's token and
+    /// central-difference step (f64 bits). Meanwhile renderings that would sample it compute
+    /// their gradients on the fly.
+    gradients_coming: Option<(u64, u64)>,
     no_gradients: wgpu::TextureView,
     renderers: HashMap<Method, Box<dyn MethodRenderer>>,
     pub stats: SceneStats,
@@ -178,6 +225,7 @@ impl VolumeScene {
             occupancy: None,
             gradients: None,
             gradient_builder: None,
+            gradients_coming: None,
             no_gradients: super::gradients::placeholder(ctx),
             renderers: HashMap::new(),
             stats: SceneStats::default(),
@@ -227,6 +275,65 @@ impl VolumeScene {
                 pacing,
             ));
             self.stats.gradient_builds += 1;
+        }
+    }
+
+    /// A job that builds this scene's gradient volume for central differences `step` voxels
+    /// apart on another thread (the workstation's loader, after handing the scene to the
+    /// window), for [`Self::install_gradients`]. Until it is installed, renderings that would
+    /// sample a gradient volume of that step compute their gradients on the fly instead, so
+    /// that a shaded volume shows before its gradient volume is built (seconds on lavapipe
+    /// for 512³); a rendering that asks for another step builds its own, as ever.
+    #[must_use]
+    pub fn gradient_job(&mut self, step: f64) -> GradientJob {
+        static TOKENS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let token = TOKENS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.gradients_coming = Some((token, step.to_bits()));
+        GradientJob {
+            ctx: self.ctx.clone(),
+            texture: self.texture.clone(),
+            geometry: self.geometry,
+            range: self.range,
+            step,
+            token,
+        }
+    }
+
+    /// Whether a gradient volume is being built elsewhere for this scene.
+    #[must_use]
+    pub fn gradients_coming(&self) -> bool {
+        self.gradients_coming.is_some()
+    }
+
+    /// Take the gradient volume a [`GradientJob`] of this scene built: `true` when it is now
+    /// the scene's. It is not taken from another scene's job, nor when the scene built one
+    /// itself meanwhile (a rendering asked for another step); either way the scene then
+    /// waits for none.
+    pub fn install_gradients(&mut self, built: BuiltGradients) -> bool {
+        let Some((token, _)) = self.gradients_coming else {
+            return false;
+        };
+        if token != built.token {
+            return false;
+        }
+        self.gradients_coming = None;
+        if self.gradients.is_some() {
+            return false;
+        }
+        self.gradients = Some(built.volume);
+        self.stats.gradients_installed += 1;
+        true
+    }
+
+    /// The settings a rendering of `settings` runs with: gradients on the fly where it would
+    /// sample a gradient volume still being built elsewhere.
+    fn while_gradients_come(&self, settings: &mut RenderSettings) {
+        let step = settings.shading.gradient_step.to_bits();
+        if super::gradients::needed(settings)
+            && self.gradients_coming.is_some_and(|(_, s)| s == step)
+            && self.gradients.as_ref().is_none_or(|g| g.step_bits != step)
+        {
+            settings.shading.gradients = crate::render::Gradients::OnTheFly;
         }
     }
 
@@ -361,7 +468,8 @@ impl VolumeScene {
         req: &RenderRequest,
         f: impl FnOnce(&dyn MethodRenderer, &Frame<'_>) -> R,
     ) -> Result<(R, (u32, u32)), String> {
-        let (size, settings) = req.resolved();
+        let (size, mut settings) = req.resolved();
+        self.while_gradients_come(&mut settings);
         if size.0 == 0 || size.1 == 0 {
             return Err(format!("image size {}×{} is empty", size.0, size.1));
         }

@@ -38,8 +38,9 @@ pub enum Precision {
     Compact,
 }
 
-/// The uploaded volume and the linear map from texture values to stored values.
-#[derive(Debug)]
+/// The uploaded volume and the linear map from texture values to stored values. A clone is
+/// another handle on the same texture.
+#[derive(Debug, Clone)]
 pub struct VolumeTexture {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,

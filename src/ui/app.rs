@@ -271,6 +271,12 @@ impl App {
         scene::stats(self.gpu.as_ref())
     }
 
+    /// The open volume's GPU scene counters, where there is a GPU.
+    #[must_use]
+    pub fn scene_stats(&self) -> Option<crate::gpu::scene::SceneStats> {
+        scene::lock(self.gpu.as_ref()?).scene_stats()
+    }
+
     /// The LUT the GPU holds now (entries over the volume's range), from the settings it was
     /// uploaded for; `None` before the first 3D rendering.
     #[must_use]
@@ -405,6 +411,20 @@ impl App {
     #[must_use]
     pub fn loading(&self) -> bool {
         self.files.loading.is_some() || self.files.scanning.is_some()
+    }
+
+    /// Whether the loader is building the open volume's gradient volume (its shading computes
+    /// gradients on the fly meanwhile).
+    #[must_use]
+    pub fn gradients_coming(&self) -> bool {
+        self.files.gradients.is_some()
+    }
+
+    /// The fraction of the loaded volume's gradient volume built, while the loader builds it.
+    #[must_use]
+    pub fn gradients_progress(&self) -> Option<f32> {
+        let (done, total) = self.files.gradients.as_ref()?.slabs()?;
+        Some(done as f32 / total.max(1) as f32)
     }
 
     /// How far the load under way is, once its loader knows how much there is to read.
@@ -625,6 +645,8 @@ impl App {
         if let Some(g) = &self.gpu
             && let Err(e) = scene::lock(g).set_volume(id, &volume, uploaded)
         {
+            // Its gradient volume has no scene to go to.
+            self.files.gradients = None;
             self.errors.push(format!(
                 "{source}: cannot upload to the GPU: {e}; the open volume stays"
             ));
@@ -977,6 +999,19 @@ impl App {
                     };
                 }
             }
+            if self.gradients_coming() {
+                ui.separator();
+                let f = self.gradients_progress().unwrap_or(0.0);
+                ui.add(
+                    egui::ProgressBar::new(f)
+                        .desired_width(140.0)
+                        .text(format!("gradient volume {:.0} %", f * 100.0)),
+                )
+                .on_hover_text(
+                    "Building the volume of precomputed gradients in the background; until it \
+                     is built, shading computes its gradients on the fly",
+                );
+            }
             if !self.status.text.is_empty() {
                 ui.separator();
                 let t = egui::RichText::new(&self.status.text);
@@ -1201,6 +1236,12 @@ impl eframe::App for App {
         }
         self.files.gradient_step = crate::gpu::gradients::needed(&self.doc.settings)
             .then_some(self.doc.settings.shading.gradient_step);
+        if let Some(built) = self.files.poll_gradients(&ctx)
+            && let Some(g) = &self.gpu
+            && scene::lock(g).install_gradients(built)
+        {
+            ctx.request_repaint();
+        }
         if let Some(((volume, store, uploaded), source, opts)) =
             self.files.poll(&ctx, &mut self.errors)
         {
@@ -1208,6 +1249,7 @@ impl eframe::App for App {
             self.doc.series = opts.series;
             self.doc.timepoint = opts.timepoint;
         }
+
         self.files.take_dropped(&ctx);
         if ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::O)) {
             self.files.pick_and_open();

@@ -214,6 +214,7 @@ impl Runner {
         // The 3D image finished (refined to its last row) before anything is written.
         if self.frame < 12
             || app.loading()
+            || app.gradients_coming()
             || self.frame < self.wait_until
             || app.gradient_histogram_building()
             || (app.view3d_rect().is_some() && app.render_stats().refining.is_some())

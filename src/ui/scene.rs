@@ -176,6 +176,9 @@ struct Scene {
     bricks: Option<Bricks>,
     /// The last 3D image, what it shows and the pool it drew ([`Scene::pool_key`]).
     image: Option<(Request3d, Option<u64>, wgpu::Texture, BlitSource)>,
+    /// Whether the last 3D image was drawn with what the scene has since replaced (gradients
+    /// on the fly before the gradient volume came): shown until its redrawing is done.
+    image_stale: bool,
     refining: Option<Refinement>,
     /// The row costs of the last refined image.
     profile: Option<Vec<f64>>,
@@ -274,6 +277,7 @@ impl Gpu {
             bricks: None,
             streamed: None,
             image: None,
+            image_stale: false,
             refining: None,
             profile: None,
             slices,
@@ -282,6 +286,34 @@ impl Gpu {
         });
         self.stats.slice_details = [None; 3];
         Ok(())
+    }
+
+    /// The open volume's scene counters (tables, occupancies, gradient volumes).
+    #[must_use]
+    pub fn scene_stats(&self) -> Option<crate::gpu::scene::SceneStats> {
+        self.scene.as_ref().map(|s| s.volume.stats)
+    }
+
+    /// Give the open volume the gradient volume the loader built for it (`false` where it is
+    /// another's, or the scene built its own meanwhile): images drawn meanwhile, with gradients
+    /// on the fly, are drawn again.
+    pub fn install_gradients(&mut self, built: crate::gpu::scene::BuiltGradients) -> bool {
+        let Some(scene) = self.scene.as_mut() else {
+            return false;
+        };
+        if !scene.volume.install_gradients(built) {
+            return false;
+        }
+        let needed = |r: &Request3d| crate::gpu::gradients::needed(&r.render.settings);
+        if scene.image.as_ref().is_some_and(|(r, ..)| needed(r)) {
+            scene.image_stale = true;
+            scene.streamed = None;
+        }
+        if scene.refining.as_ref().is_some_and(|r| needed(&r.req)) {
+            scene.refining = None;
+            self.stats.refining = None;
+        }
+        true
     }
 
     /// Ray cast the open volume's store by bricks from every level (the open volume is one of
@@ -371,10 +403,11 @@ impl Gpu {
             self.stats.bricks = Some(BrickProgress::of(&b.scene.stats));
         }
         let pool = pool_key(scene.bricks.as_ref(), bricked);
-        let fresh = scene
-            .image
-            .as_ref()
-            .is_some_and(|(r, p, _, _)| r == req && *p == pool);
+        let fresh = !scene.image_stale
+            && scene
+                .image
+                .as_ref()
+                .is_some_and(|(r, p, _, _)| r == req && *p == pool);
         if fresh {
             scene.refining = None;
             self.stats.refining = None;
@@ -414,6 +447,7 @@ impl Gpu {
         self.stats.last_ms = t0.elapsed().as_secs_f64() * 1e3;
         self.stats.last_size = size;
         scene.image = Some((req.clone(), pool, texture, source));
+        scene.image_stale = false;
     }
 
     /// An image of `req` at a reduced resolution while its bricks stream in, unless the last
@@ -672,6 +706,7 @@ impl Gpu {
                 self.stats.last_size = (done.texture.width(), done.texture.height());
                 self.stats.refining = None;
                 scene.image = Some((done.req, done.pool, done.texture, done.source));
+                scene.image_stale = false;
                 return;
             }
         }
@@ -963,6 +998,90 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
         };
         if let Some(source) = source {
             g.blit.draw(pass, source, size);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Gpu, Request3d};
+    use crate::camera::OrbitCamera;
+    use crate::gpu::scene::{RenderRequest, VolumeScene};
+    use crate::gpu::{GpuContext, Pacing};
+    use crate::method::Method;
+    use crate::render::{Gradients, RenderSettings};
+    use crate::transfer::{Classification, TransferFunction};
+    use crate::volume::phantom;
+
+    /// The 3D image drawn while the loader's gradient volume was still coming (gradients on
+    /// the fly) is drawn again when it comes, in one shot and in bands; an image that did not
+    /// shade is kept.
+    #[test]
+    fn an_image_drawn_before_the_gradient_volume_came_is_drawn_again() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = phantom::from_spec("sphere:24").expect("phantom");
+        let mut settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+        settings.shading.enabled = true;
+        settings.shading.gradients = Gradients::Precomputed;
+        let req = |settings: &RenderSettings| Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(
+                Method::Raycast,
+                settings.clone(),
+                OrbitCamera::default(),
+                (32, 32),
+            ),
+        };
+        let (shaded, mut plain) = (req(&settings), settings.clone());
+        plain.shading.enabled = false;
+        let plain = req(&plain);
+        for progressive in [false, true] {
+            let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+            gpu.progressive = progressive;
+            let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
+            let job = scene.gradient_job(settings.shading.gradient_step);
+            gpu.set_volume(1, &v, Some(Ok(scene))).expect("set");
+            let finish = |gpu: &mut Gpu, req: &Request3d| {
+                for _ in 0..1000 {
+                    gpu.render_3d(req);
+                    if gpu.stats.refining.is_none() {
+                        break;
+                    }
+                }
+                gpu.stats.renders
+            };
+            let first = finish(&mut gpu, &shaded);
+            assert_eq!(first, 1, "progressive {progressive}: drawn, on the fly");
+            assert_eq!(finish(&mut gpu, &shaded), first, "and then fresh");
+            let built = job.run(Pacing::Whole, &mut |_, _| true).expect("built");
+            assert!(gpu.install_gradients(built));
+            assert_eq!(
+                finish(&mut gpu, &shaded),
+                first + 1,
+                "progressive {progressive}: drawn again with the gradient volume"
+            );
+            assert_eq!(finish(&mut gpu, &shaded), first + 1, "and then fresh");
+            let stats = gpu.scene_stats().expect("scene");
+            assert_eq!((stats.gradient_builds, stats.gradients_installed), (0, 1));
+
+            // Unshaded: the image is not drawn again when a gradient volume comes.
+            let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
+            let job = scene.gradient_job(settings.shading.gradient_step);
+            gpu.set_volume(2, &v, Some(Ok(scene))).expect("set");
+            let plain = Request3d {
+                volume_id: 2,
+                ..plain.clone()
+            };
+            let n = finish(&mut gpu, &plain);
+            assert!(
+                gpu.install_gradients(job.run(Pacing::Whole, &mut |_, _| true).expect("built"))
+            );
+            assert_eq!(
+                finish(&mut gpu, &plain),
+                n,
+                "progressive {progressive}: kept"
+            );
         }
     }
 }
