@@ -637,12 +637,9 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     assert_eq!(built_before.pixels, on_demand.pixels, "the same image");
 }
 
-#[test]
-fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
-    // 18 slices: slabs of 4 slices (one row of workgroups) leave a last slab of 2, and slabs
-    // of 8 one of 2 too. Every slab's texels must be those of the one dispatch: the same image,
-    // bit for bit, from a camera that sees every slice.
-    let v = phantom::from_spec("ml:18").expect("phantom");
+/// An 18³ Marschner–Lobb volume, a camera that sees every slice, and deterministic settings
+/// that shade it with precomputed gradients.
+fn shaded_ml18() -> (Volume, OrbitCamera, RenderSettings) {
     let cam = OrbitCamera {
         azimuth_deg: 30.0,
         elevation_deg: 35.0,
@@ -654,6 +651,15 @@ fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
     );
     s.shading.enabled = true;
     s.shading.gradients = Gradients::Precomputed;
+    (phantom::from_spec("ml:18").expect("phantom"), cam, s)
+}
+
+#[test]
+fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
+    // 18 slices: slabs of 4 slices (one row of workgroups) leave a last slab of 2, and slabs
+    // of 8 one of 2 too. Every slab's texels must be those of the one dispatch: the same image,
+    // bit for bit, from a camera that sees every slice.
+    let (v, cam, s) = shaded_ml18();
     let image = |pacing: Pacing| {
         let mut scene = common::scene(&v);
         scene.build_gradients(s.shading.gradient_step, pacing);
@@ -688,18 +694,7 @@ fn a_scene_shades_on_the_fly_until_its_gradient_volume_built_elsewhere_comes() {
     // The workstation's loader hands the scene to the window and builds its gradient volume on
     // its own thread: meanwhile the scene's shaded images are the on-the-fly ones, afterwards
     // the precomputed ones, bit for bit, and the scene itself builds none.
-    let v = phantom::from_spec("ml:18").expect("phantom");
-    let cam = OrbitCamera {
-        azimuth_deg: 30.0,
-        elevation_deg: 35.0,
-        ..OrbitCamera::default()
-    };
-    let mut s = common::deterministic(
-        Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
-        0.5,
-    );
-    s.shading.enabled = true;
-    s.shading.gradients = Gradients::Precomputed;
+    let (v, cam, s) = shaded_ml18();
     let render = |scene: &mut VolumeScene, s: &RenderSettings| {
         common::render_with(
             scene,

@@ -56,6 +56,14 @@ fn settle(h: &mut Harness<'static, App>) {
     h.step();
     h.run();
     let _ = h.render().expect("render");
+    finish_refinement(h);
+    // The frame whose last band finished still drew the progress bar: one more.
+    h.step();
+    let _ = h.render().expect("render");
+}
+
+/// Step and render until the refinement under way, if any, has drawn its last band.
+fn finish_refinement(h: &mut Harness<'static, App>) {
     for _ in 0..400 {
         if h.state().render_stats().refining.is_none() {
             break;
@@ -67,9 +75,6 @@ fn settle(h: &mut Harness<'static, App>) {
         h.state().render_stats().refining.is_none(),
         "the refinement did not finish"
     );
-    // The frame whose last band finished still drew the progress bar: one more.
-    h.step();
-    let _ = h.render().expect("render");
 }
 
 /// Scroll the widget labelled `label` into view and click it, settling after each.
@@ -551,13 +556,7 @@ fn a_shaded_volume_shows_before_its_gradient_volume_and_is_redrawn_with_it() {
     }
     assert_eq!(h.state().document().volume.dims(), [128; 3]);
     assert!(!h.state().gradients_coming(), "the gradient volume came");
-    for _ in 0..400 {
-        if h.state().render_stats().refining.is_none() {
-            break;
-        }
-        h.step();
-        let _ = h.render().expect("render");
-    }
+    finish_refinement(&mut h);
     settle(&mut h);
     let stats = h.state().scene_stats().expect("a GPU scene");
     assert_eq!(
