@@ -253,10 +253,10 @@ impl VolumeScene {
     }
 
     /// Build the gradient volume for central differences `step` voxels apart, unless it is
-    /// built, onto the queue as `pacing` says. The workstation's loader builds it beforehand,
-    /// in slabs, for the settings it expects, so that a shaded first image does not wait for it
-    /// and the window's frames meanwhile wait for one slab at most; a rendering that does not
-    /// need it frees it.
+    /// built, onto the queue as `pacing` says, before a rendering needs it (a rendering that
+    /// needs it builds it in one dispatch; one that does not frees it). The workstation's
+    /// loader builds it on its own thread instead, after handing the scene over
+    /// ([`Self::gradient_job`]).
     pub fn build_gradients(&mut self, step: f64, pacing: Pacing) {
         if self
             .gradients
