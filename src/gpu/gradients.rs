@@ -98,35 +98,12 @@ impl GradientBuilder {
     }
 
     /// Build the gradient volume of a volume texture for central differences of
-    /// `gradient_step` voxels, onto the queue as `pacing` says. The texels do not depend on the
-    /// pacing.
-    #[must_use]
-    pub fn build(
-        &self,
-        ctx: &GpuContext,
-        volume: &VolumeTexture,
-        geometry: &BoxGeometry,
-        range: [f64; 2],
-        gradient_step: f64,
-        pacing: Pacing,
-    ) -> GradientVolume {
-        self.build_until(
-            ctx,
-            volume,
-            geometry,
-            range,
-            gradient_step,
-            pacing,
-            &mut |_, _| true,
-        )
-        .expect("a build that is never stopped ends with its volume")
-    }
-
-    /// [`Self::build`], told after each submission how many of how many are done (`go(done,
-    /// total)`); it stops, with no volume, when `go` answers `false` before the last.
+    /// `gradient_step` voxels, onto the queue as `pacing` says, telling `go(done, total)` after
+    /// each submission; it stops, with no volume, when `go` answers `false` before the last.
+    /// The texels do not depend on the pacing.
     #[must_use]
     #[allow(clippy::too_many_arguments)]
-    pub fn build_until(
+    pub fn build(
         &self,
         ctx: &GpuContext,
         volume: &VolumeTexture,

@@ -141,7 +141,7 @@ impl GradientJob {
         pacing: Pacing,
         go: &mut dyn FnMut(u32, u32) -> bool,
     ) -> Option<BuiltGradients> {
-        let volume = GradientBuilder::new(&self.ctx).build_until(
+        let volume = GradientBuilder::new(&self.ctx).build(
             &self.ctx,
             &self.texture,
             &self.geometry,
@@ -266,14 +266,15 @@ impl VolumeScene {
             let builder = self
                 .gradient_builder
                 .get_or_insert_with(|| GradientBuilder::new(&self.ctx));
-            self.gradients = Some(builder.build(
+            self.gradients = builder.build(
                 &self.ctx,
                 &self.texture,
                 &self.geometry,
                 self.range,
                 step,
                 pacing,
-            ));
+                &mut |_, _| true,
+            );
             self.stats.gradient_builds += 1;
         }
     }
