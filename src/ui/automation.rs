@@ -48,6 +48,8 @@ enum Phase {
     Refine,
     Full,
     Idle,
+    Unshade,
+    Shade,
     Open,
     Done,
 }
@@ -63,6 +65,8 @@ impl Phase {
             Self::Refine => "refining (after one turn of the camera)",
             Self::Full => "full quality in one shot",
             Self::Idle => "idle (nothing changed)",
+            Self::Unshade => "shading off",
+            Self::Shade => "shading on from a gradient volume (until its image is finished)",
             Self::Open => {
                 "opening the volume again (read and uploaded in the background; then the frames after)"
             }
@@ -110,6 +114,14 @@ struct Runner {
     /// drawn since the new one came in.
     reopened: Option<(u64, usize)>,
     open_error: Option<String>,
+    /// Shading phases: the document's shading before them, and (once shading is on again)
+    /// when it was turned on, the images finished by then, the time to the first new image
+    /// (a preview or a finished one) and to the finished image shaded from the gradient
+    /// volume (ms).
+    shading_before: Option<crate::render::Shading>,
+    shaded: Option<(Instant, u64, u64)>,
+    shade_ms: Option<(f64, f64)>,
+    first_shaded_ms: Option<f64>,
 }
 
 impl Runner {
@@ -134,6 +146,10 @@ impl Runner {
             refine_ms: Vec::new(),
             reopened: None,
             open_error: None,
+            shading_before: None,
+            shaded: None,
+            shade_ms: None,
+            first_shaded_ms: None,
         }
     }
 
@@ -320,13 +336,44 @@ impl Runner {
             }
             Phase::Full if self.in_phase >= frames => self.next_phase(Phase::Idle),
             Phase::Idle if self.in_phase >= frames => {
-                // The same volume opened again, as File > Open would: the frames while it is
-                // read and uploaded in the background, and `frames` after it came in.
-                let doc = app.document();
-                self.reopened = Some((doc.id, 0));
-                let source = doc.source.clone();
-                app.open(&source);
-                self.next_phase(Phase::Open);
+                // Shading off until its image is finished, then on with a gradient volume
+                // (freed while off): what the window does while that volume is built.
+                let shading = &mut app.document_mut().settings.shading;
+                self.shading_before = Some(*shading);
+                shading.enabled = false;
+                self.next_phase(Phase::Unshade);
+            }
+            Phase::Unshade
+                if (self.in_phase >= 3 && Self::finished(app)) || self.in_phase >= 50 * frames =>
+            {
+                let shading = &mut app.document_mut().settings.shading;
+                shading.enabled = true;
+                shading.gradients = crate::render::Gradients::Precomputed;
+                let stats = app.render_stats();
+                self.shaded = Some((Instant::now(), stats.renders, stats.previews));
+                self.next_phase(Phase::Shade);
+            }
+            Phase::Shade => {
+                let Some((t, renders, previews)) = self.shaded else {
+                    return;
+                };
+                let stats = app.render_stats();
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                if self.first_shaded_ms.is_none()
+                    && (stats.renders > renders || stats.previews > previews)
+                {
+                    self.first_shaded_ms = Some(ms);
+                }
+                let done = stats.renders > renders && Self::finished(app);
+                if done || self.in_phase >= 100 * frames {
+                    if done {
+                        self.shade_ms = Some((self.first_shaded_ms.unwrap_or(ms), ms));
+                    }
+                    if let Some(s) = self.shading_before.take() {
+                        app.document_mut().settings.shading = s;
+                    }
+                    self.start_open(app);
+                }
             }
             Phase::Open => {
                 let Some((id, after)) = self.reopened else {
@@ -349,6 +396,22 @@ impl Runner {
             }
             _ => {}
         }
+    }
+
+    /// The same volume opened again, as File > Open would: the frames while it is read and
+    /// uploaded in the background, and `frames` after it came in.
+    fn start_open(&mut self, app: &mut App) {
+        let doc = app.document();
+        self.reopened = Some((doc.id, 0));
+        let source = doc.source.clone();
+        app.open(&source);
+        self.next_phase(Phase::Open);
+    }
+
+    /// Whether the 3D image is finished: refined to its last row, from its gradient volume
+    /// where it shades from one.
+    fn finished(app: &App) -> bool {
+        !app.gradients_coming() && app.render_stats().refining.is_none()
     }
 
     fn next_phase(&mut self, p: Phase) {
@@ -398,11 +461,17 @@ impl Runner {
             Phase::Refine,
             Phase::Full,
             Phase::Idle,
+            Phase::Shade,
             Phase::Open,
         ] {
             // The first two frames of a phase still carry the previous one (not so opening:
             // its first frame asks for the volume, and every frame after is the load's).
-            let skip = if phase == Phase::Open { 0 } else { 2 };
+            // Nor turning shading on: its first frame is the one that turns it on.
+            let skip = if matches!(phase, Phase::Open | Phase::Shade) {
+                0
+            } else {
+                2
+            };
             let s: Vec<&Sample> = self
                 .samples
                 .iter()
@@ -442,6 +511,14 @@ impl Runner {
             self.refine_ms.len(),
             refine / one_shot
         );
+        match self.shade_ms {
+            Some((first, done)) => println!(
+                "shading turned on: the first new image {first:.1} ms after, the finished image from the gradient volume {done:.1} ms after"
+            ),
+            None => {
+                println!("shading turned on: the image from the gradient volume did not finish")
+            }
+        }
         let stats = app.render_stats();
         println!(
             "bands: {}, {} of them timed by GPU timestamps (the rest by the wall clock)",
