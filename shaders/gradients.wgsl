@@ -11,13 +11,14 @@
 @group(0) @binding(0) var<storage, read> params: Params;
 
 @group(0) @binding(4) var gradients_out: texture_storage_3d<rgba16float, write>;
-// The first slice of this dispatch's slab (src/gpu/gradients.rs `Pacing`), at a dynamic offset.
-@group(0) @binding(5) var<storage, read> slab_z0: u32;
+// The first voxel of this dispatch's slab (src/gpu/gradients.rs `Pacing::slab`), at a dynamic
+// offset.
+@group(0) @binding(5) var<storage, read> slab_origin: vec4<u32>;
 
 @compute @workgroup_size(4, 4, 4)
 fn cs_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let dims = textureDimensions(volume_tex);
-    let id = vec3<u32>(gid.xy, gid.z + slab_z0);
+    let id = gid + slab_origin.xyz;
     if (any(id >= dims)) {
         return;
     }

@@ -656,9 +656,10 @@ fn shaded_ml18() -> (Volume, OrbitCamera, RenderSettings) {
 
 #[test]
 fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
-    // 18 slices: slabs of 4 slices (one row of workgroups) leave a last slab of 2, and slabs
-    // of 8 one of 2 too. Every slab's texels must be those of the one dispatch: the same image,
-    // bit for bit, from a camera that sees every slice.
+    // 18 slices: slabs of 4 slices (one layer of workgroups) leave a last slab of 2, and
+    // slabs of 8 one of 2 too; slabs smaller than a layer are bands of 4 or 8 rows of one,
+    // the last of 2 rows. Every slab's texels must be those of the one dispatch: the same
+    // image, bit for bit, from a camera that sees every slice.
     let (v, cam, s) = shaded_ml18();
     let image = |pacing: Pacing| {
         let mut scene = common::scene(&v);
@@ -677,8 +678,14 @@ fn a_gradient_volume_built_in_slabs_is_the_one_built_whole() {
     };
     let (one, whole) = image(Pacing::Whole);
     assert_eq!(one, 1);
-    let slice = 18 * 18;
-    for (voxels, slabs) in [(slice, 5), (8 * slice, 3), (100 * slice, 1)] {
+    let (slice, row) = (18 * 18, 18 * 4);
+    for (voxels, slabs) in [
+        (row, 25),
+        (8 * row, 15),
+        (4 * slice, 5),
+        (8 * slice, 3),
+        (100 * slice, 1),
+    ] {
         let (n, pixels) = image(Pacing::Slabs { voxels });
         assert_eq!(n, slabs, "slabs of {voxels} voxels");
         assert_eq!(pixels, whole, "slabs of {voxels} voxels: the same image");

@@ -61,7 +61,7 @@ impl GradientBuilder {
                         // Every slab's origin in one buffer, one bind group for all slabs.
                         ty: wgpu::BufferBindingType::Storage { read_only: true },
                         has_dynamic_offset: true,
-                        min_binding_size: wgpu::BufferSize::new(4),
+                        min_binding_size: wgpu::BufferSize::new(16),
                     },
                     count: None,
                 },
@@ -137,16 +137,18 @@ impl GradientBuilder {
             })
         };
         let [x, y, z] = volume.dims;
-        // Workgroups are 4 slices deep (shaders/gradients.wgsl).
-        let slices = pacing.slices(volume.dims, 4);
-        let slabs = z.div_ceil(slices);
-        // Each slab's first slice, one to an aligned offset.
+        // Workgroups are 4 voxels on a side (shaders/gradients.wgsl).
+        let [rows, slices] = pacing.slab(volume.dims, 4);
+        let (bands, layers) = (y.div_ceil(rows), z.div_ceil(slices));
+        let slabs = bands * layers;
+        // Each slab's first voxel, one to an aligned offset.
         let align = ctx.device.limits().min_storage_buffer_offset_alignment;
         let origins = {
             let mut bytes = vec![0u8; (slabs * align) as usize];
             for i in 0..slabs {
                 let at = (i * align) as usize;
-                bytes[at..at + 4].copy_from_slice(&(i * slices).to_le_bytes());
+                let origin = [0, (i % bands) * rows, (i / bands) * slices, 0];
+                bytes[at..at + 16].copy_from_slice(bytemuck::cast_slice(&origin));
             }
             use wgpu::util::DeviceExt;
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -172,7 +174,7 @@ impl GradientBuilder {
                     resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                         buffer: &origins,
                         offset: 0,
-                        size: wgpu::BufferSize::new(4),
+                        size: wgpu::BufferSize::new(16),
                     }),
                 },
             ],
@@ -188,8 +190,9 @@ impl GradientBuilder {
                 });
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &bind, &[i * align]);
-                let depth = slices.min(z - i * slices);
-                pass.dispatch_workgroups(x.div_ceil(4), y.div_ceil(4), depth.div_ceil(4));
+                let (y0, z0) = ((i % bands) * rows, (i / bands) * slices);
+                let (height, depth) = (rows.min(y - y0), slices.min(z - z0));
+                pass.dispatch_workgroups(x.div_ceil(4), height.div_ceil(4), depth.div_ceil(4));
             }
             ctx.submit_paced(pacing, Some(enc.finish()));
             if !go(i + 1, slabs) && i + 1 < slabs {

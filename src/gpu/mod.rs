@@ -150,10 +150,11 @@ impl GpuContext {
 pub enum Pacing {
     /// One submission over the whole volume, not waited for: for work a rendering needs now.
     Whole,
-    /// Slabs of whole z-slices, about `voxels` voxels each (at least one slice), each
-    /// submitted and waited for before the next. For a thread beside the window's: on a GPU
-    /// with one queue (lavapipe), a frame the window submits meanwhile then waits behind one
-    /// slab, not the whole piece of work.
+    /// Slabs of about `voxels` voxels each, each submitted and waited for before the next:
+    /// whole z-slices for a copy ([`Self::slices`]), bands of rows of a few slices for a
+    /// compute pass ([`Self::slab`]). For a thread beside the window's: on a GPU with one
+    /// queue (lavapipe), a frame the window submits meanwhile then waits behind one slab, not
+    /// the whole piece of work.
     Slabs { voxels: u64 },
 }
 
@@ -170,6 +171,27 @@ impl Pacing {
                 let n = (voxels / slice.max(1)).clamp(1, u64::from(z));
                 (n as u32).next_multiple_of(granule)
             }
+        }
+    }
+
+    /// The rows and z-slices `[rows, slices]` of one submission of a compute pass over a
+    /// volume of `dims` whose workgroups are `granule` voxels on a side: whole slices, a
+    /// multiple of `granule` ([`Self::slices`]), where `voxels` holds `granule` of them; else
+    /// bands of rows (a multiple of `granule`) of a layer `granule` slices deep, so that a
+    /// slab of a large volume is as small as asked (512² slices: 2^18 voxels are a quarter
+    /// of a layer of four).
+    #[must_use]
+    pub fn slab(self, dims: [u32; 3], granule: u32) -> [u32; 2] {
+        let [x, y, _] = dims;
+        match self {
+            Pacing::Slabs { voxels }
+                if voxels < u64::from(x) * u64::from(y) * u64::from(granule) =>
+            {
+                let row = u64::from(x) * u64::from(granule);
+                let rows = (voxels / row.max(1)).clamp(1, u64::from(y)) as u32;
+                [rows.next_multiple_of(granule), granule]
+            }
+            _ => [y.next_multiple_of(granule), self.slices(dims, granule)],
         }
     }
 }
@@ -276,4 +298,27 @@ pub fn common_entries<'a>(
             resource: wgpu::BindingResource::Sampler(sampler),
         },
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Pacing;
+
+    #[test]
+    fn a_slab_is_as_small_as_asked_in_whole_workgroups() {
+        let slabs = |voxels| Pacing::Slabs { voxels };
+        // 512³ beside the window: a quarter of a layer of four slices, 2^18 voxels.
+        assert_eq!(slabs(1 << 18).slab([512; 3], 4), [128, 4]);
+        assert_eq!(512 * 128 * 4, 1 << 18);
+        // A layer or more: whole slices, a multiple of four.
+        assert_eq!(slabs(1 << 20).slab([512; 3], 4), [512, 4]);
+        assert_eq!(slabs(3 << 20).slab([512; 3], 4), [512, 12]);
+        // Less than a row of workgroups: one.
+        assert_eq!(slabs(1).slab([18; 3], 4), [4, 4]);
+        // Rows and slices round up to whole workgroups; the whole volume in one.
+        assert_eq!(slabs(18 * 4 * 6).slab([18; 3], 4), [8, 4]);
+        assert_eq!(Pacing::Whole.slab([18, 17, 15], 4), [20, 16]);
+        // A copy's slabs are whole slices.
+        assert_eq!(slabs(1 << 18).slices([512; 3], 1), 1);
+    }
 }
