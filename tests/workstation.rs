@@ -39,11 +39,17 @@ fn harness(shots: &std::path::Path) -> Harness<'static, App> {
 fn wait_loaded(h: &mut Harness<'static, App>) {
     for _ in 0..400 {
         h.step();
-        if !h.state().loading() && !h.state().gradients_coming() {
+        if !h.state().loading() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
+    // Drawn: the 3D view asks for its gradient volume when it draws, and is drawn again with
+    // it.
+    let _ = h.render().expect("render");
+    finish_refinement(h);
+    h.step();
+    let _ = h.render().expect("render");
     h.run();
 }
 
@@ -62,19 +68,21 @@ fn settle(h: &mut Harness<'static, App>) {
     let _ = h.render().expect("render");
 }
 
-/// Step and render until the refinement under way, if any, has drawn its last band.
+/// Step and render until the refinement under way, if any, has drawn its last band, and the
+/// gradient volume being built beside the window, if any, has come and been drawn with.
 fn finish_refinement(h: &mut Harness<'static, App>) {
-    for _ in 0..400 {
-        if h.state().render_stats().refining.is_none() {
-            break;
-        }
+    let busy = |h: &Harness<'static, App>| {
+        h.state().render_stats().refining.is_some() || h.state().gradients_coming()
+    };
+    let start = std::time::Instant::now();
+    while busy(h) && start.elapsed() < std::time::Duration::from_secs(120) {
         h.step();
         let _ = h.render().expect("render");
+        if h.state().gradients_coming() {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
     }
-    assert!(
-        h.state().render_stats().refining.is_none(),
-        "the refinement did not finish"
-    );
+    assert!(!busy(h), "the refinement did not finish");
 }
 
 /// Scroll the widget labelled `label` into view and click it, settling after each.
@@ -537,7 +545,7 @@ fn a_shaded_volume_shows_before_its_gradient_volume_and_is_redrawn_with_it() {
         doc.settings.shading.gradients = voxview::render::Gradients::Precomputed;
     }
     settle(&mut h);
-    // 128³: eight slabs of the loader's gradient build.
+    // 128³: eight slabs of the gradient build beside the window.
     let drawn = |s: &App| s.render_stats().renders + s.render_stats().previews;
     let before = drawn(h.state());
     h.state_mut().open("phantom:sphere:128");
@@ -562,7 +570,7 @@ fn a_shaded_volume_shows_before_its_gradient_volume_and_is_redrawn_with_it() {
     assert_eq!(
         (stats.gradient_builds, stats.gradients_installed),
         (0, 1),
-        "the loader's gradient volume, none built by the window: {stats:?}"
+        "the gradient volume built beside the window, none on its thread: {stats:?}"
     );
     let r = h.state().view3d_rect().expect("3D view");
     assert_refined_is_one_shot(&mut h, r);
@@ -571,6 +579,55 @@ fn a_shaded_volume_shows_before_its_gradient_volume_and_is_redrawn_with_it() {
     // Whether a frame came between the swap and the gradient volume depends on this machine's
     // speed; say which path was taken.
     eprintln!("3D view drawn while the gradient volume was built: {shown_meanwhile}");
+}
+
+/// Turning shading on answers in the same frame: the 3D view draws with gradients on the fly
+/// while the gradient volume is built beside the window (none on the window's thread), and the
+/// finished image, drawn again with it, is the one-shot image.
+#[test]
+fn turning_shading_on_draws_at_once_and_the_gradient_volume_follows() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = harness(dir.path());
+    h.state_mut().open("phantom:sphere:96");
+    wait_loaded(&mut h);
+    h.state_mut().document_mut().settings.shading.enabled = false;
+    settle(&mut h);
+    let installed = h
+        .state()
+        .scene_stats()
+        .expect("a GPU scene")
+        .gradients_installed;
+    let drawn = |s: &App| s.render_stats().renders + s.render_stats().previews;
+    let before = drawn(h.state());
+    {
+        let shading = &mut h.state_mut().document_mut().settings.shading;
+        shading.enabled = true;
+        shading.gradients = voxview::render::Gradients::Precomputed;
+    }
+    h.step();
+    let _ = h.render().expect("render");
+    assert!(
+        drawn(h.state()) > before,
+        "drawn in the frame that turned shading on"
+    );
+    assert!(
+        h.state().gradients_coming(),
+        "its gradient volume is being built"
+    );
+    let stats = h.state().scene_stats().expect("a GPU scene");
+    assert_eq!(stats.gradient_builds, 0, "none on the window's thread");
+    finish_refinement(&mut h);
+    settle(&mut h);
+    let stats = h.state().scene_stats().expect("a GPU scene");
+    assert_eq!(
+        (stats.gradient_builds, stats.gradients_installed),
+        (0, installed + 1),
+        "{stats:?}"
+    );
+    let r = h.state().view3d_rect().expect("3D view");
+    assert_refined_is_one_shot(&mut h, r);
+    let stats = h.state().scene_stats().expect("a GPU scene");
+    assert_eq!(stats.gradient_builds, 0, "the one-shot image used it too");
 }
 
 /// A load shows how far it is and can be cancelled: a gzipped NRRD whose data arrives through a

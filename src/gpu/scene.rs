@@ -306,6 +306,22 @@ impl VolumeScene {
         self.gradients_coming.is_some()
     }
 
+    /// Whether renderings that sample a gradient volume for central differences `step`
+    /// voxels apart have it, or are waiting for the one a [`GradientJob`] builds.
+    #[must_use]
+    pub fn has_gradients_for(&self, step: f64) -> bool {
+        let bits = step.to_bits();
+        self.gradients.as_ref().is_some_and(|g| g.step_bits == bits)
+            || self.gradients_coming.is_some_and(|(_, s)| s == bits)
+    }
+
+    /// Wait no more for the gradient volume of the last [`Self::gradient_job`] (its build was
+    /// stopped): renderings that need one build it themselves again, and that job's volume is
+    /// refused.
+    pub fn forget_gradient_job(&mut self) {
+        self.gradients_coming = None;
+    }
+
     /// Take the gradient volume a [`GradientJob`] of this scene built: `true` when it is now
     /// the scene's. It is not taken from another scene's job, nor when the scene built one
     /// itself meanwhile (a rendering asked for another step); either way the scene then

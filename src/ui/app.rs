@@ -413,18 +413,19 @@ impl App {
         self.files.loading.is_some() || self.files.scanning.is_some()
     }
 
-    /// Whether the loader is building the open volume's gradient volume (its shading computes
-    /// gradients on the fly meanwhile).
+    /// Whether the open volume's gradient volume is being built beside the window (its 3D
+    /// view shades with gradients computed on the fly meanwhile).
     #[must_use]
     pub fn gradients_coming(&self) -> bool {
-        self.files.gradients.is_some()
+        self.gpu
+            .as_ref()
+            .is_some_and(|g| scene::lock(g).gradients_coming())
     }
 
-    /// The fraction of the loaded volume's gradient volume built, while the loader builds it.
+    /// The fraction of that gradient volume built, while it is built.
     #[must_use]
     pub fn gradients_progress(&self) -> Option<f32> {
-        let (done, total) = self.files.gradients.as_ref()?.slabs()?;
-        Some(done as f32 / total.max(1) as f32)
+        scene::lock(self.gpu.as_ref()?).gradients_progress()
     }
 
     /// How far the load under way is, once its loader knows how much there is to read.
@@ -645,8 +646,6 @@ impl App {
         if let Some(g) = &self.gpu
             && let Err(e) = scene::lock(g).set_volume(id, &volume, uploaded)
         {
-            // Its gradient volume has no scene to go to.
-            self.files.gradients = None;
             self.errors.push(format!(
                 "{source}: cannot upload to the GPU: {e}; the open volume stays"
             ));
@@ -1234,13 +1233,13 @@ impl eframe::App for App {
         for v in &mut self.tabs.slices {
             v.rect = None;
         }
-        self.files.gradient_step = crate::gpu::gradients::needed(&self.doc.settings)
-            .then_some(self.doc.settings.shading.gradient_step);
-        if let Some(built) = self.files.poll_gradients(&ctx)
-            && let Some(g) = &self.gpu
-            && scene::lock(g).install_gradients(built)
-        {
-            ctx.request_repaint();
+        if let Some(g) = &self.gpu {
+            let mut g = scene::lock(g);
+            if g.poll_gradients() {
+                ctx.request_repaint();
+            } else if g.gradients_coming() {
+                ctx.request_repaint_after(std::time::Duration::from_millis(100));
+            }
         }
         if let Some(((volume, store, uploaded), source, opts)) =
             self.files.poll(&ctx, &mut self.errors)

@@ -4,15 +4,14 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, channel};
 
 use eframe::egui;
 use glam::DVec3;
 
 use crate::gpu::GpuContext;
-use crate::gpu::scene::{BuiltGradients, VolumeScene};
-use crate::gpu::{gradients, texture};
+use crate::gpu::scene::VolumeScene;
+use crate::gpu::texture;
 use crate::volume::Volume;
 use crate::volume::io::dicom::{self, Scan};
 use crate::volume::io::zarr::Store;
@@ -29,39 +28,6 @@ pub struct Loading {
     /// How far the loader is, and where Cancel asks it to stop.
     pub progress: Arc<LoadProgress>,
     rx: Receiver<Result<Loaded, String>>,
-    /// The gradient volume the loader builds after handing the volume over, if it builds one.
-    gradients: GradientsComing,
-}
-
-/// A gradient volume the loader's thread builds for the volume it handed over, while the window
-/// shades that volume with gradients computed on the fly
-/// ([`VolumeScene::gradient_job`]).
-pub struct GradientsComing {
-    /// Slabs built, and in all (`done << 32 | total`; 0 before the first).
-    slabs: Arc<AtomicU64>,
-    /// Set to stop the build (a newer volume was opened).
-    stop: Arc<AtomicBool>,
-    /// Set by the window once the frame that swapped the volume in has been drawn: the build
-    /// waits for it, so that frame's GPU work does not queue behind the build's first slab
-    /// (which carries wgpu's zero-fill of the whole gradient texture: 0.7 s for 512³ on
-    /// lavapipe).
-    go: Arc<AtomicBool>,
-    rx: Receiver<BuiltGradients>,
-}
-
-impl GradientsComing {
-    /// Slabs built and in all, once the first is.
-    #[must_use]
-    pub fn slabs(&self) -> Option<(u32, u32)> {
-        let n = self.slabs.load(Ordering::Relaxed);
-        (n != 0).then_some(((n >> 32) as u32, n as u32))
-    }
-}
-
-impl Drop for GradientsComing {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-    }
 }
 
 /// What the loader thread hands the window: the volume, its store where it is a multi-level
@@ -184,11 +150,6 @@ pub struct Files {
     pub max_bytes: u64,
     /// The window's device, which loads upload to (none without a GPU).
     pub gpu: Option<GpuContext>,
-    /// The gradient step of the open document's precomputed gradients, where it shades with
-    /// them: a load builds the new volume's gradient volume for it.
-    pub gradient_step: Option<f64>,
-    /// The gradient volume of the last volume loaded, while the loader builds it.
-    pub gradients: Option<GradientsComing>,
 }
 
 impl Files {
@@ -217,8 +178,6 @@ impl Files {
             path_edit: String::new(),
             raw: None,
             gpu: None,
-            gradient_step: None,
-            gradients: None,
         }
     }
 
@@ -353,34 +312,23 @@ impl Files {
     }
 
     /// Start loading in the background. The loader's thread also uploads the volume to the
-    /// window's device in slabs ([`texture::BESIDE_WINDOW`]) and hands it over; then, where the
-    /// open document shades with precomputed gradients, it builds the gradient volume in slabs
-    /// ([`gradients::BESIDE_WINDOW`]) while the window shades with gradients on the fly
-    /// ([`Self::poll_gradients`]).
+    /// window's device in slabs ([`texture::BESIDE_WINDOW`]) and hands it over (its gradient
+    /// volume, where the 3D view shades from one, is built beside the window after the swap:
+    /// [`super::scene::Gpu::render_3d`]).
     pub fn open(&mut self, source: String, opts: LoadOptions) {
         let opts = LoadOptions {
             max_bytes: self.max_bytes,
             ..opts
         };
         let (tx, rx) = channel();
-        let (gradients_tx, gradients_rx) = channel();
-        let coming = GradientsComing {
-            slabs: Arc::new(AtomicU64::new(0)),
-            stop: Arc::new(AtomicBool::new(false)),
-            go: Arc::new(AtomicBool::new(false)),
-            rx: gradients_rx,
-        };
-        let (slabs, stop, go) = (coming.slabs.clone(), coming.stop.clone(), coming.go.clone());
         let s = source.clone();
         let gpu = self.gpu.clone();
-        let gradient_step = self.gradient_step;
         let progress = Arc::new(LoadProgress::default());
         let o = LoadOptions {
             progress: Some(progress.clone()),
             ..opts.clone()
         };
         std::thread::spawn(move || {
-            let mut job = None;
             let loaded = match io::load_with_store(&s, &o) {
                 Ok((v, store)) => {
                     // A load cancelled meanwhile has nobody to receive it: no upload for it.
@@ -391,15 +339,12 @@ impl Files {
                         p.finish_reading();
                     }
                     let scene = gpu.map(|ctx| {
-                        let mut scene = VolumeScene::paced(
+                        let scene = VolumeScene::paced(
                             &ctx,
                             &v,
                             texture::Precision::Exact,
                             texture::BESIDE_WINDOW,
                         );
-                        if let (Ok(scene), Some(step)) = (&mut scene, gradient_step) {
-                            job = Some(scene.gradient_job(step));
-                        }
                         ctx.flush();
                         scene
                     });
@@ -407,63 +352,15 @@ impl Files {
                 }
                 Err(e) => Err(e.to_string()),
             };
-            // The window shows the volume now; its gradient volume follows, unless the load
-            // was cancelled or a newer one started.
-            if tx.send(loaded).is_err() {
-                return;
-            }
-            if let Some(job) = job {
-                // The window's swap first (at most 2 s: a window that never draws still gets
-                // its gradient volume).
-                let asked = std::time::Instant::now();
-                while !go.load(Ordering::Relaxed)
-                    && !stop.load(Ordering::Relaxed)
-                    && asked.elapsed() < std::time::Duration::from_secs(2)
-                {
-                    std::thread::sleep(std::time::Duration::from_millis(2));
-                }
-                let built = job.run(gradients::BESIDE_WINDOW, &mut |done, total| {
-                    slabs.store(u64::from(done) << 32 | u64::from(total), Ordering::Relaxed);
-                    !stop.load(Ordering::Relaxed)
-                });
-                if let Some(built) = built {
-                    let _ = gradients_tx.send(built);
-                }
-            }
+            // Nobody receives it when the load was cancelled or a newer one started.
+            let _ = tx.send(loaded);
         });
-        // A newer load: the last one's gradient volume is not wanted.
-        self.gradients = None;
         self.loading = Some(Loading {
             source,
             opts,
             progress,
             rx,
-            gradients: coming,
         });
-    }
-
-    /// The gradient volume the loader built for the volume it last handed over, once it is
-    /// built, for the window's scene ([`VolumeScene::install_gradients`]). Called each frame
-    /// before [`Self::poll`]: a volume handed over in an earlier frame has been drawn, and its
-    /// gradient build may start.
-    pub fn poll_gradients(&mut self, ctx: &egui::Context) -> Option<BuiltGradients> {
-        let coming = self.gradients.as_ref()?;
-        coming.go.store(true, Ordering::Relaxed);
-        match coming.rx.try_recv() {
-            Ok(built) => {
-                self.gradients = None;
-                Some(built)
-            }
-            Err(std::sync::mpsc::TryRecvError::Empty) => {
-                ctx.request_repaint_after(std::time::Duration::from_millis(100));
-                None
-            }
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
-                // Nothing to build (unshaded), or no GPU.
-                self.gradients = None;
-                None
-            }
-        }
     }
 
     /// Stop the load under way: the loader stops at its next count, what it read is dropped,
@@ -489,7 +386,7 @@ impl Files {
             Ok(Ok(loaded)) => {
                 let source = loading.source.clone();
                 let opts = loading.opts.clone();
-                self.gradients = self.loading.take().map(|l| l.gradients);
+                self.loading = None;
                 Some((loaded, source, opts))
             }
             Ok(Err(e)) => {

@@ -11,8 +11,10 @@
 //! finish. The finished image is the one-shot image bit for bit; any other request (a drag's
 //! coarse image, a new camera) abandons it.
 
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use eframe::{egui, egui_wgpu};
 
@@ -21,7 +23,7 @@ use crate::gpu::GpuContext;
 use crate::gpu::blit::{Blit, BlitSource};
 use crate::gpu::bricked::{BrickStats, BrickedOptions, BrickedScene};
 use crate::gpu::image::GpuImage;
-use crate::gpu::scene::{RenderRequest, VolumeScene};
+use crate::gpu::scene::{BuiltGradients, GradientJob, RenderRequest, VolumeScene};
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
 use crate::gpu::texture::VolumeTexture;
 use crate::gpu::timer::GpuTimer;
@@ -204,6 +206,69 @@ struct DetailSlot {
     shown: Option<(SliceDetail, VolumeTexture, DetailMap)>,
 }
 
+/// The open volume's gradient volume, built in slabs ([`gradients::BESIDE_WINDOW`]) on a
+/// thread beside the window's while its 3D view shades with gradients on the fly
+/// ([`VolumeScene::gradient_job`]); dropping it stops the build.
+///
+/// [`gradients::BESIDE_WINDOW`]: crate::gpu::gradients::BESIDE_WINDOW
+struct GradientWork {
+    /// Slabs built, and in all (`done << 32 | total`; 0 before the first).
+    slabs: Arc<AtomicU64>,
+    /// Set to stop the build (the view no longer needs it, another volume was opened).
+    stop: Arc<AtomicBool>,
+    /// Set by the window once the frame that asked for the build has been drawn: the build
+    /// waits for it (at most [`GradientWork::WAIT`]), so that frame's GPU work does not queue
+    /// behind the build's first slab, which carries wgpu's zero-fill of the whole gradient
+    /// texture (0.7 s for 512³ on lavapipe).
+    go: Arc<AtomicBool>,
+    rx: Receiver<BuiltGradients>,
+}
+
+impl GradientWork {
+    /// The longest the build waits for the window's next frame.
+    const WAIT: Duration = Duration::from_secs(2);
+
+    fn start(job: GradientJob) -> Self {
+        let (tx, rx) = channel();
+        let work = Self {
+            slabs: Arc::new(AtomicU64::new(0)),
+            stop: Arc::new(AtomicBool::new(false)),
+            go: Arc::new(AtomicBool::new(false)),
+            rx,
+        };
+        let (slabs, stop, go) = (work.slabs.clone(), work.stop.clone(), work.go.clone());
+        std::thread::spawn(move || {
+            let asked = Instant::now();
+            while !go.load(Ordering::Relaxed)
+                && !stop.load(Ordering::Relaxed)
+                && asked.elapsed() < Self::WAIT
+            {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            let built = job.run(crate::gpu::gradients::BESIDE_WINDOW, &mut |done, total| {
+                slabs.store(u64::from(done) << 32 | u64::from(total), Ordering::Relaxed);
+                !stop.load(Ordering::Relaxed)
+            });
+            if let Some(built) = built {
+                let _ = tx.send(built);
+            }
+        });
+        work
+    }
+
+    /// Slabs built and in all, once the first is.
+    fn slabs(&self) -> Option<(u32, u32)> {
+        let n = self.slabs.load(Ordering::Relaxed);
+        (n != 0).then_some(((n >> 32) as u32, n as u32))
+    }
+}
+
+impl Drop for GradientWork {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
 /// Pipelines and the open volume; shared by the app and its paint callbacks.
 pub struct Gpu {
     pub ctx: GpuContext,
@@ -219,6 +284,8 @@ pub struct Gpu {
     stream_scale: f32,
     /// Times each band on the GPU, where the device has timestamp queries.
     timer: Option<GpuTimer>,
+    /// The open volume's gradient volume while it is built beside the window.
+    gradients: Option<GradientWork>,
 }
 
 /// The shared handle.
@@ -248,6 +315,7 @@ impl Gpu {
             bricked: true,
             stream_scale: STREAM_SCALE[2],
             timer: GpuTimer::new(&ctx),
+            gradients: None,
             ctx,
         }
     }
@@ -271,6 +339,7 @@ impl Gpu {
         let slices =
             std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture, None));
         self.stats.bricks = None;
+        self.gradients = None;
         self.scene = Some(Scene {
             id,
             volume,
@@ -294,10 +363,69 @@ impl Gpu {
         self.scene.as_ref().map(|s| s.volume.stats)
     }
 
-    /// Give the open volume the gradient volume the loader built for it (`false` where it is
-    /// another's, or the scene built its own meanwhile): images drawn meanwhile, with gradients
-    /// on the fly, are drawn again.
-    pub fn install_gradients(&mut self, built: crate::gpu::scene::BuiltGradients) -> bool {
+    /// Whether the open volume's gradient volume is being built beside the window.
+    #[must_use]
+    pub fn gradients_coming(&self) -> bool {
+        self.gradients.is_some()
+    }
+
+    /// The fraction of that gradient volume built, once its first slab is.
+    #[must_use]
+    pub fn gradients_progress(&self) -> Option<f32> {
+        let (done, total) = self.gradients.as_ref()?.slabs()?;
+        Some(done as f32 / total.max(1) as f32)
+    }
+
+    /// Once a frame, before the views are drawn: let a gradient build asked for by an earlier
+    /// frame go (that frame has been drawn), and install the gradient volume it built once it
+    /// has (`true`: the 3D view draws again).
+    pub fn poll_gradients(&mut self) -> bool {
+        let Some(work) = self.gradients.as_ref() else {
+            return false;
+        };
+        work.go.store(true, Ordering::Relaxed);
+        match work.rx.try_recv() {
+            Ok(built) => {
+                self.gradients = None;
+                self.install_gradients(built)
+            }
+            Err(std::sync::mpsc::TryRecvError::Empty) => false,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                // It built none (the volume is too large for one): the view keeps shading on
+                // the fly.
+                self.gradients = None;
+                false
+            }
+        }
+    }
+
+    /// Start building the gradient volume a 3D rendering of `settings` samples beside the
+    /// window, unless the open volume has it or it is being built; stop a build the rendering
+    /// does not need. The window never builds one on its own thread (seconds for 512³ on
+    /// lavapipe): the view shades on the fly until it comes.
+    fn gradients_for(&mut self, settings: &crate::render::RenderSettings) {
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
+        if !crate::gpu::gradients::needed(settings) {
+            if self.gradients.take().is_some() {
+                scene.volume.forget_gradient_job();
+            }
+            return;
+        }
+        let step = settings.shading.gradient_step;
+        if scene.volume.has_gradients_for(step) {
+            return;
+        }
+        // A build for another step stops.
+        self.gradients = None;
+        self.gradients = Some(GradientWork::start(scene.volume.gradient_job(step)));
+    }
+
+    /// Give the open volume a gradient volume built for it beside the window (`false` where it
+    /// is another's, or the scene built its own meanwhile): images drawn meanwhile, with
+    /// gradients on the fly, are drawn again.
+    pub fn install_gradients(&mut self, built: BuiltGradients) -> bool {
         let Some(scene) = self.scene.as_mut() else {
             return false;
         };
@@ -386,6 +514,10 @@ impl Gpu {
         if scene.id != req.volume_id || req.render.size.0 == 0 || req.render.size.1 == 0 {
             return;
         }
+        self.gradients_for(&req.render.settings);
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
         let bricked = self.bricked && req.render.method == Method::Raycast;
         self.stats.bricks = None;
         if bricked && let Some(b) = scene.bricks.as_mut() {
@@ -1083,5 +1215,98 @@ mod tests {
                 "progressive {progressive}: kept"
             );
         }
+    }
+
+    /// The window builds no gradient volume on its own thread: turning shading on draws at
+    /// once with gradients on the fly while one is built beside it, and again with it once it
+    /// comes; another step stops that build and starts one for the new step (the first one's
+    /// volume is never installed); turning shading off stops it.
+    #[test]
+    fn turning_shading_on_builds_the_gradient_volume_beside_the_window() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = phantom::from_spec("sphere:24").expect("phantom");
+        let mut settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+        let req = |settings: &RenderSettings| Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(
+                Method::Raycast,
+                settings.clone(),
+                OrbitCamera::default(),
+                (32, 32),
+            ),
+        };
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, &v, None).expect("set");
+        let finish = |gpu: &mut Gpu, req: &Request3d| {
+            for _ in 0..1000 {
+                gpu.render_3d(req);
+                if gpu.stats.refining.is_none() {
+                    break;
+                }
+            }
+            gpu.stats.renders
+        };
+        // Until it comes (the build goes once a frame after it was asked for has begun).
+        let installed = |gpu: &mut Gpu| {
+            let start = std::time::Instant::now();
+            while gpu.gradients_coming() && start.elapsed() < std::time::Duration::from_secs(60) {
+                if gpu.poll_gradients() {
+                    return true;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            false
+        };
+        let held = |gpu: &Gpu| {
+            let scene = &gpu.scene.as_ref().expect("scene").volume;
+            (
+                scene.gradient_volume().map(|g| f64::from_bits(g.step_bits)),
+                scene.stats.gradient_builds,
+                scene.stats.gradients_installed,
+            )
+        };
+        assert_eq!(finish(&mut gpu, &req(&settings)), 1, "unshaded");
+        assert!(!gpu.gradients_coming(), "unshaded: none asked for");
+
+        settings.shading.enabled = true;
+        settings.shading.gradients = Gradients::Precomputed;
+        let shaded = req(&settings);
+        assert_eq!(finish(&mut gpu, &shaded), 2, "shaded at once, on the fly");
+        assert!(gpu.gradients_coming(), "the gradient volume is being built");
+        assert!(installed(&mut gpu), "and comes");
+        assert_eq!(finish(&mut gpu, &shaded), 3, "drawn again with it");
+        assert_eq!(finish(&mut gpu, &shaded), 3, "and then fresh");
+        assert_eq!(held(&gpu), (Some(1.0), 0, 1));
+
+        // Another step: a build for it; a third step before it comes stops it.
+        settings.shading.gradient_step = 1.5;
+        finish(&mut gpu, &req(&settings));
+        assert!(gpu.gradients_coming());
+        settings.shading.gradient_step = 2.0;
+        let two = req(&settings);
+        let n = finish(&mut gpu, &two);
+        assert!(installed(&mut gpu), "step 2's comes");
+        assert_eq!(
+            held(&gpu),
+            (Some(2.0), 0, 2),
+            "step 1.5's was never installed"
+        );
+        assert_eq!(finish(&mut gpu, &two), n + 1, "drawn again with it");
+
+        // Shading off while a build is under way stops it: nothing comes, and turning it on
+        // again asks for another.
+        settings.shading.gradient_step = 0.5;
+        finish(&mut gpu, &req(&settings));
+        assert!(gpu.gradients_coming());
+        let mut plain = settings.clone();
+        plain.shading.enabled = false;
+        finish(&mut gpu, &req(&plain));
+        assert!(!gpu.gradients_coming(), "stopped");
+        assert_eq!(held(&gpu), (None, 0, 2), "freed, and none installed");
+        finish(&mut gpu, &req(&settings));
+        assert!(gpu.gradients_coming(), "asked for again");
+        assert!(installed(&mut gpu));
+        assert_eq!(held(&gpu), (Some(0.5), 0, 3));
     }
 }
