@@ -88,6 +88,7 @@ impl App {
         cc.egui_ctx
             .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
         let gpu = cc.wgpu_render_state.as_ref().map(|rs| {
+            rs.device.on_uncaptured_error(Arc::new(on_wgpu_error));
             let ctx = GpuContext::from_device(
                 Arc::new(rs.device.clone()),
                 Arc::new(rs.queue.clone()),
@@ -1315,5 +1316,49 @@ impl eframe::App for App {
         if !ctx.input(|i| i.pointer.any_down()) {
             self.history.record(&self.doc);
         }
+    }
+}
+
+/// Whether a wgpu error is the window's surface being configured (a resize) while another
+/// thread submits to the device (a loader's upload, a gradient volume built beside the
+/// window): wgpu then refuses to configure it, leaving the last configuration, and the window
+/// configures it again when it next presents a frame of the wrong size.
+fn configure_raced(e: &wgpu::Error) -> bool {
+    matches!(e, wgpu::Error::Validation { description, .. }
+        if description.contains("come idle before reconfiguring the Surface"))
+}
+
+/// The window's device's errors: a configuration raced by another thread's submission is told
+/// and let pass (the window is configured again); every other error stays fatal, as wgpu's own
+/// handler makes it.
+fn on_wgpu_error(e: wgpu::Error) {
+    if configure_raced(&e) {
+        eprintln!("the window's surface is configured again at its next frame: {e}");
+        return;
+    }
+    panic!("wgpu error: {e}");
+}
+
+#[cfg(test)]
+mod tests {
+    /// An error as wgpu reports it, its description `d`.
+    fn validation(d: &str) -> wgpu::Error {
+        wgpu::Error::Validation {
+            source: Box::new(std::io::Error::other(d.to_string())),
+            description: d.to_string(),
+        }
+    }
+
+    #[test]
+    fn only_a_raced_surface_configuration_is_let_pass() {
+        // wgpu-core 30's text (`ConfigureSurfaceError::GpuWaitTimeout`), as its handler gets it.
+        let raced = "In Surface::configure\n    Failed to wait for GPU to come idle before \
+                     reconfiguring the Surface";
+        assert!(super::configure_raced(&validation(raced)));
+        super::on_wgpu_error(validation(raced));
+        let other = "In Device::create_texture\n    Dimension X is zero";
+        assert!(!super::configure_raced(&validation(other)));
+        let fatal = std::panic::catch_unwind(|| super::on_wgpu_error(validation(other)));
+        assert!(fatal.is_err(), "every other error stays fatal");
     }
 }

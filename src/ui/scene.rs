@@ -55,6 +55,13 @@ pub const STREAM_BUDGET_MS: f64 = 40.0;
 /// The resolution (a fraction of the view's) of those images: at most, at least, at first.
 const STREAM_SCALE: [f32; 3] = [0.5, 0.0625, 0.0625];
 
+/// A full-quality image that shades from a gradient volume still being built beside the window
+/// is refined from it, not with gradients on the fly, where the build expects to be done within
+/// this (the view shows its preview meanwhile): a refinement on the fly would share the two
+/// cores with the build and then be drawn again (Colin27: its 7 M voxels take about 0.7 s; a
+/// 512³ volume's 12–15 s are not waited for).
+pub const GRADIENT_WAIT_MS: f64 = 1500.0;
+
 /// How far a bricked view has streamed (a summary of [`BrickStats`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BrickProgress {
@@ -221,6 +228,9 @@ struct GradientWork {
     /// behind the build's first slab, which carries wgpu's zero-fill of the whole gradient
     /// texture (0.7 s for 512³ on lavapipe).
     go: Arc<AtomicBool>,
+    /// When the build expects to be done, in milliseconds from its last slab (`u64::MAX`
+    /// until two slabs are: the first carries the texture's zero-fill).
+    eta_ms: Arc<AtomicU64>,
     rx: Receiver<BuiltGradients>,
 }
 
@@ -234,9 +244,11 @@ impl GradientWork {
             slabs: Arc::new(AtomicU64::new(0)),
             stop: Arc::new(AtomicBool::new(false)),
             go: Arc::new(AtomicBool::new(false)),
+            eta_ms: Arc::new(AtomicU64::new(u64::MAX)),
             rx,
         };
         let (slabs, stop, go) = (work.slabs.clone(), work.stop.clone(), work.go.clone());
+        let eta_ms = work.eta_ms.clone();
         std::thread::spawn(move || {
             let asked = Instant::now();
             while !go.load(Ordering::Relaxed)
@@ -245,8 +257,17 @@ impl GradientWork {
             {
                 std::thread::sleep(Duration::from_millis(2));
             }
+            let mut first = None;
             let built = job.run(crate::gpu::gradients::BESIDE_WINDOW, &mut |done, total| {
                 slabs.store(u64::from(done) << 32 | u64::from(total), Ordering::Relaxed);
+                match first {
+                    None => first = Some(Instant::now()),
+                    Some(t) => {
+                        let per_slab = t.elapsed().as_secs_f64() * 1e3 / f64::from(done - 1);
+                        let eta = per_slab * f64::from(total - done);
+                        eta_ms.store(eta as u64, Ordering::Relaxed);
+                    }
+                }
                 !stop.load(Ordering::Relaxed)
             });
             if let Some(built) = built {
@@ -254,6 +275,13 @@ impl GradientWork {
             }
         });
         work
+    }
+
+    /// Whether the gradient volume is expected within [`GRADIENT_WAIT_MS`] (or too few slabs
+    /// are built to tell).
+    fn coming_soon(&self) -> bool {
+        self.eta_ms.load(Ordering::Relaxed) == u64::MAX
+            || self.eta_ms.load(Ordering::Relaxed) as f64 <= GRADIENT_WAIT_MS
     }
 
     /// Slabs built and in all, once the first is.
@@ -559,6 +587,19 @@ impl Gpu {
             && req.render.quality == Quality::Full
             && (pool.is_some() || VolumeScene::renders_in_bands(req.render.method))
         {
+            if crate::gpu::gradients::needed(&req.render.settings)
+                && self
+                    .gradients
+                    .as_ref()
+                    .is_some_and(GradientWork::coming_soon)
+            {
+                // Its preview until the gradient volume comes.
+                scene.refining = None;
+                self.stats.refining = None;
+                self.ctx.wait();
+                self.preview(req, pool, Instant::now());
+                return;
+            }
             self.refine(req, pool);
             return;
         }
@@ -628,52 +669,65 @@ impl Gpu {
         }
     }
 
+    /// A quick preview of `req` (at [`PREVIEW_SCALE`]) where the last image shows another view
+    /// (not only a coarser one of this), so that bands refine the right picture: the
+    /// milliseconds since `t0` once drawn, 0 where none was needed.
+    fn preview(&mut self, req: &Request3d, pool: Option<u64>, t0: Instant) -> f64 {
+        let Some(scene) = self.scene.as_mut() else {
+            return 0.0;
+        };
+        let shows_view = scene.image.as_ref().is_some_and(|(r, _, _, _)| {
+            r.render.method == req.render.method
+                && r.render.camera == req.render.camera
+                && r.render.settings == req.render.settings
+                && r.render.size == req.render.size
+        });
+        if shows_view {
+            return 0.0;
+        }
+        let preview = Request3d {
+            volume_id: req.volume_id,
+            render: RenderRequest {
+                quality: Quality::Coarse {
+                    scale: PREVIEW_SCALE,
+                },
+                ..req.render.clone()
+            },
+        };
+        let Ok((texture, size)) = render_one(
+            &mut scene.volume,
+            scene.bricks.as_ref(),
+            pool,
+            &preview.render,
+        ) else {
+            return 0.0;
+        };
+        self.ctx.wait();
+        let source = self.blit.source(&self.ctx, &texture, size);
+        scene.image = Some((preview, pool, texture, source));
+        self.stats.previews += 1;
+        t0.elapsed().as_secs_f64() * 1e3
+    }
+
     /// The next band of the refinement of `req` drawing `pool` (started, with a preview, when
     /// it is new).
     fn refine(&mut self, req: &Request3d, pool: Option<u64>) {
-        let Some(scene) = self.scene.as_mut() else {
+        if self.scene.is_none() {
             return;
-        };
+        }
         self.ctx.wait();
         let t0 = Instant::now();
-        if scene
-            .refining
+        if self
+            .scene
             .as_ref()
+            .and_then(|s| s.refining.as_ref())
             .is_none_or(|r| r.req != *req || r.pool != pool)
         {
+            let spent = self.preview(req, pool, t0);
+            let Some(scene) = self.scene.as_mut() else {
+                return;
+            };
             let (size, _) = req.render.resolved();
-            // Where the last image shows another view (not only a coarser one of this), a
-            // quick preview first, so the bands refine the right picture.
-            let shows_view = scene.image.as_ref().is_some_and(|(r, _, _, _)| {
-                r.render.method == req.render.method
-                    && r.render.camera == req.render.camera
-                    && r.render.settings == req.render.settings
-                    && r.render.size == req.render.size
-            });
-            let mut spent = 0.0;
-            if !shows_view {
-                let preview = Request3d {
-                    volume_id: req.volume_id,
-                    render: RenderRequest {
-                        quality: Quality::Coarse {
-                            scale: PREVIEW_SCALE,
-                        },
-                        ..req.render.clone()
-                    },
-                };
-                if let Ok((texture, size)) = render_one(
-                    &mut scene.volume,
-                    scene.bricks.as_ref(),
-                    pool,
-                    &preview.render,
-                ) {
-                    self.ctx.wait();
-                    let source = self.blit.source(&self.ctx, &texture, size);
-                    scene.image = Some((preview, pool, texture, source));
-                    self.stats.previews += 1;
-                    spent = t0.elapsed().as_secs_f64() * 1e3;
-                }
-            }
             // The row costs of the last image of this height, if any, size the bands: a view
             // turned a little costs about the same row by row.
             let profile = scene
@@ -707,6 +761,9 @@ impl Gpu {
                 started: t0,
             });
         }
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
         // Bands until the frame's budget is spent. The first is row 0 alone, to measure the
         // fixed cost of a band; then each a few rows in whole granules (ray casting: its
         // workgroups' 8 rows; slicing: 1), or fewer rows where one granule would be over it,
@@ -1217,10 +1274,12 @@ mod tests {
         }
     }
 
-    /// The window builds no gradient volume on its own thread: turning shading on draws at
-    /// once with gradients on the fly while one is built beside it, and again with it once it
-    /// comes; another step stops that build and starts one for the new step (the first one's
-    /// volume is never installed); turning shading off stops it.
+    /// The window builds no gradient volume on its own thread: turning shading on draws a
+    /// preview at once (gradients on the fly) while one is built beside it, and refines the
+    /// image from it once it comes (or on the fly meanwhile where it is expected to take
+    /// longer than [`super::GRADIENT_WAIT_MS`]); another step stops that build and starts one
+    /// for the new step (the first one's volume is never installed); turning shading off
+    /// stops it.
     #[test]
     fn turning_shading_on_builds_the_gradient_volume_beside_the_window() {
         let ctx = GpuContext::headless().expect("a GPU adapter");
@@ -1272,17 +1331,34 @@ mod tests {
         settings.shading.enabled = true;
         settings.shading.gradients = Gradients::Precomputed;
         let shaded = req(&settings);
-        assert_eq!(finish(&mut gpu, &shaded), 2, "shaded at once, on the fly");
+        let previews = gpu.stats.previews;
+        assert_eq!(
+            finish(&mut gpu, &shaded),
+            1,
+            "not refined on the fly: its gradient volume comes soon"
+        );
+        assert_eq!(gpu.stats.previews, previews + 1, "its preview, at once");
         assert!(gpu.gradients_coming(), "the gradient volume is being built");
         assert!(installed(&mut gpu), "and comes");
-        assert_eq!(finish(&mut gpu, &shaded), 3, "drawn again with it");
-        assert_eq!(finish(&mut gpu, &shaded), 3, "and then fresh");
+        assert_eq!(finish(&mut gpu, &shaded), 2, "refined from it");
+        assert_eq!(finish(&mut gpu, &shaded), 2, "and then fresh");
+        assert_eq!(gpu.stats.previews, previews + 1, "over the preview");
         assert_eq!(held(&gpu), (Some(1.0), 0, 1));
 
-        // Another step: a build for it; a third step before it comes stops it.
+        // A build that expects to take longer than the view waits for: refined on the fly
+        // meanwhile (the build, one slab here, waits for a poll and sets no estimate).
         settings.shading.gradient_step = 1.5;
-        finish(&mut gpu, &req(&settings));
+        let long = req(&settings);
+        gpu.render_3d(&long);
+        gpu.gradients
+            .as_ref()
+            .expect("a build")
+            .eta_ms
+            .store(60_000, std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(finish(&mut gpu, &long), 3, "refined on the fly");
         assert!(gpu.gradients_coming());
+
+        // Another step before it comes stops it.
         settings.shading.gradient_step = 2.0;
         let two = req(&settings);
         let n = finish(&mut gpu, &two);
