@@ -122,6 +122,9 @@ struct Runner {
     shaded: Option<(Instant, u64, u64)>,
     shade_ms: Option<(f64, f64)>,
     first_shaded_ms: Option<f64>,
+    /// The first finished image after shading was turned on (gradients on the fly or from the
+    /// gradient volume), ms.
+    first_full_ms: Option<f64>,
 }
 
 impl Runner {
@@ -150,6 +153,7 @@ impl Runner {
             shaded: None,
             shade_ms: None,
             first_shaded_ms: None,
+            first_full_ms: None,
         }
     }
 
@@ -364,6 +368,9 @@ impl Runner {
                 {
                     self.first_shaded_ms = Some(ms);
                 }
+                if self.first_full_ms.is_none() && stats.renders > renders {
+                    self.first_full_ms = Some(ms);
+                }
                 let done = stats.renders > renders && Self::finished(app);
                 if done || self.in_phase >= 100 * frames {
                     if done {
@@ -513,7 +520,8 @@ impl Runner {
         );
         match self.shade_ms {
             Some((first, done)) => println!(
-                "shading turned on: the first new image {first:.1} ms after, the finished image from the gradient volume {done:.1} ms after"
+                "shading turned on: the first new image {first:.1} ms after, the first finished image {:.1} ms after, the finished image from the gradient volume {done:.1} ms after",
+                self.first_full_ms.unwrap_or(done)
             ),
             None => {
                 println!("shading turned on: the image from the gradient volume did not finish")

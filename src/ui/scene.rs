@@ -231,12 +231,22 @@ struct GradientWork {
     /// When the build expects to be done, in milliseconds from its last slab (`u64::MAX`
     /// until two slabs are: the first carries the texture's zero-fill).
     eta_ms: Arc<AtomicU64>,
+    /// Set while the 3D view refines an image (told each frame by [`Gpu::poll_gradients`]): the
+    /// build waits between slabs (at most [`GradientWork::YIELD`] a slab), so the refinement
+    /// has lavapipe's one queue to itself instead of sharing each frame with slabs.
+    yield_to: Arc<AtomicBool>,
+    /// Whether the view waits for this build (its preview shown meanwhile) rather than refine
+    /// with gradients on the fly: decided once, when the build first knows how long it takes,
+    /// so the view does not go back and forth (abandoning refinements) as the estimate moves.
+    wait: Option<bool>,
     rx: Receiver<BuiltGradients>,
 }
 
 impl GradientWork {
     /// The longest the build waits for the window's next frame.
     const WAIT: Duration = Duration::from_secs(2);
+    /// The longest the build waits, between two slabs, for the view's refinement.
+    const YIELD: Duration = Duration::from_secs(1);
 
     fn start(job: GradientJob) -> Self {
         let (tx, rx) = channel();
@@ -245,10 +255,12 @@ impl GradientWork {
             stop: Arc::new(AtomicBool::new(false)),
             go: Arc::new(AtomicBool::new(false)),
             eta_ms: Arc::new(AtomicU64::new(u64::MAX)),
+            yield_to: Arc::new(AtomicBool::new(false)),
+            wait: None,
             rx,
         };
         let (slabs, stop, go) = (work.slabs.clone(), work.stop.clone(), work.go.clone());
-        let eta_ms = work.eta_ms.clone();
+        let (eta_ms, yield_to) = (work.eta_ms.clone(), work.yield_to.clone());
         std::thread::spawn(move || {
             let asked = Instant::now();
             while !go.load(Ordering::Relaxed)
@@ -257,16 +269,32 @@ impl GradientWork {
             {
                 std::thread::sleep(Duration::from_millis(2));
             }
+            // When the first slab was done, and the time waited for the view since.
             let mut first = None;
+            let mut yielded = Duration::ZERO;
             let built = job.run(crate::gpu::gradients::BESIDE_WINDOW, &mut |done, total| {
                 slabs.store(u64::from(done) << 32 | u64::from(total), Ordering::Relaxed);
                 match first {
                     None => first = Some(Instant::now()),
-                    Some(t) => {
-                        let per_slab = t.elapsed().as_secs_f64() * 1e3 / f64::from(done - 1);
+                    // From two slabs after the first on (one alone is a noisy measure).
+                    Some(t) if done >= 3 => {
+                        let busy = t.elapsed().saturating_sub(yielded);
+                        let per_slab = busy.as_secs_f64() * 1e3 / f64::from(done - 1);
                         let eta = per_slab * f64::from(total - done);
                         eta_ms.store(eta as u64, Ordering::Relaxed);
                     }
+                    Some(_) => {}
+                }
+                let waited = Instant::now();
+                while done < total
+                    && yield_to.load(Ordering::Relaxed)
+                    && !stop.load(Ordering::Relaxed)
+                    && waited.elapsed() < Self::YIELD
+                {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                if first.is_some() {
+                    yielded += waited.elapsed();
                 }
                 !stop.load(Ordering::Relaxed)
             });
@@ -277,11 +305,17 @@ impl GradientWork {
         work
     }
 
-    /// Whether the gradient volume is expected within [`GRADIENT_WAIT_MS`] (or too few slabs
-    /// are built to tell).
-    fn coming_soon(&self) -> bool {
-        self.eta_ms.load(Ordering::Relaxed) == u64::MAX
-            || self.eta_ms.load(Ordering::Relaxed) as f64 <= GRADIENT_WAIT_MS
+    /// Whether the view waits for the gradient volume: while too few slabs are built to tell
+    /// how long the build takes, and then for good where it expects to be done within
+    /// [`GRADIENT_WAIT_MS`].
+    fn waited_for(&mut self) -> bool {
+        if self.wait.is_none() {
+            let eta = self.eta_ms.load(Ordering::Relaxed);
+            if eta != u64::MAX {
+                self.wait = Some(eta as f64 <= GRADIENT_WAIT_MS);
+            }
+        }
+        self.wait.unwrap_or(true)
     }
 
     /// Slabs built and in all, once the first is.
@@ -412,6 +446,8 @@ impl Gpu {
             return false;
         };
         work.go.store(true, Ordering::Relaxed);
+        work.yield_to
+            .store(self.stats.refining.is_some(), Ordering::Relaxed);
         match work.rx.try_recv() {
             Ok(built) => {
                 self.gradients = None;
@@ -590,8 +626,8 @@ impl Gpu {
             if crate::gpu::gradients::needed(&req.render.settings)
                 && self
                     .gradients
-                    .as_ref()
-                    .is_some_and(GradientWork::coming_soon)
+                    .as_mut()
+                    .is_some_and(GradientWork::waited_for)
             {
                 // Its preview until the gradient volume comes.
                 scene.refining = None;
@@ -1384,5 +1420,31 @@ mod tests {
         assert!(gpu.gradients_coming(), "asked for again");
         assert!(installed(&mut gpu));
         assert_eq!(held(&gpu), (Some(0.5), 0, 3));
+    }
+
+    /// A gradient build beside the window waits between slabs while the view refines (told
+    /// by the window each frame), and goes on once it is done.
+    #[test]
+    fn a_gradient_build_beside_the_window_yields_to_the_views_refinement() {
+        use std::sync::atomic::Ordering;
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        // 128³: slabs of 16 slices, 8 of them.
+        let v = phantom::from_spec("sphere:128").expect("phantom");
+        let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
+        let work = super::GradientWork::start(scene.gradient_job(1.0));
+        work.yield_to.store(true, Ordering::Relaxed);
+        work.go.store(true, Ordering::Relaxed);
+        std::thread::sleep(std::time::Duration::from_millis(400));
+        let (done, total) = work.slabs().unwrap_or((0, 8));
+        assert!(
+            done <= 1 && total == 8,
+            "waits after its first slab while the view refines: {done} of {total}"
+        );
+        work.yield_to.store(false, Ordering::Relaxed);
+        let built = work
+            .rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("built once the view is done");
+        assert!(scene.install_gradients(built));
     }
 }
