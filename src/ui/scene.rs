@@ -481,8 +481,7 @@ impl Gpu {
         if scene.volume.has_gradients_for(step) {
             return;
         }
-        // A build for another step stops.
-        self.gradients = None;
+        // A build for another step stops (dropped), and its volume would be refused.
         self.gradients = Some(GradientWork::start(scene.volume.gradient_job(step)));
     }
 
@@ -1238,6 +1237,17 @@ mod tests {
     use crate::transfer::{Classification, TransferFunction};
     use crate::volume::phantom;
 
+    /// Render `req` until its refinement, if any, is done: the images finished so far.
+    fn finish(gpu: &mut Gpu, req: &Request3d) -> u64 {
+        for _ in 0..1000 {
+            gpu.render_3d(req);
+            if gpu.stats.refining.is_none() {
+                break;
+            }
+        }
+        gpu.stats.renders
+    }
+
     /// The 3D image drawn while the loader's gradient volume was still coming (gradients on
     /// the fly) is drawn again when it comes, in one shot and in bands; an image that did not
     /// shade is kept.
@@ -1267,15 +1277,6 @@ mod tests {
             let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
             let job = scene.gradient_job(settings.shading.gradient_step);
             gpu.set_volume(1, &v, Some(Ok(scene))).expect("set");
-            let finish = |gpu: &mut Gpu, req: &Request3d| {
-                for _ in 0..1000 {
-                    gpu.render_3d(req);
-                    if gpu.stats.refining.is_none() {
-                        break;
-                    }
-                }
-                gpu.stats.renders
-            };
             let first = finish(&mut gpu, &shaded);
             assert_eq!(first, 1, "progressive {progressive}: drawn, on the fly");
             assert_eq!(finish(&mut gpu, &shaded), first, "and then fresh");
@@ -1333,15 +1334,6 @@ mod tests {
         };
         let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
         gpu.set_volume(1, &v, None).expect("set");
-        let finish = |gpu: &mut Gpu, req: &Request3d| {
-            for _ in 0..1000 {
-                gpu.render_3d(req);
-                if gpu.stats.refining.is_none() {
-                    break;
-                }
-            }
-            gpu.stats.renders
-        };
         // Until it comes (the build goes once a frame after it was asked for has begun).
         let installed = |gpu: &mut Gpu| {
             let start = std::time::Instant::now();
