@@ -57,9 +57,9 @@ const STREAM_SCALE: [f32; 3] = [0.5, 0.0625, 0.0625];
 
 /// A full-quality image that shades from a gradient volume still being built beside the window
 /// is refined from it, not with gradients on the fly, where the build expects to be done within
-/// this (the view shows its preview meanwhile): a refinement on the fly would share the two
-/// cores with the build and then be drawn again (Colin27: its 7 M voxels take about 0.7 s; a
-/// 512³ volume's 12–15 s are not waited for).
+/// this (the view shows its preview meanwhile): a refinement on the fly would hold the build
+/// back and then be drawn again (Colin27: its 7 M voxels take about 0.7 s; a 512³ volume's
+/// 12–15 s are not waited for).
 pub const GRADIENT_WAIT_MS: f64 = 1500.0;
 
 /// How far a bricked view has streamed (a summary of [`BrickStats`]).
@@ -229,7 +229,8 @@ struct GradientWork {
     /// texture (0.7 s for 512³ on lavapipe).
     go: Arc<AtomicBool>,
     /// When the build expects to be done, in milliseconds from its last slab (`u64::MAX`
-    /// until two slabs are: the first carries the texture's zero-fill).
+    /// until three slabs are: the first carries the texture's zero-fill, and one interval
+    /// after it is a noisy measure).
     eta_ms: Arc<AtomicU64>,
     /// Set while the 3D view refines an image (told each frame by [`Gpu::poll_gradients`]): the
     /// build waits between slabs (at most [`GradientWork::YIELD`] a slab), so the refinement
