@@ -101,21 +101,6 @@ fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f3
     return over_background(acc);
 }
 
-// A sample of the LUT (at v) and of the gradient volume (at p) before a loop that samples them,
-// their values unused. On lavapipe a loop whose textures are first sampled inside it runs up to
-// twice as slow (measured, not explained by the driver's source: most likely the texture's
-// descriptor loads are then repeated every iteration instead of hoisted): with the volume
-// sampled before it, the post-classified loop ran 1.6–2× faster on a dense scene
-// (docs/PERFORMANCE.md "Texture samples before the loop"). The images are the same bit for bit.
-fn prime(v: f32, p: vec3<f32>) {
-    if (CLASSIFY && !TF2D) {
-        let lut = classify(v);
-    }
-    if (PRECOMPUTED) {
-        let gradient = sample_gradient(p);
-    }
-}
-
 // `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
     let span = ray_clip(r);
@@ -141,8 +126,6 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         if (BLEND == BLEND_MINIMUM) { m = 3.0e38; }
         var lo = 3.0e38;
         var hi = -3.0e38;
-        // See `prime`.
-        let entry = sample_volume(position(r, t0));
         for (var i = 0u; i < n; i++) {
             let t = sample_t(t0, t1, dt, i, j);
             let v = sample_volume(position(r, t));
@@ -172,12 +155,21 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
         return trace_pre(acc, r, t0, t1, n, dt);
     }
     // Midpoint samples leave half a segment at each end: the entry value opens the first
-    // crossing test and the exit value closes the last (src/render.rs). Taken whatever the rule
-    // (read only by midpoint iso layers; a start-of-segment loop sets it before its first
-    // crossing test), with a sample of the LUT and of the gradient volume: see `prime`.
+    // crossing test and the exit value closes the last (src/render.rs).
+    //
+    // The entry value, and a LUT sample at it, are taken whatever the rule, even where nothing
+    // reads them (only midpoint iso layers read v_prev; a start-of-segment loop sets it before
+    // its first crossing test). On lavapipe a loop whose textures are first sampled inside it
+    // ran up to twice as slow: with these two samples before it, the post-classified loop ran
+    // 1.6–2.2× faster on a dense scene and 1.4–1.6× on CT bone unshaded, the images the same bit
+    // for bit (docs/PERFORMANCE.md "Texture samples before the loop"; the cause is a reading of
+    // the measurements: most likely the textures' descriptor loads then leave the loop). A
+    // gradient-volume sample and an entry sample before the MIP loop gained nothing measurable.
     var t_prev = t0;
     var v_prev = sample_volume(position(r, t0));
-    prime(v_prev, position(r, t0));
+    if (CLASSIFY && !TF2D) {
+        let lut = classify(v_prev);
+    }
     var terminated = false;
     var i = 0u;
     loop {
