@@ -160,10 +160,10 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
     // The entry value, and a LUT sample at it, are taken whatever the rule, even where nothing
     // reads them (only midpoint iso layers read v_prev; a start-of-segment loop sets it before
     // its first crossing test). On lavapipe a loop whose textures are first sampled inside it
-    // ran up to twice as slow: with these two samples before it, the post-classified loop ran
-    // 1.6–2.2× faster on a dense scene and 1.4–1.6× on CT bone unshaded, the images the same bit
-    // for bit (docs/PERFORMANCE.md "Texture samples before the loop"; the cause is a reading of
-    // the measurements: most likely the textures' descriptor loads then leave the loop). A
+    // ran up to twice as slow; with these two samples before it the post-classified loop is
+    // faster on every scene measured and the images are the same bit for bit (figures in
+    // docs/PERFORMANCE.md "Texture samples before the loop"; the cause is a reading of the
+    // measurements: most likely the textures' descriptor loads then leave the loop). A
     // gradient-volume sample and an entry sample before the MIP loop gained nothing measurable.
     var t_prev = t0;
     var v_prev = sample_volume(position(r, t0));
