@@ -26,6 +26,8 @@ override SKIP: bool = false;
 override ADAPTIVE: bool = false;
 // src/skipping.rs `EMPTY`: a cell with nothing visible and no iso value.
 const EMPTY_CELL: u32 = 0x80u;
+// Iso layers: march to the first crossing without the iso code, then on with it (`march`).
+override ISO_SPLIT: bool = false;
 // A skipping cell's side in voxels: the macrocells' (src/skipping.rs), or a brick pool's bricks
 // (the occupancy then one texel a brick: 0 where the page table says empty).
 override SKIP_CELL: f32 = CELL;
@@ -101,6 +103,148 @@ fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f3
     return over_background(acc);
 }
 
+// The compositing loop's state (`march`).
+struct March {
+    acc: Accum,
+    t_prev: f32,
+    v_prev: f32,
+    i: u32,
+    terminated: bool,
+    crossed: bool,
+};
+
+// The compositing loop from segment (*st).i on. With `to_crossing` (iso layers, ISO_SPLIT) it
+// stops at the first sample pair that brackets an iso value, before that iteration changes
+// anything, so the full loop then takes it from the same state: the same image bit for bit.
+// llvmpipe (Mesa 22) runs every branch of a loop body under a lane mask, so the refinement and
+// the shaded hits cost at every sample of the full loop, crossing or not; the first loop has
+// neither. An opaque layer ends a ray at its first hit, so the full loop then runs a sample or
+// two; behind a translucent one it runs the rest of the ray (docs/PERFORMANCE.md "Iso layers").
+fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j: f32, to_crossing: bool) {
+    var acc = (*st).acc;
+    var t_prev = (*st).t_prev;
+    var v_prev = (*st).v_prev;
+    var terminated = false;
+    var crossed = false;
+    var i = (*st).i;
+    loop {
+        if (i >= n) {
+            break;
+        }
+        // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
+        // rule's segment.
+        var m = 1u;
+        var empty_cell = vec3<i32>(-1);
+        if (ADAPTIVE) {
+            let c = cell_of(position(r, t0 + f32(i) * dt));
+            let o = textureLoad(occupancy, c, 0).r;
+            if (o == EMPTY_CELL) {
+                empty_cell = c;
+            } else {
+                m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
+            }
+        }
+        var t = sample_t(t0, t1, dt, i, j);
+        var long_seg = 0.0;
+        if (m > 1u) {
+            let a = t0 + f32(i) * dt;
+            // Midpoint samples (adaptive segments take no other).
+            long_seg = min(a + f32(m) * dt, t1) - a;
+            t = a + j * long_seg;
+        }
+        let p = position(r, t);
+        // Iso layers test every sample pair once, before the branch below: one copy of the
+        // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
+        // two (a CPU rasterizer runs every branch any lane takes).
+        var v = 0.0;
+        if (LAYERS > 0u) {
+            v = sample_volume(p);
+            if (i > 0u || MID) {
+                if (to_crossing) {
+                    if (crosses_any(v_prev, v)) {
+                        // Iteration i again in the full loop, from the same state.
+                        crossed = true;
+                        break;
+                    }
+                } else {
+                    iso_hits(&acc, r, t_prev, v_prev, t, v);
+                }
+            }
+            t_prev = t;
+            v_prev = v;
+        }
+        if (SKIP) {
+            let c = cell_of(p);
+            if (textureLoad(occupancy, c, 0).r == 0u) {
+                // Nothing in this cell has opacity or an iso value: leap to the first sample
+                // past it. Iso layers keep exact crossings: the first and last samples of the
+                // leap are taken, so the next crossing test brackets one step as without it.
+                let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
+                if (LAYERS > 0u) {
+                    let last = min(next, n) - 1u;
+                    if (last > i) {
+                        t_prev = sample_t(t0, t1, dt, last, j);
+                        v_prev = sample_volume(position(r, t_prev));
+                    }
+                }
+                i = next;
+                continue;
+            }
+        }
+        if (ADAPTIVE && empty_cell.x >= 0) {
+            // Out of an empty cell to the first one-step sample past it (src/render.rs): the
+            // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
+            let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
+            if (next >= f32(i) + 1.0) {
+                let f = u32(next);
+                if (LAYERS > 0u) {
+                    let last = min(f, n) - 1u;
+                    if (last > i) {
+                        t_prev = sample_t(t0, t1, dt, last, j);
+                        v_prev = sample_volume(position(r, t_prev));
+                    }
+                }
+                i = f;
+                continue;
+            }
+        }
+        if (LAYERS == 0u) {
+            v = sample_volume(p);
+        }
+        var c = vec4<f32>(0.0);
+        var g = vec3<f32>(0.0);
+        if (TF2D) {
+            g = sample_gradient(p);
+            c = classify_with(v, g);
+        } else if (CLASSIFY) {
+            c = classify(v);
+        }
+        if (c.a > 0.0) {
+            let a0 = t0 + f32(i) * dt;
+            var seg = min(a0 + dt, t1) - a0;
+            if (m > 1u) {
+                seg = long_seg;
+            }
+            if (!TF2D) {
+                g = sample_gradient(p);
+            }
+            let rgb = shade_with(c.rgb, g, r.dir);
+            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
+        }
+        if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+            terminated = true;
+            break;
+        }
+        i += m;
+    }
+    (*st).acc = acc;
+    (*st).t_prev = t_prev;
+    (*st).v_prev = v_prev;
+    (*st).i = i;
+    (*st).terminated = terminated;
+    (*st).crossed = crossed;
+}
+
 // `j`: the sample offset within a segment (common/ray.wgsl `sample_offset`).
 fn trace(r: Ray, j: f32) -> vec4<f32> {
     let span = ray_clip(r);
@@ -170,112 +314,18 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
     if (CLASSIFY && !TF2D) {
         let lut = classify(v_prev);
     }
-    var terminated = false;
-    var i = 0u;
-    loop {
-        if (i >= n) {
-            break;
+    var st = March(acc, t_prev, v_prev, 0u, false, false);
+    if (ISO_SPLIT && LAYERS > 0u) {
+        march(&st, r, t0, t1, n, dt, j, true);
+        if (st.crossed) {
+            march(&st, r, t0, t1, n, dt, j, false);
         }
-        // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
-        // rule's segment.
-        var m = 1u;
-        var empty_cell = vec3<i32>(-1);
-        if (ADAPTIVE) {
-            let c = cell_of(position(r, t0 + f32(i) * dt));
-            let o = textureLoad(occupancy, c, 0).r;
-            if (o == EMPTY_CELL) {
-                empty_cell = c;
-            } else {
-                m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
-            }
-        }
-        var t = sample_t(t0, t1, dt, i, j);
-        var long_seg = 0.0;
-        if (m > 1u) {
-            let a = t0 + f32(i) * dt;
-            // Midpoint samples (adaptive segments take no other).
-            long_seg = min(a + f32(m) * dt, t1) - a;
-            t = a + j * long_seg;
-        }
-        let p = position(r, t);
-        // Iso layers test every sample pair once, before the branch below: one copy of the
-        // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
-        // two (a CPU rasterizer runs every branch any lane takes).
-        var v = 0.0;
-        if (LAYERS > 0u) {
-            v = sample_volume(p);
-            if (i > 0u || MID) {
-                iso_hits(&acc, r, t_prev, v_prev, t, v);
-            }
-            t_prev = t;
-            v_prev = v;
-        }
-        if (SKIP) {
-            let c = cell_of(p);
-            if (textureLoad(occupancy, c, 0).r == 0u) {
-                // Nothing in this cell has opacity or an iso value: leap to the first sample
-                // past it. Iso layers keep exact crossings: the first and last samples of the
-                // leap are taken, so the next crossing test brackets one step as without it.
-                let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
-                if (LAYERS > 0u) {
-                    let last = min(next, n) - 1u;
-                    if (last > i) {
-                        t_prev = sample_t(t0, t1, dt, last, j);
-                        v_prev = sample_volume(position(r, t_prev));
-                    }
-                }
-                i = next;
-                continue;
-            }
-        }
-        if (ADAPTIVE && empty_cell.x >= 0) {
-            // Out of an empty cell to the first one-step sample past it (src/render.rs): the
-            // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
-            let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
-            if (next >= f32(i) + 1.0) {
-                let f = u32(next);
-                if (LAYERS > 0u) {
-                    let last = min(f, n) - 1u;
-                    if (last > i) {
-                        t_prev = sample_t(t0, t1, dt, last, j);
-                        v_prev = sample_volume(position(r, t_prev));
-                    }
-                }
-                i = f;
-                continue;
-            }
-        }
-        if (LAYERS == 0u) {
-            v = sample_volume(p);
-        }
-        var c = vec4<f32>(0.0);
-        var g = vec3<f32>(0.0);
-        if (TF2D) {
-            g = sample_gradient(p);
-            c = classify_with(v, g);
-        } else if (CLASSIFY) {
-            c = classify(v);
-        }
-        if (c.a > 0.0) {
-            let a0 = t0 + f32(i) * dt;
-            var seg = min(a0 + dt, t1) - a0;
-            if (m > 1u) {
-                seg = long_seg;
-            }
-            if (!TF2D) {
-                g = sample_gradient(p);
-            }
-            let rgb = shade_with(c.rgb, g, r.dir);
-            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
-        }
-        if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
-            terminated = true;
-            break;
-        }
-        i += m;
+    } else {
+        march(&st, r, t0, t1, n, dt, j, false);
     }
-    if (MID && LAYERS > 0u && !terminated) {
-        iso_hits(&acc, r, t_prev, v_prev, t1, sample_volume(position(r, t1)));
+    acc = st.acc;
+    if (MID && LAYERS > 0u && !st.terminated) {
+        iso_hits(&acc, r, st.t_prev, st.v_prev, t1, sample_volume(position(r, t1)));
     }
     return over_background(acc);
 }

@@ -151,6 +151,9 @@ pub struct MethodOptions {
     pub correct_path: bool,
     /// The single slice's plane.
     pub plane: Plane,
+    /// Ray casting with iso layers: march to the first crossing in a loop without the iso
+    /// code, then on with it (exact: the image is the same either way).
+    pub iso_split: bool,
 }
 
 impl Default for MethodOptions {
@@ -162,6 +165,7 @@ impl Default for MethodOptions {
                 normal: [0.0, 0.0, 1.0],
                 offset: 0.0,
             },
+            iso_split: true,
         }
     }
 }

@@ -1146,11 +1146,6 @@ fn pre_integration_stress_agrees_with_the_reference() {
     );
 }
 
-/// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
-/// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
-/// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
-/// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
-/// the same image drawn at full quality.
 /// Pixels of `a` and `b` (images of one size) that are not the same bits.
 fn differing(a: &GpuImage, b: &GpuImage) -> usize {
     assert_eq!(
@@ -1165,6 +1160,11 @@ fn differing(a: &GpuImage, b: &GpuImage) -> usize {
         .count()
 }
 
+/// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
+/// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
+/// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
+/// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
+/// the same image drawn at full quality.
 #[test]
 fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
     let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
@@ -1274,6 +1274,97 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
     let slice_target = scene.band_target(&slicing);
     assert!(scene.render_rows(&slicing, &ray_target, 0..8).is_err());
     assert!(scene.render_rows(&req, &slice_target, 0..8).is_err());
+}
+
+/// Marching to the first iso crossing without the iso code, then on with it
+/// (shaders/raycast.wgsl `march`), is the one loop's image bit for bit: opaque and translucent
+/// layers, one to four of them, a TF beside them, both sample positions, jitter, skipping on and
+/// off, early termination on and off, adaptive segments, and the CT's presets where the scan is
+/// present.
+#[test]
+fn the_loop_split_at_the_first_iso_crossing_is_the_one_loop_bit_for_bit() {
+    let layer = |value: f64, opacity: f64| IsoLayer {
+        value,
+        color: [0.9, 0.8, 0.7],
+        opacity,
+    };
+    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
+    let mut opaque = RenderSettings::new(Classification::Lut(TransferFunction::default()));
+    opaque.shading.enabled = true;
+    opaque.layers.push(layer(0.5, 1.0));
+    cases.push(("ml opaque".into(), ml.clone(), opaque.clone()));
+    let mut with_tf = opaque.clone();
+    with_tf.classification = Classification::Lut(TransferFunction::ramp(0.1, 0.9, 0.3));
+    with_tf.layers = vec![
+        layer(0.3, 0.4),
+        layer(0.5, 1.0),
+        layer(0.7, 0.6),
+        layer(0.62, 0.2),
+    ];
+    for k in [2, 4] {
+        let s = RenderSettings {
+            layers: with_tf.layers[..k].to_vec(),
+            ..with_tf.clone()
+        };
+        cases.push((format!("ml {k} layers and a TF"), ml.clone(), s));
+    }
+    let no_termination = RenderSettings {
+        early_termination: false,
+        ..opaque.clone()
+    };
+    cases.push((
+        "ml opaque, no early termination".into(),
+        ml.clone(),
+        no_termination,
+    ));
+    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
+        let ct = common::load_data("cranium.nhdr");
+        for p in ["cranium/two-iso-surfaces.toml", "cranium/iso-and-tf.toml"] {
+            cases.push((p.into(), ct.clone(), common::preset(p).settings()));
+        }
+    }
+    let cam = OrbitCamera {
+        azimuth_deg: 33.3,
+        elevation_deg: 21.0,
+        ..OrbitCamera::default()
+    };
+    let size = (53, 41);
+    for (name, volume, settings) in &cases {
+        let mut scene = common::scene(volume);
+        for (sample_at, jitter, skip, sampling) in [
+            (SampleAt::Mid, false, true, Sampling::Fixed),
+            (SampleAt::Start, false, true, Sampling::Fixed),
+            (SampleAt::Mid, true, true, Sampling::Fixed),
+            (SampleAt::Mid, false, false, Sampling::Fixed),
+            (SampleAt::Mid, false, true, Sampling::Adaptive),
+        ] {
+            let s = RenderSettings {
+                sample_at,
+                jitter,
+                sampling,
+                ..settings.clone()
+            };
+            let render = |scene: &mut VolumeScene, split: bool| {
+                let options = MethodOptions {
+                    skip,
+                    iso_split: split,
+                    ..MethodOptions::default()
+                };
+                common::render_with(scene, Method::Raycast, options, &s, &cam, size)
+            };
+            let split = render(&mut scene, true);
+            let one = render(&mut scene, false);
+            let label =
+                format!("{name}, {sample_at:?}, jitter {jitter}, skip {skip}, {sampling:?}");
+            assert!(
+                split.pixels.iter().any(|p| p[3] > 0.0),
+                "{label}: shows something"
+            );
+            let differ = differing(&split, &one);
+            assert_eq!(differ, 0, "{label}: {differ} pixels differ");
+        }
+    }
 }
 
 /// GPU timestamps measure what they bracket, in milliseconds: a band of ray casting timed by

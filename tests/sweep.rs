@@ -207,7 +207,9 @@ fn random_cases_agree_with_the_reference() {
 fn long_rays_with_iso_layers_agree_with_the_reference() {
     // Rays of up to 16384 samples (the camera inside the MRI, tiny steps): llvmpipe ends all of
     // a shader's loops together after 65535 iterations, so per-sample loops in the iso path cut
-    // such rays short (56–70 LSB off before the iso path ran without loops).
+    // such rays short (56–70 LSB off when every layer's refinement was a loop). With two or
+    // more layers the iso path has two loops, over the layers that cross (a sample spends three
+    // iterations): layers of low opacity keep every ray to its last sample.
     let v = common::load_data("brainsmall.den");
     let mut scene = common::scene(&v);
     let cam = OrbitCamera {
@@ -217,7 +219,7 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
         ..OrbitCamera::default()
     };
     let size = (40, 32);
-    for layers in [1usize, 4] {
+    for (layers, opacity) in [(1usize, 0.43), (4, 0.43), (2, 0.02), (4, 0.02)] {
         for step in [0.003, 0.001] {
             let s = RenderSettings {
                 step,
@@ -226,7 +228,7 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
                     .map(|k| IsoLayer {
                         value: 30.07 + 25.0 * k as f64,
                         color: [0.9, 0.8, 0.7],
-                        opacity: 0.43,
+                        opacity,
                     })
                     .collect(),
                 ..RenderSettings::new(Classification::Lut(TransferFunction::default()))
@@ -241,10 +243,12 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
                 size,
             );
             let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
-            eprintln!("{layers} layers, step {step}: RMSE {rmse:.3} LSB, max {max:.1}");
+            eprintln!(
+                "{layers} layers of opacity {opacity}, step {step}: RMSE {rmse:.3} LSB, max {max:.1}"
+            );
             assert!(
                 rmse <= RAYCAST_RMSE,
-                "{layers} layers, step {step}: {rmse} LSB"
+                "{layers} layers of opacity {opacity}, step {step}: {rmse} LSB"
             );
         }
     }

@@ -63,6 +63,21 @@ fn crosses(k: u32, a: f32, b: f32) -> bool {
     return (a < iso) != (b < iso);
 }
 
+// Whether any layer's iso value lies between two values.
+fn crosses_any(a: f32, b: f32) -> bool {
+    var any = crosses(0u, a, b);
+    if (LAYERS > 1u) {
+        any = any || crosses(1u, a, b);
+    }
+    if (LAYERS > 2u) {
+        any = any || crosses(2u, a, b);
+    }
+    if (LAYERS > 3u) {
+        any = any || crosses(3u, a, b);
+    }
+    return any;
+}
+
 // Layer k's hit between (t_prev, v_prev) and (t, v) as (t, k), or (3e38, 4) for none.
 fn hit(r: Ray, k: u32, t_prev: f32, v_prev: f32, t: f32, v: f32) -> vec2<f32> {
     if (!crosses(k, v_prev, v)) {
@@ -92,53 +107,103 @@ fn composite_hit(acc: ptr<function, Accum>, r: Ray, h: vec2<f32>) {
 
 // Composite the iso hits between samples (t_prev, v_prev) and (t, v), nearest first.
 fn iso_hits(acc: ptr<function, Accum>, r: Ray, t_prev: f32, v_prev: f32, t: f32, v: f32) {
-    // Most sample pairs bracket no crossing: a test of plain comparisons first, written out
-    // without a loop, so the hit lists below (private arrays, costly on a CPU rasterizer whose
-    // lanes run every branch any lane takes) are only set up when a lane has a crossing. It also
-    // keeps the loops below from running at every sample: llvmpipe ends a shader's loops after
-    // 65535 iterations of all of them together, which rays of some 15000 samples reached.
-    var any = crosses(0u, v_prev, v);
-    if (LAYERS > 1u) {
-        any = any || crosses(1u, v_prev, v);
-    }
-    if (LAYERS > 2u) {
-        any = any || crosses(2u, v_prev, v);
-    }
-    if (LAYERS > 3u) {
-        any = any || crosses(3u, v_prev, v);
-    }
-    if (!any) {
+    // Most sample pairs bracket no crossing: a test of plain comparisons first, written out.
+    //
+    // Code here costs at every sample whether or not a lane crosses: Mesa 22's llvmpipe runs
+    // both sides of every branch under a lane mask (a never-taken branch of four gradient
+    // fetches in the compositing loop made CT bone 1.6x slower). So the refinement and the
+    // shaded composite are each written once, in a loop over the layers that cross, instead of
+    // once per layer: the loops end when no lane has a layer left, most often after one pass.
+    // llvmpipe ends all of a shader's loops together after 65535 iterations: with two or more
+    // layers a sample spends three of them (the compositing loop's and the two below) plus two
+    // per further crossing in its segment, so a ray of 16384 samples, the bound, fits
+    // (tests/sweep.rs `long_rays_with_iso_layers_agree_with_the_reference`).
+    if (!crosses_any(v_prev, v)) {
         return;
     }
-    // Up to four hits, nearest first; a layer without a crossing sorts last (t = 3e38, k = 4).
-    // No loops (see refine) and fixed indices only.
-    var h0 = hit(r, 0u, t_prev, v_prev, t, v);
+    // Up to four hits, nearest first; a slot without a hit sorts last (t = 3e38, k = 4). The
+    // crossing layers fill the slots in layer order; the sort makes the order the per-layer
+    // slots had (keys (t, layer) are distinct), so the image is the same bit for bit.
+    var h0 = vec2<f32>(3.0e38, 4.0);
     var h1 = vec2<f32>(3.0e38, 4.0);
     var h2 = vec2<f32>(3.0e38, 4.0);
     var h3 = vec2<f32>(3.0e38, 4.0);
-    if (LAYERS > 1u) {
-        h1 = hit(r, 1u, t_prev, v_prev, t, v);
+    if (LAYERS == 1u) {
+        h0 = hit(r, 0u, t_prev, v_prev, t, v);
+    } else {
+        var pending = select(0u, 1u, crosses(0u, v_prev, v));
+        pending |= select(0u, 2u, crosses(1u, v_prev, v));
+        if (LAYERS > 2u) {
+            pending |= select(0u, 4u, crosses(2u, v_prev, v));
+        }
+        if (LAYERS > 3u) {
+            pending |= select(0u, 8u, crosses(3u, v_prev, v));
+        }
+        var count = 0u;
+        loop {
+            if (pending == 0u) {
+                break;
+            }
+            let k = firstTrailingBit(pending);
+            pending &= pending - 1u;
+            let iso = params.layer_value[k];
+            let h = vec2<f32>(refine(r, t_prev, t, v_prev, v, iso, v_prev < iso), f32(k));
+            if (count == 0u) {
+                h0 = h;
+            } else if (count == 1u) {
+                h1 = h;
+            } else if (count == 2u) {
+                h2 = h;
+            } else {
+                h3 = h;
+            }
+            count++;
+        }
     }
-    if (LAYERS > 2u) {
-        h2 = hit(r, 2u, t_prev, v_prev, t, v);
+    // Sorting networks on (t, layer) for the layers there are: equal distances keep the
+    // layers' order; slots past LAYERS hold no hit and are neither sorted nor composited.
+    if (LAYERS == 2u) {
+        let lo = order(h0, h1);
+        h0 = lo[0]; h1 = lo[1];
+    } else if (LAYERS == 3u) {
+        var lo = order(h0, h1);
+        h0 = lo[0]; h1 = lo[1];
+        lo = order(h1, h2);
+        h1 = lo[0]; h2 = lo[1];
+        lo = order(h0, h1);
+        h0 = lo[0]; h1 = lo[1];
+    } else if (LAYERS > 3u) {
+        var lo = order(h0, h1);
+        h0 = lo[0]; h1 = lo[1];
+        lo = order(h2, h3);
+        h2 = lo[0]; h3 = lo[1];
+        lo = order(h0, h2);
+        h0 = lo[0]; h2 = lo[1];
+        lo = order(h1, h3);
+        h1 = lo[0]; h3 = lo[1];
+        lo = order(h1, h2);
+        h1 = lo[0]; h2 = lo[1];
     }
-    if (LAYERS > 3u) {
-        h3 = hit(r, 3u, t_prev, v_prev, t, v);
+    if (LAYERS == 1u) {
+        composite_hit(acc, r, h0);
+        return;
     }
-    // A sorting network on (t, layer): equal distances keep the layers' order.
-    var lo = order(h0, h1);
-    h0 = lo[0]; h1 = lo[1];
-    lo = order(h2, h3);
-    h2 = lo[0]; h3 = lo[1];
-    lo = order(h0, h2);
-    h0 = lo[0]; h2 = lo[1];
-    lo = order(h1, h3);
-    h1 = lo[0]; h3 = lo[1];
-    lo = order(h1, h2);
-    h1 = lo[0]; h2 = lo[1];
-    composite_hit(acc, r, h0);
-    composite_hit(acc, r, h1);
-    composite_hit(acc, r, h2);
-    composite_hit(acc, r, h3);
+    // Nearest first, up to the first empty slot.
+    var q = 0u;
+    loop {
+        var h = h0;
+        if (q == 1u) {
+            h = h1;
+        } else if (q == 2u) {
+            h = h2;
+        } else if (q == 3u) {
+            h = h3;
+        }
+        if (q >= LAYERS || h.y > 3.5) {
+            break;
+        }
+        composite_hit(acc, r, h);
+        q++;
+    }
 }
 

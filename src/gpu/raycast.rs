@@ -129,6 +129,7 @@ impl Raycaster {
                     ("PRE", f64::from(u8::from(v.pre))),
                     ("SKIP", f64::from(u8::from(v.skip))),
                     ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
+                    ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
                 ];
                 if let Some(c) = self.skip_cell {
                     constants.push(("SKIP_CELL", c));
@@ -225,10 +226,12 @@ impl MethodRenderer for Raycaster {
                 label: Some("raycast"),
                 timestamp_writes: None,
             });
+            let variant = Variant::of(f.settings);
             let variant = Variant {
                 skip: f.occupancy.skip && f.settings.blend == BlendMode::Composite,
                 adaptive: f.occupancy.adaptive,
-                ..Variant::of(f.settings)
+                iso_split: f.options.iso_split && variant.layers > 0,
+                ..variant
             };
             pass.set_pipeline(&self.pipeline(f.ctx, variant));
             pass.set_bind_group(0, &bind, &[]);

@@ -100,6 +100,9 @@ pub struct Variant {
     pub tf2d: bool,
     /// Adaptive segments from the cells' multipliers (an occupancy that holds them).
     pub adaptive: bool,
+    /// Ray casting with iso layers marches to the first crossing without the iso code
+    /// ([`crate::method::MethodOptions::iso_split`]; set by the ray caster).
+    pub iso_split: bool,
 }
 
 impl Variant {
@@ -117,6 +120,7 @@ impl Variant {
             grad_opacity: settings.gradient_opacity_on(),
             tf2d: settings.tf2d_on(),
             adaptive: false,
+            iso_split: false,
         }
     }
 }
