@@ -179,7 +179,23 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 // Nothing in this cell has opacity or an iso value: leap to the first sample
                 // past it. Iso layers keep exact crossings: the first and last samples of the
                 // leap are taken, so the next crossing test brackets one step as without it.
-                let next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
+                var next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
+                if (LAYERS == 0u) {
+                    // Without iso layers the sample past an empty cell that lies in another
+                    // empty cell would only leap again: walk on through such cells here, where
+                    // a step costs a cell lookup, not a pass of this loop's whole body (the same
+                    // samples leapt, the same image).
+                    loop {
+                        if (next >= n) {
+                            break;
+                        }
+                        let c_next = cell_of(position(r, sample_t(t0, t1, dt, next, j)));
+                        if (textureLoad(occupancy, c_next, 0).r != 0u) {
+                            break;
+                        }
+                        next = max(u32(ceil((cell_exit(r, c_next) - t0) / dt - j)), next + 1u);
+                    }
+                }
                 if (LAYERS > 0u) {
                     let last = min(next, n) - 1u;
                     if (last > i) {

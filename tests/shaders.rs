@@ -267,6 +267,32 @@ fn iso_refinement_takes_as_many_steps_as_the_reference() {
     );
 }
 
+/// The gradient-opacity curve is walked in straight code (no loop: llvmpipe's shared loop
+/// budget), one step for every point after the first, up to the most a curve may have.
+#[test]
+fn the_gradient_opacity_walk_covers_every_point() {
+    let text = voxview::gpu::shaders::SOURCES
+        .iter()
+        .find(|(n, _)| *n == "common/shading.wgsl")
+        .map(|(_, t)| *t)
+        .expect("embedded");
+    let body = &text[text
+        .find("fn gradient_factor_with(")
+        .expect("gradient_factor_with")..];
+    let body = &body[..body.find("\n}").expect("end of gradient_factor_with")];
+    let steps: Vec<u32> = body
+        .match_indices("grad_walk(&w, ")
+        .map(|(i, m)| {
+            let rest = &body[i + m.len()..];
+            rest[..rest.find('u').expect("index")]
+                .parse()
+                .expect("index")
+        })
+        .collect();
+    let want: Vec<u32> = (1..voxview::transfer::MAX_GRADIENT_POINTS as u32).collect();
+    assert_eq!(steps, want, "{body}");
+}
+
 /// Name, offset and size of every member of a WGSL struct, through naga's layouter.
 fn wgsl_layout(file: &str, struct_name: &str) -> (Vec<(String, usize, usize)>, usize) {
     let src = standalone_source(file);

@@ -253,3 +253,48 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
         }
     }
 }
+
+#[test]
+fn long_rays_with_gradient_opacity_agree_with_the_reference() {
+    // Rays of up to 16384 samples with a TF of little opacity (no ray ends early) and gradient
+    // opacity of eight points: the curve is read in a loop a sample, and every loop of the
+    // shader shares llvmpipe's 65535 iterations.
+    use voxview::transfer::{GradientOpacity, GradientPoint};
+    let v = common::load_data("brainsmall.den");
+    let mut scene = common::scene(&v);
+    let cam = OrbitCamera {
+        distance: 0.001,
+        elevation_deg: -90.0,
+        azimuth_deg: 143.0,
+        ..OrbitCamera::default()
+    };
+    let size = (40, 32);
+    let points: Vec<GradientPoint> = (0..8)
+        .map(|k| GradientPoint {
+            gradient: 4.0 * k as f64,
+            factor: 1.0 - 0.1 * k as f64,
+        })
+        .collect();
+    for step in [0.003, 0.001] {
+        let s = RenderSettings {
+            step,
+            jitter: false,
+            gradient_opacity: GradientOpacity::new(points.clone()).expect("curve"),
+            ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(
+                20.0, 120.0, 0.01,
+            )))
+        };
+        let truth = common::reference(&v, &s, &cam, size);
+        let gpu = common::render_with(
+            &mut scene,
+            Method::Raycast,
+            common::plain(false),
+            &s,
+            &cam,
+            size,
+        );
+        let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+        eprintln!("gradient opacity of 8 points, step {step}: RMSE {rmse:.3} LSB, max {max:.1}");
+        assert!(rmse <= RAYCAST_RMSE, "step {step}: {rmse} LSB");
+    }
+}

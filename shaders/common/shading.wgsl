@@ -68,25 +68,48 @@ fn gradient_factor(p: vec3<f32>) -> f32 {
     return gradient_factor_with(surface_gradient(p));
 }
 
-// `gradient_factor` with the gradient at the sample given (texture units per world unit).
+// Walking the curve: the point before g, the factor so far, whether g's segment was found.
+struct GradWalk {
+    a: vec2<f32>,
+    f: f32,
+    done: bool,
+};
+
+// Point i of the walk (i < GRAD_POINT_VEC4S * 2).
+fn grad_walk(w: ptr<function, GradWalk>, i: u32, g: f32) {
+    if ((*w).done || i >= params.grad_count) {
+        return;
+    }
+    let b = grad_point(i);
+    if (g >= b.x) {
+        (*w).f = b.y;
+        (*w).a = b;
+        return;
+    }
+    let a = (*w).a;
+    if (g > a.x) {
+        (*w).f = a.y + (b.y - a.y) * (g - a.x) / (b.x - a.x);
+    }
+    (*w).done = true;
+}
+
+// `gradient_factor` with the gradient at the sample given (texture units per world unit). The
+// points are walked in straight code, not a loop: every loop of a shader shares llvmpipe's
+// 65535 iterations, and one pass a point a sample cut long rays short (tests/sweep.rs
+// `long_rays_with_gradient_opacity_agree_with_the_reference`; tests/shaders.rs checks the count).
 fn gradient_factor_with(grad: vec3<f32>) -> f32 {
     if (!GRAD_OPACITY) {
         return 1.0;
     }
     let g = length(grad) * params.grad_scale;
-    var a = grad_point(0u);
-    var f = a.y;
-    for (var i = 1u; i < params.grad_count; i++) {
-        let b = grad_point(i);
-        if (g >= b.x) {
-            f = b.y;
-            a = b;
-            continue;
-        }
-        if (g > a.x) {
-            f = a.y + (b.y - a.y) * (g - a.x) / (b.x - a.x);
-        }
-        break;
-    }
-    return f;
+    let a = grad_point(0u);
+    var w = GradWalk(a, a.y, false);
+    grad_walk(&w, 1u, g);
+    grad_walk(&w, 2u, g);
+    grad_walk(&w, 3u, g);
+    grad_walk(&w, 4u, g);
+    grad_walk(&w, 5u, g);
+    grad_walk(&w, 6u, g);
+    grad_walk(&w, 7u, g);
+    return w.f;
 }
