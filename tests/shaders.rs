@@ -230,11 +230,7 @@ fn shared_constants_come_from_rust() {
     ] {
         assert!(generated.contains(&format!("const {name}:")), "{name}");
         for file in voxview::gpu::shaders::all() {
-            let text = voxview::gpu::shaders::SOURCES
-                .iter()
-                .find(|(n, _)| *n == file)
-                .map(|(_, t)| *t)
-                .expect("embedded");
+            let text = embedded(file);
             assert!(
                 !text.contains(&format!("const {name}:")),
                 "{file} declares {name}, which Rust writes"
@@ -249,15 +245,20 @@ fn shared_constants_come_from_rust() {
     assert!(generated.contains(&alpha), "{generated}");
 }
 
+/// An embedded file's text, as written (includes not expanded).
+fn embedded(name: &str) -> &'static str {
+    voxview::gpu::shaders::SOURCES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, t)| *t)
+        .unwrap_or_else(|| panic!("{name} is embedded"))
+}
+
 /// The iso refinement is written out step by step (no loop: llvmpipe's shared loop budget), so
 /// its step count must be the reference's.
 #[test]
 fn iso_refinement_takes_as_many_steps_as_the_reference() {
-    let text = voxview::gpu::shaders::SOURCES
-        .iter()
-        .find(|(n, _)| *n == "common/iso.wgsl")
-        .map(|(_, t)| *t)
-        .expect("embedded");
+    let text = embedded("common/iso.wgsl");
     let body = &text[text.find("fn refine(").expect("refine")..];
     let body = &body[..body.find("\n}").expect("end of refine")];
     assert_eq!(
@@ -271,11 +272,7 @@ fn iso_refinement_takes_as_many_steps_as_the_reference() {
 /// budget), one step for every point after the first, up to the most a curve may have.
 #[test]
 fn the_gradient_opacity_walk_covers_every_point() {
-    let text = voxview::gpu::shaders::SOURCES
-        .iter()
-        .find(|(n, _)| *n == "common/shading.wgsl")
-        .map(|(_, t)| *t)
-        .expect("embedded");
+    let text = embedded("common/shading.wgsl");
     let body = &text[text
         .find("fn gradient_factor_with(")
         .expect("gradient_factor_with")..];

@@ -203,22 +203,48 @@ fn random_cases_agree_with_the_reference() {
     );
 }
 
+/// The MRI seen from inside: rays of up to 16384 samples at tiny steps.
+struct LongRays {
+    volume: Volume,
+    scene: voxview::gpu::scene::VolumeScene,
+}
+
+impl LongRays {
+    fn new() -> Self {
+        let volume = common::load_data("brainsmall.den");
+        let scene = common::scene(&volume);
+        Self { volume, scene }
+    }
+
+    /// RMSE and the largest difference (8-bit steps) of the ray caster against the reference.
+    fn error(&mut self, s: &RenderSettings) -> (f64, f64) {
+        let cam = OrbitCamera {
+            distance: 0.001,
+            elevation_deg: -90.0,
+            azimuth_deg: 143.0,
+            ..OrbitCamera::default()
+        };
+        let size = (40, 32);
+        let truth = common::reference(&self.volume, s, &cam, size);
+        let gpu = common::render_with(
+            &mut self.scene,
+            Method::Raycast,
+            common::plain(false),
+            s,
+            &cam,
+            size,
+        );
+        lsb(&truth, gpu_pixels(&gpu))
+    }
+}
+
 #[test]
 fn long_rays_with_iso_layers_agree_with_the_reference() {
-    // Rays of up to 16384 samples (the camera inside the MRI, tiny steps): llvmpipe ends all of
-    // a shader's loops together after 65535 iterations, so per-sample loops in the iso path cut
-    // such rays short (56–70 LSB off when every layer's refinement was a loop). With two or
-    // more layers the iso path has two loops, over the layers that cross (a sample spends three
-    // iterations): layers of low opacity keep every ray to its last sample.
-    let v = common::load_data("brainsmall.den");
-    let mut scene = common::scene(&v);
-    let cam = OrbitCamera {
-        distance: 0.001,
-        elevation_deg: -90.0,
-        azimuth_deg: 143.0,
-        ..OrbitCamera::default()
-    };
-    let size = (40, 32);
+    // llvmpipe ends all of a shader's loops together after 65535 iterations, so per-sample loops
+    // in the iso path cut such rays short (56–70 LSB off when every layer's refinement was a
+    // loop). With two or more layers the iso path has two loops, over the layers that cross (a
+    // sample spends three iterations): layers of low opacity keep every ray to its last sample.
+    let mut rays = LongRays::new();
     for (layers, opacity) in [(1usize, 0.43), (4, 0.43), (2, 0.02), (4, 0.02)] {
         for step in [0.003, 0.001] {
             let s = RenderSettings {
@@ -233,16 +259,7 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
                     .collect(),
                 ..RenderSettings::new(Classification::Lut(TransferFunction::default()))
             };
-            let truth = common::reference(&v, &s, &cam, size);
-            let gpu = common::render_with(
-                &mut scene,
-                Method::Raycast,
-                common::plain(false),
-                &s,
-                &cam,
-                size,
-            );
-            let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+            let (rmse, max) = rays.error(&s);
             eprintln!(
                 "{layers} layers of opacity {opacity}, step {step}: RMSE {rmse:.3} LSB, max {max:.1}"
             );
@@ -256,19 +273,11 @@ fn long_rays_with_iso_layers_agree_with_the_reference() {
 
 #[test]
 fn long_rays_with_gradient_opacity_agree_with_the_reference() {
-    // Rays of up to 16384 samples with a TF of little opacity (no ray ends early) and gradient
-    // opacity of eight points: the curve is read in a loop a sample, and every loop of the
-    // shader shares llvmpipe's 65535 iterations.
+    // A TF of little opacity (no ray ends early) and gradient opacity of eight points: the
+    // curve was read in a loop a sample, which shared llvmpipe's 65535 iterations with the
+    // compositing loop and cut such rays short (2.85 LSB at step 0.003).
     use voxview::transfer::{GradientOpacity, GradientPoint};
-    let v = common::load_data("brainsmall.den");
-    let mut scene = common::scene(&v);
-    let cam = OrbitCamera {
-        distance: 0.001,
-        elevation_deg: -90.0,
-        azimuth_deg: 143.0,
-        ..OrbitCamera::default()
-    };
-    let size = (40, 32);
+    let mut rays = LongRays::new();
     let points: Vec<GradientPoint> = (0..8)
         .map(|k| GradientPoint {
             gradient: 4.0 * k as f64,
@@ -284,16 +293,7 @@ fn long_rays_with_gradient_opacity_agree_with_the_reference() {
                 20.0, 120.0, 0.01,
             )))
         };
-        let truth = common::reference(&v, &s, &cam, size);
-        let gpu = common::render_with(
-            &mut scene,
-            Method::Raycast,
-            common::plain(false),
-            &s,
-            &cam,
-            size,
-        );
-        let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+        let (rmse, max) = rays.error(&s);
         eprintln!("gradient opacity of 8 points, step {step}: RMSE {rmse:.3} LSB, max {max:.1}");
         assert!(rmse <= RAYCAST_RMSE, "step {step}: {rmse} LSB");
     }
