@@ -1278,7 +1278,7 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
 
 /// Marching to the first iso crossing without the iso code, then on with it
 /// (shaders/raycast.wgsl `march`), is the one loop's image bit for bit: opaque and translucent
-/// layers, one to four of them, a TF beside them, both sample positions, jitter, skipping on and
+/// layers, one, two and four of them, a TF beside them, both sample positions, jitter, skipping on and
 /// off, early termination on and off, adaptive segments, and the CT's presets where the scan is
 /// present.
 #[test]
