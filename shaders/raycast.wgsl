@@ -120,6 +120,11 @@ struct March {
 // the shaded hits cost at every sample of the full loop, crossing or not; the first loop has
 // neither. An opaque layer ends a ray at its first hit, so the full loop then runs a sample or
 // two; behind a translucent one it runs the rest of the ray (docs/PERFORMANCE.md "Iso layers").
+//
+// With skipping, the outer loop takes one macrocell a pass: it looks the cell of sample i up
+// once, and the inner loop samples the cell's segments without lookups (on llvmpipe the leap's
+// code would otherwise run at every sample, taken or not). A sample in an empty cell is the
+// inner loop's only one: its crossing test is made, and the outer loop leaps past the cell.
 fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j: f32, to_crossing: bool) {
     var acc = (*st).acc;
     var t_prev = (*st).t_prev;
@@ -131,127 +136,152 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
         if (i >= n) {
             break;
         }
-        // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
-        // rule's segment.
-        var m = 1u;
-        var empty_cell = vec3<i32>(-1);
-        if (ADAPTIVE) {
-            let c = cell_of(position(r, t0 + f32(i) * dt));
-            let o = textureLoad(occupancy, c, 0).r;
-            if (o == EMPTY_CELL) {
-                empty_cell = c;
-            } else {
-                m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
-            }
-        }
-        var t = sample_t(t0, t1, dt, i, j);
-        var long_seg = 0.0;
-        if (m > 1u) {
-            let a = t0 + f32(i) * dt;
-            // Midpoint samples (adaptive segments take no other).
-            long_seg = min(a + f32(m) * dt, t1) - a;
-            t = a + j * long_seg;
-        }
-        let p = position(r, t);
-        // Iso layers test every sample pair once, before the branch below: one copy of the
-        // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
-        // two (a CPU rasterizer runs every branch any lane takes).
-        var v = 0.0;
-        if (LAYERS > 0u) {
-            v = sample_volume(p);
-            if (i > 0u || MID) {
-                if (to_crossing) {
-                    if (crosses_any(v_prev, v)) {
-                        // Iteration i again in the full loop, from the same state.
-                        crossed = true;
-                        break;
-                    }
-                } else {
-                    iso_hits(&acc, r, t_prev, v_prev, t, v);
-                }
-            }
-            t_prev = t;
-            v_prev = v;
-        }
+        // The segments this pass samples, i … end − 1; `leap`: the first past an empty cell.
+        var end = n;
+        var leap = 0u;
         if (SKIP) {
-            let c = cell_of(p);
-            if (textureLoad(occupancy, c, 0).r == 0u) {
-                // Nothing in this cell has opacity or an iso value: leap to the first sample
-                // past it. Iso layers keep exact crossings: the first and last samples of the
-                // leap are taken, so the next crossing test brackets one step as without it.
-                var next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
-                if (LAYERS == 0u) {
-                    // Without iso layers the sample past an empty cell that lies in another
-                    // empty cell would only leap again: walk on through such cells here, where
-                    // a step costs a cell lookup, not a pass of this loop's whole body (the same
-                    // samples leapt, the same image).
-                    loop {
-                        if (next >= n) {
-                            break;
-                        }
-                        let c_next = cell_of(position(r, sample_t(t0, t1, dt, next, j)));
-                        if (textureLoad(occupancy, c_next, 0).r != 0u) {
-                            break;
-                        }
-                        next = max(u32(ceil((cell_exit(r, c_next) - t0) / dt - j)), next + 1u);
-                    }
+            let c = cell_of(position(r, sample_t(t0, t1, dt, i, j)));
+            var next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
+            let empty = textureLoad(occupancy, c, 0).r == 0u;
+            // Walk on through the following cells of the same kind, where a step costs a cell
+            // lookup, not a pass of the sampling loop: an occupied run is sampled in one inner
+            // loop, an empty run leapt at once (the same samples leapt, the same image). With iso
+            // layers an empty run goes on only through neighbouring cells: their ranges share
+            // the voxels of their aprons and hold no iso value, so every value in them lies on
+            // the same side of each one, and no crossing test the run leaves out could find one.
+            var c_cur = c;
+            loop {
+                if (next >= n) {
+                    break;
                 }
-                if (LAYERS > 0u) {
-                    let last = min(next, n) - 1u;
-                    if (last > i) {
-                        t_prev = sample_t(t0, t1, dt, last, j);
-                        v_prev = sample_volume(position(r, t_prev));
-                    }
+                let c_next = cell_of(position(r, sample_t(t0, t1, dt, next, j)));
+                if ((textureLoad(occupancy, c_next, 0).r == 0u) != empty) {
+                    break;
                 }
-                i = next;
-                continue;
+                if (LAYERS > 0u && empty && any(abs(c_next - c_cur) > vec3<i32>(1))) {
+                    break;
+                }
+                c_cur = c_next;
+                next = max(u32(ceil((cell_exit(r, c_next) - t0) / dt - j)), next + 1u);
+            }
+            if (empty) {
+                // Nothing in the cells has opacity or an iso value: leap to the first sample
+                // past them. Iso layers keep exact crossings: the first and last samples of the
+                // leap are taken.
+                leap = next;
+                end = i + 1u;
+            } else {
+                end = min(next, n);
             }
         }
-        if (ADAPTIVE && empty_cell.x >= 0) {
-            // Out of an empty cell to the first one-step sample past it (src/render.rs): the
-            // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
-            let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
-            if (next >= f32(i) + 1.0) {
-                let f = u32(next);
-                if (LAYERS > 0u) {
-                    let last = min(f, n) - 1u;
-                    if (last > i) {
-                        t_prev = sample_t(t0, t1, dt, last, j);
-                        v_prev = sample_volume(position(r, t_prev));
-                    }
-                }
-                i = f;
-                continue;
+        loop {
+            if (i >= end) {
+                break;
             }
-        }
-        if (LAYERS == 0u) {
-            v = sample_volume(p);
-        }
-        var c = vec4<f32>(0.0);
-        var g = vec3<f32>(0.0);
-        if (TF2D) {
-            g = sample_gradient(p);
-            c = classify_with(v, g);
-        } else if (CLASSIFY) {
-            c = classify(v);
-        }
-        if (c.a > 0.0) {
-            let a0 = t0 + f32(i) * dt;
-            var seg = min(a0 + dt, t1) - a0;
+            // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
+            // rule's segment.
+            var m = 1u;
+            var empty_cell = vec3<i32>(-1);
+            if (ADAPTIVE) {
+                let c = cell_of(position(r, t0 + f32(i) * dt));
+                let o = textureLoad(occupancy, c, 0).r;
+                if (o == EMPTY_CELL) {
+                    empty_cell = c;
+                } else {
+                    m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
+                }
+            }
+            var t = sample_t(t0, t1, dt, i, j);
+            var long_seg = 0.0;
             if (m > 1u) {
-                seg = long_seg;
+                let a = t0 + f32(i) * dt;
+                // Midpoint samples (adaptive segments take no other).
+                long_seg = min(a + f32(m) * dt, t1) - a;
+                t = a + j * long_seg;
             }
-            if (!TF2D) {
+            let p = position(r, t);
+            // Iso layers test every sample pair once, before the branch below: one copy of the
+            // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
+            // two (a CPU rasterizer runs every branch any lane takes).
+            var v = 0.0;
+            if (LAYERS > 0u) {
+                v = sample_volume(p);
+                if (i > 0u || MID) {
+                    if (to_crossing) {
+                        if (crosses_any(v_prev, v)) {
+                            // Iteration i again in the full loop, from the same state.
+                            crossed = true;
+                            break;
+                        }
+                    } else {
+                        iso_hits(&acc, r, t_prev, v_prev, t, v);
+                    }
+                }
+                t_prev = t;
+                v_prev = v;
+            }
+            if (SKIP && leap > 0u) {
+                break;
+            }
+            if (ADAPTIVE && empty_cell.x >= 0) {
+                // Out of an empty cell to the first one-step sample past it (src/render.rs): the
+                // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
+                let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
+                if (next >= f32(i) + 1.0) {
+                    let f = u32(next);
+                    if (LAYERS > 0u) {
+                        let last = min(f, n) - 1u;
+                        if (last > i) {
+                            t_prev = sample_t(t0, t1, dt, last, j);
+                            v_prev = sample_volume(position(r, t_prev));
+                        }
+                    }
+                    i = f;
+                    continue;
+                }
+            }
+            if (LAYERS == 0u) {
+                v = sample_volume(p);
+            }
+            var c = vec4<f32>(0.0);
+            var g = vec3<f32>(0.0);
+            if (TF2D) {
                 g = sample_gradient(p);
+                c = classify_with(v, g);
+            } else if (CLASSIFY) {
+                c = classify(v);
             }
-            let rgb = shade_with(c.rgb, g, r.dir);
-            composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
+            if (c.a > 0.0) {
+                let a0 = t0 + f32(i) * dt;
+                var seg = min(a0 + dt, t1) - a0;
+                if (m > 1u) {
+                    seg = long_seg;
+                }
+                if (!TF2D) {
+                    g = sample_gradient(p);
+                }
+                let rgb = shade_with(c.rgb, g, r.dir);
+                composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
+            }
+            if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+                terminated = true;
+                break;
+            }
+            i += m;
         }
-        if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
-            terminated = true;
+        if (terminated || crossed) {
             break;
         }
-        i += m;
+        if (SKIP && leap > 0u) {
+            if (LAYERS > 0u) {
+                let last = min(leap, n) - 1u;
+                if (last > i) {
+                    t_prev = sample_t(t0, t1, dt, last, j);
+                    v_prev = sample_volume(position(r, t_prev));
+                }
+            }
+            i = leap;
+        }
     }
     (*st).acc = acc;
     (*st).t_prev = t_prev;

@@ -12,7 +12,7 @@ use voxview::gpu::renderer::{Frame, MethodRenderer};
 use voxview::gpu::slice::{Proxy, Slicer};
 use voxview::method::{Method, MethodOptions};
 use voxview::render::{BoxGeometry, Integration, RenderSettings};
-use voxview::transfer::{Classification, ControlPoint, TransferFunction};
+use voxview::transfer::{Classification, ControlPoint, IsoLayer, TransferFunction};
 use voxview::volume::Volume;
 use voxview::volume::phantom;
 
@@ -286,6 +286,76 @@ fn slicing_drops_empty_slices_exactly() {
                 "{method:?} az {az}: {} LSB",
                 worst * 255.0
             );
+        }
+    }
+}
+
+/// A ball of 0 in a box of 255 (u8), the two joined by a ramp a few voxels wide: the cells inside
+/// and outside are empty for an iso value between, on opposite sides of it.
+fn shell() -> Volume {
+    const N: usize = 64;
+    let data = (0..N * N * N)
+        .map(|i| {
+            let d = |k: usize| k as f64 - 31.5;
+            let r = (d(i % N).powi(2) + d(i / N % N).powi(2) + d(i / (N * N)).powi(2)).sqrt();
+            (255.0 * ((r - 20.0) / 3.0).clamp(0.0, 1.0)).round() as u8
+        })
+        .collect();
+    Volume::new(
+        "shell",
+        [N; 3],
+        voxview::volume::VoxelData::U8(data),
+        voxview::volume::ValueMap::IDENTITY,
+        voxview::volume::Placement::default(),
+    )
+}
+
+/// Runs of empty cells are leapt at once. With iso layers a run goes on only through neighbouring
+/// cells: with steps longer than a cell, a sample in an empty cell outside the ball and the next
+/// in an empty cell inside it bracket a crossing that only the cells between hold.
+#[test]
+fn an_iso_crossing_between_empty_cells_a_step_apart_is_kept() {
+    let v = shell();
+    let mut plain = common::scene(&v);
+    let mut skip = common::scene(&v);
+    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::default()));
+    s.jitter = false;
+    s.shading.enabled = true;
+    s.layers = vec![IsoLayer {
+        value: 127.5,
+        color: [0.9, 0.8, 0.6],
+        opacity: 0.6,
+    }];
+    let occ = cell_occupancy(&s, &skip.texture, v.range(), &skip.grid, None);
+    let side = |below: bool| {
+        (skip.grid.ranges.iter().zip(&occ))
+            .filter(|&(r, &o)| o == 0 && (r[1] < 127.5) == below)
+            .count()
+    };
+    let (inside, outside) = (side(true), side(false));
+    eprintln!("empty cells: {inside} inside the ball, {outside} outside");
+    assert!(inside >= 8 && outside >= 64, "empty cells on both sides");
+    for step in [20.0, 11.0, 3.0] {
+        s.step = step;
+        for &(az, el, dist) in &POSES {
+            let cam = OrbitCamera {
+                azimuth_deg: az,
+                elevation_deg: el,
+                distance: dist,
+                ..OrbitCamera::default()
+            };
+            let tag = format!("shell, step {step}, az {az}");
+            common::assert_skipping_exact(&mut plain, &mut skip, &s, &cam, &tag);
+            let img = common::render_with(
+                &mut plain,
+                Method::Raycast,
+                common::plain(false),
+                &s,
+                &cam,
+                (64, 64),
+            );
+            let lit = img.pixels.iter().filter(|p| p[3] > 0.3).count();
+            assert!(lit > 200, "{tag}: the ball is drawn ({lit} pixels)");
         }
     }
 }
