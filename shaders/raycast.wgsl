@@ -15,7 +15,12 @@
 // each new camera cost a shader compile (src/gpu/mod.rs `common_layout_entries`).
 @group(0) @binding(0) var<storage, read> params: Params;
 
-@group(0) @binding(4) var output: texture_storage_2d<rgba32float, write>;
+// The band's pixels, row by row, the width rounded up to 16 texels a row (src/gpu/raycast.rs
+// copies them into the image): a storage buffer, not a storage image, since llvmpipe compiles a
+// shader again for each power-of-two class of the images it writes (docs/PERFORMANCE.md, "The
+// workstation's frame time"), so a drag whose coarse images change size met up to four compiles
+// a variant.
+@group(0) @binding(4) var<storage, read_write> output: array<vec4<f32>>;
 // Per-macrocell occupancy (src/skipping.rs): 0 = nothing visible in the cell, skip it.
 @group(0) @binding(5) var occupancy: texture_3d<u32>;
 
@@ -389,5 +394,7 @@ fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
     if (params.jitter != 0u) {
         j = pixel_jitter(id.x, y);
     }
-    textureStore(output, vec2<i32>(i32(id.x), i32(y)), trace(r, sample_offset(j)));
+    // Rows of 256 bytes a multiple (a buffer-to-texture copy's row alignment).
+    let pitch = (params.width + 15u) / 16u * 16u;
+    output[id.y * pitch + id.x] = trace(r, sample_offset(j));
 }

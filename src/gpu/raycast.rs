@@ -66,12 +66,13 @@ impl Raycaster {
             e1,
             e2,
             super::gradients::layout_entry(wgpu::ShaderStages::COMPUTE),
+            // The band's pixels (a buffer: see `render_rows`).
             entry(
                 4,
-                wgpu::BindingType::StorageTexture {
-                    access: wgpu::StorageTextureAccess::WriteOnly,
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    view_dimension: wgpu::TextureViewDimension::D2,
+                wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: false },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
                 },
             ),
             entry(
@@ -164,8 +165,45 @@ impl MethodRenderer for Raycaster {
         target: &wgpu::Texture,
         rows: std::ops::Range<u32>,
     ) -> bool {
-        let width = f.size.0;
         let rows = rows.start.min(f.size.1)..rows.end.min(f.size.1);
+        // Bands of at most as many rows as one storage buffer binding holds.
+        let row_bytes = u64::from(output_pitch(f.size.0)) * TEXEL_BYTES;
+        let most = (f.ctx.device.limits().max_storage_buffer_binding_size / row_bytes)
+            .clamp(1, u64::from(u32::MAX)) as u32;
+        row_chunks(rows, most).all(|chunk| self.dispatch_rows(f, target, chunk))
+    }
+}
+
+/// `rows` in consecutive chunks of at most `most` rows (`most` ≥ 1).
+fn row_chunks(rows: std::ops::Range<u32>, most: u32) -> impl Iterator<Item = std::ops::Range<u32>> {
+    let most = most.max(1);
+    let end = rows.end;
+    (rows.start..end)
+        .step_by(most as usize)
+        .map(move |s| s..end.min(s.saturating_add(most)))
+}
+
+/// Bytes of an `Rgba32Float` texel.
+const TEXEL_BYTES: u64 = 16;
+
+/// Texels a row of the ray caster's output buffer: the width rounded up to 16 (256 bytes, the
+/// row alignment of a buffer-to-texture copy; shaders/raycast.wgsl `cs_main` computes the same).
+fn output_pitch(width: u32) -> u32 {
+    width.div_ceil(16) * 16
+}
+
+impl Raycaster {
+    /// Render `rows` (not empty, within the image) into a buffer and copy them into `target`.
+    /// The shader writes a buffer, not the image: llvmpipe compiles a shader again for each
+    /// power-of-two class of the images it writes (docs/PERFORMANCE.md, "The workstation's frame
+    /// time"), and a buffer has no such class.
+    fn dispatch_rows(
+        &self,
+        f: &Frame<'_>,
+        target: &wgpu::Texture,
+        rows: std::ops::Range<u32>,
+    ) -> bool {
+        let width = f.size.0;
         if rows.is_empty() {
             return true;
         }
@@ -175,7 +213,13 @@ impl MethodRenderer for Raycaster {
             end_row: rows.end,
             ..f.params(None)
         });
-        let out_view = target.create_view(&wgpu::TextureViewDescriptor::default());
+        let pitch = output_pitch(width);
+        let pixels = f.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raycast output rows"),
+            size: u64::from(pitch) * u64::from(rows.len() as u32) * TEXEL_BYTES,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
         let pages = match (self.bricked, f.bricks) {
             (false, _) => Vec::new(),
             (true, Some(b)) => vec![
@@ -202,7 +246,7 @@ impl MethodRenderer for Raycaster {
                 },
                 wgpu::BindGroupEntry {
                     binding: 4,
-                    resource: wgpu::BindingResource::TextureView(&out_view),
+                    resource: pixels.as_entire_binding(),
                 },
                 wgpu::BindGroupEntry {
                     binding: 5,
@@ -238,7 +282,60 @@ impl MethodRenderer for Raycaster {
             pass.set_bind_group(1, &f.class.bind_group, &[]);
             pass.dispatch_workgroups(width.div_ceil(8), rows.len().div_ceil(8) as u32, 1);
         }
+        enc.copy_buffer_to_texture(
+            wgpu::TexelCopyBufferInfo {
+                buffer: &pixels,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(pitch * TEXEL_BYTES as u32),
+                    rows_per_image: Some(rows.len() as u32),
+                },
+            },
+            wgpu::TexelCopyTextureInfo {
+                texture: target,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: 0,
+                    y: rows.start,
+                    z: 0,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::Extent3d {
+                width,
+                height: rows.len() as u32,
+                depth_or_array_layers: 1,
+            },
+        );
         f.ctx.queue.submit([enc.finish()]);
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn row_chunks_cover_the_rows_once_in_order() {
+        let all: Vec<_> = row_chunks(3..20, 5).collect();
+        assert_eq!(all, vec![3..8, 8..13, 13..18, 18..20]);
+        assert_eq!(row_chunks(0..4, 4).collect::<Vec<_>>(), vec![0..4]);
+        assert_eq!(row_chunks(0..4, 0).count(), 4, "at least a row a chunk");
+        assert_eq!(row_chunks(7..7, 3).count(), 0);
+        let top: Vec<_> = row_chunks(u32::MAX - 3..u32::MAX, 2).collect();
+        assert_eq!(
+            top,
+            vec![u32::MAX - 3..u32::MAX - 1, u32::MAX - 1..u32::MAX]
+        );
+    }
+
+    #[test]
+    fn output_rows_are_whole_copy_rows() {
+        for w in [1, 15, 16, 17, 512, 913] {
+            let p = output_pitch(w);
+            assert!(p >= w && p - w < 16);
+            assert_eq!(u64::from(p) * TEXEL_BYTES % 256, 0);
+        }
     }
 }

@@ -161,7 +161,8 @@ pub fn check_band_target(target: &wgpu::Texture, size: (u32, u32)) -> Result<(),
     ))
 }
 
-/// The image a method that renders in bands writes: `Rgba32Float`, storage and sampled.
+/// The image a method that renders in bands writes: `Rgba32Float`, storage, copied into and
+/// sampled.
 #[must_use]
 pub fn band_target(ctx: &GpuContext, size: (u32, u32)) -> wgpu::Texture {
     super::image::image_target(
@@ -169,6 +170,8 @@ pub fn band_target(ctx: &GpuContext, size: (u32, u32)) -> wgpu::Texture {
         "raycast output",
         size,
         wgpu::TextureFormat::Rgba32Float,
-        wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+        wgpu::TextureUsages::STORAGE_BINDING
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_DST,
     )
 }

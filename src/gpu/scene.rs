@@ -472,9 +472,14 @@ impl VolumeScene {
                 super::slice::accumulation_format(&self.ctx),
                 wgpu::TextureUsages::RENDER_ATTACHMENT,
             ),
-            _ => (
+            Some(_) => (
                 wgpu::TextureFormat::Rgba32Float,
                 wgpu::TextureUsages::STORAGE_BINDING,
+            ),
+            // Ray casting copies its rows in (src/gpu/raycast.rs).
+            None => (
+                wgpu::TextureFormat::Rgba32Float,
+                wgpu::TextureUsages::COPY_DST,
             ),
         }
     }
