@@ -108,6 +108,18 @@ fn trace_pre(start: Accum, r: Ray, t0: f32, t1: f32, n: u32, dt: f32) -> vec4<f3
     return over_background(acc);
 }
 
+// Where a leap from segment i lands on segment `next`: the last sample before it, (t, value), from
+// which the next crossing test brackets one step as without the leap; `prev` where it lands on
+// the next segment.
+fn leap_prev(r: Ray, t0: f32, t1: f32, dt: f32, j: f32, i: u32, next: u32, n: u32, prev: vec2<f32>) -> vec2<f32> {
+    let last = min(next, n) - 1u;
+    if (last > i) {
+        let t = sample_t(t0, t1, dt, last, j);
+        return vec2<f32>(t, sample_volume(position(r, t)));
+    }
+    return prev;
+}
+
 // The compositing loop's state (`march`).
 struct March {
     acc: Accum,
@@ -235,11 +247,9 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 if (next >= f32(i) + 1.0) {
                     let f = u32(next);
                     if (LAYERS > 0u) {
-                        let last = min(f, n) - 1u;
-                        if (last > i) {
-                            t_prev = sample_t(t0, t1, dt, last, j);
-                            v_prev = sample_volume(position(r, t_prev));
-                        }
+                        let prev = leap_prev(r, t0, t1, dt, j, i, f, n, vec2<f32>(t_prev, v_prev));
+                        t_prev = prev.x;
+                        v_prev = prev.y;
                     }
                     i = f;
                     continue;
@@ -279,11 +289,9 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
         }
         if (SKIP && leap > 0u) {
             if (LAYERS > 0u) {
-                let last = min(leap, n) - 1u;
-                if (last > i) {
-                    t_prev = sample_t(t0, t1, dt, last, j);
-                    v_prev = sample_volume(position(r, t_prev));
-                }
+                let prev = leap_prev(r, t0, t1, dt, j, i, leap, n, vec2<f32>(t_prev, v_prev));
+                t_prev = prev.x;
+                v_prev = prev.y;
             }
             i = leap;
         }

@@ -24,12 +24,7 @@ fn check(label: &str, v: &Volume, s: &RenderSettings, poses: &[(f64, f64, f64)])
         ..MethodOptions::default()
     };
     for &(az, el, dist) in poses {
-        let cam = OrbitCamera {
-            azimuth_deg: az,
-            elevation_deg: el,
-            distance: dist,
-            ..OrbitCamera::default()
-        };
+        let cam = camera((az, el, dist));
         let a = common::render_with(
             &mut plain,
             Method::Raycast,
@@ -57,6 +52,16 @@ fn check(label: &str, v: &Volume, s: &RenderSettings, poses: &[(f64, f64, f64)])
             "{label} az {az} el {el}: skipping changed a pixel by {} LSB",
             worst * 255.0
         );
+    }
+}
+
+/// An orbit camera at (azimuth, elevation, distance).
+fn camera((az, el, dist): (f64, f64, f64)) -> OrbitCamera {
+    OrbitCamera {
+        azimuth_deg: az,
+        elevation_deg: el,
+        distance: dist,
+        ..OrbitCamera::default()
     }
 }
 
@@ -243,12 +248,7 @@ fn slicing_drops_empty_slices_exactly() {
             ..MethodOptions::default()
         };
         for &(az, el, dist) in &POSES {
-            let cam = OrbitCamera {
-                azimuth_deg: az,
-                elevation_deg: el,
-                distance: dist,
-                ..OrbitCamera::default()
-            };
+            let cam = camera((az, el, dist));
             let plane = options.plane;
             let a = common::render_with(
                 &mut plain,
@@ -337,14 +337,9 @@ fn an_iso_crossing_between_empty_cells_a_step_apart_is_kept() {
     assert!(inside >= 8 && outside >= 64, "empty cells on both sides");
     for step in [20.0, 11.0, 3.0] {
         s.step = step;
-        for &(az, el, dist) in &POSES {
-            let cam = OrbitCamera {
-                azimuth_deg: az,
-                elevation_deg: el,
-                distance: dist,
-                ..OrbitCamera::default()
-            };
-            let tag = format!("shell, step {step}, az {az}");
+        for &pose in &POSES {
+            let cam = camera(pose);
+            let tag = format!("shell, step {step}, az {}", pose.0);
             common::assert_skipping_exact(&mut plain, &mut skip, &s, &cam, &tag);
             let img = common::render_with(
                 &mut plain,
