@@ -66,7 +66,7 @@ impl Raycaster {
             e1,
             e2,
             super::gradients::layout_entry(wgpu::ShaderStages::COMPUTE),
-            // The band's pixels (a buffer: see `render_rows`).
+            // The band's pixels (a buffer: see `dispatch_rows`).
             entry(
                 4,
                 wgpu::BindingType::Buffer {
@@ -166,10 +166,13 @@ impl MethodRenderer for Raycaster {
         rows: std::ops::Range<u32>,
     ) -> bool {
         let rows = rows.start.min(f.size.1)..rows.end.min(f.size.1);
-        // Bands of at most as many rows as one storage buffer binding holds.
+        // Bands of at most as many rows as one buffer, and one storage binding, holds.
         let row_bytes = u64::from(output_pitch(f.size.0)) * TEXEL_BYTES;
-        let most = (f.ctx.device.limits().max_storage_buffer_binding_size / row_bytes)
-            .clamp(1, u64::from(u32::MAX)) as u32;
+        let limits = f.ctx.device.limits();
+        let bytes = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        let most = (bytes / row_bytes).clamp(1, u64::from(u32::MAX)) as u32;
         row_chunks(rows, most).all(|chunk| self.dispatch_rows(f, target, chunk))
     }
 }
