@@ -1532,3 +1532,68 @@ fn adaptive_segments_lengthen_where_the_classification_is_flat_and_agree_with_th
     }
     assert!(failures.is_empty(), "{failures:?}");
 }
+
+/// A ray-casting pipeline made on another thread beforehand (as the window makes a new
+/// variant's, `PipelineJob`) renders the image the scene makes when it makes the pipeline
+/// itself, bit for bit; once made, no job is left for it. The warmer's request is that
+/// variant's at one pixel, and a warmer renders it.
+#[test]
+fn a_pipeline_made_on_another_thread_renders_the_same_image() {
+    use voxview::gpu::warm::{Warmer, request_for};
+    let v = phantom::from_spec("sphere:24").expect("phantom");
+    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+    s.layers = vec![IsoLayer {
+        value: 0.5,
+        color: [0.9, 0.8, 0.6],
+        opacity: 0.7,
+    }];
+    s.shading.enabled = true;
+    s.shading.gradients = Gradients::OnTheFly;
+    s.jitter = false;
+    let cam = OrbitCamera::default();
+    let req = RenderRequest::new(Method::Raycast, s.clone(), cam, (40, 32));
+    let mut beside = common::scene(&v);
+    let job = beside
+        .pipeline_job(&req)
+        .expect("prepared")
+        .expect("a new scene has not made the pipeline");
+    assert!(!job.variant.precomputed && job.variant.shading && job.variant.layers == 1);
+    let warm = request_for(&req, &job);
+    assert_eq!((warm.size, warm.quality), ((1, 1), Quality::Full));
+    assert_eq!(warm.settings.shading.gradients, Gradients::OnTheFly);
+    // Where a warmer pays (lavapipe, Mesa's shader cache on), it renders the variant.
+    if let Some(w) = Warmer::for_volume(common::ctx(), std::sync::Arc::new(v.clone())) {
+        w.warm(&req, &job)
+            .recv_timeout(std::time::Duration::from_secs(120))
+            .expect("the warmer renders it");
+    }
+    std::thread::spawn(move || job.run()).join().expect("made");
+    assert!(
+        beside.pipeline_job(&req).expect("prepared").is_none(),
+        "made: no job left"
+    );
+    let a = beside.render_image(&req).expect("render");
+    let b = common::scene(&v).render_image(&req).expect("render");
+    assert!(a.pixels.iter().any(|p| p[3] > 0.1), "the sphere is drawn");
+    assert_eq!(a.pixels, b.pixels, "bit for bit");
+    // A pre-computed variant asks the warmer for gradients from the gradient volume.
+    let mut pre = req.clone();
+    pre.settings.shading.gradients = Gradients::Precomputed;
+    let job = common::scene(&v)
+        .pipeline_job(&pre)
+        .expect("prepared")
+        .expect("new");
+    assert!(job.variant.precomputed);
+    assert_eq!(
+        request_for(&pre, &job).settings.shading.gradients,
+        Gradients::Precomputed
+    );
+    // Slicing makes its pipelines as it renders.
+    let slicing = RenderRequest::new(Method::SliceView, s, cam, (40, 32));
+    assert!(
+        common::scene(&v)
+            .pipeline_job(&slicing)
+            .expect("prepared")
+            .is_none()
+    );
+}

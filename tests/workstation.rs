@@ -72,13 +72,14 @@ fn settle(h: &mut Harness<'static, App>) {
 /// gradient volume being built beside the window, if any, has come and been drawn with.
 fn finish_refinement(h: &mut Harness<'static, App>) {
     let busy = |h: &Harness<'static, App>| {
-        h.state().render_stats().refining.is_some() || h.state().gradients_coming()
+        let s = h.state().render_stats();
+        s.refining.is_some() || s.compiling || h.state().gradients_coming()
     };
     let start = std::time::Instant::now();
     while busy(h) && start.elapsed() < std::time::Duration::from_secs(120) {
         h.step();
         let _ = h.render().expect("render");
-        if h.state().gradients_coming() {
+        if h.state().gradients_coming() || h.state().render_stats().compiling {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
     }

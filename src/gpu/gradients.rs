@@ -208,6 +208,23 @@ impl GradientBuilder {
     }
 }
 
+impl GradientVolume {
+    /// A gradient volume of `dims` whose texels are never written (zeros): what a scene that
+    /// renders only so that the driver compiles its pipelines binds (src/gpu/warm.rs), in
+    /// place of a build; images shaded from it are wrong.
+    #[must_use]
+    pub fn unbuilt(ctx: &GpuContext, dims: [u32; 3], gradient_step: f64) -> Self {
+        let texture = volume_texture(ctx, "unbuilt gradient volume", dims);
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        Self {
+            texture,
+            view,
+            step_bits: gradient_step.to_bits(),
+            submissions: 0,
+        }
+    }
+}
+
 /// A gradient-format 3D texture of `dims` that shaders sample and the builder writes.
 fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
     super::image::texture_3d(

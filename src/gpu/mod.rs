@@ -37,6 +37,7 @@ pub mod slice;
 pub mod slice_view;
 pub mod texture;
 pub mod timer;
+pub mod warm;
 
 use std::sync::Arc;
 

@@ -4,16 +4,16 @@
 
 use super::GpuContext;
 use super::params::Params;
-use super::renderer::{Frame, MethodRenderer, Variant, band_target};
+use super::renderer::{Frame, MethodRenderer, PipelineJob, Variant, band_target};
 use crate::render::BlendMode;
 
-/// The ray-casting pipelines: one shader module, a pipeline per variant made on first use and
-/// kept.
+/// The ray-casting pipelines: one shader module, a pipeline per variant made on first use (or
+/// beforehand on another thread, [`MethodRenderer::pipeline_job`]) and kept.
 #[derive(Debug)]
 pub struct Raycaster {
     module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
-    pipelines: std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>,
+    pipelines: Pipelines,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     /// Samples a brick pool through its page table (bindings 6 and 7).
@@ -22,6 +22,10 @@ pub struct Raycaster {
     /// macrocells' `CELL`.
     skip_cell: Option<f64>,
 }
+
+/// The pipelines made, by variant (shared with the threads that make them beforehand).
+type Pipelines =
+    std::sync::Arc<std::sync::Mutex<std::collections::HashMap<Variant, wgpu::ComputePipeline>>>;
 
 impl Raycaster {
     #[must_use]
@@ -101,7 +105,7 @@ impl Raycaster {
         Self {
             module,
             pipeline_layout,
-            pipelines: std::sync::Mutex::default(),
+            pipelines: Pipelines::default(),
             layout,
             sampler,
             bricked,
@@ -118,38 +122,68 @@ impl Raycaster {
         cache
             .entry(v)
             .or_insert_with(|| {
-                let mut constants = vec![
-                    ("SHADING", f64::from(u8::from(v.shading))),
-                    ("LAYERS", f64::from(v.layers)),
-                    ("BLEND", f64::from(v.blend)),
-                    ("MID", f64::from(u8::from(v.mid))),
-                    ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
-                    ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
-                    ("TF2D", f64::from(u8::from(v.tf2d))),
-                    ("CLASSIFY", f64::from(u8::from(v.classify))),
-                    ("PRE", f64::from(u8::from(v.pre))),
-                    ("SKIP", f64::from(u8::from(v.skip))),
-                    ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
-                    ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
-                ];
-                if let Some(c) = self.skip_cell {
-                    constants.push(("SKIP_CELL", c));
-                }
-                ctx.device
-                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some("raycast"),
-                        layout: Some(&self.pipeline_layout),
-                        module: &self.module,
-                        entry_point: Some("cs_main"),
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &constants,
-                            zero_initialize_workgroup_memory: false,
-                        },
-                        cache: None,
-                    })
+                make_pipeline(
+                    &ctx.device,
+                    &self.pipeline_layout,
+                    &self.module,
+                    &self.constants(v),
+                )
             })
             .clone()
     }
+
+    /// The shader's `override` constants for a variant.
+    fn constants(&self, v: Variant) -> Vec<(&'static str, f64)> {
+        let mut constants = vec![
+            ("SHADING", f64::from(u8::from(v.shading))),
+            ("LAYERS", f64::from(v.layers)),
+            ("BLEND", f64::from(v.blend)),
+            ("MID", f64::from(u8::from(v.mid))),
+            ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
+            ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
+            ("TF2D", f64::from(u8::from(v.tf2d))),
+            ("CLASSIFY", f64::from(u8::from(v.classify))),
+            ("PRE", f64::from(u8::from(v.pre))),
+            ("SKIP", f64::from(u8::from(v.skip))),
+            ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
+            ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
+        ];
+        if let Some(c) = self.skip_cell {
+            constants.push(("SKIP_CELL", c));
+        }
+        constants
+    }
+
+    /// The variant a frame renders with.
+    fn variant(f: &Frame<'_>) -> Variant {
+        let variant = Variant::of(f.settings);
+        Variant {
+            skip: f.occupancy.skip && f.settings.blend == BlendMode::Composite,
+            adaptive: f.occupancy.adaptive,
+            iso_split: f.options.iso_split && variant.layers > 0,
+            ..variant
+        }
+    }
+}
+
+/// A ray-casting pipeline of `module` with these constants.
+fn make_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    constants: &[(&str, f64)],
+) -> wgpu::ComputePipeline {
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("raycast"),
+        layout: Some(layout),
+        module,
+        entry_point: Some("cs_main"),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants,
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    })
 }
 
 impl MethodRenderer for Raycaster {
@@ -157,6 +191,33 @@ impl MethodRenderer for Raycaster {
         let output = band_target(f.ctx, f.size);
         self.render_rows(f, &output, 0..f.size.1);
         output
+    }
+
+    fn pipeline_job(&self, f: &Frame<'_>) -> Option<PipelineJob> {
+        let variant = Self::variant(f);
+        if self
+            .pipelines
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .contains_key(&variant)
+        {
+            return None;
+        }
+        let device = f.ctx.device.clone();
+        let (layout, module) = (self.pipeline_layout.clone(), self.module.clone());
+        let constants = self.constants(variant);
+        let pipelines = self.pipelines.clone();
+        Some(PipelineJob::new(
+            variant,
+            Box::new(move || {
+                let made = make_pipeline(&device, &layout, &module, &constants);
+                pipelines
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .entry(variant)
+                    .or_insert(made);
+            }),
+        ))
     }
 
     fn render_rows(
@@ -273,14 +334,7 @@ impl Raycaster {
                 label: Some("raycast"),
                 timestamp_writes: None,
             });
-            let variant = Variant::of(f.settings);
-            let variant = Variant {
-                skip: f.occupancy.skip && f.settings.blend == BlendMode::Composite,
-                adaptive: f.occupancy.adaptive,
-                iso_split: f.options.iso_split && variant.layers > 0,
-                ..variant
-            };
-            pass.set_pipeline(&self.pipeline(f.ctx, variant));
+            pass.set_pipeline(&self.pipeline(f.ctx, Self::variant(f)));
             pass.set_bind_group(0, &bind, &[]);
             pass.set_bind_group(1, &f.class.bind_group, &[]);
             pass.dispatch_workgroups(width.div_ceil(8), rows.len().div_ceil(8) as u32, 1);

@@ -125,6 +125,36 @@ impl Variant {
     }
 }
 
+/// A pipeline a frame needs that its method has not made yet, to be made on another thread
+/// ([`MethodRenderer::pipeline_job`]): the window goes on drawing while a driver compiles it.
+pub struct PipelineJob {
+    /// The code the pipeline holds (for a warm-up of the same code elsewhere).
+    pub variant: Variant,
+    make: Box<dyn FnOnce() + Send>,
+}
+
+impl PipelineJob {
+    /// A job of `variant` that `make` does, keeping the pipeline with its method.
+    #[must_use]
+    pub fn new(variant: Variant, make: Box<dyn FnOnce() + Send>) -> Self {
+        Self { variant, make }
+    }
+
+    /// Make the pipeline (blocking while the driver compiles it); the method renders with it
+    /// from then on.
+    pub fn run(self) {
+        (self.make)();
+    }
+}
+
+impl std::fmt::Debug for PipelineJob {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PipelineJob")
+            .field("variant", &self.variant)
+            .finish_non_exhaustive()
+    }
+}
+
 /// A GPU method.
 pub trait MethodRenderer: Send + Sync {
     /// Render into a new texture (`Rgba32Float`, or `Rgba16Float` where an accumulation target
@@ -144,6 +174,12 @@ pub trait MethodRenderer: Send + Sync {
         _rows: std::ops::Range<u32>,
     ) -> bool {
         false
+    }
+
+    /// The pipeline `frame` needs, where the method has not made it yet and can make it on
+    /// another thread; `None` where it has it (or makes its pipelines as it renders).
+    fn pipeline_job(&self, _frame: &Frame<'_>) -> Option<PipelineJob> {
+        None
     }
 }
 

@@ -12,7 +12,7 @@ use super::gradients::{GradientBuilder, GradientVolume};
 use super::image::GpuImage;
 use super::occupancy::Occupancy;
 use super::raycast::Raycaster;
-use super::renderer::{Frame, MethodRenderer, band_target};
+use super::renderer::{Frame, MethodRenderer, PipelineJob, band_target};
 use super::slice::{Proxy, Slicer};
 use super::texture::{Precision, VolumeTexture};
 use super::{GpuContext, Pacing};
@@ -279,6 +279,16 @@ impl VolumeScene {
         }
     }
 
+    /// Give the scene a gradient volume for `step` that is never built (zeros) where it has
+    /// none for that step: for a scene that renders only so that the driver compiles the
+    /// pipelines (src/gpu/warm.rs), which bind one of the same format and size. Images shaded
+    /// from it are wrong.
+    pub fn unbuilt_gradients(&mut self, step: f64) {
+        if !self.has_gradients_for(step) {
+            self.gradients = Some(GradientVolume::unbuilt(&self.ctx, self.texture.dims, step));
+        }
+    }
+
     /// A job that builds this scene's gradient volume for central differences `step` voxels
     /// apart on another thread (the workstation's loader, after handing the scene to the
     /// window), for [`Self::install_gradients`]. Until it is installed, renderings that would
@@ -528,6 +538,20 @@ impl VolumeScene {
             transient: matches!(req.quality, Quality::Coarse { .. }),
         };
         Ok((f(renderer.as_ref(), &frame), size))
+    }
+
+    /// The pipeline a rendering of `req` needs that its method has not made yet and can make
+    /// on another thread ([`MethodRenderer::pipeline_job`]); `None` where it has it. Prepares
+    /// the scene for `req` as a rendering of it would.
+    pub fn pipeline_job(&mut self, req: &RenderRequest) -> Result<Option<PipelineJob>, String> {
+        self.with_frame(req, |renderer, frame| renderer.pipeline_job(frame))
+            .map(|(job, _)| job)
+    }
+
+    /// The device the scene is on.
+    #[must_use]
+    pub fn ctx(&self) -> &GpuContext {
+        &self.ctx
     }
 
     /// Render and read the image back (blocking).

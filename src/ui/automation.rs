@@ -101,6 +101,8 @@ struct Runner {
     renders_before: u64,
     samples: Vec<Sample>,
     last_ui_ms: f64,
+    /// Settling: frames in a row whose 3D image was finished.
+    finished_frames: usize,
     /// A fraction of a degree added to the camera's azimuth when the benchmark starts, new each
     /// run, so no two runs see the same cameras: a driver that caches work by the values it
     /// renders with (a shader cache on disk) cannot make a second run look faster than a
@@ -142,6 +144,7 @@ impl Runner {
             renders_before: 0,
             samples: Vec::new(),
             last_ui_ms: 0.0,
+            finished_frames: 0,
             azimuth_offset: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0.0, |d| f64::from(d.subsec_nanos() % 1_000_000) / 1e6),
@@ -237,7 +240,8 @@ impl Runner {
             || app.gradients_coming()
             || self.frame < self.wait_until
             || app.gradient_histogram_building()
-            || (app.view3d_rect().is_some() && app.render_stats().refining.is_some())
+            || (app.view3d_rect().is_some()
+                && (app.render_stats().refining.is_some() || app.render_stats().compiling))
             || (app.view3d_rect().is_some()
                 && app.render_stats().bricks.is_some_and(|b| !b.settled))
         {
@@ -327,7 +331,17 @@ impl Runner {
                         }
                     }
                 }
-                if self.in_phase >= 30 {
+                // Thirty frames, the last five with the image finished (its pipelines made, its
+                // gradient volume come and drawn with), so the phases time the window, not its
+                // first compiles.
+                self.finished_frames = if Self::finished(app) {
+                    self.finished_frames + 1
+                } else {
+                    0
+                };
+                if self.in_phase >= 30
+                    && (self.finished_frames >= 5 || self.in_phase >= 30 * frames)
+                {
                     app.document_mut().camera.azimuth_deg += self.azimuth_offset;
                     self.next_phase(Phase::Drag);
                 }
@@ -418,7 +432,8 @@ impl Runner {
     /// Whether the 3D image is finished: refined to its last row, from its gradient volume
     /// where it shades from one.
     fn finished(app: &App) -> bool {
-        !app.gradients_coming() && app.render_stats().refining.is_none()
+        let s = app.render_stats();
+        !app.gradients_coming() && s.refining.is_none() && !s.compiling
     }
 
     fn next_phase(&mut self, p: Phase) {

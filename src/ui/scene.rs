@@ -27,6 +27,7 @@ use crate::gpu::scene::{BuiltGradients, GradientJob, RenderRequest, VolumeScene}
 use crate::gpu::slice_view::{SliceImage, SliceViewBinding, SliceViewParams, SliceViewRenderer};
 use crate::gpu::texture::VolumeTexture;
 use crate::gpu::timer::GpuTimer;
+use crate::gpu::warm::Warmer;
 use crate::method::{Method, Quality};
 use crate::volume::Volume;
 use crate::volume::io::zarr::Store;
@@ -119,6 +120,9 @@ pub struct RenderStats {
     /// and preview's sum).
     pub last_ms: f64,
     pub last_size: (u32, u32),
+    /// The 3D view waits for a pipeline made beside the window (its last image shown
+    /// meanwhile): the first rendering of a new variant of the method's shader.
+    pub compiling: bool,
     /// The bricked view's streaming, when the 3D view ray casts a store by bricks.
     pub bricks: Option<BrickProgress>,
     /// Per slice view: the level of the detail it wants around the crosshair, and whether it
@@ -349,6 +353,10 @@ pub struct Gpu {
     timer: Option<GpuTimer>,
     /// The open volume's gradient volume while it is built beside the window.
     gradients: Option<GradientWork>,
+    /// Set once the pipeline being made beside the window is made.
+    compiling: Option<Arc<AtomicBool>>,
+    /// Compiles the open volume's new pipeline variants on a second device first (lavapipe).
+    warmer: Option<Warmer>,
 }
 
 /// The shared handle.
@@ -379,6 +387,8 @@ impl Gpu {
             stream_scale: STREAM_SCALE[2],
             timer: GpuTimer::new(&ctx),
             gradients: None,
+            compiling: None,
+            warmer: None,
             ctx,
         }
     }
@@ -389,16 +399,20 @@ impl Gpu {
     pub fn set_volume(
         &mut self,
         id: u64,
-        volume: &Volume,
+        volume: &Arc<Volume>,
         uploaded: Option<Result<VolumeScene, String>>,
     ) -> Result<(), String> {
+        let source = volume;
         let volume = match uploaded {
             Some(scene) => scene?,
             None => {
                 self.stats.window_uploads += 1;
-                VolumeScene::new(&self.ctx, volume)?
+                VolumeScene::new(&self.ctx, source)?
             }
         };
+        self.compiling = None;
+        self.stats.compiling = false;
+        self.warmer = Warmer::for_volume(&self.ctx, source.clone());
         let slices =
             std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture, None));
         self.stats.bricks = None;
@@ -572,6 +586,7 @@ impl Gpu {
     /// Render the 3D view unless its last image already shows `req`: in one shot, or the next
     /// band of its refinement.
     pub fn render_3d(&mut self, req: &Request3d) {
+        self.stats.compiling = false;
         let Some(scene) = self.scene.as_mut() else {
             return;
         };
@@ -609,6 +624,15 @@ impl Gpu {
             self.stats.refining = None;
             return;
         }
+        // A pipeline the rendering needs that the method has not made yet is made beside the
+        // window, which shows its last image meanwhile (where it refines full-quality images:
+        // in one shot the window waits anyway).
+        if self.progressive && pool.is_none() && self.pipeline_pending(req) {
+            return;
+        }
+        let Some(scene) = self.scene.as_mut() else {
+            return;
+        };
         // Bricks still streaming in: a quick image of what has arrived, redrawn as more does;
         // the full-quality image once the view has settled.
         if pool.is_some()
@@ -657,6 +681,46 @@ impl Gpu {
         self.stats.last_size = size;
         scene.image = Some((req.clone(), pool, texture, source));
         scene.image_stale = false;
+    }
+
+    /// Whether the 3D view waits for a pipeline being made beside the window: the one asked
+    /// for earlier, or the one `req` needs, started here (warmed first on the [`Warmer`]'s
+    /// device where there is one). `false` once the method has what `req` needs.
+    fn pipeline_pending(&mut self, req: &Request3d) -> bool {
+        if let Some(done) = &self.compiling {
+            if !done.load(Ordering::Acquire) {
+                self.stats.compiling = true;
+                return true;
+            }
+            self.compiling = None;
+        }
+        let Some(scene) = self.scene.as_mut() else {
+            return false;
+        };
+        let Ok(Some(job)) = scene.volume.pipeline_job(&req.render) else {
+            return false;
+        };
+        let warmed = self.warmer.as_ref().map(|w| w.warm(&req.render, &job));
+        let done = Arc::new(AtomicBool::new(false));
+        let made = done.clone();
+        let spawned = std::thread::Builder::new()
+            .name("pipeline".into())
+            .spawn(move || {
+                if let Some(warmed) = warmed {
+                    let _ = warmed.recv();
+                }
+                job.run();
+                made.store(true, Ordering::Release);
+            });
+        if spawned.is_err() {
+            // Made as the rendering needs it.
+            return false;
+        }
+        scene.refining = None;
+        self.stats.refining = None;
+        self.compiling = Some(done);
+        self.stats.compiling = true;
+        true
     }
 
     /// An image of `req` at a reduced resolution while its bricks stream in, unless the last
@@ -1229,7 +1293,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
 
 #[cfg(test)]
 mod tests {
-    use super::{Gpu, Request3d};
+    use super::{Arc, Gpu, GpuImage, Request3d};
     use crate::camera::OrbitCamera;
     use crate::gpu::scene::{RenderRequest, VolumeScene};
     use crate::gpu::{GpuContext, Pacing};
@@ -1240,13 +1304,74 @@ mod tests {
 
     /// Render `req` until its refinement, if any, is done: the images finished so far.
     fn finish(gpu: &mut Gpu, req: &Request3d) -> u64 {
-        for _ in 0..1000 {
+        let start = std::time::Instant::now();
+        for _ in 0..100_000 {
             gpu.render_3d(req);
+            if gpu.stats.compiling && start.elapsed() < std::time::Duration::from_secs(120) {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+                continue;
+            }
             if gpu.stats.refining.is_none() {
                 break;
             }
         }
         gpu.stats.renders
+    }
+
+    /// A rendering that needs a pipeline variant the method has not made waits for it beside
+    /// the window, the last image shown meanwhile (no frame compiles it), then draws with it:
+    /// the image is the one a window that makes it in the frame draws (one shot: the window
+    /// waits, and compiles in the frame).
+    #[test]
+    fn a_new_variant_is_made_beside_the_window_while_the_last_image_stays() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = Arc::new(phantom::from_spec("sphere:24").expect("phantom"));
+        let settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+        let mut shaded = settings.clone();
+        shaded.shading.enabled = true;
+        shaded.shading.gradients = Gradients::OnTheFly;
+        let req = |settings: &RenderSettings| Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(
+                Method::Raycast,
+                settings.clone(),
+                OrbitCamera::default(),
+                (32, 32),
+            ),
+        };
+        let image = |gpu: &Gpu| {
+            let (r, _, tex, _) = gpu
+                .scene
+                .as_ref()
+                .expect("scene")
+                .image
+                .as_ref()
+                .expect("image");
+            (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
+        };
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, &v, None).expect("set");
+        let first = finish(&mut gpu, &req(&settings));
+        assert_eq!(first, 1);
+        let before = image(&gpu);
+        gpu.render_3d(&req(&shaded));
+        assert!(gpu.stats.compiling, "the shaded variant is being made");
+        assert_eq!(gpu.stats.renders, first, "nothing drawn meanwhile");
+        assert_eq!(image(&gpu), before, "the last image stays");
+        assert_eq!(finish(&mut gpu, &req(&shaded)), first + 1, "then drawn");
+        assert!(!gpu.stats.compiling);
+        let (shown, pixels) = image(&gpu);
+        assert_eq!(shown, req(&shaded));
+
+        // One shot: made in the frame.
+        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        once.progressive = false;
+        once.set_volume(1, &v, None).expect("set");
+        once.render_3d(&req(&shaded));
+        assert!(!once.stats.compiling);
+        assert_eq!(once.stats.renders, 1, "drawn in the frame");
+        assert_eq!(image(&once).1, pixels, "the same image, bit for bit");
     }
 
     /// The 3D image drawn while the loader's gradient volume was still coming (gradients on
@@ -1277,7 +1402,8 @@ mod tests {
             gpu.progressive = progressive;
             let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
             let job = scene.gradient_job(settings.shading.gradient_step);
-            gpu.set_volume(1, &v, Some(Ok(scene))).expect("set");
+            gpu.set_volume(1, &Arc::new(v.clone()), Some(Ok(scene)))
+                .expect("set");
             let first = finish(&mut gpu, &shaded);
             assert_eq!(first, 1, "progressive {progressive}: drawn, on the fly");
             assert_eq!(finish(&mut gpu, &shaded), first, "and then fresh");
@@ -1295,7 +1421,8 @@ mod tests {
             // Unshaded: the image is not drawn again when a gradient volume comes.
             let mut scene = VolumeScene::new(&ctx, &v).expect("upload");
             let job = scene.gradient_job(settings.shading.gradient_step);
-            gpu.set_volume(2, &v, Some(Ok(scene))).expect("set");
+            gpu.set_volume(2, &Arc::new(v.clone()), Some(Ok(scene)))
+                .expect("set");
             let plain = Request3d {
                 volume_id: 2,
                 ..plain.clone()
@@ -1334,7 +1461,7 @@ mod tests {
             ),
         };
         let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
-        gpu.set_volume(1, &v, None).expect("set");
+        gpu.set_volume(1, &Arc::new(v.clone()), None).expect("set");
         // Until it comes (the build goes once a frame after it was asked for has begun).
         let installed = |gpu: &mut Gpu| {
             let start = std::time::Instant::now();

@@ -31,6 +31,8 @@ const MAX_BUDGET_MS: f64 = 30.0;
 const MIN_COARSE_SCALE: f32 = 0.0625;
 /// How often a view whose bricks are still streaming looks for arrivals (ms).
 const BRICK_POLL_MS: u64 = 40;
+/// How often a view waiting for a pipeline made beside the window looks whether it is (ms).
+const COMPILE_POLL_MS: u64 = 10;
 
 /// Degrees of orbit per point dragged.
 const ORBIT_DEG_PER_POINT: f64 = 0.4;
@@ -98,6 +100,7 @@ impl View3d {
                 .rect_filled(bar, 0.0, egui::Color32::from_rgb(90, 170, 255));
         }
         let state = match refining {
+            _ if stats.compiling => " (compiling shaders)".to_string(),
             _ if coarse => " (coarse)".to_string(),
             Some((done, rows)) => format!(
                 " (refining {:.0} %)",
@@ -234,6 +237,12 @@ impl View3d {
                 || cx.render_stats().refining.is_some())
         {
             ui.ctx().request_repaint();
+        }
+        // A pipeline being made beside the window: look again soon (a frame draws with it as
+        // soon as it is made).
+        if cx.render_stats().compiling {
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_millis(COMPILE_POLL_MS));
         }
         // Bricks still streaming in: look for arrivals again soon (each frame uploads what
         // has come and refines the image with it).

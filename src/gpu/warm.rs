@@ -1,0 +1,118 @@
+//! Compiling a pipeline's machine code beside the window, on lavapipe.
+//!
+//! Mesa's llvmpipe compiles a compute pipeline's machine code with LLVM at its first dispatch,
+//! on the device's one queue: 0.3–1.5 s a variant of the ray caster, during which every frame
+//! waits (docs/PERFORMANCE.md, "Pipelines made beside the window"). Making the pipeline on
+//! another thread ([`super::renderer::PipelineJob`]) moves only the driver's front end off the
+//! window's thread. A [`Warmer`] moves the rest: a second device, with its own queue thread and
+//! its own copy of the volume, renders one pixel with the same variant first; Mesa's shader
+//! cache on disk keeps the code it compiled, and the window's device then loads it at its
+//! first dispatch instead of compiling it. Where the cache is off, or the device is a real GPU
+//! (which compiles when the pipeline is made), there is nothing to warm and no warmer is made.
+
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, channel};
+
+use super::GpuContext;
+use super::renderer::{PipelineJob, Variant};
+use super::scene::{RenderRequest, VolumeScene};
+use crate::method::Quality;
+use crate::render::Gradients;
+use crate::volume::Volume;
+
+/// The largest volume a warmer copies (voxels): its copy, and the gradient volume a shaded
+/// variant builds, cost memory (on lavapipe the host's) besides the window's.
+pub const MAX_VOXELS: usize = 1 << 24;
+
+/// A second device that renders a variant once before the window's device does: its own copy
+/// of the volume (made when the warmer is), with a gradient volume of the right size that is
+/// never built where the variant samples one.
+#[derive(Debug)]
+pub struct Warmer {
+    tx: Sender<(RenderRequest, Sender<()>)>,
+    /// The volume's dimensions and voxel type: with the variant, what the compiled code
+    /// depends on ([`WARMED`]).
+    shape: ([usize; 3], crate::volume::VoxelType),
+}
+
+/// The variants warmed in this process, with the shape of the volume they were warmed for:
+/// Mesa's cache holds their code, so a volume of the same shape opened again needs no warming.
+static WARMED: std::sync::Mutex<Vec<(Variant, [usize; 3], crate::volume::VoxelType)>> =
+    std::sync::Mutex::new(Vec::new());
+
+impl Warmer {
+    /// A warmer of `volume` for the window's device `ctx`, where one pays: a CPU adapter
+    /// (lavapipe), Mesa's shader cache not turned off (`MESA_SHADER_CACHE_DISABLE`), and a
+    /// volume of at most [`MAX_VOXELS`]. The second device and the copy are made on the
+    /// warmer's thread, at once.
+    #[must_use]
+    pub fn for_volume(ctx: &GpuContext, volume: Arc<Volume>) -> Option<Self> {
+        let cache_off = std::env::var("MESA_SHADER_CACHE_DISABLE")
+            .is_ok_and(|v| !matches!(v.trim(), "" | "0" | "false" | "no"));
+        if ctx.adapter_info.device_type != wgpu::DeviceType::Cpu
+            || cache_off
+            || volume.voxel_count() > MAX_VOXELS
+        {
+            return None;
+        }
+        let shape = (volume.dims(), volume.voxel_type());
+        let (tx, rx) = channel::<(RenderRequest, Sender<()>)>();
+        std::thread::Builder::new()
+            .name("pipeline warmer".into())
+            .spawn(move || {
+                // Made at once, so that the first variant asked for waits for its compile only.
+                let mut scene = GpuContext::headless()
+                    .ok()
+                    .and_then(|ctx| VolumeScene::new(&ctx, &volume).ok());
+                drop(volume);
+                for (req, done) in rx {
+                    if let Some(s) = scene.as_mut() {
+                        // The gradient volume's texels do not change the code: never built.
+                        if super::gradients::needed(&req.settings) {
+                            s.unbuilt_gradients(req.settings.shading.gradient_step);
+                        }
+                        // Its image is not wanted: rendered and waited for.
+                        if s.render(&req).is_ok() {
+                            s.ctx().wait();
+                        }
+                    }
+                    let _ = done.send(());
+                }
+            })
+            .ok()?;
+        Some(Self { tx, shape })
+    }
+
+    /// Render `job`'s variant of `req` once on the warmer's device: the receiver hears when it
+    /// is done (or that the warmer has gone: its sender dropped).
+    #[must_use]
+    pub fn warm(&self, req: &RenderRequest, job: &PipelineJob) -> Receiver<()> {
+        let (done, heard) = channel();
+        let key = (job.variant, self.shape.0, self.shape.1);
+        let mut warmed = WARMED
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if warmed.contains(&key) {
+            let _ = done.send(());
+        } else {
+            warmed.push(key);
+            let _ = self.tx.send((request_for(req, job), done));
+        }
+        heard
+    }
+}
+
+/// `req` as the warmer renders it: one pixel, at full quality, with the gradients the job's
+/// variant samples (the window's device shades on the fly while its gradient volume comes).
+#[must_use]
+pub fn request_for(req: &RenderRequest, job: &PipelineJob) -> RenderRequest {
+    let mut warm = RenderRequest {
+        quality: Quality::Full,
+        size: (1, 1),
+        ..req.clone()
+    };
+    if !job.variant.precomputed {
+        warm.settings.shading.gradients = Gradients::OnTheFly;
+    }
+    warm
+}
