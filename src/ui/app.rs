@@ -94,7 +94,9 @@ impl App {
                 Arc::new(rs.queue.clone()),
                 rs.adapter.get_info(),
             );
-            Arc::new(std::sync::Mutex::new(Gpu::new(ctx, rs.target_format)))
+            let mut gpu = Gpu::new(ctx, rs.target_format);
+            gpu.repaint = Some(cc.egui_ctx.clone());
+            Arc::new(std::sync::Mutex::new(gpu))
         });
         let (presets, preset_errors) = load_presets(&launch.presets_dir);
         let mut errors = preset_errors;

@@ -357,6 +357,8 @@ pub struct Gpu {
     compiling: Option<Arc<AtomicBool>>,
     /// Compiles the open volume's new pipeline variants on a second device first (lavapipe).
     warmer: Option<Warmer>,
+    /// Asks the window for a frame when a pipeline made beside it is made.
+    pub repaint: Option<egui::Context>,
 }
 
 /// The shared handle.
@@ -389,6 +391,7 @@ impl Gpu {
             gradients: None,
             compiling: None,
             warmer: None,
+            repaint: None,
             ctx,
         }
     }
@@ -703,6 +706,7 @@ impl Gpu {
         let warmed = self.warmer.as_ref().map(|w| w.warm(&req.render, &job));
         let done = Arc::new(AtomicBool::new(false));
         let made = done.clone();
+        let repaint = self.repaint.clone();
         let spawned = std::thread::Builder::new()
             .name("pipeline".into())
             .spawn(move || {
@@ -711,6 +715,9 @@ impl Gpu {
                 }
                 job.run();
                 made.store(true, Ordering::Release);
+                if let Some(ctx) = repaint {
+                    ctx.request_repaint();
+                }
             });
         if spawned.is_err() {
             // Made as the rendering needs it.

@@ -31,8 +31,9 @@ const MAX_BUDGET_MS: f64 = 30.0;
 const MIN_COARSE_SCALE: f32 = 0.0625;
 /// How often a view whose bricks are still streaming looks for arrivals (ms).
 const BRICK_POLL_MS: u64 = 40;
-/// How often a view waiting for a pipeline made beside the window looks whether it is (ms).
-const COMPILE_POLL_MS: u64 = 10;
+/// How often a view waiting for a pipeline made beside the window looks whether it is (ms;
+/// the thread that makes it asks for a frame when it has, this is the fallback).
+const COMPILE_POLL_MS: u64 = 250;
 
 /// Degrees of orbit per point dragged.
 const ORBIT_DEG_PER_POINT: f64 = 0.4;
@@ -238,8 +239,8 @@ impl View3d {
         {
             ui.ctx().request_repaint();
         }
-        // A pipeline being made beside the window: look again soon (a frame draws with it as
-        // soon as it is made).
+        // A pipeline being made beside the window: its thread asks for a frame when it is made
+        // (and the view looks again now and then).
         if cx.render_stats().compiling {
             ui.ctx()
                 .request_repaint_after(std::time::Duration::from_millis(COMPILE_POLL_MS));
