@@ -134,20 +134,12 @@ impl Raycaster {
 
     /// The shader's `override` constants for a variant.
     fn constants(&self, v: Variant) -> Vec<(&'static str, f64)> {
-        let mut constants = vec![
-            ("SHADING", f64::from(u8::from(v.shading))),
-            ("LAYERS", f64::from(v.layers)),
-            ("BLEND", f64::from(v.blend)),
-            ("MID", f64::from(u8::from(v.mid))),
-            ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
-            ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
-            ("TF2D", f64::from(u8::from(v.tf2d))),
-            ("CLASSIFY", f64::from(u8::from(v.classify))),
-            ("PRE", f64::from(u8::from(v.pre))),
+        let mut constants = v.constants();
+        constants.extend([
             ("SKIP", f64::from(u8::from(v.skip))),
             ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
             ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
-        ];
+        ]);
         if let Some(c) = self.skip_cell {
             constants.push(("SKIP_CELL", c));
         }

@@ -123,6 +123,23 @@ impl Variant {
             iso_split: false,
         }
     }
+
+    /// The `override` constants every method's shader declares, for this variant (a method
+    /// adds its own).
+    #[must_use]
+    pub fn constants(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("SHADING", f64::from(u8::from(self.shading))),
+            ("LAYERS", f64::from(self.layers)),
+            ("BLEND", f64::from(self.blend)),
+            ("MID", f64::from(u8::from(self.mid))),
+            ("PRECOMPUTED", f64::from(u8::from(self.precomputed))),
+            ("GRAD_OPACITY", f64::from(u8::from(self.grad_opacity))),
+            ("TF2D", f64::from(u8::from(self.tf2d))),
+            ("CLASSIFY", f64::from(u8::from(self.classify))),
+            ("PRE", f64::from(u8::from(self.pre))),
+        ]
+    }
 }
 
 /// A pipeline a frame needs that its method has not made yet, to be made on another thread

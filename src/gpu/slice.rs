@@ -204,18 +204,8 @@ impl Slicer {
         cache
             .entry((v, draw, transient))
             .or_insert_with(|| {
-                let constants = [
-                    ("SHADING", f64::from(u8::from(v.shading))),
-                    ("LAYERS", f64::from(v.layers)),
-                    ("BLEND", f64::from(v.blend)),
-                    ("MID", f64::from(u8::from(v.mid))),
-                    ("PRECOMPUTED", f64::from(u8::from(v.precomputed))),
-                    ("GRAD_OPACITY", f64::from(u8::from(v.grad_opacity))),
-                    ("TF2D", f64::from(u8::from(v.tf2d))),
-                    ("CLASSIFY", f64::from(u8::from(v.classify))),
-                    ("PRE", f64::from(u8::from(v.pre))),
-                    ("SINGLE", f64::from(u8::from(draw == Draw::Single))),
-                ];
+                let mut constants = v.constants();
+                constants.push(("SINGLE", f64::from(u8::from(draw == Draw::Single))));
                 let (dst_factor, operation) = match v.blend {
                     0 => (
                         wgpu::BlendFactor::OneMinusSrcAlpha,

@@ -1309,6 +1309,19 @@ mod tests {
     use crate::transfer::{Classification, TransferFunction};
     use crate::volume::phantom;
 
+    /// A 32² ray-cast request of volume 1 with `settings`.
+    fn req(settings: &RenderSettings) -> Request3d {
+        Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(
+                Method::Raycast,
+                settings.clone(),
+                OrbitCamera::default(),
+                (32, 32),
+            ),
+        }
+    }
+
     /// Render `req` until its refinement, if any, is done: the images finished so far.
     fn finish(gpu: &mut Gpu, req: &Request3d) -> u64 {
         let start = std::time::Instant::now();
@@ -1338,15 +1351,6 @@ mod tests {
         let mut shaded = settings.clone();
         shaded.shading.enabled = true;
         shaded.shading.gradients = Gradients::OnTheFly;
-        let req = |settings: &RenderSettings| Request3d {
-            volume_id: 1,
-            render: RenderRequest::new(
-                Method::Raycast,
-                settings.clone(),
-                OrbitCamera::default(),
-                (32, 32),
-            ),
-        };
         let image = |gpu: &Gpu| {
             let (r, _, tex, _) = gpu
                 .scene
@@ -1392,15 +1396,6 @@ mod tests {
             RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
         settings.shading.enabled = true;
         settings.shading.gradients = Gradients::Precomputed;
-        let req = |settings: &RenderSettings| Request3d {
-            volume_id: 1,
-            render: RenderRequest::new(
-                Method::Raycast,
-                settings.clone(),
-                OrbitCamera::default(),
-                (32, 32),
-            ),
-        };
         let (shaded, mut plain) = (req(&settings), settings.clone());
         plain.shading.enabled = false;
         let plain = req(&plain);
@@ -1458,15 +1453,6 @@ mod tests {
         let v = phantom::from_spec("sphere:24").expect("phantom");
         let mut settings =
             RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
-        let req = |settings: &RenderSettings| Request3d {
-            volume_id: 1,
-            render: RenderRequest::new(
-                Method::Raycast,
-                settings.clone(),
-                OrbitCamera::default(),
-                (32, 32),
-            ),
-        };
         let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
         gpu.set_volume(1, &Arc::new(v.clone()), None).expect("set");
         // Until it comes (the build goes once a frame after it was asked for has begun).
