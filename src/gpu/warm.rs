@@ -29,7 +29,9 @@ pub const MAX_VOXELS: usize = 1 << 24;
 /// never built where the variant samples one.
 #[derive(Debug)]
 pub struct Warmer {
-    tx: Sender<(RenderRequest, Sender<()>)>,
+    /// `None` once dropped: the thread then ends after what it is rendering.
+    tx: Option<Sender<(RenderRequest, Sender<()>)>>,
+    thread: Option<std::thread::JoinHandle<()>>,
     /// The volume's dimensions and voxel type: with the variant, what the compiled code
     /// depends on ([`WARMED`]).
     shape: ([usize; 3], crate::volume::VoxelType),
@@ -57,7 +59,7 @@ impl Warmer {
         }
         let shape = (volume.dims(), volume.voxel_type());
         let (tx, rx) = channel::<(RenderRequest, Sender<()>)>();
-        std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name("pipeline warmer".into())
             .spawn(move || {
                 // Made at once, so that the first variant asked for waits for its compile only.
@@ -80,7 +82,11 @@ impl Warmer {
                 }
             })
             .ok()?;
-        Some(Self { tx, shape })
+        Some(Self {
+            tx: Some(tx),
+            thread: Some(thread),
+            shape,
+        })
     }
 
     /// Render `job`'s variant of `req` once on the warmer's device: the receiver hears when it
@@ -96,9 +102,22 @@ impl Warmer {
             let _ = done.send(());
         } else {
             warmed.push(key);
-            let _ = self.tx.send((request_for(req, job), done));
+            if let Some(tx) = &self.tx {
+                let _ = tx.send((request_for(req, job), done));
+            }
         }
         heard
+    }
+}
+
+impl Drop for Warmer {
+    /// Waits for the thread, which ends after what it is rendering: no driver thread of the
+    /// second device outlives its warmer (one running while the process exits crashed it).
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 

@@ -353,12 +353,28 @@ pub struct Gpu {
     timer: Option<GpuTimer>,
     /// The open volume's gradient volume while it is built beside the window.
     gradients: Option<GradientWork>,
-    /// Set once the pipeline being made beside the window is made.
-    compiling: Option<Arc<AtomicBool>>,
+    /// Set once the pipeline being made beside the window is made, and the thread making it.
+    compiling: Option<(Arc<AtomicBool>, std::thread::JoinHandle<()>)>,
+    /// Warmers of volumes no longer open, ending on threads of their own (joined on drop).
+    retired: Vec<std::thread::JoinHandle<()>>,
     /// Compiles the open volume's new pipeline variants on a second device first (lavapipe).
     warmer: Option<Warmer>,
     /// Asks the window for a frame when a pipeline made beside it is made.
     pub repaint: Option<egui::Context>,
+}
+
+impl Drop for Gpu {
+    /// Waits for the threads that use the devices (a pipeline being made, warmers ending):
+    /// none outlives the window's GPU state.
+    fn drop(&mut self) {
+        drop(self.warmer.take());
+        if let Some((_, t)) = self.compiling.take() {
+            let _ = t.join();
+        }
+        for t in self.retired.drain(..) {
+            let _ = t.join();
+        }
+    }
 }
 
 /// The shared handle.
@@ -390,6 +406,7 @@ impl Gpu {
             timer: GpuTimer::new(&ctx),
             gradients: None,
             compiling: None,
+            retired: Vec::new(),
             warmer: None,
             repaint: None,
             ctx,
@@ -413,8 +430,16 @@ impl Gpu {
                 VolumeScene::new(&self.ctx, source)?
             }
         };
-        self.compiling = None;
         self.stats.compiling = false;
+        // The last volume's warmer waits for what it renders: dropped beside the window.
+        self.retired.retain(|t| !t.is_finished());
+        if let Some(old) = self.warmer.take()
+            && let Ok(t) = std::thread::Builder::new()
+                .name("warmer drop".into())
+                .spawn(move || drop(old))
+        {
+            self.retired.push(t);
+        }
         self.warmer = Warmer::for_volume(&self.ctx, source.clone());
         let slices =
             std::array::from_fn(|_| self.slice_view.binding(&self.ctx, &volume.texture, None));
@@ -690,7 +715,7 @@ impl Gpu {
     /// for earlier, or the one `req` needs, started here (warmed first on the [`Warmer`]'s
     /// device where there is one). `false` once the method has what `req` needs.
     fn pipeline_pending(&mut self, req: &Request3d) -> bool {
-        if let Some(done) = &self.compiling {
+        if let Some((done, _)) = &self.compiling {
             if !done.load(Ordering::Acquire) {
                 self.stats.compiling = true;
                 return true;
@@ -719,13 +744,13 @@ impl Gpu {
                     ctx.request_repaint();
                 }
             });
-        if spawned.is_err() {
+        let Ok(thread) = spawned else {
             // Made as the rendering needs it.
             return false;
-        }
+        };
         scene.refining = None;
         self.stats.refining = None;
-        self.compiling = Some(done);
+        self.compiling = Some((done, thread));
         self.stats.compiling = true;
         true
     }
