@@ -9,6 +9,13 @@
 //! cache on disk keeps the code it compiled, and the window's device then loads it at its
 //! first dispatch instead of compiling it. Where the cache is off, or the device is a real GPU
 //! (which compiles when the pipeline is made), there is nothing to warm and no warmer is made.
+//!
+//! Slicing has a compile of its own for every new view: lavapipe inlines values of a uniform
+//! buffer into the shader and compiles a variant for each new set of them, and the slicing
+//! shaders' full-quality images read their parameters from one (much cheaper per fragment than
+//! storage: docs/PERFORMANCE.md). A view-aligned stack's first band of a new camera took 130–300
+//! ms on the window's queue. [`Warmer::warm_rows`] draws the first row of the same request on
+//! the warmer's device first: the same values, the same variant, found in the cache.
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -30,11 +37,29 @@ pub const MAX_VOXELS: usize = 1 << 24;
 #[derive(Debug)]
 pub struct Warmer {
     /// `None` once dropped: the thread then ends after what it is rendering.
-    tx: Option<Sender<(RenderRequest, Sender<()>)>>,
+    tx: Option<Sender<Warm>>,
     thread: Option<std::thread::JoinHandle<()>>,
     /// The volume's dimensions and voxel type: with the variant, what the compiled code
     /// depends on ([`WARMED`]).
     shape: ([usize; 3], crate::volume::VoxelType),
+}
+
+/// What a warmer renders once, and whom it tells.
+enum Warm {
+    /// A pipeline variant: the request as [`request_for`] makes it.
+    Variant(RenderRequest, Sender<()>),
+    /// The first row of a request in bands (slicing's per-view compile), then the callback.
+    /// A newer one waiting behind it replaces it: only the latest view is still wanted.
+    Rows(RenderRequest, Sender<()>, Box<dyn FnOnce() + Send>),
+}
+
+impl std::fmt::Debug for Warm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Variant(r, _) => f.debug_tuple("Variant").field(r).finish(),
+            Self::Rows(r, _, _) => f.debug_tuple("Rows").field(r).finish(),
+        }
+    }
 }
 
 /// The variants warmed in this process, with the shape of the volume they were warmed for:
@@ -58,7 +83,7 @@ impl Warmer {
             return None;
         }
         let shape = (volume.dims(), volume.voxel_type());
-        let (tx, rx) = channel::<(RenderRequest, Sender<()>)>();
+        let (tx, rx) = channel::<Warm>();
         let thread = std::thread::Builder::new()
             .name("pipeline warmer".into())
             .spawn(move || {
@@ -67,18 +92,30 @@ impl Warmer {
                     .ok()
                     .and_then(|ctx| VolumeScene::new(&ctx, &volume).ok());
                 drop(volume);
-                for (req, done) in rx {
-                    if let Some(s) = scene.as_mut() {
-                        // The gradient volume's texels do not change the code: never built.
-                        if super::gradients::needed(&req.settings) {
-                            s.unbuilt_gradients(req.settings.shading.gradient_step);
-                        }
-                        // Its image is not wanted: rendered and waited for.
-                        if s.render(&req).is_ok() {
-                            s.ctx().wait();
+                while let Ok(first) = rx.recv() {
+                    // What has queued up meanwhile, with only the latest view's rows kept (a
+                    // dropped sender tells its refinement that nothing was warmed for it).
+                    let mut queue = vec![first];
+                    queue.extend(rx.try_iter());
+                    let last_rows = queue.iter().rposition(|w| matches!(w, Warm::Rows(..)));
+                    for (i, w) in queue.into_iter().enumerate() {
+                        match w {
+                            Warm::Variant(req, done) => {
+                                if let Some(s) = scene.as_mut() {
+                                    render_once(s, &req, None);
+                                }
+                                let _ = done.send(());
+                            }
+                            Warm::Rows(req, done, then) if Some(i) == last_rows => {
+                                if let Some(s) = scene.as_mut() {
+                                    render_once(s, &req, Some(0..1));
+                                }
+                                let _ = done.send(());
+                                then();
+                            }
+                            Warm::Rows(..) => {}
                         }
                     }
-                    let _ = done.send(());
                 }
             })
             .ok()?;
@@ -103,10 +140,41 @@ impl Warmer {
         } else {
             warmed.push(key);
             if let Some(tx) = &self.tx {
-                let _ = tx.send((request_for(req, job), done));
+                let _ = tx.send(Warm::Variant(request_for(req, job), done));
             }
         }
         heard
+    }
+
+    /// Draw the first row of `req` (a full-quality slicing image drawn in bands) on the
+    /// warmer's device, then call `then`: the receiver hears when it is done, or that it was
+    /// not (the warmer gone, or a newer view asked for before it began).
+    #[must_use]
+    pub fn warm_rows(&self, req: &RenderRequest, then: Box<dyn FnOnce() + Send>) -> Receiver<()> {
+        let (done, heard) = channel();
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(Warm::Rows(req.clone(), done, then));
+        }
+        heard
+    }
+}
+
+/// Render `req` once on the warmer's scene and wait for it: the whole image, or `rows` of it
+/// as a band. Its image is not wanted; the gradient volume's texels do not change the code, so
+/// one of the right size is made and never built.
+fn render_once(s: &mut VolumeScene, req: &RenderRequest, rows: Option<std::ops::Range<u32>>) {
+    if super::gradients::needed(&req.settings) {
+        s.unbuilt_gradients(req.settings.shading.gradient_step);
+    }
+    let drawn = match rows {
+        None => s.render(req).is_ok(),
+        Some(rows) => {
+            let target = s.band_target(req);
+            s.render_rows(req, &target, rows).is_ok()
+        }
+    };
+    if drawn {
+        s.ctx().wait();
     }
 }
 

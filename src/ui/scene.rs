@@ -168,6 +168,9 @@ struct Refinement {
     /// Rendering time so far (ms), and when it started.
     render_ms: f64,
     started: Instant,
+    /// Slicing: the warmer drawing this view's first row on its device (src/gpu/warm.rs),
+    /// waited for before the first band, which then finds the view's shader variant compiled.
+    warming: Option<Receiver<()>>,
 }
 
 /// A store ray cast by bricks from every level, in place of the loaded (overview) level.
@@ -855,6 +858,22 @@ impl Gpu {
             .and_then(|s| s.refining.as_ref())
             .is_none_or(|r| r.req != *req || r.pool != pool)
         {
+            // Asked for first: the warmer compiles while the window draws the preview.
+            let warming = self
+                .warmer
+                .as_ref()
+                .filter(|_| pool.is_none() && VolumeScene::banding(&req.render).whole_frame)
+                .map(|w| {
+                    let repaint = self.repaint.clone();
+                    w.warm_rows(
+                        &req.render,
+                        Box::new(move || {
+                            if let Some(ctx) = repaint {
+                                ctx.request_repaint();
+                            }
+                        }),
+                    )
+                });
             let spent = self.preview(req, pool, t0);
             let Some(scene) = self.scene.as_mut() else {
                 return;
@@ -891,6 +910,7 @@ impl Gpu {
                 expected: 0.0,
                 render_ms: spent,
                 started: t0,
+                warming,
             });
         }
         let Some(scene) = self.scene.as_mut() else {
@@ -908,6 +928,16 @@ impl Gpu {
         // or would spend more on the fixed cost than on rows (slicing's ~13 ms fixed cost
         // would buy one row of 5 ms). A band measured before the next is planned keeps a
         // misprediction to one short band.
+        if let Some(r) = scene.refining.as_mut()
+            && let Some(w) = &r.warming
+        {
+            if matches!(w.try_recv(), Err(std::sync::mpsc::TryRecvError::Empty)) {
+                // The preview stays until the warmer has drawn the view's first row.
+                self.stats.compiling = true;
+                return;
+            }
+            r.warming = None;
+        }
         let banding = VolumeScene::banding(&req.render);
         let granule = banding.granule;
         let mut bands_now = 0;
@@ -1329,7 +1359,7 @@ mod tests {
     use crate::camera::OrbitCamera;
     use crate::gpu::scene::{RenderRequest, VolumeScene};
     use crate::gpu::{GpuContext, Pacing};
-    use crate::method::Method;
+    use crate::method::{Method, Quality};
     use crate::render::{Gradients, RenderSettings};
     use crate::transfer::{Classification, TransferFunction};
     use crate::volume::phantom;
@@ -1408,6 +1438,74 @@ mod tests {
         assert!(!once.stats.compiling);
         assert_eq!(once.stats.renders, 1, "drawn in the frame");
         assert_eq!(image(&once).1, pixels, "the same image, bit for bit");
+    }
+
+    /// A slicing refinement of a new view waits, its preview shown, for the warmer to draw the
+    /// view's first row (lavapipe compiles a variant per view there), then draws its bands to
+    /// the one-shot image, bit for bit; a view asked for while one is warmed replaces it.
+    #[test]
+    fn a_slicing_view_is_warmed_beside_the_window_before_its_bands() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = Arc::new(phantom::from_spec("sphere:24").expect("phantom"));
+        let settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+        let view = |azimuth_deg: f64| Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(
+                Method::SliceView,
+                settings.clone(),
+                OrbitCamera {
+                    azimuth_deg,
+                    ..OrbitCamera::default()
+                },
+                (32, 32),
+            ),
+        };
+        let pixels = |gpu: &Gpu| {
+            let (r, _, tex, _) = gpu
+                .scene
+                .as_ref()
+                .expect("scene")
+                .image
+                .as_ref()
+                .expect("image");
+            (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
+        };
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, &v, None).expect("set");
+        let warms = gpu.warmer.is_some();
+        let first = finish(&mut gpu, &view(10.0));
+        assert_eq!(first, 1);
+        for (k, azimuths) in [vec![20.0], vec![30.0, 40.0]].into_iter().enumerate() {
+            for &a in &azimuths {
+                gpu.render_3d(&view(a));
+                let r = gpu
+                    .scene
+                    .as_ref()
+                    .and_then(|s| s.refining.as_ref())
+                    .expect("a refinement");
+                assert_eq!(r.req, view(a));
+                assert_eq!(r.warming.is_some(), warms, "warmed where a warmer is");
+                if warms {
+                    assert_eq!(r.rows_done, 0, "no band before the warmer has drawn");
+                    assert!(gpu.stats.compiling);
+                    let shown = gpu.scene.as_ref().and_then(|s| s.image.as_ref());
+                    assert!(
+                        shown.is_some_and(|(r, ..)| r.render.quality != Quality::Full),
+                        "its preview shown"
+                    );
+                }
+            }
+            let last = view(*azimuths.last().expect("a view"));
+            assert_eq!(finish(&mut gpu, &last), first + 1 + k as u64);
+            let (shown, banded) = pixels(&gpu);
+            assert_eq!(shown, last);
+            let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+            once.progressive = false;
+            once.set_volume(1, &v, None).expect("set");
+            once.render_3d(&last);
+            assert_eq!(pixels(&once).1, banded, "the one-shot image, bit for bit");
+        }
     }
 
     /// The 3D image drawn while the loader's gradient volume was still coming (gradients on
