@@ -51,6 +51,9 @@ enum Warm {
     /// The first row of a request in bands (slicing's per-view compile), then the callback.
     /// A newer one waiting behind it replaces it: only the latest view is still wanted.
     Rows(RenderRequest, Sender<()>, Box<dyn FnOnce() + Send>),
+    /// Tests: wait until the sender is dropped (what is asked for meanwhile queues up).
+    #[cfg(test)]
+    Hold(Receiver<()>),
 }
 
 impl std::fmt::Debug for Warm {
@@ -58,6 +61,8 @@ impl std::fmt::Debug for Warm {
         match self {
             Self::Variant(r, _) => f.debug_tuple("Variant").field(r).finish(),
             Self::Rows(r, _, _) => f.debug_tuple("Rows").field(r).finish(),
+            #[cfg(test)]
+            Self::Hold(_) => f.write_str("Hold"),
         }
     }
 }
@@ -114,6 +119,10 @@ impl Warmer {
                                 then();
                             }
                             Warm::Rows(..) => {}
+                            #[cfg(test)]
+                            Warm::Hold(until) => {
+                                let _ = until.recv();
+                            }
                         }
                     }
                 }
@@ -156,6 +165,16 @@ impl Warmer {
             let _ = tx.send(Warm::Rows(req.clone(), done, then));
         }
         heard
+    }
+
+    /// Tests: hold the warmer's thread until the returned sender is dropped.
+    #[cfg(test)]
+    pub(crate) fn hold(&self) -> Sender<()> {
+        let (release, until) = channel();
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(Warm::Hold(until));
+        }
+        release
     }
 }
 

@@ -1477,6 +1477,8 @@ mod tests {
         let first = finish(&mut gpu, &view(10.0));
         assert_eq!(first, 1);
         for (k, azimuths) in [vec![20.0], vec![30.0, 40.0]].into_iter().enumerate() {
+            // Held, so that nothing it draws (or finds in Mesa's cache) races the checks.
+            let hold = gpu.warmer.as_ref().map(crate::gpu::warm::Warmer::hold);
             for &a in &azimuths {
                 gpu.render_3d(&view(a));
                 let r = gpu
@@ -1496,6 +1498,7 @@ mod tests {
                     );
                 }
             }
+            drop(hold);
             let last = view(*azimuths.last().expect("a view"));
             assert_eq!(finish(&mut gpu, &last), first + 1 + k as u64);
             let (shown, banded) = pixels(&gpu);
