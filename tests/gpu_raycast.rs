@@ -1536,7 +1536,7 @@ fn adaptive_segments_lengthen_where_the_classification_is_flat_and_agree_with_th
 /// A ray-casting pipeline made on another thread beforehand (as the window makes a new
 /// variant's, `PipelineJob`) renders the image the scene makes when it makes the pipeline
 /// itself, bit for bit; once made, no job is left for it. The warmer's request is that
-/// variant's at one pixel, and a warmer renders it.
+/// variant's at one pixel, and a warmer renders it. The same for slicing's pipelines.
 #[test]
 fn a_pipeline_made_on_another_thread_renders_the_same_image() {
     use voxview::gpu::warm::{Warmer, request_for};
@@ -1588,12 +1588,51 @@ fn a_pipeline_made_on_another_thread_renders_the_same_image() {
         request_for(&pre, &job).settings.shading.gradients,
         Gradients::Precomputed
     );
-    // Slicing makes its pipelines as it renders.
-    let slicing = RenderRequest::new(Method::SliceView, s, cam, (40, 32));
-    assert!(
-        common::scene(&v)
-            .pipeline_job(&slicing)
+    // Slicing: the pipelines of its slices (and caps) from both of its shaders, and the resolve
+    // pass of a blend that has one, made beside; then no job is left for the image or its
+    // coarse images, and both are the images of a scene that made them itself.
+    let mut clipped = s.clone();
+    clipped.clip = voxview::render::Clip {
+        planes: vec![voxview::render::ClipPlane {
+            normal: [1.0, 0.2, 0.0],
+            d: 0.1,
+        }],
+        cap: true,
+    };
+    for (method, settings) in [
+        (Method::SliceView, s.clone()),
+        (
+            Method::SliceObject,
+            RenderSettings {
+                blend: BlendMode::Maximum,
+                ..s.clone()
+            },
+        ),
+        (Method::SliceView, clipped),
+    ] {
+        let full = RenderRequest::new(method, settings, cam, (40, 32));
+        let coarse = RenderRequest {
+            quality: Quality::Coarse { scale: 0.5 },
+            ..full.clone()
+        };
+        let label = format!("{} {:?}", method.label(), full.settings.blend);
+        let mut beside = common::scene(&v);
+        let job = beside
+            .pipeline_job(&full)
             .expect("prepared")
-            .is_none()
-    );
+            .unwrap_or_else(|| panic!("{label}: a new scene has not made them"));
+        std::thread::spawn(move || job.run()).join().expect("made");
+        for r in [&full, &coarse] {
+            assert!(
+                beside.pipeline_job(r).expect("prepared").is_none(),
+                "{label}: made, no job left"
+            );
+        }
+        for r in [&full, &coarse] {
+            let a = beside.render_image(r).expect("render");
+            let b = common::scene(&v).render_image(r).expect("render");
+            assert!(a.pixels.iter().any(|p| p[3] > 0.1), "{label}: drawn");
+            assert_eq!(a.pixels, b.pixels, "{label}: bit for bit");
+        }
+    }
 }

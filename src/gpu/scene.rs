@@ -352,6 +352,15 @@ impl VolumeScene {
         true
     }
 
+    /// `req` as a rendering of it here runs now ([`Self::while_gradients_come`]): what a
+    /// second device must render to compile the same code (src/gpu/warm.rs).
+    #[must_use]
+    pub fn as_rendered(&self, req: &RenderRequest) -> RenderRequest {
+        let mut r = req.clone();
+        self.while_gradients_come(&mut r.settings);
+        r
+    }
+
     /// The settings a rendering of `settings` runs with: gradients on the fly where it would
     /// sample a gradient volume still being built elsewhere.
     fn while_gradients_come(&self, settings: &mut RenderSettings) {

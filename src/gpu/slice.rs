@@ -9,14 +9,14 @@
 //! MinIP and average, the resolve pass `shaders/slice_resolve.wgsl`.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use glam::DVec3;
 use wgpu::util::DeviceExt;
 
 use super::GpuContext;
 use super::params::{Params, SliceParams};
-use super::renderer::{Frame, MethodRenderer, Variant};
+use super::renderer::{Frame, MethodRenderer, PipelineJob, Variant};
 use crate::camera::OrbitCamera;
 use crate::method::Plane;
 use crate::render::{BlendMode, BoxGeometry, RenderSettings};
@@ -54,19 +54,23 @@ pub struct Slicer {
     /// camera, and `slice_transient.wgsl` (parameters in storage) for images drawn once
     /// ([`Frame::transient`]).
     shaders: [SliceShader; 2],
-    /// Per variant, draw and shader (transient or not).
-    pipelines: Mutex<HashMap<(Variant, Draw, bool), wgpu::RenderPipeline>>,
+    /// Per variant, draw and shader (transient or not); shared with the threads that make
+    /// them beside the window ([`MethodRenderer::pipeline_job`]).
+    pipelines: Arc<Mutex<HashMap<PipelineKey, wgpu::RenderPipeline>>>,
     resolve_module: wgpu::ShaderModule,
     resolve_layout: wgpu::BindGroupLayout,
     resolve_pipeline_layout: wgpu::PipelineLayout,
-    resolves: Mutex<HashMap<u32, wgpu::ComputePipeline>>,
+    resolves: Arc<Mutex<HashMap<u32, wgpu::ComputePipeline>>>,
     sampler: wgpu::Sampler,
     /// The accumulation format.
     pub format: wgpu::TextureFormat,
 }
 
+/// A slicing pipeline: its variant, what it draws, and whether it is the transient shader's.
+type PipelineKey = (Variant, Draw, bool);
+
 /// A slicing entry shader and the layouts of its bindings.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct SliceShader {
     module: wgpu::ShaderModule,
     layout: wgpu::BindGroupLayout,
@@ -154,11 +158,11 @@ impl Slicer {
         Self {
             proxy,
             shaders,
-            pipelines: Mutex::default(),
+            pipelines: Arc::default(),
             resolve_module,
             resolve_layout,
             resolve_pipeline_layout,
-            resolves: Mutex::default(),
+            resolves: Arc::default(),
             sampler,
             format,
         }
@@ -172,19 +176,12 @@ impl Slicer {
         cache
             .entry(blend)
             .or_insert_with(|| {
-                let constants = [("BLEND", f64::from(blend))];
-                ctx.device
-                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some("slice resolve"),
-                        layout: Some(&self.resolve_pipeline_layout),
-                        module: &self.resolve_module,
-                        entry_point: Some("cs_main"),
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &constants,
-                            zero_initialize_workgroup_memory: false,
-                        },
-                        cache: None,
-                    })
+                make_resolve(
+                    &ctx.device,
+                    &self.resolve_pipeline_layout,
+                    &self.resolve_module,
+                    blend,
+                )
             })
             .clone()
     }
@@ -203,75 +200,41 @@ impl Slicer {
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         cache
             .entry((v, draw, transient))
-            .or_insert_with(|| {
-                let mut constants = v.constants();
-                constants.push(("SINGLE", f64::from(u8::from(draw == Draw::Single))));
-                let (dst_factor, operation) = match v.blend {
-                    0 => (
-                        wgpu::BlendFactor::OneMinusSrcAlpha,
-                        wgpu::BlendOperation::Add,
-                    ),
-                    1 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Max),
-                    2 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Min),
-                    _ => (wgpu::BlendFactor::One, wgpu::BlendOperation::Add),
-                };
-                let over = wgpu::BlendComponent {
-                    src_factor: wgpu::BlendFactor::One,
-                    dst_factor,
-                    operation,
-                };
-                // Coverage for MIP / MinIP: alpha keeps the max of the fragments' 1.
-                let alpha = if v.blend == 2 {
-                    wgpu::BlendComponent {
-                        src_factor: wgpu::BlendFactor::One,
-                        dst_factor: wgpu::BlendFactor::One,
-                        operation: wgpu::BlendOperation::Max,
-                    }
-                } else {
-                    over
-                };
-                ctx.device
-                    .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                        label: Some("slice"),
-                        layout: Some(&shader.pipeline_layout),
-                        vertex: wgpu::VertexState {
-                            module: &shader.module,
-                            entry_point: Some("vs_main"),
-                            compilation_options: wgpu::PipelineCompilationOptions {
-                                constants: &constants,
-                                zero_initialize_workgroup_memory: false,
-                            },
-                            buffers: &[Some(wgpu::VertexBufferLayout {
-                                array_stride: 12,
-                                step_mode: wgpu::VertexStepMode::Vertex,
-                                attributes: &wgpu::vertex_attr_array![0 => Float32x3],
-                            })],
-                        },
-                        primitive: wgpu::PrimitiveState::default(),
-                        depth_stencil: None,
-                        multisample: wgpu::MultisampleState::default(),
-                        fragment: Some(wgpu::FragmentState {
-                            module: &shader.module,
-                            entry_point: Some(if draw == Draw::Cap {
-                                "fs_cap"
-                            } else {
-                                "fs_main"
-                            }),
-                            compilation_options: wgpu::PipelineCompilationOptions {
-                                constants: &constants,
-                                zero_initialize_workgroup_memory: false,
-                            },
-                            targets: &[Some(wgpu::ColorTargetState {
-                                format: self.format,
-                                blend: Some(wgpu::BlendState { color: over, alpha }),
-                                write_mask: wgpu::ColorWrites::ALL,
-                            })],
-                        }),
-                        multiview_mask: None,
-                        cache: None,
-                    })
-            })
+            .or_insert_with(|| make_pipeline(&ctx.device, shader, self.format, v, draw))
             .clone()
+    }
+
+    /// The variant a frame draws with (a single slice composites).
+    fn variant(&self, f: &Frame<'_>) -> Variant {
+        let variant = Variant::of(f.settings);
+        let blend = if self.proxy == Proxy::Single {
+            0
+        } else {
+            variant.blend
+        };
+        Variant { blend, ..variant }
+    }
+
+    /// The pipelines a frame's image and its coarse images draw with: its variant's slices (or
+    /// single slice) and caps, from both shaders.
+    fn keys(&self, f: &Frame<'_>) -> Vec<PipelineKey> {
+        let v = self.variant(f);
+        let mut draws = vec![if self.proxy == Proxy::Single {
+            Draw::Single
+        } else {
+            Draw::Slices
+        }];
+        if self.proxy != Proxy::Single
+            && f.settings.clip.cap
+            && !f.settings.clip.planes.is_empty()
+            && f.settings.blend == BlendMode::Composite
+        {
+            draws.push(Draw::Cap);
+        }
+        [false, true]
+            .into_iter()
+            .flat_map(|transient| draws.iter().map(move |&d| (v, d, transient)))
+            .collect()
     }
 
     /// Triangles (back to front) and the slice normal for a method and camera. With an
@@ -414,6 +377,102 @@ impl Slicer {
     }
 }
 
+/// The resolve pass of MIP, MinIP or average (`blend`).
+fn make_resolve(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    blend: u32,
+) -> wgpu::ComputePipeline {
+    let constants = [("BLEND", f64::from(blend))];
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("slice resolve"),
+        layout: Some(layout),
+        module,
+        entry_point: Some("cs_main"),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants: &constants,
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    })
+}
+
+/// A slicing pipeline of `shader`'s code: variant `v` drawing `draw` into `format`.
+fn make_pipeline(
+    device: &wgpu::Device,
+    shader: &SliceShader,
+    format: wgpu::TextureFormat,
+    v: Variant,
+    draw: Draw,
+) -> wgpu::RenderPipeline {
+    let mut constants = v.constants();
+    constants.push(("SINGLE", f64::from(u8::from(draw == Draw::Single))));
+    let (dst_factor, operation) = match v.blend {
+        0 => (
+            wgpu::BlendFactor::OneMinusSrcAlpha,
+            wgpu::BlendOperation::Add,
+        ),
+        1 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Max),
+        2 => (wgpu::BlendFactor::One, wgpu::BlendOperation::Min),
+        _ => (wgpu::BlendFactor::One, wgpu::BlendOperation::Add),
+    };
+    let over = wgpu::BlendComponent {
+        src_factor: wgpu::BlendFactor::One,
+        dst_factor,
+        operation,
+    };
+    // Coverage for MIP / MinIP: alpha keeps the max of the fragments' 1.
+    let alpha = if v.blend == 2 {
+        wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Max,
+        }
+    } else {
+        over
+    };
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("slice"),
+        layout: Some(&shader.pipeline_layout),
+        vertex: wgpu::VertexState {
+            module: &shader.module,
+            entry_point: Some("vs_main"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: 12,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &wgpu::vertex_attr_array![0 => Float32x3],
+            })],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &shader.module,
+            entry_point: Some(if draw == Draw::Cap {
+                "fs_cap"
+            } else {
+                "fs_main"
+            }),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: Some(wgpu::BlendState { color: over, alpha }),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 /// A convex polygon as a triangle fan.
 fn fan_out(poly: &[DVec3], tris: &mut Vec<[f32; 3]>) {
     for i in 1..poly.len().saturating_sub(1) {
@@ -474,6 +533,63 @@ impl MethodRenderer for Slicer {
         let target = image_for(f.ctx, blend, f.size);
         self.render_rows(f, &target, 0..f.size.1);
         target
+    }
+
+    /// The pipelines of [`Slicer::keys`] and the resolve pass the frame's blend needs, where
+    /// any is not made yet. Lavapipe still compiles a variant of the uniform-bound shader for
+    /// each new view at its first draw (src/gpu/warm.rs `Warmer::warm_rows`).
+    fn pipeline_job(&self, f: &Frame<'_>) -> Option<PipelineJob> {
+        let variant = self.variant(f);
+        let missing: Vec<PipelineKey> = {
+            let made = self
+                .pipelines
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            self.keys(f)
+                .into_iter()
+                .filter(|k| !made.contains_key(k))
+                .collect()
+        };
+        let blend = variant.blend;
+        let resolve = blend != 0
+            && !self
+                .resolves
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .contains_key(&blend);
+        if missing.is_empty() && !resolve {
+            return None;
+        }
+        let device = f.ctx.device.clone();
+        let shaders = self.shaders.clone();
+        let format = self.format;
+        let (pipelines, resolves) = (self.pipelines.clone(), self.resolves.clone());
+        let (layout, module) = (
+            self.resolve_pipeline_layout.clone(),
+            self.resolve_module.clone(),
+        );
+        Some(PipelineJob::new(
+            variant,
+            Box::new(move || {
+                for key @ (v, draw, transient) in missing {
+                    let made =
+                        make_pipeline(&device, &shaders[usize::from(transient)], format, v, draw);
+                    pipelines
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .entry(key)
+                        .or_insert(made);
+                }
+                if resolve {
+                    let made = make_resolve(&device, &layout, &module, blend);
+                    resolves
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .entry(blend)
+                        .or_insert(made);
+                }
+            }),
+        ))
     }
 
     /// The slices drawn with a scissor around the rows, so every fragment in them is the
@@ -546,9 +662,8 @@ impl MethodRenderer for Slicer {
                 ]
             },
         });
-        let variant = Variant::of(settings);
-        let blend = if single { 0 } else { variant.blend };
-        let variant = Variant { blend, ..variant };
+        let variant = self.variant(f);
+        let blend = variant.blend;
         let pipeline = self.pipeline(
             ctx,
             variant,

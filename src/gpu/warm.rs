@@ -23,7 +23,7 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 use super::GpuContext;
 use super::renderer::{PipelineJob, Variant};
 use super::scene::{RenderRequest, VolumeScene};
-use crate::method::Quality;
+use crate::method::{Method, Quality};
 use crate::render::Gradients;
 use crate::volume::Volume;
 
@@ -67,9 +67,10 @@ impl std::fmt::Debug for Warm {
     }
 }
 
-/// The variants warmed in this process, with the shape of the volume they were warmed for:
+/// The variants warmed in this process (by method), with the shape of the volume they were warmed for:
 /// Mesa's cache holds their code, so a volume of the same shape opened again needs no warming.
-static WARMED: std::sync::Mutex<Vec<(Variant, [usize; 3], crate::volume::VoxelType)>> =
+#[allow(clippy::type_complexity)]
+static WARMED: std::sync::Mutex<Vec<(Method, Variant, [usize; 3], crate::volume::VoxelType)>> =
     std::sync::Mutex::new(Vec::new());
 
 impl Warmer {
@@ -108,6 +109,14 @@ impl Warmer {
                             Warm::Variant(req, done) => {
                                 if let Some(s) = scene.as_mut() {
                                     render_once(s, &req, None);
+                                    // Slicing draws coarse images with a shader of their own.
+                                    if VolumeScene::banding(&req).whole_frame {
+                                        let coarse = RenderRequest {
+                                            quality: Quality::Coarse { scale: 1.0 },
+                                            ..req
+                                        };
+                                        render_once(s, &coarse, None);
+                                    }
                                 }
                                 let _ = done.send(());
                             }
@@ -140,7 +149,7 @@ impl Warmer {
     #[must_use]
     pub fn warm(&self, req: &RenderRequest, job: &PipelineJob) -> Receiver<()> {
         let (done, heard) = channel();
-        let key = (job.variant, self.shape.0, self.shape.1);
+        let key = (req.method, job.variant, self.shape.0, self.shape.1);
         let mut warmed = WARMED
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);

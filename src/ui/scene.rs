@@ -862,11 +862,14 @@ impl Gpu {
             let warming = self
                 .warmer
                 .as_ref()
+                .zip(self.scene.as_ref())
                 .filter(|_| pool.is_none() && VolumeScene::banding(&req.render).whole_frame)
-                .map(|w| {
+                .map(|(w, scene)| {
                     let repaint = self.repaint.clone();
+                    // The code the window's bands run (on the fly while the gradient volume
+                    // comes), not the request's.
                     w.warm_rows(
-                        &req.render,
+                        &scene.volume.as_rendered(&req.render),
                         Box::new(move || {
                             if let Some(ctx) = repaint {
                                 ctx.request_repaint();
