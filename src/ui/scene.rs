@@ -1380,6 +1380,18 @@ mod tests {
         }
     }
 
+    /// The request the 3D view's last 32×32 image shows, and its pixels.
+    fn last_image(gpu: &Gpu) -> (Request3d, Vec<[f32; 4]>) {
+        let (r, _, tex, _) = gpu
+            .scene
+            .as_ref()
+            .expect("scene")
+            .image
+            .as_ref()
+            .expect("image");
+        (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
+    }
+
     /// Render `req` until its refinement, if any, is done: the images finished so far.
     fn finish(gpu: &mut Gpu, req: &Request3d) -> u64 {
         let start = std::time::Instant::now();
@@ -1409,28 +1421,18 @@ mod tests {
         let mut shaded = settings.clone();
         shaded.shading.enabled = true;
         shaded.shading.gradients = Gradients::OnTheFly;
-        let image = |gpu: &Gpu| {
-            let (r, _, tex, _) = gpu
-                .scene
-                .as_ref()
-                .expect("scene")
-                .image
-                .as_ref()
-                .expect("image");
-            (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
-        };
         let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
         gpu.set_volume(1, &v, None).expect("set");
         let first = finish(&mut gpu, &req(&settings));
         assert_eq!(first, 1);
-        let before = image(&gpu);
+        let before = last_image(&gpu);
         gpu.render_3d(&req(&shaded));
         assert!(gpu.stats.compiling, "the shaded variant is being made");
         assert_eq!(gpu.stats.renders, first, "nothing drawn meanwhile");
-        assert_eq!(image(&gpu), before, "the last image stays");
+        assert_eq!(last_image(&gpu), before, "the last image stays");
         assert_eq!(finish(&mut gpu, &req(&shaded)), first + 1, "then drawn");
         assert!(!gpu.stats.compiling);
-        let (shown, pixels) = image(&gpu);
+        let (shown, pixels) = last_image(&gpu);
         assert_eq!(shown, req(&shaded));
 
         // One shot: made in the frame.
@@ -1440,7 +1442,7 @@ mod tests {
         once.render_3d(&req(&shaded));
         assert!(!once.stats.compiling);
         assert_eq!(once.stats.renders, 1, "drawn in the frame");
-        assert_eq!(image(&once).1, pixels, "the same image, bit for bit");
+        assert_eq!(last_image(&once).1, pixels, "the same image, bit for bit");
     }
 
     /// A slicing refinement of a new view waits, its preview shown, for the warmer to draw the
@@ -1463,16 +1465,6 @@ mod tests {
                 },
                 (32, 32),
             ),
-        };
-        let pixels = |gpu: &Gpu| {
-            let (r, _, tex, _) = gpu
-                .scene
-                .as_ref()
-                .expect("scene")
-                .image
-                .as_ref()
-                .expect("image");
-            (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
         };
         let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
         gpu.set_volume(1, &v, None).expect("set");
@@ -1504,13 +1496,17 @@ mod tests {
             drop(hold);
             let last = view(*azimuths.last().expect("a view"));
             assert_eq!(finish(&mut gpu, &last), first + 1 + k as u64);
-            let (shown, banded) = pixels(&gpu);
+            let (shown, banded) = last_image(&gpu);
             assert_eq!(shown, last);
             let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
             once.progressive = false;
             once.set_volume(1, &v, None).expect("set");
             once.render_3d(&last);
-            assert_eq!(pixels(&once).1, banded, "the one-shot image, bit for bit");
+            assert_eq!(
+                last_image(&once).1,
+                banded,
+                "the one-shot image, bit for bit"
+            );
         }
     }
 
