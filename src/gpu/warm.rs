@@ -13,7 +13,7 @@
 //! Slicing has a compile of its own for every new view: lavapipe inlines values of a uniform
 //! buffer into the shader and compiles a variant for each new set of them, and the slicing
 //! shaders' full-quality images read their parameters from one (much cheaper per fragment than
-//! storage: docs/PERFORMANCE.md). A view-aligned stack's first band of a new camera took 130–300
+//! storage: docs/PERFORMANCE.md). A view-aligned stack's first band of a new camera took 120–340
 //! ms on the window's queue. [`Warmer::warm_rows`] draws the first row of the same request on
 //! the warmer's device first: the same values, the same variant, found in the cache.
 
@@ -67,8 +67,9 @@ impl std::fmt::Debug for Warm {
     }
 }
 
-/// The variants warmed in this process (by method), with the shape of the volume they were warmed for:
-/// Mesa's cache holds their code, so a volume of the same shape opened again needs no warming.
+/// The variants warmed in this process (by method), with the shape of the volume they were
+/// warmed for: Mesa's cache holds their code, so a volume of the same shape opened again needs
+/// no warming.
 #[allow(clippy::type_complexity)]
 static WARMED: std::sync::Mutex<Vec<(Method, Variant, [usize; 3], crate::volume::VoxelType)>> =
     std::sync::Mutex::new(Vec::new());

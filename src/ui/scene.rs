@@ -919,6 +919,16 @@ impl Gpu {
         let Some(scene) = self.scene.as_mut() else {
             return;
         };
+        if let Some(r) = scene.refining.as_mut()
+            && let Some(w) = &r.warming
+        {
+            if matches!(w.try_recv(), Err(std::sync::mpsc::TryRecvError::Empty)) {
+                // The preview stays until the warmer has drawn the view's first row.
+                self.stats.compiling = true;
+                return;
+            }
+            r.warming = None;
+        }
         // Bands until the frame's budget is spent. The first is row 0 alone, to measure the
         // fixed cost of a band; then each a few rows in whole granules (ray casting: its
         // workgroups' 8 rows; slicing: 1), or fewer rows where one granule would be over it,
@@ -931,16 +941,6 @@ impl Gpu {
         // or would spend more on the fixed cost than on rows (slicing's ~13 ms fixed cost
         // would buy one row of 5 ms). A band measured before the next is planned keeps a
         // misprediction to one short band.
-        if let Some(r) = scene.refining.as_mut()
-            && let Some(w) = &r.warming
-        {
-            if matches!(w.try_recv(), Err(std::sync::mpsc::TryRecvError::Empty)) {
-                // The preview stays until the warmer has drawn the view's first row.
-                self.stats.compiling = true;
-                return;
-            }
-            r.warming = None;
-        }
         let banding = VolumeScene::banding(&req.render);
         let granule = banding.granule;
         let mut bands_now = 0;
