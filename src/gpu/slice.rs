@@ -224,11 +224,7 @@ impl Slicer {
         } else {
             Draw::Slices
         }];
-        if self.proxy != Proxy::Single
-            && f.settings.clip.cap
-            && !f.settings.clip.planes.is_empty()
-            && f.settings.blend == BlendMode::Composite
-        {
+        if self.proxy != Proxy::Single && caps_drawn(f.settings) {
             draws.push(Draw::Cap);
         }
         [false, true]
@@ -356,7 +352,7 @@ impl Slicer {
     ) -> Vec<[f32; 3]> {
         let clip = &settings.clip;
         let mut tris = Vec::new();
-        if !clip.cap || settings.blend != crate::render::BlendMode::Composite {
+        if !caps_drawn(settings) {
             return tris;
         }
         let frame = camera.frame(geometry.radius(), size.0, size.1);
@@ -375,6 +371,11 @@ impl Slicer {
         }
         tris
     }
+}
+
+/// Whether clip planes' cut faces are capped: a plane, capping on, compositing.
+fn caps_drawn(settings: &RenderSettings) -> bool {
+    settings.clip.cap && !settings.clip.planes.is_empty() && settings.blend == BlendMode::Composite
 }
 
 /// The resolve pass of MIP, MinIP or average (`blend`).
