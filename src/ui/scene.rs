@@ -40,6 +40,10 @@ pub const BAND_BUDGET_MS: f64 = 72.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;
+/// The most rows a band of an image with no row costs to plan from may have: a few rows of
+/// background say nothing of the rows below (Colin27 skin and brain at 512²: rows 49–81 took
+/// 5.5 ms, rows 81–145 132 ms).
+pub const UNPLANNED_ROWS: u32 = 32;
 /// Bytes of decoded bricks the slice views' details keep (their own cache, beside the 3D
 /// view's).
 pub const SLICE_CACHE_BYTES: u64 = 192 << 20;
@@ -155,13 +159,13 @@ struct Refinement {
     /// this is most of a thin band's time there (tens of ms on lavapipe at 2000 slices); ray
     /// casting's is a dispatch's few ms.
     fixed_ms: Option<f64>,
-    /// Each row's cost (ms, its band's time less the fixed cost, shared evenly), to size the
-    /// next image's bands.
-    row_ms: Vec<f64>,
     /// The last image's row costs (same height), and how this image's bands compare with it
     /// so far (measured / predicted).
     profile: Option<Vec<f64>>,
     drift: f64,
+    /// This image's bands so far: rows and time (ms), to share each band's time less the
+    /// final fixed cost among its rows once the image is done.
+    bands: Vec<(std::ops::Range<u32>, f64)>,
     /// Measured and predicted time of this image's bands so far (ms).
     measured: f64,
     expected: f64,
@@ -171,6 +175,45 @@ struct Refinement {
     /// Slicing: the warmer drawing this view's first row on its device (src/gpu/warm.rs),
     /// waited for before the first band, which then finds the view's shader variant compiled.
     warming: Option<Receiver<()>>,
+}
+
+/// What a refined image's bands cost, to plan the next image's: its bands (rows, ms), its
+/// method, and the fixed cost of a band: the cheapest band of the image, rows and all (an
+/// upper bound that the image's many bands bring close, where one row alone can cost as much
+/// as a band of background rows several times over: Colin27 with the 2D TF, row 0 8–9 ms, 16
+/// rows of background 2.7 ms).
+struct Profile {
+    bands: Vec<(std::ops::Range<u32>, f64)>,
+    height: u32,
+    fixed_ms: f64,
+    method: Method,
+}
+
+impl Profile {
+    fn of(done: &Refinement) -> Self {
+        Self {
+            bands: done.bands.clone(),
+            height: done.rows,
+            fixed_ms: done.fixed_ms.unwrap_or(0.0),
+            method: done.req.render.method,
+        }
+    }
+
+    /// Each row's cost (ms): its band's time less the fixed cost, shared evenly.
+    fn rows(&self) -> Vec<f64> {
+        let mut rows = vec![0.0; self.height as usize];
+        for (band, ms) in &self.bands {
+            let n = band.end.min(self.height).saturating_sub(band.start);
+            if n == 0 {
+                continue;
+            }
+            let share = (ms - self.fixed_ms).max(0.0) / f64::from(n);
+            for c in &mut rows[band.start as usize..(band.start + n) as usize] {
+                *c = share;
+            }
+        }
+        rows
+    }
 }
 
 /// A store ray cast by bricks from every level, in place of the loaded (overview) level.
@@ -196,8 +239,8 @@ struct Scene {
     /// on the fly before the gradient volume came): shown until its redrawing is done.
     image_stale: bool,
     refining: Option<Refinement>,
-    /// The row costs of the last refined image.
-    profile: Option<Vec<f64>>,
+    /// The row costs of the last refined image, with its method's fixed cost a band.
+    profile: Option<Profile>,
     /// The full-quality request and pool the last streaming image was drawn for.
     streamed: Option<(Request3d, Option<u64>)>,
     slices: [SliceViewBinding; 3],
@@ -882,14 +925,23 @@ impl Gpu {
                 return;
             };
             let (size, _) = req.render.resolved();
-            // The row costs of the last image of this height, if any, size the bands: a view
-            // turned a little costs about the same row by row.
-            let profile = scene
+            // The row costs of the last image of this height and method, if any, size the
+            // bands: a view turned a little costs about the same row by row. Its fixed cost
+            // too (or that of the refinement this one replaces, measured on more bands), so
+            // that no band of row 0 alone is needed to measure it.
+            let (profile, fixed_ms) = scene
                 .refining
                 .as_ref()
-                .map(|r| r.profile.clone())
-                .unwrap_or_else(|| scene.profile.clone())
-                .filter(|p| p.len() == size.1 as usize);
+                .map(|r| (r.profile.clone(), r.fixed_ms, r.req.render.method))
+                .or_else(|| {
+                    let p = scene.profile.as_ref()?;
+                    Some((Some(p.rows()), Some(p.fixed_ms), p.method))
+                })
+                .filter(|(p, _, method)| {
+                    *method == req.render.method
+                        && p.as_ref().is_some_and(|p| p.len() == size.1 as usize)
+                })
+                .map_or((None, None), |(p, fixed, _)| (p, fixed));
             let texture = if pool.is_some() {
                 crate::gpu::renderer::band_target(&self.ctx, size)
             } else {
@@ -905,10 +957,10 @@ impl Gpu {
                 rows_done: 0,
                 last_rows: 0,
                 ms_per_row: 0.0,
-                fixed_ms: None,
-                row_ms: vec![0.0; size.1 as usize],
+                fixed_ms,
                 profile,
                 drift: 1.0,
+                bands: Vec::new(),
                 measured: 0.0,
                 expected: 0.0,
                 render_ms: spent,
@@ -936,7 +988,8 @@ impl Gpu {
         // all of what is left where the fixed cost is over a third of that or the method's
         // bands cost much whatever their rows (slicing, `Banding::whole_frame`): from the last
         // image's row costs where there is one (scaled by how this image's bands compare with
-        // it so far), else from this image's last band, growing at most twofold. A band after
+        // it so far), else from this image's last band, growing at most twofold and to at most
+        // [`UNPLANNED_ROWS`] (rows of background say nothing of the rows below). A band after
         // the frame's first goes to the next frame where what is left would not hold one row,
         // or would spend more on the fixed cost than on rows (slicing's ~13 ms fixed cost
         // would buy one row of 5 ms). A band measured before the next is planned keeps a
@@ -991,7 +1044,8 @@ impl Gpu {
             } else if r.ms_per_row > 0.0 {
                 match ((target - fixed).max(0.0) / r.ms_per_row) as u32 {
                     k if k >= granule => {
-                        (k / granule * granule).clamp(granule, 2 * r.last_rows.max(4))
+                        let most = (2 * r.last_rows.max(4)).min(UNPLANNED_ROWS).max(granule);
+                        (k / granule * granule).clamp(granule, most)
                     }
                     k => k.max(1),
                 }
@@ -1032,9 +1086,7 @@ impl Gpu {
             let fixed = r.fixed_ms.map_or(ms, |f| f.min(ms));
             r.fixed_ms = Some(fixed);
             r.ms_per_row = (ms - fixed) / f64::from(n);
-            for c in &mut r.row_ms[band.start as usize..band.end as usize] {
-                *c = r.ms_per_row;
-            }
+            r.bands.push((band.clone(), ms));
             if let Some(e) = expected {
                 r.measured += ms - fixed;
                 r.expected += e;
@@ -1052,7 +1104,7 @@ impl Gpu {
             self.stats.refining = Some((r.rows_done, r.rows));
             if r.rows_done >= r.rows {
                 let done = scene.refining.take().expect("refinement");
-                scene.profile = Some(done.row_ms.clone());
+                scene.profile = Some(Profile::of(&done));
                 self.stats.renders += 1;
                 self.stats.lut_uploads = scene.volume.stats.class_uploads;
                 self.stats.last_ms = done.render_ms;
@@ -1358,7 +1410,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
 
 #[cfg(test)]
 mod tests {
-    use super::{Arc, Gpu, GpuImage, Request3d};
+    use super::{Arc, Gpu, GpuImage, Profile, Request3d, UNPLANNED_ROWS};
     use crate::camera::OrbitCamera;
     use crate::gpu::scene::{RenderRequest, VolumeScene};
     use crate::gpu::{GpuContext, Pacing};
@@ -1443,6 +1495,95 @@ mod tests {
         assert!(!once.stats.compiling);
         assert_eq!(once.stats.renders, 1, "drawn in the frame");
         assert_eq!(last_image(&once).1, pixels, "the same image, bit for bit");
+    }
+
+    /// A profile's row costs: each band's time less the fixed cost, shared evenly among its
+    /// rows (none below zero, none past the image).
+    #[test]
+    fn a_profile_shares_each_band_less_the_fixed_cost_among_its_rows() {
+        let p = Profile {
+            bands: vec![(0..1, 8.0), (1..17, 10.0), (17..33, 2.5), (33..40, 1.0)],
+            height: 36,
+            fixed_ms: 2.5,
+            method: Method::Raycast,
+        };
+        let rows = p.rows();
+        assert_eq!(rows.len(), 36);
+        assert_eq!(rows[0], 5.5);
+        assert!(rows[1..17].iter().all(|&r| r == 7.5 / 16.0));
+        assert!(rows[17..].iter().all(|&r| r == 0.0), "{rows:?}");
+    }
+
+    /// With no last image to plan from, a refinement measures a band's fixed cost with row 0
+    /// alone, then grows its bands at most twofold and to at most [`UNPLANNED_ROWS`]; the next
+    /// image of the same height and method is planned from this one's bands and fixed cost
+    /// (its cheapest band), so draws no band to measure it; both are the one-shot image, bit
+    /// for bit.
+    #[test]
+    fn bands_are_planned_from_the_last_image_and_its_fixed_cost() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = Arc::new(phantom::from_spec("sphere:24").expect("phantom"));
+        let settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
+        let tall = |azimuth: f64| {
+            let mut camera = OrbitCamera::default();
+            camera.azimuth_deg += azimuth;
+            Request3d {
+                volume_id: 1,
+                render: RenderRequest::new(Method::Raycast, settings.clone(), camera, (16, 200)),
+            }
+        };
+        let bands = |gpu: &Gpu| {
+            let p = gpu.scene.as_ref().and_then(|s| s.profile.as_ref());
+            let p = p.expect("a finished refinement's profile");
+            (p.bands.clone(), p.fixed_ms)
+        };
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, &v, None).expect("set");
+        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        once.progressive = false;
+        once.set_volume(1, &v, None).expect("set");
+        let read = |g: &Gpu| {
+            let (_, _, tex, _) = g
+                .scene
+                .as_ref()
+                .and_then(|s| s.image.as_ref())
+                .expect("image");
+            GpuImage::read(&g.ctx, tex, (16, 200)).pixels
+        };
+        for (i, azimuth) in [0.0, 1.5].into_iter().enumerate() {
+            finish(&mut gpu, &tall(azimuth));
+            let (b, fixed) = bands(&gpu);
+            assert!(
+                b.windows(2).all(|w| w[0].0.end == w[1].0.start)
+                    && b[0].0.start == 0
+                    && b.last().is_some_and(|l| l.0.end == 200),
+                "the bands cover the rows once, in order: {b:?}"
+            );
+            let cheapest = b.iter().map(|(_, ms)| *ms).fold(f64::INFINITY, f64::min);
+            assert!(
+                fixed <= cheapest,
+                "fixed {fixed} ms, cheapest band {cheapest}"
+            );
+            if i == 0 {
+                assert_eq!(b[0].0, 0..1, "row 0 alone measures the fixed cost");
+                assert!(
+                    b.windows(2).all(|w| {
+                        let (a, n) = (w[0].0.len() as u32, w[1].0.len() as u32);
+                        n <= UNPLANNED_ROWS && n <= 2 * a.max(4)
+                    }),
+                    "unplanned bands grow at most twofold, to at most {UNPLANNED_ROWS} rows: {b:?}"
+                );
+            } else {
+                assert!(b[0].0.len() > 1, "no band to measure the fixed cost: {b:?}");
+            }
+            once.render_3d(&tall(azimuth));
+            assert_eq!(
+                read(&gpu),
+                read(&once),
+                "image {i}: the one-shot image, bit for bit"
+            );
+        }
     }
 
     /// A slicing refinement of a new view waits, its preview shown, for the warmer to draw the
