@@ -154,10 +154,10 @@ struct Refinement {
     /// Rows of the last band and its time per row less the fixed cost (ms).
     last_rows: u32,
     ms_per_row: f64,
-    /// What a band costs whatever its rows (ms): the time of the first band, image row 0
-    /// alone, lowered by any band that costs less. Slicing draws every slice for a band, so
-    /// this is most of a thin band's time there (tens of ms on lavapipe at 2000 slices); ray
-    /// casting's is a dispatch's few ms.
+    /// What a band costs whatever its rows (ms): the last image's ([`Profile`]), else the time
+    /// of the first band, image row 0 alone; lowered by any band that costs less. Slicing draws
+    /// every slice for a band, so this is most of a thin band's time there (tens of ms on
+    /// lavapipe at 2000 slices); ray casting's is a dispatch's few ms.
     fixed_ms: Option<f64>,
     /// The last image's row costs (same height), and how this image's bands compare with it
     /// so far (measured / predicted).
