@@ -37,6 +37,10 @@ use crate::volume::io::zarr::bricks::{BrickCache, BrickKey};
 /// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
 /// one-shot time.
 pub const BAND_BUDGET_MS: f64 = 72.0;
+/// How far a frame's last band may go over the budget (and over a band's target) where it
+/// finishes the image: a frame of its own would pay the window's own ~40 ms for a few rows
+/// (Shepp–Logan at 512²: 1–5 ms of rows in the third frame of a 126 ms image).
+pub const FINISH_OVER_MS: f64 = BAND_BUDGET_MS / 4.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;
@@ -177,43 +181,74 @@ struct Refinement {
     warming: Option<Receiver<()>>,
 }
 
-/// What a refined image's bands cost, to plan the next image's: its bands (rows, ms), its
-/// method, and the fixed cost of a band: the cheapest band of the image, rows and all (an
-/// upper bound that the image's many bands bring close, where one row alone can cost as much
-/// as a band of background rows several times over: Colin27 with the 2D TF, row 0 8–9 ms, 16
-/// rows of background 2.7 ms).
+/// What a refined image's bands cost, to plan the next image's: its method, the fixed cost of
+/// a band: the cheapest band of the image, rows and all (an upper bound that the image's many
+/// bands bring close, where one row alone can cost as much as a band of background rows
+/// several times over: Colin27 with the 2D TF, row 0 8–9 ms, 16 rows of background 2.7 ms),
+/// and each row's cost less that ([`shares`]); in tests, its bands (rows, ms).
 struct Profile {
+    #[cfg(test)]
     bands: Vec<(std::ops::Range<u32>, f64)>,
-    height: u32,
     fixed_ms: f64,
     method: Method,
+    rows: Vec<f64>,
 }
 
 impl Profile {
     fn of(done: &Refinement) -> Self {
+        let fixed_ms = done.fixed_ms.unwrap_or(0.0);
         Self {
+            rows: shares(&done.bands, fixed_ms, done.profile.as_deref(), done.rows),
+            #[cfg(test)]
             bands: done.bands.clone(),
-            height: done.rows,
-            fixed_ms: done.fixed_ms.unwrap_or(0.0),
+            fixed_ms,
             method: done.req.render.method,
         }
     }
+}
 
-    /// Each row's cost (ms): its band's time less the fixed cost, shared evenly.
-    fn rows(&self) -> Vec<f64> {
-        let mut rows = vec![0.0; self.height as usize];
-        for (band, ms) in &self.bands {
-            let n = band.end.min(self.height).saturating_sub(band.start);
-            if n == 0 {
-                continue;
-            }
-            let share = (ms - self.fixed_ms).max(0.0) / f64::from(n);
-            for c in &mut rows[band.start as usize..(band.start + n) as usize] {
-                *c = share;
-            }
+/// The share of a band's time [`shares`] spreads evenly over its rows, the rest following the
+/// row costs the band was planned from: a row an older image found cheap can be found costly
+/// again.
+const PROFILE_EVEN_SHARE: f64 = 0.2;
+
+/// Each of `height` rows' cost (ms): a band's time less the fixed cost, shared among its rows
+/// in proportion to `prior` (the row costs the bands were planned from, whose shape within a
+/// band the band's time alone cannot tell: Shepp–Logan at 512², an image's rows 104–232 took
+/// 77 ms; shared evenly, rows 104–136 were given 19 of them, and the next image's rows 0–136,
+/// planned at 23.7 ms, took 6.9), [`PROFILE_EVEN_SHARE`] of it evenly; evenly where there is
+/// no prior or it gives the band nothing. Rows no band covers keep the prior's cost (0
+/// without one); none is below zero.
+fn shares(
+    bands: &[(std::ops::Range<u32>, f64)],
+    fixed_ms: f64,
+    prior: Option<&[f64]>,
+    height: u32,
+) -> Vec<f64> {
+    let prior = prior.filter(|p| p.len() == height as usize);
+    let mut rows = prior.map_or_else(|| vec![0.0; height as usize], <[f64]>::to_vec);
+    for (band, ms) in bands {
+        let (a, b) = (
+            band.start.min(height) as usize,
+            band.end.min(height) as usize,
+        );
+        if a >= b {
+            continue;
         }
-        rows
+        let ms = (ms - fixed_ms).max(0.0);
+        let n = (b - a) as f64;
+        let weights = prior.map(|p| &p[a..b]);
+        let sum = weights.map_or(0.0, |w| w.iter().map(|c| c.max(0.0)).sum::<f64>());
+        for (i, c) in rows[a..b].iter_mut().enumerate() {
+            *c = match weights {
+                Some(w) if sum > 0.0 => {
+                    ms * ((1.0 - PROFILE_EVEN_SHARE) * w[i].max(0.0) / sum + PROFILE_EVEN_SHARE / n)
+                }
+                _ => ms / n,
+            };
+        }
     }
+    rows
 }
 
 /// A store ray cast by bricks from every level, in place of the loaded (overview) level.
@@ -932,10 +967,17 @@ impl Gpu {
             let (profile, fixed_ms) = scene
                 .refining
                 .as_ref()
-                .map(|r| (r.profile.clone(), r.fixed_ms, r.req.render.method))
+                .map(|r| {
+                    // Its prior, with what its bands so far measured.
+                    let rows = r
+                        .profile
+                        .as_deref()
+                        .map(|p| shares(&r.bands, r.fixed_ms.unwrap_or(0.0), Some(p), r.rows));
+                    (rows, r.fixed_ms, r.req.render.method)
+                })
                 .or_else(|| {
                     let p = scene.profile.as_ref()?;
-                    Some((Some(p.rows()), Some(p.fixed_ms), p.method))
+                    Some((Some(p.rows.clone()), Some(p.fixed_ms), p.method))
                 })
                 .filter(|(p, _, method)| {
                     *method == req.render.method
@@ -981,19 +1023,20 @@ impl Gpu {
             }
             r.warming = None;
         }
-        // Bands until the frame's budget is spent. The first is row 0 alone, to measure the
-        // fixed cost of a band; then each a few rows in whole granules (ray casting: its
-        // workgroups' 8 rows; slicing: 1), or fewer rows where one granule would be over it,
-        // predicted (the fixed cost plus the rows') to take at most a third of the budget, or
-        // all of what is left where the fixed cost is over a third of that or the method's
-        // bands cost much whatever their rows (slicing, `Banding::whole_frame`): from the last
-        // image's row costs where there is one (scaled by how this image's bands compare with
-        // it so far), else from this image's last band, growing at most twofold and to at most
-        // [`UNPLANNED_ROWS`] (rows of background say nothing of the rows below). A band after
-        // the frame's first goes to the next frame where what is left would not hold one row,
-        // or would spend more on the fixed cost than on rows (slicing's ~13 ms fixed cost
-        // would buy one row of 5 ms). A band measured before the next is planned keeps a
-        // misprediction to one short band.
+        // Bands until the frame's budget is spent. The first, where no last image says what a
+        // band costs, is row 0 alone, to measure the fixed cost of a band; then each a few
+        // rows in whole granules (ray casting: its workgroups' 8 rows; slicing: 1), or fewer
+        // rows where one granule would be over it, predicted (the fixed cost plus the rows')
+        // to take at most a third of the budget, or all of what is left where the fixed cost
+        // is over a third of that or the method's bands cost much whatever their rows
+        // (slicing, `Banding::whole_frame`): from the last image's row costs where there is
+        // one (scaled by how this image's bands compare with it so far), else from this
+        // image's last band, growing at most twofold and to at most [`UNPLANNED_ROWS`] (rows
+        // of background say nothing of the rows below). A band after the frame's first goes
+        // to the next frame where what is left would not hold one row, or would spend more on
+        // the fixed cost than on rows (slicing's ~13 ms fixed cost would buy one row of 5 ms),
+        // unless it finishes the image within [`FINISH_OVER_MS`] over the budget. A band
+        // measured before the next is planned keeps a misprediction to one short band.
         let banding = VolumeScene::banding(&req.render);
         let granule = banding.granule;
         let mut bands_now = 0;
@@ -1003,9 +1046,6 @@ impl Gpu {
             };
             let spent = t0.elapsed().as_secs_f64() * 1e3;
             let left = BAND_BUDGET_MS - spent;
-            if r.last_rows > 0 && left < BAND_BUDGET_MS / 6.0 {
-                return;
-            }
             let fixed = r.fixed_ms.unwrap_or(0.0);
             let mut target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
             if banding.whole_frame || fixed > target / 3.0 {
@@ -1022,12 +1062,24 @@ impl Gpu {
             let predict = |r: &Refinement, rows: u32| -> f64 {
                 fixed + raw(r, rows).map_or(r.ms_per_row * f64::from(rows), |ms| ms * r.drift)
             };
-            if bands_now > 0 && r.fixed_ms.is_some() && (left < 2.0 * fixed || predict(r, 1) > left)
+            // The image's last rows now where they are predicted to take at most
+            // [`FINISH_OVER_MS`] more than what is left and than a band's target.
+            let rest = r.rows - r.rows_done;
+            let finish = r.profile.is_some()
+                && r.fixed_ms.is_some()
+                && predict(r, rest) <= target.min(left) + FINISH_OVER_MS;
+            if !finish
+                && ((r.last_rows > 0 && left < BAND_BUDGET_MS / 6.0)
+                    || (bands_now > 0
+                        && r.fixed_ms.is_some()
+                        && (left < 2.0 * fixed || predict(r, 1) > left)))
             {
                 return;
             }
             let rows = if r.fixed_ms.is_none() {
                 1
+            } else if finish {
+                rest
             } else if r.profile.is_some() {
                 let mut rows = granule;
                 while r.rows_done + rows < r.rows
@@ -1410,7 +1462,7 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
 
 #[cfg(test)]
 mod tests {
-    use super::{Arc, Gpu, GpuImage, Profile, Request3d, UNPLANNED_ROWS};
+    use super::{Arc, Gpu, GpuImage, PROFILE_EVEN_SHARE, Request3d, UNPLANNED_ROWS, shares};
     use crate::camera::OrbitCamera;
     use crate::gpu::scene::{RenderRequest, VolumeScene};
     use crate::gpu::{GpuContext, Pacing};
@@ -1498,20 +1550,56 @@ mod tests {
     }
 
     /// A profile's row costs: each band's time less the fixed cost, shared evenly among its
-    /// rows (none below zero, none past the image).
+    /// rows with no prior (none below zero, none past the image); with one, in proportion to it
+    /// but for [`PROFILE_EVEN_SHARE`] shared evenly, each band's total kept, evenly where the
+    /// prior gives the band nothing, and rows no band covers keeping the prior's cost.
     #[test]
     fn a_profile_shares_each_band_less_the_fixed_cost_among_its_rows() {
-        let p = Profile {
-            bands: vec![(0..1, 8.0), (1..17, 10.0), (17..33, 2.5), (33..40, 1.0)],
-            height: 36,
-            fixed_ms: 2.5,
-            method: Method::Raycast,
-        };
-        let rows = p.rows();
+        let bands = vec![(0..1, 8.0), (1..17, 10.0), (17..33, 2.5), (33..40, 1.0)];
+        let rows = shares(&bands, 2.5, None, 36);
         assert_eq!(rows.len(), 36);
         assert_eq!(rows[0], 5.5);
         assert!(rows[1..17].iter().all(|&r| r == 7.5 / 16.0));
         assert!(rows[17..].iter().all(|&r| r == 0.0), "{rows:?}");
+
+        // The prior: rows 1–8 three times rows 9–16, rows 17–32 nothing.
+        let mut prior = vec![1.0; 36];
+        prior[1..9].fill(3.0);
+        prior[17..33].fill(0.0);
+        let rows = shares(&bands[1..3], 2.5, Some(&prior), 36);
+        let e = PROFILE_EVEN_SHARE;
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12;
+        assert!(
+            rows[1..9]
+                .iter()
+                .all(|&r| close(r, 7.5 * ((1.0 - e) * 3.0 / 32.0 + e / 16.0)))
+        );
+        assert!(
+            rows[9..17]
+                .iter()
+                .all(|&r| close(r, 7.5 * ((1.0 - e) / 32.0 + e / 16.0)))
+        );
+        assert!(
+            close(rows[1..17].iter().sum::<f64>(), 7.5),
+            "the band's total kept"
+        );
+        assert!(rows[1] > 2.0 * rows[9], "the prior's shape: {rows:?}");
+        assert!(
+            rows[17..33].iter().all(|&r| r == 0.0),
+            "a band of 2.5 ms less 2.5"
+        );
+        assert_eq!(rows[0], 1.0, "uncovered rows keep the prior's");
+        assert_eq!(rows[33..], [1.0, 1.0, 1.0]);
+        let rows = shares(&[(17..33, 4.5)], 2.5, Some(&prior), 36);
+        assert!(
+            rows[17..33].iter().all(|&r| r == 2.0 / 16.0),
+            "evenly where the prior gives the band nothing: {rows:?}"
+        );
+        assert_eq!(
+            shares(&bands, 2.5, Some(&prior[..20]), 36),
+            shares(&bands, 2.5, None, 36),
+            "a prior of another height is none"
+        );
     }
 
     /// With no last image to plan from, a refinement measures a band's fixed cost with row 0
