@@ -390,7 +390,16 @@ fn trace(r: Ray, j: f32) -> vec4<f32> {
 }
 
 @compute @workgroup_size(8, 8, 1)
-fn cs_main(@builtin(global_invocation_id) id: vec3<u32>) {
+fn cs_main(
+    @builtin(workgroup_id) group: vec3<u32>,
+    @builtin(local_invocation_id) local: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    // The dispatch's rows of workgroups in a stride coprime to their count, so that any run of
+    // workgroups (what a CPU rasterizer hands one thread) holds rows from all over the band;
+    // each row's workgroups stay side by side (neighbours share the volume's cache lines).
+    let group_row = (group.y * max(params.row_stride, 1u)) % groups.y;
+    let id = vec2<u32>(group.x * 8u + local.x, group_row * 8u + local.y);
     // A dispatch covers rows params.first_row … params.end_row (0: to the image's last): a
     // pixel is the same in any band.
     let y = id.y + params.first_row;

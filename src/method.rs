@@ -154,6 +154,12 @@ pub struct MethodOptions {
     /// Ray casting with iso layers: march to the first crossing in a loop without the iso
     /// code, then on with it (exact: the image is the same either way).
     pub iso_split: bool,
+    /// Ray casting on a CPU adapter: a dispatch's rows of workgroups in a stride across the
+    /// band, not top to bottom (exact: the image is the same either way). lavapipe hands each
+    /// of its threads an equal run of a dispatch's workgroups, so the thread given the rows of
+    /// background waits for the one given the head (docs/PERFORMANCE.md, "Workgroup rows in a
+    /// stride").
+    pub spread_rows: bool,
 }
 
 impl Default for MethodOptions {
@@ -166,6 +172,7 @@ impl Default for MethodOptions {
                 offset: 0.0,
             },
             iso_split: true,
+            spread_rows: true,
         }
     }
 }

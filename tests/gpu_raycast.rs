@@ -1367,6 +1367,89 @@ fn the_loop_split_at_the_first_iso_crossing_is_the_one_loop_bit_for_bit() {
     }
 }
 
+/// A dispatch's rows of workgroups taken in a stride (`MethodOptions::spread_rows`; on a CPU
+/// adapter, where lavapipe hands each thread an equal run of workgroups) draw the image that
+/// top to bottom draws, bit for bit: whole and in bands of any rows, jittered or not, shaded,
+/// with iso layers and a crop box, on a phantom and on the CT's presets.
+#[test]
+fn workgroup_rows_in_a_stride_draw_the_image_in_order_draws() {
+    let ctx = common::ctx();
+    if ctx.adapter_info.device_type != wgpu::DeviceType::Cpu {
+        eprintln!("not a CPU adapter: rows are drawn in order either way");
+    }
+    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
+    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.4)));
+    s.shading.enabled = true;
+    s.jitter = true;
+    s.layers.push(IsoLayer {
+        value: 0.5,
+        color: [0.9, 0.8, 0.7],
+        opacity: 0.6,
+    });
+    s.crop.hi = [0.9, 0.8, 1.0];
+    cases.push(("ml shaded iso jittered cropped".into(), ml, s));
+    let sl = phantom::from_spec("shepp-logan:64").expect("phantom");
+    cases.push((
+        "shepp-logan features".into(),
+        sl,
+        common::preset("shepp-logan/features.toml").settings(),
+    ));
+    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
+        let ct = common::load_data("cranium.nhdr");
+        for p in ["cranium/ct-bone.toml", "cranium/two-iso-surfaces.toml"] {
+            cases.push((p.into(), ct.clone(), common::preset(p).settings()));
+        }
+    }
+    let cam = OrbitCamera {
+        azimuth_deg: 33.3,
+        elevation_deg: 21.0,
+        ..OrbitCamera::default()
+    };
+    // 26 rows of workgroups whole (stride 15); bands of 5, 1, 9 and 11 rows of workgroups.
+    let size = (77, 203);
+    for (name, volume, settings) in &cases {
+        let mut scene = common::scene(volume);
+        let options = |spread_rows: bool| MethodOptions {
+            spread_rows,
+            ..MethodOptions::default()
+        };
+        let in_order = common::render_with(
+            &mut scene,
+            Method::Raycast,
+            options(false),
+            settings,
+            &cam,
+            size,
+        );
+        let spread = common::render_with(
+            &mut scene,
+            Method::Raycast,
+            options(true),
+            settings,
+            &cam,
+            size,
+        );
+        assert!(
+            in_order.pixels.iter().any(|p| p[3] > 0.0),
+            "{name}: shows something"
+        );
+        let differ = differing(&in_order, &spread);
+        assert_eq!(differ, 0, "{name}, whole: {differ} pixels differ");
+        let req = RenderRequest {
+            options: options(true),
+            ..RenderRequest::new(Method::Raycast, settings.clone(), cam, size)
+        };
+        let target = scene.band_target(&req);
+        for rows in [0..37, 37..45, 45..117, 117..203] {
+            assert!(scene.render_rows(&req, &target, rows).expect("band"));
+        }
+        let banded = GpuImage::read(ctx, &target, size);
+        let differ = differing(&in_order, &banded);
+        assert_eq!(differ, 0, "{name}, in bands: {differ} pixels differ");
+    }
+}
+
 /// GPU timestamps measure what they bracket, in milliseconds: a band of ray casting timed by
 /// [`GpuTimer`] against the wall clock around the same work and a wait. On lavapipe both clocks
 /// see the same CPU threads, so the GPU time is most of the wall time, never more; a unit

@@ -69,7 +69,9 @@ struct Params {
     // Ray casting and slicing's resolve pass: the row after the dispatch's last (a band of a
     // progressive rendering; 0 for the whole image).
     end_row: u32,
-    pad6: u32,
+    // Ray casting: the dispatch's rows of workgroups taken in this stride, coprime to their
+    // count (0 or 1: top to bottom).
+    row_stride: u32,
 };
 
 // Pipeline variants: code a scene does not need is compiled out, not branched around (a software

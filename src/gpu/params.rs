@@ -92,7 +92,9 @@ wgsl_struct! {
         /// Ray casting and slicing's resolve pass: the row after the dispatch's last (a band; 0
         /// for the whole image).
         pub end_row: u32,
-        pub pad6: u32,
+        /// Ray casting: the dispatch's rows of workgroups are taken in this stride, coprime to
+        /// their count (0 or 1: top to bottom; `raycast::row_stride`).
+        pub row_stride: u32,
     }
 }
 
@@ -205,7 +207,7 @@ impl Params {
                 }
             },
             end_row: 0,
-            pad6: 0,
+            row_stride: 0,
             clip_count: s.clip.planes.len().min(MAX_CLIP_PLANES) as u32,
             cap: u32::from(s.clip.cap && !s.clip.planes.is_empty()),
             clip: std::array::from_fn(|k| {

@@ -239,6 +239,33 @@ fn row_chunks(rows: std::ops::Range<u32>, most: u32) -> impl Iterator<Item = std
         .map(move |s| s..end.min(s.saturating_add(most)))
 }
 
+/// The stride in which a dispatch of `groups` rows of workgroups takes them (shaders/raycast.wgsl
+/// `cs_main`: row `i` of the dispatch draws row `i · stride mod groups`): the integer nearest
+/// `groups` / φ that is coprime to `groups` (the lower of two as near), so every row is drawn once and any run of rows
+/// (lavapipe gives each of its threads an equal run of a dispatch's workgroups) spreads over
+/// all of them, as the golden ratio's multiples spread over a circle; 1 for one or two rows.
+#[must_use]
+pub fn row_stride(groups: u32) -> u32 {
+    if groups <= 2 {
+        return 1;
+    }
+    let gcd = |mut a: u32, mut b: u32| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let near = (f64::from(groups) / PHI).round() as u32;
+    // Some k < groups finds one: groups − 1 is coprime to groups.
+    (0..groups)
+        .flat_map(|k| [near.wrapping_sub(k), near + k])
+        .find(|&s| 0 < s && s < groups && gcd(s, groups) == 1)
+        .unwrap_or(1)
+}
+
+/// The golden ratio.
+const PHI: f64 = 1.618_033_988_749_895;
+
 /// Bytes of an `Rgba32Float` texel.
 const TEXEL_BYTES: u64 = 16;
 
@@ -264,9 +291,13 @@ impl Raycaster {
             return true;
         }
         let device = &f.ctx.device;
+        let groups = (width.div_ceil(8), (rows.len() as u32).div_ceil(8));
+        let spread =
+            f.options.spread_rows && f.ctx.adapter_info.device_type == wgpu::DeviceType::Cpu;
         let params = f.buffer_of(&Params {
             first_row: rows.start,
             end_row: rows.end,
+            row_stride: if spread { row_stride(groups.1) } else { 1 },
             ..f.params(None)
         });
         let pitch = output_pitch(width);
@@ -329,7 +360,7 @@ impl Raycaster {
             pass.set_pipeline(&self.pipeline(f.ctx, Self::variant(f)));
             pass.set_bind_group(0, &bind, &[]);
             pass.set_bind_group(1, &f.class.bind_group, &[]);
-            pass.dispatch_workgroups(width.div_ceil(8), rows.len().div_ceil(8) as u32, 1);
+            pass.dispatch_workgroups(groups.0, groups.1, 1);
         }
         enc.copy_buffer_to_texture(
             wgpu::TexelCopyBufferInfo {
@@ -377,6 +408,65 @@ mod tests {
             top,
             vec![u32::MAX - 3..u32::MAX - 1, u32::MAX - 1..u32::MAX]
         );
+    }
+
+    /// How unevenly `threads` equal runs of a dispatch's `groups` rows of workgroups, taken in
+    /// `stride`, cover the band: the most rows any run holds of any window of the band over or
+    /// under its share (lavapipe gives each thread `groups / threads` workgroups in a row, the
+    /// rest one by one).
+    fn unevenness(groups: u32, stride: u32, threads: u32) -> f64 {
+        let per = groups / threads;
+        let mut worst: f64 = 0.0;
+        for t in 0..threads {
+            let mut mine = vec![false; groups as usize];
+            for i in t * per..(t + 1) * per {
+                mine[(u64::from(i) * u64::from(stride) % u64::from(groups)) as usize] = true;
+            }
+            let share = f64::from(per) / f64::from(groups);
+            let (mut held, mut hi, mut lo) = (0.0, 0.0_f64, 0.0_f64);
+            for (k, m) in mine.iter().enumerate() {
+                held += f64::from(u8::from(*m));
+                let over = held - share * (k + 1) as f64;
+                (hi, lo) = (hi.max(over), lo.min(over));
+            }
+            worst = worst.max(hi - lo);
+        }
+        worst
+    }
+
+    /// The stride draws every row of a dispatch once, and any of 2, 4, 8 or 16 equal runs of
+    /// its workgroups (a CPU rasterizer's threads) holds its share of every part of the band
+    /// within 4 rows or a twelfth of them, where top to bottom the first of two runs holds
+    /// the top half.
+    #[test]
+    fn a_row_stride_draws_every_row_once_and_spreads_each_run_over_the_band() {
+        for groups in 1..=1024 {
+            let s = row_stride(groups);
+            let mut seen = vec![false; groups as usize];
+            for i in 0..groups {
+                let r = (u64::from(i) * u64::from(s) % u64::from(groups)) as usize;
+                assert!(!seen[r], "{groups} rows, stride {s}: row {r} twice");
+                seen[r] = true;
+            }
+            for threads in [2, 4, 8, 16] {
+                if groups < threads {
+                    continue;
+                }
+                let u = unevenness(groups, s, threads);
+                let bound = (f64::from(groups) / 12.0).max(4.0);
+                assert!(
+                    u <= bound,
+                    "{groups} rows, stride {s}, {threads} runs: {u} rows uneven (bound {bound})"
+                );
+            }
+        }
+        assert_eq!(
+            row_stride(64),
+            39,
+            "64 / φ ≈ 39.6; 40 shares a factor with 64"
+        );
+        // In order, the first of two runs holds the top half: 16 rows over its share of it.
+        assert_eq!(unevenness(64, 1, 2), 16.0);
     }
 
     #[test]
