@@ -239,11 +239,12 @@ fn row_chunks(rows: std::ops::Range<u32>, most: u32) -> impl Iterator<Item = std
         .map(move |s| s..end.min(s.saturating_add(most)))
 }
 
-/// The stride in which a dispatch of `groups` rows of workgroups takes them (shaders/raycast.wgsl
-/// `cs_main`: row `i` of the dispatch draws row `i · stride mod groups`): the integer nearest
-/// `groups` / φ that is coprime to `groups` (the lower of two as near), so every row is drawn once and any run of rows
-/// (lavapipe gives each of its threads an equal run of a dispatch's workgroups) spreads over
-/// all of them, as the golden ratio's multiples spread over a circle; 1 for one or two rows.
+/// The stride in which a dispatch of `groups` rows of workgroups takes them
+/// (shaders/raycast.wgsl `cs_main`: row `i` of the dispatch draws row `i · stride mod groups`):
+/// the integer nearest `groups` / φ that is coprime to `groups` (the lower of two as near), so
+/// every row is drawn once and any run of rows (lavapipe gives each of its threads an equal run
+/// of a dispatch's workgroups) spreads over all of them, as the golden ratio's multiples spread
+/// over a circle; 1 for one or two rows.
 #[must_use]
 pub fn row_stride(groups: u32) -> u32 {
     if groups <= 2 {
