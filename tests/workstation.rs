@@ -1041,6 +1041,18 @@ fn an_input_during_refinement_is_answered_next_frame_and_restarts_it() {
     h.state_mut().document_mut().camera.azimuth_deg += 15.0;
     h.step();
     let _ = h.render().expect("render");
+    // The new view's first band waits, its preview shown, for the warmer to compile the view's
+    // variant beside the window (how long depends on what else the machine runs): the frames
+    // until it has.
+    let start = std::time::Instant::now();
+    while h.state().render_stats().compiling
+        && h.state().render_stats().refining.is_none()
+        && start.elapsed() < std::time::Duration::from_secs(120)
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        h.step();
+        let _ = h.render().expect("render");
+    }
     let first = h.state().render_stats();
     let Some((done, rows)) = first.refining else {
         panic!("a changed view at full quality is refined in bands: {first:?}");
@@ -1107,7 +1119,8 @@ fn assert_refined_is_one_shot(h: &mut Harness<'static, App>, r: egui::Rect) {
 }
 
 /// Slicing is refined in bands as ray casting is: a changed view at full quality shows part of
-/// its rows after one frame, and the finished image is the one-shot image on screen.
+/// its rows after one frame once the warmer has compiled the view's variant (its preview shown
+/// until then), and the finished image is the one-shot image on screen.
 #[test]
 fn a_slicing_method_is_refined_in_bands_into_its_one_shot_image() {
     let dir = tempfile::tempdir().expect("tempdir");
