@@ -62,6 +62,11 @@ struct OpenArgs {
     /// The 3D image size the UI benchmark sizes the window for
     #[arg(long, value_name = "WxH", default_value = "512x512")]
     bench_image: String,
+    /// Resize the window N times, each while another thread submits work to the device, then
+    /// save a screenshot of the window (resize-stress.png in --screenshot-dir), print what the
+    /// window's surface went through and exit
+    #[arg(long, value_name = "N")]
+    resize_stress: Option<u32>,
     /// Write the UI benchmark's frame times as CSV
     #[arg(long, value_name = "FILE")]
     bench_csv: Option<PathBuf>,
@@ -722,6 +727,17 @@ fn workstation(args: OpenArgs) -> anyhow::Result<()> {
             frames,
             out: args.bench_csv.clone(),
             target,
+        });
+        launch.recent_file = None;
+        launch.session_file = None;
+    }
+    if let Some(resizes) = args.resize_stress {
+        if launch.automation.is_some() {
+            bail!("--resize-stress runs on its own: not with --screenshots or --ui-bench");
+        }
+        launch.automation = Some(voxview::ui::Automation::ResizeStress {
+            resizes,
+            dir: args.screenshot_dir.clone(),
         });
         launch.recent_file = None;
         launch.session_file = None;

@@ -77,6 +77,16 @@ fn bad_arguments_are_clear_errors() {
             "--endian 'middle'",
         ),
         (&["info", "--bogus", "phantom:box"], "--bogus"),
+        // The window's scripted runs, refused before a window opens.
+        (&["--ui-bench", "3"], "--ui-bench 3: at least 5 frames"),
+        (
+            &["--resize-stress", "2", "--ui-bench", "10"],
+            "--resize-stress runs on its own",
+        ),
+        (
+            &["--resize-stress", "x"],
+            "invalid value 'x' for '--resize-stress <N>'",
+        ),
     ];
     for (args, want) in cases {
         let o = voxview(args);

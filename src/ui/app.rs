@@ -12,6 +12,7 @@ use super::files::Files;
 use super::launch::{BUILT_IN, Launch};
 use super::scene::{self, Gpu, RenderStats, SharedGpu};
 use super::slices::SliceView;
+use super::surface::SurfaceWatch;
 use super::tab::{Status, Tab, fmt_value, slot};
 use super::view3d::View3d;
 use super::{compare, screenshot, tf_editor};
@@ -79,6 +80,10 @@ pub struct App {
     pub(super) session_file: Option<PathBuf>,
     /// What the 3D view ray casts by bricks, when the open volume is a store's overview level.
     pub(super) bricks_note: Option<String>,
+    /// What the window's surface has been through (shared with the device's error handler),
+    /// and the configuration it runs with (the first frame's).
+    surface: Arc<SurfaceWatch>,
+    surface_config: Option<eframe::egui_wgpu::SurfaceConfig>,
 }
 
 impl App {
@@ -87,8 +92,11 @@ impl App {
         // The window's background is the frame's clear (`clear_color`), not egui's panels.
         cc.egui_ctx
             .all_styles_mut(|s| s.visuals.panel_fill = egui::Color32::TRANSPARENT);
+        let surface = Arc::new(SurfaceWatch::default());
         let gpu = cc.wgpu_render_state.as_ref().map(|rs| {
-            rs.device.on_uncaptured_error(Arc::new(on_wgpu_error));
+            let watch = surface.clone();
+            rs.device
+                .on_uncaptured_error(Arc::new(move |e: wgpu::Error| watch.on_error(e)));
             let ctx = GpuContext::from_device(
                 Arc::new(rs.device.clone()),
                 Arc::new(rs.queue.clone()),
@@ -210,6 +218,8 @@ impl App {
             history: History::default(),
             session_file: launch.session_file,
             bricks_note: None,
+            surface,
+            surface_config: None,
         };
         if let Some(note) = app.doc.volume.note() {
             app.status.text = format!("{}: {note}", app.doc.source);
@@ -471,6 +481,12 @@ impl App {
     #[must_use]
     pub fn screenshots_written(&self) -> &[PathBuf] {
         &self.shots.written
+    }
+
+    /// The window surface's raced configurations and the errors of frames dropped for them.
+    #[must_use]
+    pub fn surface_counts(&self) -> (u64, u64) {
+        self.surface.counts()
     }
 
     /// Screenshots written or failed so far.
@@ -1222,8 +1238,16 @@ impl eframe::App for App {
         self.save_session();
     }
 
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
+        // A raced configuration of the window's surface: have egui configure it again.
+        if let Some(current) = frame.wgpu_surface_config() {
+            let wanted = *self.surface_config.get_or_insert(current);
+            if let Some(config) = self.surface.config(wanted) {
+                frame.set_wgpu_surface_config(config);
+                ctx.request_repaint();
+            }
+        }
         let settings_before = self.doc.settings.clone();
         let now = std::time::Instant::now();
         if let Some(t) = self.frame_start {
@@ -1318,49 +1342,5 @@ impl eframe::App for App {
         if !ctx.input(|i| i.pointer.any_down()) {
             self.history.record(&self.doc);
         }
-    }
-}
-
-/// Whether a wgpu error is the window's surface being configured (a resize) while another
-/// thread submits to the device (a loader's upload, a gradient volume built beside the
-/// window): wgpu then refuses to configure it, leaving the last configuration, and the window
-/// configures it again when it next presents a frame of the wrong size.
-fn configure_raced(e: &wgpu::Error) -> bool {
-    matches!(e, wgpu::Error::Validation { description, .. }
-        if description.contains("come idle before reconfiguring the Surface"))
-}
-
-/// The window's device's errors: a configuration raced by another thread's submission is told
-/// and let pass (the window is configured again); every other error stays fatal, as wgpu's own
-/// handler makes it.
-fn on_wgpu_error(e: wgpu::Error) {
-    if configure_raced(&e) {
-        eprintln!("the window's surface is configured again at its next frame: {e}");
-        return;
-    }
-    panic!("wgpu error: {e}");
-}
-
-#[cfg(test)]
-mod tests {
-    /// An error as wgpu reports it, its description `d`.
-    fn validation(d: &str) -> wgpu::Error {
-        wgpu::Error::Validation {
-            source: Box::new(std::io::Error::other(d.to_string())),
-            description: d.to_string(),
-        }
-    }
-
-    #[test]
-    fn only_a_raced_surface_configuration_is_let_pass() {
-        // wgpu-core 30's text (`ConfigureSurfaceError::GpuWaitTimeout`), as its handler gets it.
-        let raced = "In Surface::configure\n    Failed to wait for GPU to come idle before \
-                     reconfiguring the Surface";
-        assert!(super::configure_raced(&validation(raced)));
-        super::on_wgpu_error(validation(raced));
-        let other = "In Device::create_texture\n    Dimension X is zero";
-        assert!(!super::configure_raced(&validation(other)));
-        let fatal = std::panic::catch_unwind(|| super::on_wgpu_error(validation(other)));
-        assert!(fatal.is_err(), "every other error stays fatal");
     }
 }

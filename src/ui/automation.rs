@@ -3,7 +3,7 @@
 //! sized to 512², while dragging and at full quality). [`Scripted`] wraps the app and drives it
 //! through its public interface, as a user's inputs would.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use eframe::egui;
@@ -127,6 +127,12 @@ struct Runner {
     /// The first finished image after shading was turned on (gradients on the fly or from the
     /// gradient volume), ms.
     first_full_ms: Option<f64>,
+    // Resize stress: the window's first size (points) and the resizes done.
+    base: Option<egui::Vec2>,
+    done: u32,
+    submitter: Option<std::thread::JoinHandle<()>>,
+    dropped_before: u64,
+    dropped_after: u64,
 }
 
 impl Runner {
@@ -157,6 +163,11 @@ impl Runner {
             shade_ms: None,
             first_shaded_ms: None,
             first_full_ms: None,
+            base: None,
+            done: 0,
+            submitter: None,
+            dropped_before: 0,
+            dropped_after: 0,
         }
     }
 
@@ -225,6 +236,94 @@ impl Runner {
                 out,
                 target,
             } => self.bench(app, ctx, frames, out.as_ref(), target),
+            Automation::ResizeStress { resizes, dir } => {
+                self.resize_stress(app, ctx, resizes, &dir);
+            }
+        }
+    }
+
+    /// Resize the window again and again while another thread submits to the device, then
+    /// screenshot the window: the screenshot is taken from the surface's texture, so its size
+    /// says whether the surface follows the window.
+    fn resize_stress(&mut self, app: &mut App, ctx: &egui::Context, resizes: u32, dir: &Path) {
+        /// Frames from one resize to the next, and how long the other thread submits.
+        const FRAMES_APART: u64 = 30;
+        const SUBMIT_MS: u128 = 600;
+        /// Frames counted for errors once nothing else submits.
+        const AFTER_FRAMES: u64 = 20;
+        ctx.request_repaint();
+        if self.frame < 12 || app.loading() || self.frame < self.wait_until {
+            return;
+        }
+        match self.step {
+            0 => {
+                self.base = Some(ctx.content_rect().size());
+                self.step = 1;
+            }
+            1 if self.done < resizes => {
+                if let Some(g) = &app.gpu {
+                    let g = super::scene::lock(g);
+                    let (device, queue) = (g.ctx.device.clone(), g.ctx.queue.clone());
+                    self.submitter = Some(std::thread::spawn(move || {
+                        let t = Instant::now();
+                        while t.elapsed().as_millis() < SUBMIT_MS {
+                            let e = device.create_command_encoder(&Default::default());
+                            queue.submit([e.finish()]);
+                        }
+                    }));
+                }
+                let base = self.base.unwrap_or(egui::vec2(800.0, 600.0));
+                let size = if self.done.is_multiple_of(2) {
+                    base + egui::vec2(120.0, 90.0)
+                } else {
+                    base
+                };
+                ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(size));
+                self.done += 1;
+                self.wait_until = self.frame + FRAMES_APART;
+            }
+            1 if self.submitter.as_ref().is_none_or(|t| t.is_finished()) => {
+                // Nothing submits beside the window any more: a few frames to settle, then
+                // count the frames dropped from here on.
+                self.wait_until = self.frame + 10;
+                self.step = 2;
+            }
+            2 => {
+                self.dropped_before = app.surface_counts().1;
+                self.wait_until = self.frame + AFTER_FRAMES;
+                self.step = 3;
+            }
+            3 => {
+                if let Err(e) = std::fs::create_dir_all(dir) {
+                    eprintln!("cannot create {}: {e}", dir.display());
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                    self.step = 99;
+                    return;
+                }
+                self.dropped_after = app.surface_counts().1 - self.dropped_before;
+                app.set_screenshot_dir(dir.to_path_buf());
+                app.screenshot_named(None, None, "resize-stress.png");
+                self.expected = app.screenshots_done() + 1;
+                self.step = 4;
+            }
+            4 if app.screenshots_done() >= self.expected => {
+                let (raced, dropped) = app.surface_counts();
+                let window = ctx.content_rect().size() * ctx.pixels_per_point();
+                println!(
+                    "resize stress: {resizes} resizes, {raced} surface configurations raced, \
+                     {dropped} errors of frames drawn at the wrong size, {} in the \
+                     {AFTER_FRAMES} frames after the last submission; the window {}x{} pixels",
+                    self.dropped_after,
+                    window.x.round(),
+                    window.y.round()
+                );
+                for p in app.screenshots_written() {
+                    eprintln!("wrote {}", p.display());
+                }
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                self.step = 99;
+            }
+            _ => {}
         }
     }
 

@@ -74,6 +74,10 @@ pub enum Automation {
         /// The 3D image size the window is adjusted to (pixels).
         target: (u32, u32),
     },
+    /// Resize the window `resizes` times, each while another thread submits work to the device
+    /// (as a loader's upload does), then write a screenshot of the window named
+    /// `resize-stress.png` into `dir`, print what the surface went through and close.
+    ResizeStress { resizes: u32, dir: PathBuf },
 }
 
 impl Automation {

@@ -15,6 +15,7 @@
 //! | `tf2d_editor.rs` | `Tf2dEditor`: the 2D TF's widgets over the value × gradient histogram |
 //! | `compare.rs` | `Compare`: methods side by side with frame times, RMSE and difference images |
 //! | `files.rs` | opening files: dialogs, the raw-layout dialog, recent files, background loading |
+//! | `surface.rs` | `SurfaceWatch`: the window's surface when its configuration is raced (its errors let pass, a reconfiguration) |
 //! | `screenshot.rs` | PNG screenshots of any view with the render state in a text chunk |
 //! | `automation.rs` | `Scripted`: the app driven by a script through its public interface (screenshots of every tab, the UI frame-time benchmark) |
 
@@ -28,6 +29,7 @@ mod scene;
 mod screenshot;
 mod session;
 mod slices;
+mod surface;
 mod sweep;
 mod tab;
 mod tf2d_editor;
