@@ -127,12 +127,27 @@ struct Runner {
     /// The first finished image after shading was turned on (gradients on the fly or from the
     /// gradient volume), ms.
     first_full_ms: Option<f64>,
-    // Resize stress: the window's first size (points) and the resizes done.
+    stress: Stress,
+}
+
+/// The resize stress's state.
+#[derive(Default)]
+struct Stress {
+    /// The window's first size (points) and the resizes done.
     base: Option<egui::Vec2>,
     done: u32,
+    /// The thread submitting beside the window's last resize.
     submitter: Option<std::thread::JoinHandle<()>>,
+    /// Errors of dropped frames counted when nothing submitted any more, and those after.
     dropped_before: u64,
     dropped_after: u64,
+}
+
+impl Stress {
+    /// Whether the thread of the last resize still submits.
+    fn submitting(&self) -> bool {
+        self.submitter.as_ref().is_some_and(|t| !t.is_finished())
+    }
 }
 
 impl Runner {
@@ -163,11 +178,7 @@ impl Runner {
             shade_ms: None,
             first_shaded_ms: None,
             first_full_ms: None,
-            base: None,
-            done: 0,
-            submitter: None,
-            dropped_before: 0,
-            dropped_after: 0,
+            stress: Stress::default(),
         }
     }
 
@@ -252,19 +263,25 @@ impl Runner {
         /// Frames counted for errors once nothing else submits.
         const AFTER_FRAMES: u64 = 20;
         ctx.request_repaint();
-        if self.frame < 12 || app.loading() || self.frame < self.wait_until {
+        // Nothing of the window's own submits beside it (a load, a gradient volume) but the
+        // stress's thread.
+        if self.frame < 12
+            || app.loading()
+            || app.gradients_coming()
+            || self.frame < self.wait_until
+        {
             return;
         }
         match self.step {
             0 => {
-                self.base = Some(ctx.content_rect().size());
+                self.stress.base = Some(ctx.content_rect().size());
                 self.step = 1;
             }
-            1 if self.done < resizes => {
+            1 if self.stress.done < resizes => {
                 if let Some(g) = &app.gpu {
                     let g = super::scene::lock(g);
                     let (device, queue) = (g.ctx.device.clone(), g.ctx.queue.clone());
-                    self.submitter = Some(std::thread::spawn(move || {
+                    self.stress.submitter = Some(std::thread::spawn(move || {
                         let t = Instant::now();
                         while t.elapsed().as_millis() < SUBMIT_MS {
                             let e = device.create_command_encoder(&Default::default());
@@ -272,24 +289,24 @@ impl Runner {
                         }
                     }));
                 }
-                let base = self.base.unwrap_or(egui::vec2(800.0, 600.0));
-                let size = if self.done.is_multiple_of(2) {
+                let base = self.stress.base.unwrap_or(egui::vec2(800.0, 600.0));
+                let size = if self.stress.done.is_multiple_of(2) {
                     base + egui::vec2(120.0, 90.0)
                 } else {
                     base
                 };
                 ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(size));
-                self.done += 1;
+                self.stress.done += 1;
                 self.wait_until = self.frame + FRAMES_APART;
             }
-            1 if self.submitter.as_ref().is_none_or(|t| t.is_finished()) => {
+            1 if !self.stress.submitting() => {
                 // Nothing submits beside the window any more: a few frames to settle, then
                 // count the frames dropped from here on.
                 self.wait_until = self.frame + 10;
                 self.step = 2;
             }
             2 => {
-                self.dropped_before = app.surface_counts().1;
+                self.stress.dropped_before = app.surface_counts().1;
                 self.wait_until = self.frame + AFTER_FRAMES;
                 self.step = 3;
             }
@@ -300,7 +317,7 @@ impl Runner {
                     self.step = 99;
                     return;
                 }
-                self.dropped_after = app.surface_counts().1 - self.dropped_before;
+                self.stress.dropped_after = app.surface_counts().1 - self.stress.dropped_before;
                 app.set_screenshot_dir(dir.to_path_buf());
                 app.screenshot_named(None, None, "resize-stress.png");
                 self.expected = app.screenshots_done() + 1;
@@ -313,7 +330,7 @@ impl Runner {
                     "resize stress: {resizes} resizes, {raced} surface configurations raced, \
                      {dropped} errors of frames drawn at the wrong size, {} in the \
                      {AFTER_FRAMES} frames after the last submission; the window {}x{} pixels",
-                    self.dropped_after,
+                    self.stress.dropped_after,
                     window.x.round(),
                     window.y.round()
                 );
