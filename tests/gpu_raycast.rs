@@ -1160,15 +1160,21 @@ fn differing(a: &GpuImage, b: &GpuImage) -> usize {
         .count()
 }
 
-/// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
-/// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
-/// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
-/// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
-/// the same image drawn at full quality.
-#[test]
-fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
-    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
-    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+/// A scene the bit-for-bit tests draw two ways: its name, volume and settings.
+type Named = (String, Volume, RenderSettings);
+
+/// The camera the bit-for-bit tests look from: off every axis.
+fn tilted() -> OrbitCamera {
+    OrbitCamera {
+        azimuth_deg: 33.3,
+        elevation_deg: 21.0,
+        ..OrbitCamera::default()
+    }
+}
+
+/// A ramp TF (α up to 0.4), shaded, with a translucent iso layer at 0.5: on Marschner–Lobb,
+/// translucent matter, a surface and the shading all in one image.
+fn ml_shaded_iso() -> RenderSettings {
     let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.4)));
     s.shading.enabled = true;
     s.layers.push(IsoLayer {
@@ -1176,19 +1182,35 @@ fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
         color: [0.9, 0.8, 0.7],
         opacity: 0.6,
     });
-    cases.push(("ml shaded iso jittered".into(), ml, s));
-    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
-        let ct = common::load_data("cranium.nhdr");
-        for p in ["cranium/ct-bone.toml", "cranium/two-iso-surfaces.toml"] {
-            let preset = common::preset(p);
-            cases.push((p.into(), ct.clone(), preset.settings()));
-        }
+    s
+}
+
+/// The CT's shipped presets `names` on the CT, where the scan is present (none else).
+fn ct_presets(names: &[&str]) -> Vec<Named> {
+    if !std::path::Path::new(&common::data("cranium.nhdr")).exists() {
+        return Vec::new();
     }
-    let cam = OrbitCamera {
-        azimuth_deg: 33.3,
-        elevation_deg: 21.0,
-        ..OrbitCamera::default()
-    };
+    let ct = common::load_data("cranium.nhdr");
+    names
+        .iter()
+        .map(|&p| (p.to_string(), ct.clone(), common::preset(p).settings()))
+        .collect()
+}
+
+/// A rendering in bands of rows (as the workstation refines an image, one band a frame) ends as
+/// the one-shot image, bit for bit: uneven bands, a band past the last row, jitter, shading,
+/// iso layers, skipping, the CT and its presets where the scans are present. An image drawn
+/// once (a coarse image, which slicing draws with its parameters in storage) is, bit for bit,
+/// the same image drawn at full quality.
+#[test]
+fn banded_rendering_is_the_one_shot_image_bit_for_bit() {
+    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+    let mut cases: Vec<Named> = vec![("ml shaded iso jittered".into(), ml, ml_shaded_iso())];
+    cases.extend(ct_presets(&[
+        "cranium/ct-bone.toml",
+        "cranium/two-iso-surfaces.toml",
+    ]));
+    let cam = tilted();
     let size = (61, 47);
     let mut methods = vec![(Method::Raycast, BlendMode::Composite)];
     for m in [Method::SliceView, Method::SliceObject] {
@@ -1289,7 +1311,7 @@ fn the_loop_split_at_the_first_iso_crossing_is_the_one_loop_bit_for_bit() {
         opacity,
     };
     let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
-    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
+    let mut cases: Vec<Named> = Vec::new();
     let mut opaque = RenderSettings::new(Classification::Lut(TransferFunction::default()));
     opaque.shading.enabled = true;
     opaque.layers.push(layer(0.5, 1.0));
@@ -1318,17 +1340,11 @@ fn the_loop_split_at_the_first_iso_crossing_is_the_one_loop_bit_for_bit() {
         ml.clone(),
         no_termination,
     ));
-    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
-        let ct = common::load_data("cranium.nhdr");
-        for p in ["cranium/two-iso-surfaces.toml", "cranium/iso-and-tf.toml"] {
-            cases.push((p.into(), ct.clone(), common::preset(p).settings()));
-        }
-    }
-    let cam = OrbitCamera {
-        azimuth_deg: 33.3,
-        elevation_deg: 21.0,
-        ..OrbitCamera::default()
-    };
+    cases.extend(ct_presets(&[
+        "cranium/two-iso-surfaces.toml",
+        "cranium/iso-and-tf.toml",
+    ]));
+    let cam = tilted();
     let size = (53, 41);
     for (name, volume, settings) in &cases {
         let mut scene = common::scene(volume);
@@ -1377,35 +1393,22 @@ fn workgroup_rows_in_a_stride_draw_the_image_in_order_draws() {
     if ctx.adapter_info.device_type != wgpu::DeviceType::Cpu {
         eprintln!("not a CPU adapter: rows are drawn in order either way");
     }
-    let mut cases: Vec<(String, Volume, RenderSettings)> = Vec::new();
     let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
-    let mut s = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.0, 1.0, 0.4)));
-    s.shading.enabled = true;
+    let mut s = ml_shaded_iso();
     s.jitter = true;
-    s.layers.push(IsoLayer {
-        value: 0.5,
-        color: [0.9, 0.8, 0.7],
-        opacity: 0.6,
-    });
     s.crop.hi = [0.9, 0.8, 1.0];
-    cases.push(("ml shaded iso jittered cropped".into(), ml, s));
+    let mut cases: Vec<Named> = vec![("ml shaded iso jittered cropped".into(), ml, s)];
     let sl = phantom::from_spec("shepp-logan:64").expect("phantom");
     cases.push((
         "shepp-logan features".into(),
         sl,
         common::preset("shepp-logan/features.toml").settings(),
     ));
-    if std::path::Path::new(&common::data("cranium.nhdr")).exists() {
-        let ct = common::load_data("cranium.nhdr");
-        for p in ["cranium/ct-bone.toml", "cranium/two-iso-surfaces.toml"] {
-            cases.push((p.into(), ct.clone(), common::preset(p).settings()));
-        }
-    }
-    let cam = OrbitCamera {
-        azimuth_deg: 33.3,
-        elevation_deg: 21.0,
-        ..OrbitCamera::default()
-    };
+    cases.extend(ct_presets(&[
+        "cranium/ct-bone.toml",
+        "cranium/two-iso-surfaces.toml",
+    ]));
+    let cam = tilted();
     // 26 rows of workgroups whole (stride 15); bands of 5, 1, 9 and 11 rows of workgroups.
     let size = (77, 203);
     for (name, volume, settings) in &cases {
