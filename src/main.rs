@@ -714,6 +714,8 @@ fn workstation(args: OpenArgs) -> anyhow::Result<()> {
     launch.recent_file = recent_file();
     launch.session_file = voxview::ui::default_session_path();
     if let Some(dir) = args.screenshots {
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("--screenshots {}: cannot create it", dir.display()))?;
         launch.automation = Some(voxview::ui::Automation::Screenshots { dir });
         launch.recent_file = None;
         launch.session_file = None;
@@ -735,6 +737,9 @@ fn workstation(args: OpenArgs) -> anyhow::Result<()> {
         if launch.automation.is_some() {
             bail!("--resize-stress runs on its own: not with --screenshots or --ui-bench");
         }
+        let dir = &args.screenshot_dir;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--screenshot-dir {}: cannot create it", dir.display()))?;
         launch.automation = Some(voxview::ui::Automation::ResizeStress {
             resizes,
             dir: args.screenshot_dir.clone(),

@@ -87,6 +87,19 @@ fn bad_arguments_are_clear_errors() {
             &["--resize-stress", "x"],
             "invalid value 'x' for '--resize-stress <N>'",
         ),
+        (
+            &["--screenshots", "/proc/no/such/dir"],
+            "--screenshots /proc/no/such/dir: cannot create it",
+        ),
+        (
+            &[
+                "--resize-stress",
+                "2",
+                "--screenshot-dir",
+                "/proc/no/such/dir",
+            ],
+            "--screenshot-dir /proc/no/such/dir: cannot create it",
+        ),
     ];
     for (args, want) in cases {
         let o = voxview(args);

@@ -311,14 +311,10 @@ impl Runner {
                 self.step = 3;
             }
             3 => {
-                if let Err(e) = std::fs::create_dir_all(dir) {
-                    eprintln!("cannot create {}: {e}", dir.display());
-                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-                    self.step = 99;
+                if !self.save_into(app, ctx, dir) {
                     return;
                 }
                 self.stress.dropped_after = app.surface_counts().1 - self.stress.dropped_before;
-                app.set_screenshot_dir(dir.to_path_buf());
                 app.screenshot_named(None, None, "resize-stress.png");
                 self.expected = app.screenshots_done() + 1;
                 self.step = 4;
@@ -344,7 +340,20 @@ impl Runner {
         }
     }
 
-    fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &std::path::Path) {
+    /// Have the app save its screenshots into `dir`, made where missing; where it cannot be
+    /// made, say so and close the window (the script ends): `false`.
+    fn save_into(&mut self, app: &mut App, ctx: &egui::Context, dir: &Path) -> bool {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            eprintln!("cannot create {}: {e}", dir.display());
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            self.step = 99;
+            return false;
+        }
+        app.set_screenshot_dir(dir.to_path_buf());
+        true
+    }
+
+    fn screenshots(&mut self, app: &mut App, ctx: &egui::Context, dir: &Path) {
         // While the sweep measures, the window repaints only as the sweep asks (its progress),
         // as it would for a user.
         if !app.sweep_busy() {
@@ -365,13 +374,9 @@ impl Runner {
         }
         match self.step {
             0 => {
-                if let Err(e) = std::fs::create_dir_all(dir) {
-                    eprintln!("cannot create {}: {e}", dir.display());
-                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-                    self.step = 99;
+                if !self.save_into(app, ctx, dir) {
                     return;
                 }
-                app.set_screenshot_dir(dir.to_path_buf());
                 app.screenshot_named(None, None, "workstation.png");
                 let tabs = app.tab_rects().to_vec();
                 for &(tab, rect) in &tabs {
