@@ -665,8 +665,8 @@ impl Runner {
         }
         let stats = app.render_stats();
         println!(
-            "bands: {}, {} of them timed by GPU timestamps (the rest by the wall clock)",
-            stats.bands, stats.gpu_timed_bands
+            "bands: {}, {} of them timed by GPU timestamps (the rest by the wall clock); the last refining frame's bands allowed {:.1} ms",
+            stats.bands, stats.gpu_timed_bands, stats.band_budget_ms
         );
         println!(
             "volumes uploaded on the window's thread: {}{}",

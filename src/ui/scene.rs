@@ -7,9 +7,10 @@
 //! A full-quality image (every GPU method renders in bands: ray casting by rows of its dispatch,
 //! slicing through a scissor) is refined across frames: a quick preview first where the last
 //! image shows another view, then bands of rows, each sized from the last band's measured time
-//! so a frame's rendering stays within [`BAND_BUDGET_MS`], drawn over the preview as they
-//! finish. The finished image is the one-shot image bit for bit; any other request (a drag's
-//! coarse image, a new camera) abandons it.
+//! so a frame's rendering stays within its budget (what [`FRAME_TARGET_MS`] leaves of a frame
+//! after the window's own painting, measured), drawn over the preview as they finish. The
+//! finished image is the one-shot image bit for bit; any other request (a drag's coarse image,
+//! a new camera) abandons it.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, channel};
@@ -33,14 +34,25 @@ use crate::volume::Volume;
 use crate::volume::io::zarr::Store;
 use crate::volume::io::zarr::bricks::{BrickCache, BrickKey};
 
-/// What a frame's share of a refinement may take (wall time, GPU work included): with the
-/// window's own ~40 ms a frame, frames stay near 120 ms and the image is done in about 1.7× its
-/// one-shot time.
+/// What a refining frame may take in all (wall time): the window's own painting, measured
+/// between one frame's bands and the next's, and the frame's bands, which get what is left
+/// within [`BAND_BUDGET_LIMITS_MS`].
+pub const FRAME_TARGET_MS: f64 = 125.0;
+/// What a frame's bands may take (wall time, GPU work included) before the window's painting
+/// has been measured: with its ~40 ms under lavapipe, frames near 120 ms.
 pub const BAND_BUDGET_MS: f64 = 72.0;
+/// The least and the most a frame's bands may take: a window whose painting takes most of
+/// [`FRAME_TARGET_MS`] still refines, and one that paints in no time (a real GPU) still
+/// answers input about ten times a second.
+pub const BAND_BUDGET_LIMITS_MS: (f64, f64) = (36.0, 100.0);
+/// The window's painting is the longest of this many frames' (the budget follows a slower
+/// frame at once, a faster one after a few).
+pub const PAINT_FRAMES: usize = 4;
 /// How far a frame's last band may go over the budget (and over a band's target) where it
 /// finishes the image: a frame of its own would pay the window's own ~40 ms for a few rows
-/// (Shepp–Logan at 512²: 1–5 ms of rows in the third frame of a 126 ms image).
-pub const FINISH_OVER_MS: f64 = BAND_BUDGET_MS / 4.0;
+/// (Shepp–Logan at 512²: 1–5 ms of rows in the third frame of a 126 ms image). Such a frame is
+/// planned to take at most [`FRAME_TARGET_MS`] and this.
+pub const FINISH_OVER_MS: f64 = 15.0;
 /// The preview's resolution (a fraction of the view's) where a refinement starts on a view the
 /// last image does not show.
 pub const PREVIEW_SCALE: f32 = 0.125;
@@ -137,6 +149,9 @@ pub struct RenderStats {
     /// shows it (its bricks arrived), when the volume has bricks and the view is zoomed in
     /// past the overview level's voxels.
     pub slice_details: [Option<(usize, bool)>; 3],
+    /// What the last refining frame's bands were allowed ([`FRAME_TARGET_MS`] less the
+    /// window's painting), in ms.
+    pub band_budget_ms: f64,
 }
 
 /// What a 3D rendering depends on: the volume and the renderer's request.
@@ -442,6 +457,14 @@ pub struct Gpu {
     warmer: Option<Warmer>,
     /// Asks the window for a frame when a pipeline made beside it is made.
     pub repaint: Option<egui::Context>,
+    /// Frames begun ([`Gpu::poll_gradients`] counts them).
+    frame: u64,
+    /// The frame whose refinement step ended last with the image unfinished, and when.
+    refined_at: Option<(u64, Instant)>,
+    /// The window's own time in the last [`PAINT_FRAMES`] frames that refined one after
+    /// another: from the end of one frame's bands to the start of the next's (its painting, its
+    /// present, the other views), in ms.
+    painting: std::collections::VecDeque<f64>,
 }
 
 impl Drop for Gpu {
@@ -490,6 +513,9 @@ impl Gpu {
             retired: Vec::new(),
             warmer: None,
             repaint: None,
+            frame: 0,
+            refined_at: None,
+            painting: std::collections::VecDeque::new(),
             ctx,
         }
     }
@@ -564,8 +590,10 @@ impl Gpu {
 
     /// Once a frame, before the views are drawn: let a gradient build asked for by an earlier
     /// frame go (that frame has been drawn), and install the gradient volume it built once it
-    /// has (`true`: the 3D view draws again).
+    /// has (`true`: the 3D view draws again). It also counts the frame: the bands' budget is
+    /// measured from the window's time between two frames that refine one after the other.
     pub fn poll_gradients(&mut self) -> bool {
+        self.frame += 1;
         let Some(work) = self.gradients.as_ref() else {
             return false;
         };
@@ -930,6 +958,39 @@ impl Gpu {
         }
         self.ctx.wait();
         let t0 = Instant::now();
+        if let Some((frame, end)) = self.refined_at.take()
+            && frame + 1 == self.frame
+        {
+            if self.painting.len() == PAINT_FRAMES {
+                self.painting.pop_front();
+            }
+            self.painting
+                .push_back(t0.duration_since(end).as_secs_f64() * 1e3);
+        }
+        let budget = self.band_budget();
+        self.stats.band_budget_ms = budget;
+        self.refine_step(req, pool, t0, budget);
+        // Measured from here where the next frame goes on with the refinement (it is asked
+        // for at once; a frame after a finished image may come much later).
+        if self.scene.as_ref().is_some_and(|s| s.refining.is_some()) {
+            self.refined_at = Some((self.frame, Instant::now()));
+        }
+    }
+
+    /// What this frame's bands may take: what [`FRAME_TARGET_MS`] leaves after the window's
+    /// own painting (the longest of the last frames'), within [`BAND_BUDGET_LIMITS_MS`];
+    /// [`BAND_BUDGET_MS`] before it has been measured.
+    fn band_budget(&self) -> f64 {
+        let painting = self.painting.iter().copied().fold(f64::NAN, f64::max);
+        if painting.is_nan() {
+            BAND_BUDGET_MS
+        } else {
+            (FRAME_TARGET_MS - painting).clamp(BAND_BUDGET_LIMITS_MS.0, BAND_BUDGET_LIMITS_MS.1)
+        }
+    }
+
+    /// [`Gpu::refine`]'s work in a frame begun at `t0` whose bands may take `budget` ms.
+    fn refine_step(&mut self, req: &Request3d, pool: Option<u64>, t0: Instant, budget: f64) {
         if self
             .scene
             .as_ref()
@@ -1045,11 +1106,11 @@ impl Gpu {
                 return;
             };
             let spent = t0.elapsed().as_secs_f64() * 1e3;
-            let left = BAND_BUDGET_MS - spent;
+            let left = budget - spent;
             let fixed = r.fixed_ms.unwrap_or(0.0);
-            let mut target = left.clamp(BAND_BUDGET_MS / 6.0, BAND_BUDGET_MS / 3.0);
+            let mut target = left.clamp(budget / 6.0, budget / 3.0);
             if banding.whole_frame || fixed > target / 3.0 {
-                target = left.max(BAND_BUDGET_MS / 6.0);
+                target = left.max(budget / 6.0);
             }
             let raw = |r: &Refinement, rows: u32| -> Option<f64> {
                 let p = r.profile.as_ref()?;
@@ -1069,7 +1130,7 @@ impl Gpu {
                 && r.fixed_ms.is_some()
                 && predict(r, rest) <= target.min(left) + FINISH_OVER_MS;
             if !finish
-                && ((r.last_rows > 0 && left < BAND_BUDGET_MS / 6.0)
+                && ((r.last_rows > 0 && left < budget / 6.0)
                     || (bands_now > 0
                         && r.fixed_ms.is_some()
                         && (left < 2.0 * fixed || predict(r, 1) > left)))
@@ -1144,7 +1205,7 @@ impl Gpu {
                 r.expected += e;
                 // Bands long enough to measure (not a few rows of background, where a band's
                 // fixed cost dominates) set the scale, within a factor of two.
-                if r.expected >= BAND_BUDGET_MS / 6.0 {
+                if r.expected >= budget / 6.0 {
                     r.drift = (r.measured / r.expected).clamp(0.5, 2.0);
                 }
             }
@@ -1462,7 +1523,10 @@ impl egui_wgpu::CallbackTrait for ViewCallback {
 
 #[cfg(test)]
 mod tests {
-    use super::{Arc, Gpu, GpuImage, PROFILE_EVEN_SHARE, Request3d, UNPLANNED_ROWS, shares};
+    use super::{
+        Arc, BAND_BUDGET_LIMITS_MS, BAND_BUDGET_MS, FRAME_TARGET_MS, Gpu, GpuImage, PAINT_FRAMES,
+        PROFILE_EVEN_SHARE, Request3d, UNPLANNED_ROWS, shares,
+    };
     use crate::camera::OrbitCamera;
     use crate::gpu::scene::{RenderRequest, VolumeScene};
     use crate::gpu::{GpuContext, Pacing};
@@ -1672,6 +1736,94 @@ mod tests {
                 "image {i}: the one-shot image, bit for bit"
             );
         }
+    }
+
+    /// The bands' budget follows the window's own time between one frame's bands and the next
+    /// (its painting): [`BAND_BUDGET_MS`] before any is measured, its least where the window
+    /// takes most of [`FRAME_TARGET_MS`], more once [`PAINT_FRAMES`] frames took next to none;
+    /// a frame that began without refining, or the pause after a finished image, is not taken
+    /// for painting. The images are the one-shot image, bit for bit.
+    #[test]
+    fn the_bands_budget_is_what_the_windows_painting_leaves_of_a_frame() {
+        let ctx = GpuContext::headless().expect("a GPU adapter");
+        let v = Arc::new(phantom::from_spec("sphere:64").expect("phantom"));
+        let mut settings =
+            RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.1, 1.0, 0.05)));
+        // Dense enough that an image takes a few frames of the least budget.
+        settings.step = 0.02;
+        let view = |azimuth: f64| {
+            let mut camera = OrbitCamera::default();
+            camera.azimuth_deg += azimuth;
+            Request3d {
+                volume_id: 1,
+                render: RenderRequest::new(Method::Raycast, settings.clone(), camera, (256, 256)),
+            }
+        };
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, &v, None).expect("set");
+        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        once.progressive = false;
+        once.set_volume(1, &v, None).expect("set");
+        let read = |g: &Gpu| {
+            let (_, _, tex, _) = g
+                .scene
+                .as_ref()
+                .and_then(|s| s.image.as_ref())
+                .expect("image");
+            GpuImage::read(&g.ctx, tex, (256, 256)).pixels
+        };
+        // A frame: begun, the view drawn, then the window's `painting` (slept).
+        let frame = |gpu: &mut Gpu, req: &Request3d, painting: u64| {
+            gpu.poll_gradients();
+            gpu.render_3d(req);
+            std::thread::sleep(std::time::Duration::from_millis(painting));
+            gpu.stats.band_budget_ms
+        };
+
+        // The pipeline made first (its frames begin none).
+        finish(&mut gpu, &view(80.0));
+        // Painting of 130 ms: over the frame's target, so the least budget from the second
+        // frame on.
+        let slow = view(0.0);
+        let mut budgets = vec![frame(&mut gpu, &slow, 130)];
+        while gpu.stats.refining.is_some() {
+            budgets.push(frame(&mut gpu, &slow, 130));
+        }
+        assert_eq!(budgets[0], BAND_BUDGET_MS, "{budgets:?}");
+        assert!(
+            budgets.len() >= 3 && budgets[1..].iter().all(|&b| b == BAND_BUDGET_LIMITS_MS.0),
+            "{budgets:?}"
+        );
+        once.render_3d(&slow);
+        assert_eq!(read(&gpu), read(&once), "bit for bit");
+
+        // A pause after the finished image, then a frame that begins without drawing the
+        // view: neither is painting, so the budget stays the least.
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let fast = view(40.0);
+        let mut budgets = vec![frame(&mut gpu, &fast, 0)];
+        gpu.poll_gradients();
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        while gpu.stats.refining.is_some() {
+            budgets.push(frame(&mut gpu, &fast, 0));
+        }
+        assert!(budgets.len() > PAINT_FRAMES + 1, "{budgets:?}");
+        assert!(
+            budgets[..=PAINT_FRAMES]
+                .iter()
+                .all(|&b| b == BAND_BUDGET_LIMITS_MS.0),
+            "the slow frames' painting is kept for {PAINT_FRAMES} measured frames: {budgets:?}"
+        );
+        // The window's time between frames here is a GPU wait and a few calls, far less than
+        // 60 ms (a pause or the frame without the view taken for painting: 200 ms).
+        assert!(
+            budgets[PAINT_FRAMES + 1..]
+                .iter()
+                .all(|&b| b > FRAME_TARGET_MS - 60.0),
+            "then more: {budgets:?}"
+        );
+        once.render_3d(&fast);
+        assert_eq!(read(&gpu), read(&once), "bit for bit");
     }
 
     /// A slicing refinement of a new view waits, its preview shown, for the warmer to draw the
