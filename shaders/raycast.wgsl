@@ -31,6 +31,10 @@ override SKIP: bool = false;
 override ADAPTIVE: bool = false;
 // src/skipping.rs `EMPTY`: a cell with nothing visible and no iso value.
 const EMPTY_CELL: u32 = 0x80u;
+// Refined sampling compiled in (src/render.rs `Sampling::Refined`; compositing, no iso layers):
+// REFINE_STEPS sub-segments where a segment's or the next one's sample is over REFINE_OPACITY
+// (over one step) while the ray is below REFINE_BELOW_ALPHA.
+override REFINE: bool = false;
 // Iso layers: march to the first crossing without the iso code, then on with it (`march`).
 override ISO_SPLIT: bool = false;
 // A skipping cell's side in voxels: the macrocells' (src/skipping.rs), or a brick pool's bricks
@@ -149,6 +153,11 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
     var terminated = false;
     var crossed = false;
     var i = (*st).i;
+    // Refined: the classified sample of segment `ahead`, taken an iteration before it is
+    // composited; `q` the sub-segment being taken (REFINE_STEPS: none).
+    var ahead = 0xffffffffu;
+    var c_ahead = vec4<f32>(0.0);
+    var q = REFINE_STEPS;
     loop {
         if (i >= n) {
             break;
@@ -181,16 +190,86 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 c_cur = c_next;
                 next = max(u32(ceil((cell_exit(r, c_next) - t0) / dt - j)), next + 1u);
             }
-            if (empty) {
+            if (REFINE && empty) {
+                // Refined: the run's last segment is drawn, not leapt, for its sub-segments may
+                // lie past the cells and the next sample decides whether it takes them (every
+                // segment before it has its sample and the next one's in the cells: nothing).
+                next -= 1u;
+            }
+            if (empty && next > i) {
                 // Nothing in the cells has opacity or an iso value: leap to the first sample
                 // past them. Iso layers keep exact crossings: the first and last samples of the
                 // leap are taken.
                 leap = next;
                 end = i + 1u;
+            } else if (empty) {
+                end = i + 1u;
             } else {
                 end = min(next, n);
             }
         }
+        if (REFINE) {
+            // Refined segments (src/render.rs `Sampling::Refined`; the reference: src/cpu). One
+            // sample an iteration, whatever it is for, so lanes that refine and lanes that do
+            // not run the same code (llvmpipe runs a branch any lane takes in every lane): a
+            // segment's sample is taken one iteration ahead (the first of a pass primes it), and
+            // decides with the next one whether the segment is drawn from its sample or from
+            // REFINE_STEPS sub-segments, one an iteration.
+            loop {
+                if (i >= end || (SKIP && leap > 0u)) {
+                    break;
+                }
+                let a0 = t0 + f32(i) * dt;
+                let seg = min(a0 + dt, t1) - a0;
+                let sub = q < REFINE_STEPS;
+                let prime = !sub && ahead != i;
+                var tp = sample_t(t0, t1, dt, i, j);
+                if (sub) {
+                    tp = a0 + (f32(q) + j) * (seg / f32(REFINE_STEPS));
+                } else if (!prime) {
+                    tp = sample_t(t0, t1, dt, i + 1u, j);
+                }
+                let cp = classify(sample_volume(position(r, tp)));
+                // What this iteration composites: a sub-segment, or segment i from its sample.
+                var cc = cp;
+                var tc = tp;
+                var len = seg / f32(REFINE_STEPS);
+                var draw = sub;
+                if (prime) {
+                    ahead = i;
+                    c_ahead = cp;
+                } else if (!sub) {
+                    cc = c_ahead;
+                    tc = sample_t(t0, t1, dt, i, j);
+                    len = seg;
+                    // Opacities over one step (the table's), the next one's where there is one.
+                    let a_next = select(0.0, cp.a, i + 1u < n);
+                    ahead = i + 1u;
+                    c_ahead = cp;
+                    if (max(cc.a, a_next) > REFINE_OPACITY && acc.alpha < REFINE_BELOW_ALPHA) {
+                        q = 0u;
+                    } else {
+                        draw = true;
+                    }
+                }
+                if (draw && cc.a > 0.0) {
+                    let g = sample_gradient(position(r, tc));
+                    composite(&acc, shade_with(cc.rgb, g, r.dir), correct_opacity(cc.a, len));
+                }
+                if (sub) {
+                    q += 1u;
+                    if (q == REFINE_STEPS) {
+                        i += 1u;
+                    }
+                } else if (draw) {
+                    i += 1u;
+                }
+                if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+                    terminated = true;
+                    break;
+                }
+            }
+        } else {
         loop {
             if (i >= end) {
                 break;
@@ -283,6 +362,7 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 break;
             }
             i += m;
+        }
         }
         if (terminated || crossed) {
             break;

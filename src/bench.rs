@@ -163,7 +163,7 @@ impl Axes<'_> {
                 };
                 for &sample_at in positions {
                     for &sampling in self.sampling {
-                        if sampling == Sampling::Adaptive
+                        if sampling != Sampling::Fixed
                             && (method != Method::Raycast
                                 || integration != Integration::Post
                                 || sample_at != SampleAt::Mid)
@@ -392,10 +392,10 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
                     r.method.name(),
                     r.samples_at(),
                     r.gradients.name(),
-                    if r.sampling == Sampling::Adaptive {
-                        " adaptive"
-                    } else {
-                        ""
+                    match r.sampling {
+                        Sampling::Fixed => "",
+                        Sampling::Adaptive => " adaptive",
+                        Sampling::Refined => " refined",
                     },
                     r.step,
                     r.median_ms,
@@ -510,6 +510,7 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             (SampleAt::Mid, Integration::Pre, Sampling::Fixed),
             (SampleAt::Start, Integration::Post, Sampling::Adaptive),
             (SampleAt::Mid, Integration::Post, Sampling::Adaptive),
+            (SampleAt::Mid, Integration::Post, Sampling::Refined),
         ];
         for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
             for &(at, integration, sampling) in &series {
@@ -531,11 +532,11 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                 // Midpoint samples in the method's colour, start-of-segment lighter,
                 // pre-integrated darker (and drawn with squares).
                 let RGBColor(r, g, b) = colours[k];
-                // Adaptive segments in purple shades.
-                let (r, g, b) = if sampling == Sampling::Adaptive {
-                    (148, 103, 189)
-                } else {
-                    (r, g, b)
+                // Adaptive segments in purple shades, refined ones in teal.
+                let (r, g, b) = match sampling {
+                    Sampling::Fixed => (r, g, b),
+                    Sampling::Adaptive => (148, 103, 189),
+                    Sampling::Refined => (23, 160, 160),
                 };
                 let c = match (integration, at) {
                     (Integration::Pre, _) => RGBColor(r / 2, g / 2, b / 2),
@@ -549,10 +550,10 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                     "{} {}{}",
                     method.name(),
                     by_step[0].samples_at(),
-                    if sampling == Sampling::Adaptive {
-                        " adaptive"
-                    } else {
-                        ""
+                    match sampling {
+                        Sampling::Fixed => "",
+                        Sampling::Adaptive => " adaptive",
+                        Sampling::Refined => " refined",
                     }
                 );
                 let drawn = chart

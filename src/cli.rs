@@ -163,6 +163,9 @@ impl clap::ValueEnum for crate::render::Sampling {
                 Self::Adaptive => {
                     "segments of up to 64 steps where the cells bound the classification's change"
                 }
+                Self::Refined => {
+                    "one step, and eighth steps where a segment or the next is visible (surfaces)"
+                }
             }),
         )
     }

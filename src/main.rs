@@ -163,9 +163,10 @@ struct RenderArgs {
     /// the preset's, else post)
     #[arg(long, value_enum)]
     classification: Option<Integration>,
-    /// Segment lengths: fixed (every segment one step) or adaptive (long segments where the
-    /// classification cannot change; ray casting and the reference, midpoint samples,
-    /// post-classified compositing; default: the preset's, else fixed)
+    /// Segment lengths: fixed (every segment one step), adaptive (long segments where the
+    /// classification cannot change) or refined (eighth steps where a segment or the next one
+    /// is visible); ray casting and the reference, midpoint samples, post-classified
+    /// compositing (refined: with no iso layers); default: the preset's, else fixed
     #[arg(long, value_enum)]
     sampling: Option<Sampling>,
     /// Image size WxH
@@ -598,8 +599,8 @@ struct BenchArgs {
     /// segments, sampled at their ends)
     #[arg(long, default_value = "post")]
     classification: String,
-    /// Comma-separated segment lengths: fixed, adaptive (ray casting, midpoint samples,
-    /// post-classified; other combinations are not run)
+    /// Comma-separated segment lengths: fixed, adaptive, refined (ray casting, midpoint
+    /// samples, post-classified; other combinations are not run)
     #[arg(long, default_value = "fixed")]
     sampling: String,
     /// Comma-separated gradient sources (shaded presets): on-the-fly, precomputed (default: the
@@ -1061,7 +1062,7 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         .split(',')
         .map(|s| {
             Sampling::parse(s.trim())
-                .with_context(|| format!("--sampling: '{s}' is not fixed or adaptive"))
+                .with_context(|| format!("--sampling: '{s}' is not fixed, adaptive or refined"))
         })
         .collect::<anyhow::Result<_>>()?;
     let gradients: Option<Vec<Gradients>> = args

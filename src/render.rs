@@ -181,16 +181,37 @@ pub enum Sampling {
     /// classified value cannot change by more than [`ADAPTIVE_TOLERANCE`] from the sample, one
     /// step at boundaries. Ray casting of post-classified compositing; elsewhere it is fixed.
     Adaptive,
+    /// One step, and [`REFINE_STEPS`] sub-segments where the segment's or the next segment's
+    /// sample has an opacity over one step above [`REFINE_OPACITY`] while the ray's opacity is
+    /// below [`REFINE_BELOW_ALPHA`]: each sub-segment sampled at its middle (or the jitter's
+    /// offset) and shaded there, so the colour of a surface is taken near where its light
+    /// comes from, not up to a step behind it. Ray casting of post-classified compositing
+    /// with the 1D classification and no iso layers; elsewhere it is fixed
+    /// ([`RenderSettings::refined`]).
+    Refined,
 }
 
+/// Sub-segments of a refined segment ([`Sampling::Refined`]).
+pub const REFINE_STEPS: u32 = 8;
+
+/// The opacity over one step of a segment's sample above which [`Sampling::Refined`] takes
+/// sub-segments in it and in the segment before it.
+pub const REFINE_OPACITY: f64 = 0.01;
+
+/// The ray's opacity from which [`Sampling::Refined`] takes no more sub-segments: what lies
+/// behind adds at most 5 % of the light (CT bone, 256², one step: 0.82 LSB from the integral
+/// against 0.81 refining to the end, with a third fewer segments refined).
+pub const REFINE_BELOW_ALPHA: f64 = 0.95;
+
 impl Sampling {
-    pub const ALL: [Self; 2] = [Self::Fixed, Self::Adaptive];
+    pub const ALL: [Self; 3] = [Self::Fixed, Self::Adaptive, Self::Refined];
 
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Self::Fixed => "fixed",
             Self::Adaptive => "adaptive",
+            Self::Refined => "refined",
         }
     }
 
@@ -554,6 +575,20 @@ impl RenderSettings {
             && self.sample_at == SampleAt::Mid
             && self.blend == BlendMode::Composite
             && self.integration == Integration::Post
+            && !self.tf2d_on()
+            && !self.gradient_opacity_on()
+    }
+
+    /// Whether segments are refined ([`Sampling::Refined`]): asked for, with midpoint samples,
+    /// post-classified compositing with the 1D classification, and no iso layers (whose
+    /// crossings are bracketed by one-step sample pairs).
+    #[must_use]
+    pub fn refined(&self) -> bool {
+        self.sampling == Sampling::Refined
+            && self.sample_at == SampleAt::Mid
+            && self.blend == BlendMode::Composite
+            && self.integration == Integration::Post
+            && self.layers.is_empty()
             && !self.tf2d_on()
             && !self.gradient_opacity_on()
     }

@@ -1722,3 +1722,81 @@ fn a_pipeline_made_on_another_thread_renders_the_same_image() {
         }
     }
 }
+
+/// Refined sampling (`Sampling::Refined`): the GPU follows the reference's rule (skipping on
+/// and off the same image, bit for bit); one step with eighth steps where a segment or the
+/// next one is visible comes at least twice as close to the integral (the reference at 1/16
+/// voxel) as one step alone, on a steep shaded surface (Marschner–Lobb; the CT bone preset
+/// where the scan is present); and where it does not apply (start-of-segment samples) the
+/// image is the fixed rule's, bit for bit.
+#[test]
+fn refined_sampling_follows_the_reference_and_comes_closer_to_the_integral() {
+    let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
+    let mut steep = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.5, 0.6, 0.9)));
+    steep.shading.enabled = true;
+    let mut cases: Vec<Named> = vec![("ml steep shaded".into(), ml, steep)];
+    cases.extend(ct_presets(&["cranium/ct-bone.toml"]));
+    let cam = tilted();
+    let size = (64, 64);
+    let mut failures = Vec::new();
+    for (name, v, s) in cases {
+        let fixed = RenderSettings {
+            jitter: false,
+            sample_at: SampleAt::Mid,
+            sampling: Sampling::Fixed,
+            step: 1.0,
+            ..s
+        };
+        let refined = RenderSettings {
+            sampling: Sampling::Refined,
+            ..fixed.clone()
+        };
+        assert!(refined.refined(), "{name}");
+        let truth = common::reference(
+            &v,
+            &RenderSettings {
+                step: 1.0 / 16.0,
+                ..fixed.clone()
+            },
+            &cam,
+            size,
+        );
+        let as_f32 = |img: &cpu::Image| -> Vec<[f32; 4]> {
+            img.pixels.iter().map(|p| p.map(|c| c as f32)).collect()
+        };
+        let r_fixed = common::reference(&v, &fixed, &cam, size);
+        let r_refined = common::reference(&v, &refined, &cam, size);
+        let (e_fixed, _) = common::lsb(&truth.pixels, &as_f32(&r_fixed));
+        let (e_refined, _) = common::lsb(&truth.pixels, &as_f32(&r_refined));
+        let gpu = render_gpu(&v, &refined, &cam, size);
+        let (agree, agree_max) = common::lsb(&r_refined.pixels, &gpu.pixels);
+        eprintln!(
+            "{name}: against the integral, one step {e_fixed:.3} LSB, refined {e_refined:.3}; \
+             GPU against the refined reference {agree:.4} LSB (max {agree_max:.2})"
+        );
+        if e_refined > 0.5 * e_fixed {
+            failures.push(format!(
+                "{name}: refined {e_refined} LSB against one step's {e_fixed}"
+            ));
+        }
+        if agree > 0.1 {
+            failures.push(format!("{name}: GPU off the reference by {agree} LSB"));
+        }
+        let mut plain = common::scene(&v);
+        let mut skip = common::scene(&v);
+        common::assert_skipping_exact(&mut plain, &mut skip, &refined, &cam, &name);
+        let start = RenderSettings {
+            sample_at: SampleAt::Start,
+            ..fixed.clone()
+        };
+        let start_refined = RenderSettings {
+            sampling: Sampling::Refined,
+            ..start.clone()
+        };
+        assert!(!start_refined.refined(), "{name}");
+        let a = render_gpu(&v, &start, &cam, size);
+        let b = render_gpu(&v, &start_refined, &cam, size);
+        assert_eq!(differing(&a, &b), 0, "{name}: start samples changed");
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}

@@ -91,8 +91,15 @@ fn settings_round_trip_through_a_file() {
             density: 0.2,
         },
     ] {
+        // Refined segments with the first classification, adaptive ones with the others.
+        let sampling = if matches!(classification, Classification::Lut(_)) {
+            Sampling::Refined
+        } else {
+            Sampling::Adaptive
+        };
         let s = RenderSettings {
             classification,
+            sampling,
             ..s.clone()
         };
         let p = Preset::from_settings("round trip", Method::Raycast, &s, &cam, None);

@@ -1,7 +1,8 @@
 //! A seeded random sweep, tried as a new user would: small images of phantoms and a real MRI from
 //! random cameras (inside the volume too), steps from 1/20 to 7 voxels, every blend, shading and
 //! iso layers on and off, both sample positions, post-classified and pre-integrated segments
-//! (every fourth case), each GPU rendering against the f64 CPU reference at the same settings:
+//! (every fourth case), adaptive and refined segments (every eighth case each), each GPU
+//! rendering against the f64 CPU reference at the same settings:
 //! 1000 ray-casting cases, each within 2 LSB RMSE, and 300 slicing cases, checked for finite
 //! pixels and reported against a bound.
 
@@ -114,9 +115,11 @@ fn random_cases_agree_with_the_reference() {
             s.integration = Integration::Pre;
         }
         // Every fourth other case with adaptive segments (where they apply: ray casting,
-        // post-classified compositing).
-        if case % 4 == 1 {
+        // post-classified compositing), half of those with refined ones instead.
+        if case % 8 == 1 {
             s.sampling = Sampling::Adaptive;
+        } else if case % 8 == 5 {
+            s.sampling = Sampling::Refined;
         }
         let method = if case < RAYCAST_CASES {
             Method::Raycast

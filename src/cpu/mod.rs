@@ -9,8 +9,9 @@ use rayon::prelude::*;
 
 use crate::camera::{OrbitCamera, Ray};
 use crate::render::{
-    BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, RenderSettings, SampleAt,
-    Span, TERMINATION_ALPHA, jitter, ray_span, sample_offset, sample_t, segments,
+    BlendMode, BoxGeometry, Gradients, ISO_REFINEMENTS, MIN_GRADIENT, REFINE_BELOW_ALPHA,
+    REFINE_OPACITY, REFINE_STEPS, RenderSettings, SampleAt, Span, TERMINATION_ALPHA, jitter,
+    ray_span, sample_offset, sample_t, segments,
 };
 use crate::skipping::StepGrid;
 use crate::transfer::preintegrate::{breakpoints, segment};
@@ -575,8 +576,47 @@ fn trace_ray(
             i = next;
             continue;
         }
-        i += m;
         let c = classify(v, p);
+        if s.refined() {
+            // Refined (src/render.rs `Sampling::Refined`): sub-segments where this segment's
+            // or the next one's sample has an opacity over one step above the threshold, until
+            // the ray is nearly opaque.
+            let here = segment_opacity(c[3], s.step);
+            let next = if i + 1 < n {
+                let tn = sample_t(i + 1);
+                let cn = s.classification.eval(sampler.value(at(tn)), range);
+                segment_opacity(cn[3], s.step)
+            } else {
+                0.0
+            };
+            if here.max(next) > REFINE_OPACITY && alpha < REFINE_BELOW_ALPHA {
+                let a0 = t0 + f64::from(i) * dt;
+                let sub = len / f64::from(REFINE_STEPS);
+                for q in 0..REFINE_STEPS {
+                    let pq = at(a0 + (f64::from(q) + offset) * sub);
+                    let cq = s.classification.eval(sampler.value(pq), range);
+                    if cq[3] > 0.0 {
+                        let rgb = shade([cq[0], cq[1], cq[2]], pq);
+                        add(
+                            rgb,
+                            segment_opacity(cq[3], sub / voxel),
+                            &mut col,
+                            &mut alpha,
+                        );
+                    }
+                    if s.early_termination && alpha >= TERMINATION_ALPHA {
+                        terminated = true;
+                        break;
+                    }
+                }
+                if terminated {
+                    break;
+                }
+                i += 1;
+                continue;
+            }
+        }
+        i += m;
         if c[3] > 0.0 {
             let a = segment_opacity(c[3], len / voxel) * gradient_factor(p);
             let rgb = shade([c[0], c[1], c[2]], p);

@@ -138,6 +138,7 @@ impl Raycaster {
         constants.extend([
             ("SKIP", f64::from(u8::from(v.skip))),
             ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
+            ("REFINE", f64::from(u8::from(v.refine))),
             ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
         ]);
         if let Some(c) = self.skip_cell {
@@ -152,6 +153,7 @@ impl Raycaster {
         Variant {
             skip: f.occupancy.skip && f.settings.blend == BlendMode::Composite,
             adaptive: f.occupancy.adaptive,
+            refine: f.settings.refined(),
             iso_split: f.options.iso_split && variant.layers > 0,
             ..variant
         }

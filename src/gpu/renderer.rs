@@ -100,6 +100,8 @@ pub struct Variant {
     pub tf2d: bool,
     /// Adaptive segments from the cells' multipliers (an occupancy that holds them).
     pub adaptive: bool,
+    /// Refined segments ([`RenderSettings::refined`]; set by the ray caster).
+    pub refine: bool,
     /// Ray casting with iso layers marches to the first crossing without the iso code
     /// ([`crate::method::MethodOptions::iso_split`]; set by the ray caster).
     pub iso_split: bool,
@@ -120,6 +122,7 @@ impl Variant {
             grad_opacity: settings.gradient_opacity_on(),
             tf2d: settings.tf2d_on(),
             adaptive: false,
+            refine: false,
             iso_split: false,
         }
     }

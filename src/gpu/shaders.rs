@@ -33,6 +33,10 @@ pub fn constants() -> String {
     out += &u("ISO_REFINEMENTS", ISO_REFINEMENTS);
     out += "// With jitter and midpoint samples: the fraction of the segment the offset spans.\n";
     out += &f("MID_JITTER_SPREAD", MID_JITTER_SPREAD);
+    out += "// Refined sampling (src/render.rs `Sampling::Refined`): sub-segments, the opacity\n// over one step over which they are taken, the ray's opacity from which they are not.\n";
+    out += &u("REFINE_STEPS", crate::render::REFINE_STEPS);
+    out += &f("REFINE_OPACITY", crate::render::REFINE_OPACITY);
+    out += &f("REFINE_BELOW_ALPHA", crate::render::REFINE_BELOW_ALPHA);
     out += "// Clip planes a frame can hold (src/render.rs).\n";
     out += &u("MAX_CLIP_PLANES", crate::render::MAX_CLIP_PLANES as u32);
     out +=

@@ -189,7 +189,8 @@ pub struct RenderSpec {
     /// `post` (each segment classified at its sample, the default) or `pre` (pre-integrated).
     #[serde(skip_serializing_if = "is_post")]
     pub classification: Integration,
-    /// `fixed` segments (the default) or `adaptive` ones (ray casting, post-classified).
+    /// `fixed` segments (the default), `adaptive` or `refined` ones (ray casting,
+    /// post-classified).
     #[serde(skip_serializing_if = "is_fixed")]
     pub sampling: Sampling,
     pub jitter: bool,
