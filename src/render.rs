@@ -571,12 +571,7 @@ impl RenderSettings {
     /// depends on gradients, which the cells do not bound).
     #[must_use]
     pub fn adaptive(&self) -> bool {
-        self.sampling == Sampling::Adaptive
-            && self.sample_at == SampleAt::Mid
-            && self.blend == BlendMode::Composite
-            && self.integration == Integration::Post
-            && !self.tf2d_on()
-            && !self.gradient_opacity_on()
+        self.sampling == Sampling::Adaptive && self.midpoint_1d_compositing()
     }
 
     /// Whether segments are refined ([`Sampling::Refined`]): asked for, with midpoint samples,
@@ -585,10 +580,16 @@ impl RenderSettings {
     #[must_use]
     pub fn refined(&self) -> bool {
         self.sampling == Sampling::Refined
-            && self.sample_at == SampleAt::Mid
+            && self.midpoint_1d_compositing()
+            && self.layers.is_empty()
+    }
+
+    /// Midpoint samples and post-classified compositing with the 1D classification: where
+    /// segments other than fixed ones apply.
+    fn midpoint_1d_compositing(&self) -> bool {
+        self.sample_at == SampleAt::Mid
             && self.blend == BlendMode::Composite
             && self.integration == Integration::Post
-            && self.layers.is_empty()
             && !self.tf2d_on()
             && !self.gradient_opacity_on()
     }

@@ -1560,6 +1560,27 @@ mod tests {
         (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
     }
 
+    /// Two window states with volume 1 `v`: one refining its images, one drawing them in one
+    /// shot.
+    fn refining_and_one_shot(ctx: &GpuContext, v: &Arc<crate::volume::Volume>) -> (Gpu, Gpu) {
+        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        gpu.set_volume(1, v, None).expect("set");
+        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
+        once.progressive = false;
+        once.set_volume(1, v, None).expect("set");
+        (gpu, once)
+    }
+
+    /// The pixels of the 3D view's last image, of `size`.
+    fn shown(g: &Gpu, size: (u32, u32)) -> Vec<[f32; 4]> {
+        let (_, _, tex, _) = g
+            .scene
+            .as_ref()
+            .and_then(|s| s.image.as_ref())
+            .expect("image");
+        GpuImage::read(&g.ctx, tex, size).pixels
+    }
+
     /// Render `req` until its refinement, if any, is done: the images finished so far.
     fn finish(gpu: &mut Gpu, req: &Request3d) -> u64 {
         let start = std::time::Instant::now();
@@ -1690,19 +1711,8 @@ mod tests {
             let p = p.expect("a finished refinement's profile");
             (p.bands.clone(), p.fixed_ms)
         };
-        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
-        gpu.set_volume(1, &v, None).expect("set");
-        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
-        once.progressive = false;
-        once.set_volume(1, &v, None).expect("set");
-        let read = |g: &Gpu| {
-            let (_, _, tex, _) = g
-                .scene
-                .as_ref()
-                .and_then(|s| s.image.as_ref())
-                .expect("image");
-            GpuImage::read(&g.ctx, tex, (16, 200)).pixels
-        };
+        let (mut gpu, mut once) = refining_and_one_shot(&ctx, &v);
+        let read = |g: &Gpu| shown(g, (16, 200));
         for (i, azimuth) in [0.0, 1.5].into_iter().enumerate() {
             finish(&mut gpu, &tall(azimuth));
             let (b, fixed) = bands(&gpu);
@@ -1759,19 +1769,8 @@ mod tests {
                 render: RenderRequest::new(Method::Raycast, settings.clone(), camera, (256, 256)),
             }
         };
-        let mut gpu = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
-        gpu.set_volume(1, &v, None).expect("set");
-        let mut once = Gpu::new(ctx.clone(), wgpu::TextureFormat::Rgba8Unorm);
-        once.progressive = false;
-        once.set_volume(1, &v, None).expect("set");
-        let read = |g: &Gpu| {
-            let (_, _, tex, _) = g
-                .scene
-                .as_ref()
-                .and_then(|s| s.image.as_ref())
-                .expect("image");
-            GpuImage::read(&g.ctx, tex, (256, 256)).pixels
-        };
+        let (mut gpu, mut once) = refining_and_one_shot(&ctx, &v);
+        let read = |g: &Gpu| shown(g, (256, 256));
         // A frame: begun, the view drawn, then the window's `painting` (slept).
         let frame = |gpu: &mut Gpu, req: &Request3d, painting: u64| {
             gpu.poll_gradients();
