@@ -270,99 +270,99 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 }
             }
         } else {
-        loop {
-            if (i >= end) {
-                break;
-            }
-            // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
-            // rule's segment.
-            var m = 1u;
-            var empty_cell = vec3<i32>(-1);
-            if (ADAPTIVE) {
-                let c = cell_of(position(r, t0 + f32(i) * dt));
-                let o = textureLoad(occupancy, c, 0).r;
-                if (o == EMPTY_CELL) {
-                    empty_cell = c;
-                } else {
-                    m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
+            loop {
+                if (i >= end) {
+                    break;
                 }
-            }
-            var t = sample_t(t0, t1, dt, i, j);
-            var long_seg = 0.0;
-            if (m > 1u) {
-                let a = t0 + f32(i) * dt;
-                // Midpoint samples (adaptive segments take no other).
-                long_seg = min(a + f32(m) * dt, t1) - a;
-                t = a + j * long_seg;
-            }
-            let p = position(r, t);
-            // Iso layers test every sample pair once, before the branch below: one copy of the
-            // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
-            // two (a CPU rasterizer runs every branch any lane takes).
-            var v = 0.0;
-            if (LAYERS > 0u) {
-                v = sample_volume(p);
-                if (i > 0u || MID) {
-                    if (to_crossing) {
-                        if (crosses_any(v_prev, v)) {
-                            // Iteration i again in the full loop, from the same state.
-                            crossed = true;
-                            break;
-                        }
+                // Adaptive: the segment spans m aligned steps (src/render.rs); one step is the fixed
+                // rule's segment.
+                var m = 1u;
+                var empty_cell = vec3<i32>(-1);
+                if (ADAPTIVE) {
+                    let c = cell_of(position(r, t0 + f32(i) * dt));
+                    let o = textureLoad(occupancy, c, 0).r;
+                    if (o == EMPTY_CELL) {
+                        empty_cell = c;
                     } else {
-                        iso_hits(&acc, r, t_prev, v_prev, t, v);
+                        m = min(max(o, 1u), 1u << min(countTrailingZeros(i), 31u));
                     }
                 }
-                t_prev = t;
-                v_prev = v;
-            }
-            if (SKIP && leap > 0u) {
-                break;
-            }
-            if (ADAPTIVE && empty_cell.x >= 0) {
-                // Out of an empty cell to the first one-step sample past it (src/render.rs): the
-                // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
-                let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
-                if (next >= f32(i) + 1.0) {
-                    let f = u32(next);
-                    if (LAYERS > 0u) {
-                        let prev = leap_prev(r, t0, t1, dt, j, i, f, n, vec2<f32>(t_prev, v_prev));
-                        t_prev = prev.x;
-                        v_prev = prev.y;
-                    }
-                    i = f;
-                    continue;
-                }
-            }
-            if (LAYERS == 0u) {
-                v = sample_volume(p);
-            }
-            var c = vec4<f32>(0.0);
-            var g = vec3<f32>(0.0);
-            if (TF2D) {
-                g = sample_gradient(p);
-                c = classify_with(v, g);
-            } else if (CLASSIFY) {
-                c = classify(v);
-            }
-            if (c.a > 0.0) {
-                let a0 = t0 + f32(i) * dt;
-                var seg = min(a0 + dt, t1) - a0;
+                var t = sample_t(t0, t1, dt, i, j);
+                var long_seg = 0.0;
                 if (m > 1u) {
-                    seg = long_seg;
+                    let a = t0 + f32(i) * dt;
+                    // Midpoint samples (adaptive segments take no other).
+                    long_seg = min(a + f32(m) * dt, t1) - a;
+                    t = a + j * long_seg;
                 }
-                if (!TF2D) {
+                let p = position(r, t);
+                // Iso layers test every sample pair once, before the branch below: one copy of the
+                // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
+                // two (a CPU rasterizer runs every branch any lane takes).
+                var v = 0.0;
+                if (LAYERS > 0u) {
+                    v = sample_volume(p);
+                    if (i > 0u || MID) {
+                        if (to_crossing) {
+                            if (crosses_any(v_prev, v)) {
+                                // Iteration i again in the full loop, from the same state.
+                                crossed = true;
+                                break;
+                            }
+                        } else {
+                            iso_hits(&acc, r, t_prev, v_prev, t, v);
+                        }
+                    }
+                    t_prev = t;
+                    v_prev = v;
+                }
+                if (SKIP && leap > 0u) {
+                    break;
+                }
+                if (ADAPTIVE && empty_cell.x >= 0) {
+                    // Out of an empty cell to the first one-step sample past it (src/render.rs): the
+                    // samples leapt lie in it and are transparent; iso layers keep one-step brackets.
+                    let next = min(ceil((cell_exit(r, empty_cell) - t0) / dt - j), f32(n));
+                    if (next >= f32(i) + 1.0) {
+                        let f = u32(next);
+                        if (LAYERS > 0u) {
+                            let prev = leap_prev(r, t0, t1, dt, j, i, f, n, vec2<f32>(t_prev, v_prev));
+                            t_prev = prev.x;
+                            v_prev = prev.y;
+                        }
+                        i = f;
+                        continue;
+                    }
+                }
+                if (LAYERS == 0u) {
+                    v = sample_volume(p);
+                }
+                var c = vec4<f32>(0.0);
+                var g = vec3<f32>(0.0);
+                if (TF2D) {
                     g = sample_gradient(p);
+                    c = classify_with(v, g);
+                } else if (CLASSIFY) {
+                    c = classify(v);
                 }
-                let rgb = shade_with(c.rgb, g, r.dir);
-                composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
+                if (c.a > 0.0) {
+                    let a0 = t0 + f32(i) * dt;
+                    var seg = min(a0 + dt, t1) - a0;
+                    if (m > 1u) {
+                        seg = long_seg;
+                    }
+                    if (!TF2D) {
+                        g = sample_gradient(p);
+                    }
+                    let rgb = shade_with(c.rgb, g, r.dir);
+                    composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));
+                }
+                if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
+                    terminated = true;
+                    break;
+                }
+                i += m;
             }
-            if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {
-                terminated = true;
-                break;
-            }
-            i += m;
-        }
         }
         if (terminated || crossed) {
             break;
