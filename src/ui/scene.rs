@@ -1560,6 +1560,17 @@ mod tests {
         (r.clone(), GpuImage::read(&gpu.ctx, tex, (32, 32)).pixels)
     }
 
+    /// A ray-cast request of volume 1 with `settings` from the default camera turned by
+    /// `azimuth` degrees, of `size`.
+    fn turned(settings: &RenderSettings, azimuth: f64, size: (u32, u32)) -> Request3d {
+        let mut camera = OrbitCamera::default();
+        camera.azimuth_deg += azimuth;
+        Request3d {
+            volume_id: 1,
+            render: RenderRequest::new(Method::Raycast, settings.clone(), camera, size),
+        }
+    }
+
     /// Two window states with volume 1 `v`: one refining its images, one drawing them in one
     /// shot.
     fn refining_and_one_shot(ctx: &GpuContext, v: &Arc<crate::volume::Volume>) -> (Gpu, Gpu) {
@@ -1698,14 +1709,7 @@ mod tests {
         let v = Arc::new(phantom::from_spec("sphere:24").expect("phantom"));
         let settings =
             RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)));
-        let tall = |azimuth: f64| {
-            let mut camera = OrbitCamera::default();
-            camera.azimuth_deg += azimuth;
-            Request3d {
-                volume_id: 1,
-                render: RenderRequest::new(Method::Raycast, settings.clone(), camera, (16, 200)),
-            }
-        };
+        let tall = |azimuth: f64| turned(&settings, azimuth, (16, 200));
         let bands = |gpu: &Gpu| {
             let p = gpu.scene.as_ref().and_then(|s| s.profile.as_ref());
             let p = p.expect("a finished refinement's profile");
@@ -1761,14 +1765,7 @@ mod tests {
             RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.1, 1.0, 0.05)));
         // Dense enough that an image takes a few frames of the least budget.
         settings.step = 0.02;
-        let view = |azimuth: f64| {
-            let mut camera = OrbitCamera::default();
-            camera.azimuth_deg += azimuth;
-            Request3d {
-                volume_id: 1,
-                render: RenderRequest::new(Method::Raycast, settings.clone(), camera, (256, 256)),
-            }
-        };
+        let view = |azimuth: f64| turned(&settings, azimuth, (256, 256));
         let (mut gpu, mut once) = refining_and_one_shot(&ctx, &v);
         let read = |g: &Gpu| shown(g, (256, 256));
         // A frame: begun, the view drawn, then the window's `painting` (slept).
