@@ -153,11 +153,18 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
     var terminated = false;
     var crossed = false;
     var i = (*st).i;
-    // Refined: the classified sample of segment `ahead`, taken an iteration before it is
-    // composited; `q` the sub-segment being taken (REFINE_STEPS: none).
-    var ahead = 0xffffffffu;
-    var c_ahead = vec4<f32>(0.0);
+    // Refined: c0 and c1 the classified samples of segments k0 and k0 + 1 (c1 once `n1`), taken
+    // before the segment is composited; c2 the one of k0 + 2, taken during it; `q` the
+    // sub-segment being taken (REFINE_STEPS: none). Sub-segment s is sampled at (s + u) / K of
+    // the segment, sub-segment s_m at the segment's own sample (its offset j).
+    var k0 = 0xffffffffu;
+    var n1 = false;
+    var c0 = vec4<f32>(0.0);
+    var c1 = vec4<f32>(0.0);
+    var c2 = vec4<f32>(0.0);
     var q = REFINE_STEPS;
+    let s_m = min(u32(floor(j * f32(REFINE_STEPS))), REFINE_STEPS - 1u);
+    let u = j * f32(REFINE_STEPS) - f32(s_m);
     loop {
         if (i >= n) {
             break;
@@ -165,6 +172,8 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
         // The segments this pass samples, i … end − 1; `leap`: the first past an empty cell.
         var end = n;
         var leap = 0u;
+        // A pass of one segment in an empty cell: its sample has no opacity.
+        var pass_empty = false;
         if (SKIP) {
             let c = cell_of(position(r, sample_t(t0, t1, dt, i, j)));
             var next = max(u32(ceil((cell_exit(r, c) - t0) / dt - j)), i + 1u);
@@ -204,6 +213,7 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 end = i + 1u;
             } else if (empty) {
                 end = i + 1u;
+                pass_empty = true;
             } else {
                 end = min(next, n);
             }
@@ -211,57 +221,81 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
         if (REFINE) {
             // Refined segments (src/render.rs `Sampling::Refined`; the reference: src/cpu). One
             // sample an iteration, whatever it is for, so lanes that refine and lanes that do
-            // not run the same code (llvmpipe runs a branch any lane takes in every lane): a
-            // segment's sample is taken one iteration ahead (the first of a pass primes it), and
-            // decides with the next one whether the segment is drawn from its sample or from
-            // REFINE_STEPS sub-segments, one an iteration.
+            // not run the same code (llvmpipe runs a branch any lane takes in every lane). A
+            // segment's sample and the next one's are taken before it (the first of a ray, or of
+            // a pass after a leap, primed) and decide whether it is drawn from its sample in one
+            // iteration, or from REFINE_STEPS sub-segments in as many: the sub-segment at the
+            // segment's sample is drawn from it, and that iteration takes the sample two ahead.
             loop {
                 if (i >= end || (SKIP && leap > 0u)) {
                     break;
                 }
                 let a0 = t0 + f32(i) * dt;
                 let seg = min(a0 + dt, t1) - a0;
-                let sub = q < REFINE_STEPS;
-                let prime = !sub && ahead != i;
-                var tp = sample_t(t0, t1, dt, i, j);
-                if (sub) {
-                    tp = a0 + (f32(q) + j) * (seg / f32(REFINE_STEPS));
-                } else if (!prime) {
+                let ti = sample_t(t0, t1, dt, i, j);
+                let ready = k0 == i && n1;
+                if (!ready && k0 != i && pass_empty) {
+                    // In an empty cell: nothing to take.
+                    k0 = i;
+                    c0 = vec4<f32>(0.0);
+                    n1 = false;
+                }
+                let prime0 = !ready && k0 != i;
+                let prime1 = !ready && k0 == i;
+                if (ready && q == REFINE_STEPS) {
+                    // Opacities over one step (the table's), the next one's where there is one.
+                    let a_next = select(0.0, c1.a, i + 1u < n);
+                    if (max(c0.a, a_next) > REFINE_OPACITY && acc.alpha < REFINE_BELOW_ALPHA) {
+                        q = 0u;
+                    }
+                }
+                let sub = ready && q < REFINE_STEPS;
+                let whole = ready && q == REFINE_STEPS;
+                let own = whole || (sub && q == s_m);
+                var tp = ti;
+                if (prime1) {
                     tp = sample_t(t0, t1, dt, i + 1u, j);
+                } else if (own) {
+                    tp = sample_t(t0, t1, dt, i + 2u, j);
+                } else if (sub) {
+                    tp = a0 + (f32(q) + u) * (seg / f32(REFINE_STEPS));
                 }
                 let cp = classify(sample_volume(position(r, tp)));
                 // What this iteration composites: a sub-segment, or segment i from its sample.
                 var cc = cp;
                 var tc = tp;
                 var len = seg / f32(REFINE_STEPS);
-                var draw = sub;
-                if (prime) {
-                    ahead = i;
-                    c_ahead = cp;
-                } else if (!sub) {
-                    cc = c_ahead;
-                    tc = sample_t(t0, t1, dt, i, j);
-                    len = seg;
-                    // Opacities over one step (the table's), the next one's where there is one.
-                    let a_next = select(0.0, cp.a, i + 1u < n);
-                    ahead = i + 1u;
-                    c_ahead = cp;
-                    if (max(cc.a, a_next) > REFINE_OPACITY && acc.alpha < REFINE_BELOW_ALPHA) {
-                        q = 0u;
-                    } else {
-                        draw = true;
-                    }
+                if (own) {
+                    cc = c0;
+                    tc = ti;
                 }
-                if (draw && cc.a > 0.0) {
+                if (whole) {
+                    len = seg;
+                }
+                if (ready && cc.a > 0.0) {
                     let g = sample_gradient(position(r, tc));
                     composite(&acc, shade_with(cc.rgb, g, r.dir), correct_opacity(cc.a, len));
                 }
+                if (prime0) {
+                    k0 = i;
+                    c0 = cp;
+                }
+                if (prime1) {
+                    c1 = cp;
+                    n1 = true;
+                }
+                if (own) {
+                    c2 = cp;
+                }
+                var advance = whole;
                 if (sub) {
                     q += 1u;
-                    if (q == REFINE_STEPS) {
-                        i += 1u;
-                    }
-                } else if (draw) {
+                    advance = q == REFINE_STEPS;
+                }
+                if (advance) {
+                    c0 = c1;
+                    c1 = c2;
+                    k0 = i + 1u;
                     i += 1u;
                 }
                 if (params.early_termination != 0u && acc.alpha >= TERMINATION_ALPHA) {

@@ -164,7 +164,7 @@ impl clap::ValueEnum for crate::render::Sampling {
                     "segments of up to 64 steps where the cells bound the classification's change"
                 }
                 Self::Refined => {
-                    "one step, and eighth steps where a segment or the next is visible (surfaces)"
+                    "one step, and sevenths of it where a segment or the next is visible (surfaces)"
                 }
             }),
         )

@@ -164,7 +164,7 @@ struct RenderArgs {
     #[arg(long, value_enum)]
     classification: Option<Integration>,
     /// Segment lengths: fixed (every segment one step), adaptive (long segments where the
-    /// classification cannot change) or refined (eighth steps where a segment or the next one
+    /// classification cannot change) or refined (sevenths of a step where a segment or the next one
     /// is visible); ray casting and the reference, midpoint samples, post-classified
     /// compositing (refined: with no iso layers); default: the preset's, else fixed
     #[arg(long, value_enum)]

@@ -183,16 +183,20 @@ pub enum Sampling {
     Adaptive,
     /// One step, and [`REFINE_STEPS`] sub-segments where the segment's or the next segment's
     /// sample has an opacity over one step above [`REFINE_OPACITY`] while the ray's opacity is
-    /// below [`REFINE_BELOW_ALPHA`]: each sub-segment sampled at its middle (or the jitter's
-    /// offset) and shaded there, so the colour of a surface is taken near where its light
-    /// comes from, not up to a step behind it. Ray casting of post-classified compositing
+    /// below [`REFINE_BELOW_ALPHA`]: each sub-segment sampled at its middle (with jitter, at the
+    /// place in it that puts the segment's own sample in its sub-segment) and shaded there, so
+    /// the colour of a surface is taken near where its light comes from, not up to a step
+    /// behind it. Ray casting of post-classified compositing
     /// with the 1D classification and no iso layers; elsewhere it is fixed
     /// ([`RenderSettings::refined`]).
     Refined,
 }
 
-/// Sub-segments of a refined segment ([`Sampling::Refined`]).
-pub const REFINE_STEPS: u32 = 8;
+/// Sub-segments of a refined segment ([`Sampling::Refined`]): odd, so that with the
+/// deterministic offset (the middle) the segment's own sample is the middle sub-segment's, and
+/// every sub-segment is sampled at its middle.
+pub const REFINE_STEPS: u32 = 7;
+const _: () = assert!(REFINE_STEPS % 2 == 1);
 
 /// The opacity over one step of a segment's sample above which [`Sampling::Refined`] takes
 /// sub-segments in it and in the segment before it.

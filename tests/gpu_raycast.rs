@@ -1724,8 +1724,8 @@ fn a_pipeline_made_on_another_thread_renders_the_same_image() {
 }
 
 /// Refined sampling (`Sampling::Refined`): the GPU follows the reference's rule (skipping on
-/// and off the same image, bit for bit); one step with eighth steps where a segment or the
-/// next one is visible comes at least twice as close to the integral (the reference at 1/16
+/// and off the same image, bit for bit; jittered too); one step with sevenths of it where a
+/// segment or the next one is visible comes at least twice as close to the integral (the reference at 1/16
 /// voxel) as one step alone, on a steep shaded surface (Marschner–Lobb; the CT bone preset
 /// where the scan is present); and where it does not apply (start-of-segment samples) the
 /// image is the fixed rule's, bit for bit.
@@ -1781,6 +1781,22 @@ fn refined_sampling_follows_the_reference_and_comes_closer_to_the_integral() {
         }
         if agree > 0.1 {
             failures.push(format!("{name}: GPU off the reference by {agree} LSB"));
+        }
+        // Jittered: each sub-segment at the offset's place in it, the one holding the
+        // segment's sample at that sample (taken once on the GPU, before the segment).
+        let jittered = RenderSettings {
+            jitter: true,
+            ..refined.clone()
+        };
+        let (agree_j, _) = common::lsb(
+            &common::reference(&v, &jittered, &cam, size).pixels,
+            &render_gpu(&v, &jittered, &cam, size).pixels,
+        );
+        eprintln!("{name}: jittered, GPU against the reference {agree_j:.4} LSB");
+        if agree_j > 0.1 {
+            failures.push(format!(
+                "{name}: jittered, GPU off the reference by {agree_j} LSB"
+            ));
         }
         let mut plain = common::scene(&v);
         let mut skip = common::scene(&v);

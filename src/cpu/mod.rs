@@ -590,10 +590,19 @@ fn trace_ray(
                 0.0
             };
             if here.max(next) > REFINE_OPACITY && alpha < REFINE_BELOW_ALPHA {
+                // Sub-segment q sampled at (q + u) / K of the segment; the one holding the
+                // segment's sample (its offset) at that sample.
                 let a0 = t0 + f64::from(i) * dt;
                 let sub = len / f64::from(REFINE_STEPS);
+                let k = f64::from(REFINE_STEPS);
+                let s_m = ((offset * k).floor() as u32).min(REFINE_STEPS - 1);
+                let u = offset * k - f64::from(s_m);
                 for q in 0..REFINE_STEPS {
-                    let pq = at(a0 + (f64::from(q) + offset) * sub);
+                    let pq = if q == s_m {
+                        p
+                    } else {
+                        at(a0 + (f64::from(q) + u) * sub)
+                    };
                     let cq = s.classification.eval(sampler.value(pq), range);
                     if cq[3] > 0.0 {
                         let rgb = shade([cq[0], cq[1], cq[2]], pq);
