@@ -279,6 +279,7 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 if (prime0) {
                     k0 = i;
                     c0 = cp;
+                    n1 = false;
                 }
                 if (prime1) {
                     c1 = cp;
