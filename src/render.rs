@@ -203,8 +203,8 @@ const _: () = assert!(REFINE_STEPS % 2 == 1);
 pub const REFINE_OPACITY: f64 = 0.01;
 
 /// The ray's opacity from which [`Sampling::Refined`] takes no more sub-segments: what lies
-/// behind adds at most 5 % of the light (CT bone, 256², one step: 0.82 LSB from the integral
-/// against 0.81 refining to the end, with a third fewer segments refined).
+/// behind adds at most 5 % of the light (CT bone, 256², one step, eight sub-segments: 0.82 LSB
+/// from the integral against 0.81 refining to the end, with a third fewer segments refined).
 pub const REFINE_BELOW_ALPHA: f64 = 0.95;
 
 impl Sampling {
