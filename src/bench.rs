@@ -131,8 +131,8 @@ pub struct Axes<'a> {
     pub sample_at: &'a [SampleAt],
     /// Post-classified and/or pre-integrated segments (sample positions apply to the first).
     pub classification: &'a [Integration],
-    /// Fixed and/or adaptive segments (adaptive runs only where it applies: ray casting,
-    /// midpoint samples, post-classified).
+    /// Fixed, adaptive and/or refined segments (each runs only where it applies:
+    /// [`RenderSettings::adaptive`], [`RenderSettings::refined`], ray casting).
     pub sampling: &'a [Sampling],
     /// Gradient sources (they matter only to shaded settings).
     pub gradients: &'a [Gradients],
@@ -150,10 +150,38 @@ struct Config {
     step: f64,
 }
 
+impl Config {
+    /// The job's settings with this configuration's, without jitter.
+    fn settings(&self, base: &RenderSettings) -> RenderSettings {
+        let mut s = base.clone();
+        s.jitter = false;
+        s.step = self.step;
+        s.sample_at = self.sample_at;
+        s.integration = self.integration;
+        s.sampling = self.sampling;
+        s.shading.gradients = self.gradients;
+        s
+    }
+
+    /// Whether the renderer draws this configuration's segments: adaptive and refined ones
+    /// apply to ray casting where the settings' own rule says ([`RenderSettings::adaptive`],
+    /// [`RenderSettings::refined`]); elsewhere the image would be the fixed one under another
+    /// name.
+    fn applies(&self, base: &RenderSettings) -> bool {
+        let s = self.settings(base);
+        match self.sampling {
+            Sampling::Fixed => true,
+            Sampling::Adaptive => self.method == Method::Raycast && s.adaptive(),
+            Sampling::Refined => self.method == Method::Raycast && s.refined(),
+        }
+    }
+}
+
 impl Axes<'_> {
-    /// Every configuration, in order: method, classification, sample position (post-classified
-    /// only: pre-integrated segments sample their ends), gradients, then step.
-    fn configs(&self) -> Vec<Config> {
+    /// Every configuration that applies to `base` ([`Config::applies`]), in order: method,
+    /// classification, sample position (post-classified only: pre-integrated segments sample
+    /// their ends), sampling, gradients, then step.
+    fn configs(&self, base: &RenderSettings) -> Vec<Config> {
         let mut out = Vec::new();
         for &method in self.methods {
             for &integration in self.classification {
@@ -163,23 +191,19 @@ impl Axes<'_> {
                 };
                 for &sample_at in positions {
                     for &sampling in self.sampling {
-                        if sampling != Sampling::Fixed
-                            && (method != Method::Raycast
-                                || integration != Integration::Post
-                                || sample_at != SampleAt::Mid)
-                        {
-                            continue;
-                        }
                         for &gradients in self.gradients {
                             for &step in self.steps {
-                                out.push(Config {
+                                let c = Config {
                                     method,
                                     sample_at,
                                     integration,
                                     sampling,
                                     gradients,
                                     step,
-                                });
+                                };
+                                if c.applies(base) {
+                                    out.push(c);
+                                }
                             }
                         }
                     }
@@ -187,6 +211,16 @@ impl Axes<'_> {
             }
         }
         out
+    }
+}
+
+/// How a configuration's sampling is named after its method and gradients: nothing for fixed
+/// segments.
+fn sampling_suffix(sampling: Sampling) -> &'static str {
+    match sampling {
+        Sampling::Fixed => "",
+        Sampling::Adaptive => " adaptive",
+        Sampling::Refined => " refined",
     }
 }
 
@@ -212,7 +246,7 @@ pub fn run(
     // Ground truth: the CPU reference at a quarter of the finest step, no jitter, midpoint
     // samples (second order: the closest to the integral for the samples it takes), gradients
     // by central differences at each sample (the rule precomputed gradients approximate).
-    let configs = axes.configs();
+    let configs = axes.configs(job.settings);
     let total = configs.len();
     let finest = axes.steps.iter().copied().fold(f64::INFINITY, f64::min);
     let mut truth_settings = job.settings.clone();
@@ -258,13 +292,7 @@ pub fn run(
                 gradients.name()
             ),
         );
-        let mut s = job.settings.clone();
-        s.jitter = false;
-        s.step = step;
-        s.sample_at = sample_at;
-        s.integration = integration;
-        s.sampling = sampling;
-        s.shading.gradients = gradients;
+        let s = c.settings(job.settings);
         // Every method as it ships: with empty-space skipping (empty cells for the ray
         // caster, empty slices for slicing), slicing with path-corrected opacity.
         let request = RenderRequest {
@@ -392,11 +420,7 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
                     r.method.name(),
                     r.samples_at(),
                     r.gradients.name(),
-                    match r.sampling {
-                        Sampling::Fixed => "",
-                        Sampling::Adaptive => " adaptive",
-                        Sampling::Refined => " refined",
-                    },
+                    sampling_suffix(r.sampling),
                     r.step,
                     r.median_ms,
                     r.error.rmse
@@ -550,11 +574,7 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                     "{} {}{}",
                     method.name(),
                     by_step[0].samples_at(),
-                    match sampling {
-                        Sampling::Fixed => "",
-                        Sampling::Adaptive => " adaptive",
-                        Sampling::Refined => " refined",
-                    }
+                    sampling_suffix(sampling)
                 );
                 let drawn = chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
@@ -594,4 +614,60 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
         .flat_map(|c| [c[0], c[1], c[2], 255])
         .collect();
     metrics::write_png(path, w, h, &rgba)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::transfer::{Classification, IsoLayer, TransferFunction};
+
+    /// Adaptive and refined configurations run only where the renderer draws them: ray
+    /// casting with midpoint samples and post-classified segments, refined with no iso layers.
+    #[test]
+    fn configurations_run_only_where_their_segments_apply() {
+        let axes = Axes {
+            methods: &[Method::Raycast, Method::SliceView],
+            sample_at: &[SampleAt::Start, SampleAt::Mid],
+            classification: &[Integration::Post, Integration::Pre],
+            sampling: &[Sampling::Fixed, Sampling::Adaptive, Sampling::Refined],
+            gradients: &[Gradients::OnTheFly],
+            steps: &[1.0],
+        };
+        let names = |base: &RenderSettings| -> Vec<String> {
+            axes.configs(base)
+                .iter()
+                .filter(|c| c.sampling != Sampling::Fixed)
+                .map(|c| {
+                    format!(
+                        "{} {} {} {}",
+                        c.method.name(),
+                        c.integration.name(),
+                        c.sample_at.name(),
+                        c.sampling.name()
+                    )
+                })
+                .collect()
+        };
+        let plain = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.2, 0.8, 0.5)));
+        assert_eq!(
+            names(&plain),
+            ["raycast post mid adaptive", "raycast post mid refined"]
+        );
+        let layered = RenderSettings {
+            layers: vec![IsoLayer {
+                value: 0.5,
+                color: [1.0; 3],
+                opacity: 1.0,
+            }],
+            ..plain.clone()
+        };
+        assert_eq!(names(&layered), ["raycast post mid adaptive"]);
+        // Fixed segments run everywhere: 2 methods × (2 post positions + 1 pre).
+        let fixed = axes
+            .configs(&plain)
+            .iter()
+            .filter(|c| c.sampling == Sampling::Fixed)
+            .count();
+        assert_eq!(fixed, 6);
+    }
 }

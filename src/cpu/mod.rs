@@ -593,8 +593,8 @@ fn trace_ray(
                 // Sub-segment q sampled at (q + u) / K of the segment; the one holding the
                 // segment's sample (its offset) at that sample.
                 let a0 = t0 + f64::from(i) * dt;
-                let sub = len / f64::from(REFINE_STEPS);
                 let k = f64::from(REFINE_STEPS);
+                let sub = len / k;
                 let s_m = ((offset * k).floor() as u32).min(REFINE_STEPS - 1);
                 let u = offset * k - f64::from(s_m);
                 for q in 0..REFINE_STEPS {

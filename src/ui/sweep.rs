@@ -15,7 +15,7 @@ use super::context::TabContext;
 use crate::bench::{self, Row};
 use crate::gpu::GpuContext;
 use crate::method::Method;
-use crate::render::Integration;
+use crate::render::{Integration, Sampling};
 
 /// The steps swept (voxels).
 pub const STEPS: [f64; 4] = [2.0, 1.0, 0.5, 0.25];
@@ -77,6 +77,13 @@ impl Sweep {
         } else {
             vec![settings.integration]
         };
+        // The segments the 3D view draws: the document's where they apply, else fixed ones
+        // (`bench::run` runs no configuration whose segments would not be drawn).
+        let sampling = if settings.adaptive() || settings.refined() {
+            settings.sampling
+        } else {
+            Sampling::Fixed
+        };
         let (p, c) = (progress.clone(), cancel.clone());
         std::thread::spawn(move || {
             let result = GpuContext::headless()
@@ -91,7 +98,7 @@ impl Sweep {
                     let axes = bench::Axes {
                         methods: &methods,
                         sample_at: &[settings.sample_at],
-                        sampling: &[settings.sampling],
+                        sampling: &[sampling],
                         classification: &classification,
                         gradients: &[settings.shading.gradients],
                         steps: &STEPS,
