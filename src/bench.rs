@@ -27,8 +27,11 @@ pub struct Row {
     pub integration: Integration,
     pub sampling: Sampling,
     pub gradients: Gradients,
+    /// Whether the configuration shades (its gradients matter only then).
+    pub shaded: bool,
     /// Step in voxels.
     pub step: f64,
+    /// The median of the timed rounds ([`run`]).
     pub median_ms: f64,
     pub samples: u64,
     pub error: Metrics,
@@ -136,6 +139,8 @@ pub struct Axes<'a> {
     pub sampling: &'a [Sampling],
     /// Gradient sources (they matter only to shaded settings).
     pub gradients: &'a [Gradients],
+    /// Shading on and/or off (each against a reference with the same shading).
+    pub shading: &'a [bool],
     pub steps: &'a [f64],
 }
 
@@ -147,6 +152,7 @@ struct Config {
     integration: Integration,
     sampling: Sampling,
     gradients: Gradients,
+    shaded: bool,
     step: f64,
 }
 
@@ -160,6 +166,7 @@ impl Config {
         s.integration = self.integration;
         s.sampling = self.sampling;
         s.shading.gradients = self.gradients;
+        s.shading.enabled = self.shaded;
         s
     }
 
@@ -180,7 +187,8 @@ impl Config {
 impl Axes<'_> {
     /// Every configuration that applies to `base` ([`Config::applies`]), in order: method,
     /// classification, sample position (post-classified only: pre-integrated segments sample
-    /// their ends), sampling, gradients, then step.
+    /// their ends), sampling, shading, gradients (shaded only: unshaded configurations take
+    /// none), then step.
     fn configs(&self, base: &RenderSettings) -> Vec<Config> {
         let mut out = Vec::new();
         for &method in self.methods {
@@ -191,18 +199,26 @@ impl Axes<'_> {
                 };
                 for &sample_at in positions {
                     for &sampling in self.sampling {
-                        for &gradients in self.gradients {
-                            for &step in self.steps {
-                                let c = Config {
-                                    method,
-                                    sample_at,
-                                    integration,
-                                    sampling,
-                                    gradients,
-                                    step,
-                                };
-                                if c.applies(base) {
-                                    out.push(c);
+                        for &shaded in self.shading {
+                            let sources = if shaded {
+                                self.gradients
+                            } else {
+                                &self.gradients[..self.gradients.len().min(1)]
+                            };
+                            for &gradients in sources {
+                                for &step in self.steps {
+                                    let c = Config {
+                                        method,
+                                        sample_at,
+                                        integration,
+                                        sampling,
+                                        gradients,
+                                        shaded,
+                                        step,
+                                    };
+                                    if c.applies(base) {
+                                        out.push(c);
+                                    }
                                 }
                             }
                         }
@@ -212,6 +228,11 @@ impl Axes<'_> {
         }
         out
     }
+}
+
+/// How a configuration's shading is named where a run has both: after its sampling.
+fn shading_name(shaded: bool) -> &'static str {
+    if shaded { " shaded" } else { " unshaded" }
 }
 
 /// How a configuration's sampling is named after its method and gradients: nothing for fixed
@@ -247,88 +268,133 @@ pub fn run(
     // samples (second order: the closest to the integral for the samples it takes), gradients
     // by central differences at each sample (the rule precomputed gradients approximate).
     let configs = axes.configs(job.settings);
-    let total = configs.len();
     let finest = axes.steps.iter().copied().fold(f64::INFINITY, f64::min);
-    let mut truth_settings = job.settings.clone();
-    truth_settings.jitter = false;
-    truth_settings.sample_at = SampleAt::Mid;
-    truth_settings.shading.gradients = Gradients::OnTheFly;
-    truth_settings.step = finest / 4.0;
-    truth_settings.sampling = Sampling::Fixed;
-    progress(0, total, &format!("{}: CPU reference", job.name));
-    let scene = Scene {
-        geometry: geo,
-        range: v.range(),
-        settings: &truth_settings,
-        camera: job.camera,
+    let mut truths: Vec<(bool, Vec<u8>)> = Vec::new();
+    for &shaded in axes.shading {
+        if truths.iter().any(|(s, _)| *s == shaded) || !configs.iter().any(|c| c.shaded == shaded) {
+            continue;
+        }
+        let mut truth_settings = job.settings.clone();
+        truth_settings.jitter = false;
+        truth_settings.sample_at = SampleAt::Mid;
+        truth_settings.shading.gradients = Gradients::OnTheFly;
+        truth_settings.shading.enabled = shaded;
+        truth_settings.step = finest / 4.0;
+        truth_settings.sampling = Sampling::Fixed;
+        let what = if axes.shading.len() > 1 {
+            shading_name(shaded)
+        } else {
+            ""
+        };
+        progress(
+            0,
+            configs.len(),
+            &format!("{}: CPU reference{what}", job.name),
+        );
+        let scene = Scene {
+            geometry: geo,
+            range: v.range(),
+            settings: &truth_settings,
+            camera: job.camera,
+        };
+        let truth =
+            cpu::render_cancellable(&Trilinear::new(v), &scene, size.0, size.1, &|_| {}, cancel)
+                .ok_or_else(|| CANCELLED.to_string())?;
+        truths.push((shaded, opaque(truth.to_rgba8())));
+    }
+    // The scene keeps every configuration's tables, occupancy and gradient volume, so that the
+    // timed rounds below measure renderings alone.
+    gpu.keep_resources();
+    let requests: Vec<RenderRequest> = configs
+        .iter()
+        .map(|c| {
+            // Every method as it ships: with empty-space skipping (empty cells for the ray
+            // caster, empty slices for slicing), slicing with path-corrected opacity.
+            RenderRequest {
+                options: MethodOptions {
+                    skip: true,
+                    correct_path: true,
+                    ..MethodOptions::default()
+                },
+                ..RenderRequest::new(c.method, c.settings(job.settings), *job.camera, size)
+            }
+        })
+        .collect();
+    let label = |c: &Config| {
+        format!(
+            "{} {} {} {} {}{} {} step {}",
+            job.name,
+            c.method.name(),
+            c.integration.name(),
+            c.sample_at.name(),
+            c.sampling.name(),
+            shading_name(c.shaded),
+            c.gradients.name(),
+            c.step
+        )
     };
-    let truth =
-        cpu::render_cancellable(&Trilinear::new(v), &scene, size.0, size.1, &|_| {}, cancel)
-            .ok_or_else(|| CANCELLED.to_string())?;
-    let truth = opaque(truth.to_rgba8());
+    let rounds = runs.max(1);
+    let total = configs.len() * (1 + rounds);
+    // First each configuration once: its pipelines, tables and occupancy made, its image
+    // against the truth (untimed).
     let mut rows = Vec::new();
-    for (k, c) in configs.iter().enumerate() {
+    for (k, (c, request)) in configs.iter().zip(&requests).enumerate() {
         if cancelled() {
             return Err(CANCELLED.into());
         }
-        let Config {
-            method,
-            sample_at,
-            integration,
-            sampling,
-            gradients,
-            step,
-        } = *c;
-        progress(
-            k,
-            total,
-            &format!(
-                "{} {} {} {} {} {} step {step}",
-                job.name,
-                method.name(),
-                integration.name(),
-                sample_at.name(),
-                sampling.name(),
-                gradients.name()
-            ),
-        );
-        let s = c.settings(job.settings);
-        // Every method as it ships: with empty-space skipping (empty cells for the ray
-        // caster, empty slices for slicing), slicing with path-corrected opacity.
-        let request = RenderRequest {
-            options: MethodOptions {
-                skip: true,
-                correct_path: true,
-                ..MethodOptions::default()
-            },
-            ..RenderRequest::new(method, s.clone(), *job.camera, size)
-        };
-        let mut frame = || -> Result<f64, String> {
-            let t = Instant::now();
-            let _img = gpu.render(&request)?;
-            ctx.wait();
-            Ok(t.elapsed().as_secs_f64() * 1e3)
-        };
-        frame()?;
-        let mut times = (0..runs.max(1))
-            .map(|_| frame())
-            .collect::<Result<Vec<f64>, String>>()?;
-        times.sort_by(f64::total_cmp);
-        let median_ms = times[times.len() / 2];
-        let image = gpu.render_image(&request)?;
-        let error = metrics::compare_rgba8(size.0, size.1, &truth, &opaque(image.to_rgba8()))?;
+        progress(k, total, &label(c));
+        let image = gpu.render_image(request)?;
+        let truth = truths
+            .iter()
+            .find(|(s, _)| *s == c.shaded)
+            .map(|(_, t)| t)
+            .ok_or("no reference for a configuration's shading")?;
+        let error = metrics::compare_rgba8(size.0, size.1, truth, &opaque(image.to_rgba8()))?;
         rows.push(Row {
             volume: job.name.to_string(),
-            method,
-            sample_at,
-            integration,
-            sampling,
-            gradients,
-            step,
-            median_ms,
-            samples: sample_count_of(v, &geo, job.camera, &s, size),
+            method: c.method,
+            sample_at: c.sample_at,
+            integration: c.integration,
+            sampling: c.sampling,
+            gradients: c.gradients,
+            shaded: c.shaded,
+            step: c.step,
+            median_ms: 0.0,
+            samples: sample_count_of(v, &geo, job.camera, &request.settings, size),
             error,
         });
+    }
+    // Then the timed rounds: every configuration once a round, each round starting one
+    // configuration later, so that a slow minute of the machine falls on all of them alike
+    // and none always follows the same other.
+    let made = gpu.stats;
+    let mut times = vec![Vec::with_capacity(rounds); configs.len()];
+    for round in 0..rounds {
+        for i in 0..configs.len() {
+            if cancelled() {
+                return Err(CANCELLED.into());
+            }
+            let k = (i + round) % configs.len();
+            progress(
+                configs.len() * (1 + round) + i,
+                total,
+                &format!("{} (round {} of {rounds})", label(&configs[k]), round + 1),
+            );
+            let t = Instant::now();
+            let _img = gpu.render(&requests[k])?;
+            ctx.wait();
+            times[k].push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    if gpu.stats != made {
+        return Err(format!(
+            "{}: the timed rounds made tables or volumes again ({made:?} before, {:?} after)",
+            job.name, gpu.stats
+        ));
+    }
+    for (row, mut t) in rows.iter_mut().zip(times) {
+        t.sort_by(f64::total_cmp);
+        row.median_ms = t[t.len() / 2];
     }
     progress(total, total, &format!("{}: done", job.name));
     Ok(rows)
@@ -338,18 +404,19 @@ pub fn run(
 #[must_use]
 pub fn csv(rows: &[Row]) -> String {
     let mut out = String::from(
-        "volume,method,classification,sample_at,sampling,gradients,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
+        "volume,method,classification,sample_at,sampling,gradients,shading,step_voxels,median_ms,samples,samples_per_s,rmse_lsb,max_lsb,psnr_db,flip_mean\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
+            "{},{},{},{},{},{},{},{},{:.3},{},{:.0},{:.4},{},{:.3},{:.5}",
             r.volume,
             r.method.name(),
             r.integration.name(),
             r.samples_at(),
             r.sampling.name(),
             r.gradients.name(),
+            if r.shaded { "on" } else { "off" },
             r.step,
             r.median_ms,
             r.samples,
@@ -367,18 +434,19 @@ pub fn csv(rows: &[Row]) -> String {
 #[must_use]
 pub fn markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| volume | method | classification | sample at | sampling | gradients | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| volume | method | classification | sample at | sampling | gradients | shading | step (voxels) | median ms | Msamples/s | RMSE (LSB) | max (LSB) | PSNR (dB) | FLIP |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.3} | {} | {:.1} | {:.4} |",
             r.volume,
             r.method.name(),
             r.integration.name(),
             r.samples_at(),
             r.sampling.name(),
             r.gradients.name(),
+            if r.shaded { "on" } else { "off" },
             r.step,
             r.median_ms,
             r.samples_per_second() / 1e6,
@@ -394,6 +462,31 @@ pub fn markdown(rows: &[Row]) -> String {
 /// The error targets of the equal-error table, RMSE in 8-bit steps.
 pub const ERROR_TARGETS: [f64; 3] = [2.0, 1.0, 0.5];
 
+/// The scenes of a run: each volume with each shading it ran (a shading's images are measured
+/// against their own reference), named by the volume alone where it ran one.
+fn scenes(rows: &[Row]) -> Vec<(String, &str, bool)> {
+    let mut out: Vec<(String, &str, bool)> = Vec::new();
+    for r in rows {
+        if !out.iter().any(|(_, v, s)| *v == r.volume && *s == r.shaded) {
+            out.push((String::new(), &r.volume, r.shaded));
+        }
+    }
+    let names: Vec<String> = out
+        .iter()
+        .map(|(_, v, s)| {
+            if out.iter().filter(|(_, w, _)| w == v).count() > 1 {
+                format!("{v},{}", shading_name(*s))
+            } else {
+                (*v).to_string()
+            }
+        })
+        .collect();
+    for (o, n) in out.iter_mut().zip(names) {
+        o.0 = n;
+    }
+    out
+}
+
 /// The equal-error table: for each volume and RMSE target, the fastest configuration with the
 /// rule before this round's levers (start-of-segment samples, post-classified, gradients on the
 /// fly), the fastest post-classified and the fastest pre-integrated configuration that meet
@@ -405,12 +498,6 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
     let mut out = String::from(
         "| volume | RMSE ≤ (LSB) | fastest, start & post & on-the-fly | fastest post-classified | fastest pre-integrated | speedup |\n|---|---|---|---|---|---|\n",
     );
-    let mut volumes: Vec<&str> = Vec::new();
-    for r in rows {
-        if !volumes.contains(&r.volume.as_str()) {
-            volumes.push(&r.volume);
-        }
-    }
     let describe = |r: Option<&Row>| {
         r.map_or_else(
             || "none meets it".to_string(),
@@ -428,17 +515,20 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             },
         )
     };
-    for v in volumes {
+    for (name, v, shaded) in scenes(rows) {
+        let of = |r: &&Row| r.volume == v && r.shaded == shaded;
         for &target in targets {
             let fastest = |keep: &dyn Fn(&Row) -> bool| {
                 rows.iter()
-                    .filter(|r| r.volume == v && r.error.rmse <= target && keep(r))
+                    .filter(of)
+                    .filter(|r| r.error.rmse <= target && keep(r))
                     .min_by(|a, b| a.median_ms.total_cmp(&b.median_ms))
             };
             // Gradients on the fly where they were measured (unshaded scenes run one source).
             let measured = rows
                 .iter()
-                .any(|r| r.volume == v && r.gradients == Gradients::OnTheFly);
+                .filter(of)
+                .any(|r| r.gradients == Gradients::OnTheFly);
             let base = fastest(&|r| {
                 r.sample_at == SampleAt::Start
                     && r.integration == Integration::Post
@@ -454,12 +544,53 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             };
             let _ = writeln!(
                 out,
-                "| {v} | {target} | {} | {} | {} | {speedup} |",
+                "| {name} | {target} | {} | {} | {} | {speedup} |",
                 describe(base),
                 describe(post),
                 describe(pre)
             );
         }
+    }
+    out
+}
+
+/// What shading costs: for each configuration a run measured shaded and unshaded (the same
+/// volume, method, samples, sampling and step; its gradients the shaded one's), the two
+/// median times and their ratio — from the same timed rounds, so the machine's drift falls on
+/// both. Empty where no run had both.
+#[must_use]
+pub fn shading_cost(rows: &[Row]) -> String {
+    let mut out = String::new();
+    for shaded in rows.iter().filter(|r| r.shaded) {
+        let Some(flat) = rows.iter().find(|r| {
+            !r.shaded
+                && r.volume == shaded.volume
+                && r.method == shaded.method
+                && r.integration == shaded.integration
+                && r.sample_at == shaded.sample_at
+                && r.sampling == shaded.sampling
+                && r.step.to_bits() == shaded.step.to_bits()
+        }) else {
+            continue;
+        };
+        if out.is_empty() {
+            out.push_str(
+                "| volume | configuration (shaded) | shaded ms | unshaded ms | shaded / unshaded |\n|---|---|---|---|---|\n",
+            );
+        }
+        let _ = writeln!(
+            out,
+            "| {} | {} {} {}{} step {} | {:.1} | {:.1} | {:.2} |",
+            shaded.volume,
+            shaded.method.name(),
+            shaded.samples_at(),
+            shaded.gradients.name(),
+            sampling_suffix(shaded.sampling),
+            shaded.step,
+            shaded.median_ms,
+            flat.median_ms,
+            shaded.median_ms / flat.median_ms
+        );
     }
     out
 }
@@ -536,8 +667,15 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
             (SampleAt::Mid, Integration::Post, Sampling::Adaptive),
             (SampleAt::Mid, Integration::Post, Sampling::Refined),
         ];
+        // Where both gradient sources ran, one line each (on the fly drawn thinner).
+        let both = rows.iter().any(|r| r.gradients == Gradients::OnTheFly)
+            && rows.iter().any(|r| r.gradients == Gradients::Precomputed);
+        let sources = [Gradients::Precomputed, Gradients::OnTheFly];
+        let lines = series
+            .iter()
+            .flat_map(|&(at, i, s)| sources.map(|g| (at, i, s, g)));
         for (k, method) in Method::VOLUME_GPU.into_iter().enumerate() {
-            for &(at, integration, sampling) in &series {
+            for (at, integration, sampling, gradients) in lines.clone() {
                 // In step order, coarse to fine.
                 let mut by_step: Vec<&Row> = rows
                     .iter()
@@ -546,8 +684,12 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                             && r.sample_at == at
                             && r.integration == integration
                             && r.sampling == sampling
+                            && (r.gradients == gradients || !both)
                     })
                     .collect();
+                if !both && gradients == Gradients::OnTheFly {
+                    continue;
+                }
                 if by_step.is_empty() {
                     continue;
                 }
@@ -571,17 +713,27 @@ pub fn plot(rows: &[Row], title: &str, path: &Path) -> Result<(), String> {
                     }
                 };
                 let name = format!(
-                    "{} {}{}",
+                    "{} {}{}{}",
                     method.name(),
                     by_step[0].samples_at(),
+                    if both {
+                        format!(" {}", gradients.name())
+                    } else {
+                        String::new()
+                    },
                     sampling_suffix(sampling)
                 );
+                let width = if gradients == Gradients::OnTheFly {
+                    1
+                } else {
+                    2
+                };
                 let drawn = chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
                     .map_err(|e| e.to_string())?;
                 if labels {
                     drawn.label(name).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
                     });
                 }
                 if integration == Integration::Pre {
@@ -631,6 +783,7 @@ mod tests {
             classification: &[Integration::Post, Integration::Pre],
             sampling: &[Sampling::Fixed, Sampling::Adaptive, Sampling::Refined],
             gradients: &[Gradients::OnTheFly],
+            shading: &[false],
             steps: &[1.0],
         };
         let names = |base: &RenderSettings| -> Vec<String> {

@@ -608,6 +608,10 @@ struct BenchArgs {
     /// preset's)
     #[arg(long)]
     gradients: Option<String>,
+    /// Comma-separated: on, off — each against a reference with that shading, and
+    /// shading.md comparing the two (default: the preset's)
+    #[arg(long)]
+    shading: Option<String>,
     /// Instead of --steps: 0.01 and 0.001 of each volume's longest side, and table51.md in the
     /// shape of the thesis's Table 5.1
     #[arg(long)]
@@ -1079,6 +1083,24 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                 .collect::<anyhow::Result<_>>()
         })
         .transpose()?;
+    let shading: Option<Vec<bool>> = args
+        .shading
+        .as_deref()
+        .map(|list| {
+            let mut out: Vec<bool> = Vec::new();
+            for v in list.split(',') {
+                let on = match v.trim() {
+                    "on" => true,
+                    "off" => false,
+                    _ => bail!("--shading: '{v}' is not on or off"),
+                };
+                if !out.contains(&on) {
+                    out.push(on);
+                }
+            }
+            Ok(out)
+        })
+        .transpose()?;
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
@@ -1136,12 +1158,14 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             bar.set_message(label.to_string());
         };
         let preset_gradients = [settings.shading.gradients];
+        let preset_shading = [settings.shading.enabled];
         let axes = bench::Axes {
             methods: &methods,
             sample_at: &sample_at,
             classification: &classification,
             sampling: &sampling,
             gradients: gradients.as_deref().unwrap_or(&preset_gradients),
+            shading: shading.as_deref().unwrap_or(&preset_shading),
             steps: &steps,
         };
         let never = std::sync::atomic::AtomicBool::new(false);
@@ -1153,12 +1177,30 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             .chars()
             .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
             .collect();
-        bench::plot(
-            &rows,
-            &format!("{}: time against error", volume.name),
-            &args.out.join(format!("time_vs_error_{stem}.png")),
-        )
-        .map_err(anyhow::Error::msg)?;
+        // One plot per shading (each against its own reference).
+        for shaded in [true, false] {
+            let of: Vec<bench::Row> = rows
+                .iter()
+                .filter(|r| r.shaded == shaded)
+                .cloned()
+                .collect();
+            if of.is_empty() {
+                continue;
+            }
+            let (title, file) = if of.len() == rows.len() {
+                (String::new(), String::new())
+            } else if shaded {
+                (", shaded".to_string(), "_shaded".to_string())
+            } else {
+                (", unshaded".to_string(), "_unshaded".to_string())
+            };
+            bench::plot(
+                &of,
+                &format!("{}{title}: time against error", volume.name),
+                &args.out.join(format!("time_vs_error_{stem}{file}.png")),
+            )
+            .map_err(anyhow::Error::msg)?;
+        }
         if args.table_5_1 {
             let fps = |m: Method, k: usize| {
                 rows.iter()
@@ -1197,8 +1239,15 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     if args.table_5_1 {
         write("table51.md", &table)?;
     }
+    let cost = bench::shading_cost(&all);
+    if !cost.is_empty() {
+        write("shading.md", &cost)?;
+    }
     print!("{}", bench::markdown(&all));
     print!("\n{}", bench::equal_error(&all, &bench::ERROR_TARGETS));
+    if !cost.is_empty() {
+        print!("\n{cost}");
+    }
     eprintln!("written to {}", args.out.display());
     Ok(())
 }

@@ -308,6 +308,115 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     );
 }
 
+/// `--shading on,off` measures each shading against its own reference and compares the two
+/// in shading.md; unshaded configurations take one gradient source.
+#[test]
+fn bench_measures_shaded_and_unshaded_each_against_its_own_reference() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |shading: &str, sub: &str| {
+        let out = dir.path().join(sub);
+        let o = voxview(&[
+            "bench",
+            "--volume",
+            "phantom:gaussian:24",
+            "--methods",
+            "raycast,slice-view",
+            "--steps",
+            "2,0.5",
+            "--gradients",
+            "on-the-fly,precomputed",
+            "--shading",
+            shading,
+            "--size",
+            "32x32",
+            "--runs",
+            "2",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let both = run("on,off", "both");
+    let csv = std::fs::read_to_string(both.join("bench.csv")).expect("csv");
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let count = |shading: &str| rows.iter().filter(|r| r[col("shading")] == shading).count();
+    assert_eq!(
+        (count("on"), count("off")),
+        (8, 4),
+        "2 methods × 2 steps, × 2 gradient sources where shaded:\n{csv}"
+    );
+    // The unshaded rows' errors are those of a run with shading off alone (the same
+    // reference), and differ from the shaded rows'.
+    let off = run("off", "off");
+    let alone = std::fs::read_to_string(off.join("bench.csv")).expect("csv");
+    let errors = |text: &str, shading: &str| -> Vec<String> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|r| r[col("shading")] == shading)
+            .map(|r| {
+                format!(
+                    "{} {} {}",
+                    r[col("method")],
+                    r[col("step_voxels")],
+                    r[col("rmse_lsb")]
+                )
+            })
+            .collect()
+    };
+    assert_eq!(errors(&csv, "off"), errors(&alone, "off"));
+    let shaded = errors(&csv, "on");
+    for e in errors(&csv, "off") {
+        assert!(!shaded.contains(&e), "{e}: as a shaded row's:\n{csv}");
+    }
+    assert!(
+        !off.join("shading.md").exists(),
+        "no comparison without both"
+    );
+    let cost = std::fs::read_to_string(both.join("shading.md")).expect("shading.md");
+    assert_eq!(
+        cost.lines().filter(|l| l.starts_with("| phantom")).count(),
+        8,
+        "each shaded configuration against its unshaded one:\n{cost}"
+    );
+    let table = std::fs::read_to_string(both.join("equal_error.md")).expect("table");
+    for scene in ["shaded", "unshaded"] {
+        assert_eq!(
+            table
+                .lines()
+                .filter(|l| l.starts_with(&format!("| phantom:gaussian:24, {scene} |")))
+                .count(),
+            3,
+            "one row per error target and shading:\n{table}"
+        );
+    }
+    for file in ["shaded", "unshaded"] {
+        let png = both.join(format!("time_vs_error_phantom_gaussian_24_{file}.png"));
+        assert!(png.exists(), "{}", png.display());
+    }
+    let bad = voxview(&[
+        "bench",
+        "--volume",
+        "phantom:box:8",
+        "--shading",
+        "on,maybe",
+        "--out",
+        both.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        !bad.status.success() && stderr(&bad).contains("--shading: 'maybe' is not on or off"),
+        "{}",
+        stderr(&bad)
+    );
+}
+
 /// A phantom obeys the memory limit like a file: refused before it is sampled, naming the limit.
 #[test]
 fn phantoms_obey_the_memory_limit() {

@@ -637,6 +637,69 @@ fn the_gradient_volume_is_built_once_when_needed_and_freed_when_not() {
     assert_eq!(built_before.pixels, on_demand.pixels, "the same image");
 }
 
+/// A scene that keeps its resources (the benchmark's, whose configurations take turns) makes
+/// each configuration's table, occupancy and gradient volume once however often the
+/// configurations alternate, and draws each image as a scene that keeps nothing does.
+#[test]
+fn a_scene_that_keeps_resources_makes_each_once_and_draws_the_same_images() {
+    let v = phantom::from_spec("sphere:16").expect("phantom");
+    let cam = OrbitCamera::default();
+    let base = common::deterministic(
+        Classification::Lut(TransferFunction::ramp(0.2, 1.0, 0.5)),
+        1.0,
+    );
+    let mut shaded = base.clone();
+    shaded.shading.enabled = true;
+    shaded.shading.gradients = Gradients::Precomputed;
+    let mut on_the_fly = shaded.clone();
+    on_the_fly.shading.gradients = Gradients::OnTheFly;
+    let mut fine = shaded.clone();
+    fine.step = 0.5;
+    let configs = [base, shaded, on_the_fly, fine];
+    let render = |scene: &mut voxview::gpu::scene::VolumeScene, s: &RenderSettings| {
+        let options = MethodOptions {
+            skip: true,
+            ..common::plain(false)
+        };
+        common::render_with(scene, Method::Raycast, options, s, &cam, (12, 12))
+    };
+    let mut kept = common::scene(&v);
+    kept.keep_resources();
+    let first: Vec<_> = configs.iter().map(|s| render(&mut kept, s)).collect();
+    let made = kept.stats;
+    assert_eq!(
+        (
+            made.class_uploads,
+            made.occupancy_builds,
+            made.gradient_builds
+        ),
+        (2, 1, 1),
+        "a table per step (shading does not change it), one occupancy, one gradient volume: \
+         {made:?}"
+    );
+    for round in 0..3 {
+        for (k, s) in configs.iter().enumerate().rev() {
+            let again = render(&mut kept, s);
+            assert_eq!(again.pixels, first[k].pixels, "round {round}, config {k}");
+        }
+    }
+    assert_eq!(kept.stats, made, "nothing made again in three rounds");
+    // The same images from a scene that keeps nothing, which makes them again as it goes.
+    let mut plain = common::scene(&v);
+    for (k, s) in configs.iter().enumerate() {
+        assert_eq!(render(&mut plain, s).pixels, first[k].pixels, "config {k}");
+    }
+    for s in &configs {
+        render(&mut plain, s);
+    }
+    assert!(
+        plain.stats.class_uploads > made.class_uploads
+            && plain.stats.gradient_builds > made.gradient_builds,
+        "a scene that keeps nothing makes them again: {:?}",
+        plain.stats
+    );
+}
+
 /// An 18³ Marschner–Lobb volume, a camera that sees every slice, and deterministic settings
 /// that shade it with precomputed gradients.
 fn shaded_ml18() -> (Volume, OrbitCamera, RenderSettings) {

@@ -1319,6 +1319,7 @@ fn the_compare_sweep_matches_bench_and_runs_in_the_background() {
         classification: &[doc.settings.integration],
         sampling: &[doc.settings.sampling],
         gradients: &[doc.settings.shading.gradients],
+        shading: &[doc.settings.shading.enabled],
         steps: &[2.0, 1.0, 0.5, 0.25],
     };
     let never = std::sync::atomic::AtomicBool::new(false);

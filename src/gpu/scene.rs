@@ -169,6 +169,13 @@ pub struct VolumeScene {
     classifier: Classifier,
     class: Option<ClassTable>,
     occupancy: Option<Occupancy>,
+    /// Tables and occupancies of earlier settings, kept for renderings that come back to them
+    /// ([`Self::keep_resources`]; empty unless asked for).
+    spare_class: Vec<ClassTable>,
+    spare_occupancy: Vec<Occupancy>,
+    /// Whether a rendering that needs no gradient volume keeps it
+    /// ([`Self::keep_resources`]).
+    keep: bool,
     /// The gradient volume, while renderings shade with precomputed gradients.
     gradients: Option<GradientVolume>,
     gradient_builder: Option<GradientBuilder>,
@@ -223,6 +230,9 @@ impl VolumeScene {
             classifier: Classifier::new(ctx),
             class: None,
             occupancy: None,
+            spare_class: Vec::new(),
+            spare_occupancy: Vec::new(),
+            keep: false,
             gradients: None,
             gradient_builder: None,
             gradients_coming: None,
@@ -231,6 +241,14 @@ impl VolumeScene {
             stats: SceneStats::default(),
             ctx: ctx.clone(),
         })
+    }
+
+    /// Keep every classification table, occupancy and gradient volume a rendering made, so that
+    /// renderings that take turns between settings (a benchmark's configurations, round after
+    /// round) find them made and measure only their rendering. Off by default: a scene holds
+    /// what its last rendering used (a gradient volume is 8 bytes a voxel).
+    pub fn keep_resources(&mut self) {
+        self.keep = true;
     }
 
     /// The classification table last used, if any.
@@ -378,7 +396,7 @@ impl VolumeScene {
     fn prepare(&mut self, settings: &RenderSettings, skip: bool) {
         if super::gradients::needed(settings) {
             self.build_gradients(settings.shading.gradient_step, Pacing::Whole);
-        } else {
+        } else if !self.keep {
             // Freed when a rendering does not need it: 8 bytes a voxel.
             self.gradients = None;
         }
@@ -389,32 +407,60 @@ impl VolumeScene {
             .as_ref()
             .is_none_or(|c| !c.key.matches(settings, &self.geometry))
         {
-            self.class = Some(self.classifier.table(
-                &self.ctx,
-                settings,
-                &self.texture,
-                self.range,
-                &self.geometry,
-                self.pre_size,
-            ));
-            self.stats.class_uploads += 1;
+            let kept = self
+                .spare_class
+                .iter()
+                .position(|c| c.key.matches(settings, &self.geometry));
+            let table = match kept {
+                Some(i) => self.spare_class.swap_remove(i),
+                None => {
+                    self.stats.class_uploads += 1;
+                    self.classifier.table(
+                        &self.ctx,
+                        settings,
+                        &self.texture,
+                        self.range,
+                        &self.geometry,
+                        self.pre_size,
+                    )
+                }
+            };
+            if let Some(old) = self.class.replace(table)
+                && self.keep
+            {
+                self.spare_class.push(old);
+            }
         }
         if self
             .occupancy
             .as_ref()
             .is_none_or(|o| !o.key.matches(settings, skip))
         {
-            self.occupancy = Some(Occupancy::build(
-                &self.ctx,
-                settings,
-                skip,
-                &self.texture,
-                self.range,
-                self.geometry.spacing,
-                &self.grid,
-                self.class.as_ref(),
-            ));
-            self.stats.occupancy_builds += 1;
+            let kept = self
+                .spare_occupancy
+                .iter()
+                .position(|o| o.key.matches(settings, skip));
+            let occupancy = match kept {
+                Some(i) => self.spare_occupancy.swap_remove(i),
+                None => {
+                    self.stats.occupancy_builds += 1;
+                    Occupancy::build(
+                        &self.ctx,
+                        settings,
+                        skip,
+                        &self.texture,
+                        self.range,
+                        self.geometry.spacing,
+                        &self.grid,
+                        self.class.as_ref(),
+                    )
+                }
+            };
+            if let Some(old) = self.occupancy.replace(occupancy)
+                && self.keep
+            {
+                self.spare_occupancy.push(old);
+            }
         }
     }
 

@@ -101,6 +101,7 @@ impl Sweep {
                         sampling: &[sampling],
                         classification: &classification,
                         gradients: &[settings.shading.gradients],
+                        shading: &[settings.shading.enabled],
                         steps: &STEPS,
                     };
                     let mut report = |done: usize, total: usize, label: &str| {
