@@ -625,7 +625,7 @@ struct BenchArgs {
     crop: Option<String>,
     #[command(flatten)]
     clip: ClipArgs,
-    /// Timed runs per measurement (after one warm-up)
+    /// Timed rounds: each renders every configuration once, after one untimed rendering of each
     #[arg(long, default_value_t = 3)]
     runs: usize,
     /// Output folder for bench.csv, bench.md and the plots
