@@ -48,6 +48,19 @@ impl Row {
         }
     }
 
+    /// The configuration in words: method, samples, gradients, sampling and step.
+    #[must_use]
+    pub fn configuration(&self) -> String {
+        format!(
+            "{} {} {}{} step {}",
+            self.method.name(),
+            self.samples_at(),
+            self.gradients.name(),
+            sampling_suffix(self.sampling),
+            self.step
+        )
+    }
+
     #[must_use]
     pub fn samples_per_second(&self) -> f64 {
         self.samples as f64 / (self.median_ms * 1e-3)
@@ -503,12 +516,8 @@ pub fn equal_error(rows: &[Row], targets: &[f64]) -> String {
             || "none meets it".to_string(),
             |r| {
                 format!(
-                    "{} {} {}{} step {}: {:.1} ms ({:.2} LSB)",
-                    r.method.name(),
-                    r.samples_at(),
-                    r.gradients.name(),
-                    sampling_suffix(r.sampling),
-                    r.step,
+                    "{}: {:.1} ms ({:.2} LSB)",
+                    r.configuration(),
                     r.median_ms,
                     r.error.rmse
                 )
@@ -580,13 +589,9 @@ pub fn shading_cost(rows: &[Row]) -> String {
         }
         let _ = writeln!(
             out,
-            "| {} | {} {} {}{} step {} | {:.1} | {:.1} | {:.2} |",
+            "| {} | {} | {:.1} | {:.1} | {:.2} |",
             shaded.volume,
-            shaded.method.name(),
-            shaded.samples_at(),
-            shaded.gradients.name(),
-            sampling_suffix(shaded.sampling),
-            shaded.step,
+            shaded.configuration(),
             shaded.median_ms,
             flat.median_ms,
             shaded.median_ms / flat.median_ms

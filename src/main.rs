@@ -1208,6 +1208,9 @@ fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                         r.method == m
                             && r.sample_at == sample_at[0]
                             && r.integration == classification[0]
+                            && r.shaded == axes.shading[0]
+                            && r.gradients == axes.gradients[0]
+                            && r.sampling == Sampling::Fixed
                     })
                     .nth(k)
                     .map_or_else(|| "–".to_string(), |r| format!("{:.1}", 1e3 / r.median_ms))

@@ -188,6 +188,13 @@ fn render_writes_a_png_and_refuses_impossible_values() {
     assert!(stderr(&o).contains("must name a .png"), "{}", stderr(&o));
 }
 
+/// A CSV file's header and rows, split at commas (bench.csv quotes nothing).
+fn csv_table(csv: &str) -> (Vec<&str>, Vec<Vec<&str>>) {
+    let mut lines = csv.lines().map(|l| l.split(',').collect::<Vec<_>>());
+    let header = lines.next().expect("header");
+    (header, lines.collect())
+}
+
 #[test]
 fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -213,13 +220,8 @@ fn bench_writes_csv_markdown_and_a_plot_and_error_falls_with_the_step() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(dir.path().join("bench.csv")).expect("csv");
-    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let (header, rows) = csv_table(&csv);
     let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
-    let rows: Vec<Vec<&str>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
     assert_eq!(
         rows.len(),
         20,
@@ -339,13 +341,8 @@ fn bench_measures_shaded_and_unshaded_each_against_its_own_reference() {
     };
     let both = run("on,off", "both");
     let csv = std::fs::read_to_string(both.join("bench.csv")).expect("csv");
-    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let (header, rows) = csv_table(&csv);
     let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
-    let rows: Vec<Vec<&str>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
     let count = |shading: &str| rows.iter().filter(|r| r[col("shading")] == shading).count();
     assert_eq!(
         (count("on"), count("off")),
@@ -357,9 +354,9 @@ fn bench_measures_shaded_and_unshaded_each_against_its_own_reference() {
     let off = run("off", "off");
     let alone = std::fs::read_to_string(off.join("bench.csv")).expect("csv");
     let errors = |text: &str, shading: &str| -> Vec<String> {
-        text.lines()
-            .skip(1)
-            .map(|l| l.split(',').collect::<Vec<_>>())
+        csv_table(text)
+            .1
+            .into_iter()
             .filter(|r| r[col("shading")] == shading)
             .map(|r| {
                 format!(
