@@ -16,6 +16,11 @@ echo "== voxview bench"
 cargo run --release --quiet -- bench --volume phantom:marschner-lobb:41 --volume data/cranium.nhdr \
     --steps 2,1,0.5,0.25 --size 256x256 --runs 3 --out "$out/time-vs-error" 2>/dev/null
 cp "$out"/time-vs-error/*.png docs/images/
+echo "== CT bone at 512²: refined segments, the equal-error table and what shading costs, in rounds"
+cargo run --release --quiet -- bench --volume data/cranium.nhdr --preset presets/cranium/ct-bone.toml \
+    --methods raycast --sample-at start,mid --gradients on-the-fly,precomputed --sampling fixed,refined \
+    --shading on,off --steps 1,0.5,0.25 --size 512x512 --runs 5 --out "$out/refined" 2>/dev/null \
+    | grep -A40 '^| volume | RMSE'
 echo "== the workstation's frame time (real window under Xvfb, every tab visible, 3D image 512²)"
 source scripts/lib.sh
 ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
