@@ -162,6 +162,10 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
     var c0 = vec4<f32>(0.0);
     var c1 = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
+    // Their gradients, where a sample's value and gradient come in one fetch (VALUES).
+    var g0 = vec3<f32>(0.0);
+    var g1 = vec3<f32>(0.0);
+    var g2 = vec3<f32>(0.0);
     var q = REFINE_STEPS;
     let s_m = min(u32(floor(j * f32(REFINE_STEPS))), REFINE_STEPS - 1u);
     let u = j * f32(REFINE_STEPS) - f32(s_m);
@@ -260,7 +264,8 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 } else if (sub) {
                     tp = a0 + (f32(q) + u) * (seg / f32(REFINE_STEPS));
                 }
-                let cp = classify(sample_volume(position(r, tp)));
+                let vgp = sample_value_gradient(position(r, tp));
+                let cp = classify(vgp.w);
                 // What this iteration composites: a sub-segment, or segment i from its sample.
                 var cc = cp;
                 var tc = tp;
@@ -273,20 +278,29 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                     len = seg;
                 }
                 if (ready && cc.a > 0.0) {
-                    let g = sample_gradient(position(r, tc));
+                    var g = vgp.xyz;
+                    if (own) {
+                        g = g0;
+                    }
+                    if (!VALUES) {
+                        g = sample_gradient(position(r, tc));
+                    }
                     composite(&acc, shade_with(cc.rgb, g, r.dir), correct_opacity(cc.a, len));
                 }
                 if (prime0) {
                     k0 = i;
                     c0 = cp;
+                    g0 = vgp.xyz;
                     n1 = false;
                 }
                 if (prime1) {
                     c1 = cp;
+                    g1 = vgp.xyz;
                     n1 = true;
                 }
                 if (own) {
                     c2 = cp;
+                    g2 = vgp.xyz;
                 }
                 var advance = whole;
                 if (sub) {
@@ -296,6 +310,8 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 if (advance) {
                     c0 = c1;
                     c1 = c2;
+                    g0 = g1;
+                    g1 = g2;
                     k0 = i + 1u;
                     i += 1u;
                 }
@@ -335,8 +351,10 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 // crossing code, where a leap and a sample in neighbouring lanes would otherwise run
                 // two (a CPU rasterizer runs every branch any lane takes).
                 var v = 0.0;
+                var vg = vec4<f32>(0.0);
                 if (LAYERS > 0u) {
-                    v = sample_volume(p);
+                    vg = sample_value_gradient(p);
+                    v = vg.w;
                     if (i > 0u || MID) {
                         if (to_crossing) {
                             if (crosses_any(v_prev, v)) {
@@ -370,12 +388,13 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                     }
                 }
                 if (LAYERS == 0u) {
-                    v = sample_volume(p);
+                    vg = sample_value_gradient(p);
+                    v = vg.w;
                 }
                 var c = vec4<f32>(0.0);
                 var g = vec3<f32>(0.0);
                 if (TF2D) {
-                    g = sample_gradient(p);
+                    g = gradient_or(p, vg);
                     c = classify_with(v, g);
                 } else if (CLASSIFY) {
                     c = classify(v);
@@ -387,7 +406,7 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                         seg = long_seg;
                     }
                     if (!TF2D) {
-                        g = sample_gradient(p);
+                        g = gradient_or(p, vg);
                     }
                     let rgb = shade_with(c.rgb, g, r.dir);
                     composite(&acc, rgb, correct_opacity(c.a, seg) * gradient_factor_with(g));

@@ -262,6 +262,7 @@ fn level_image(
         class: &class,
         occupancy: &Occupancy::none(ctx),
         gradients: &voxview::gpu::gradients::placeholder(ctx),
+        gradient_values: false,
         options: &voxview::method::MethodOptions {
             skip: false,
             ..voxview::method::MethodOptions::default()

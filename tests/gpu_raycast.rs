@@ -700,6 +700,94 @@ fn a_scene_that_keeps_resources_makes_each_once_and_draws_the_same_images() {
     );
 }
 
+/// A gradient volume that holds the values (lavapipe's default: one fetch for a shaded sample's
+/// value and gradient) draws what one of gradients alone does, up to the gradients' precision
+/// (f32 against f16): fixed and refined segments, iso layers (whose crossings read the value
+/// from the one fetch and from the volume alike), gradient opacity; 0.0007 and 0.0005 LSB on
+/// CT bone at 256² (`voxview compare`).
+#[test]
+fn gradient_volumes_with_values_draw_what_gradients_alone_do() {
+    use voxview::transfer::{GradientOpacity, GradientPoint};
+    let v = phantom::from_spec("marschner-lobb:40:u16").expect("phantom");
+    let cam = OrbitCamera {
+        azimuth_deg: -35.0,
+        elevation_deg: 25.0,
+        ..OrbitCamera::default()
+    };
+    let mut plain = common::deterministic(
+        Classification::Lut(TransferFunction::ramp(0.3, 0.9, 0.4)),
+        0.5,
+    );
+    plain.shading.enabled = true;
+    plain.shading.gradients = Gradients::Precomputed;
+    plain.sample_at = SampleAt::Mid;
+    let layered = RenderSettings {
+        layers: vec![IsoLayer {
+            value: 0.5,
+            color: [0.9, 0.8, 0.6],
+            opacity: 0.6,
+        }],
+        ..plain.clone()
+    };
+    let refined = RenderSettings {
+        sampling: Sampling::Refined,
+        step: 1.0,
+        ..plain.clone()
+    };
+    let gradient_opacity = RenderSettings {
+        gradient_opacity: GradientOpacity::new(vec![
+            GradientPoint {
+                gradient: 0.0,
+                factor: 0.2,
+            },
+            GradientPoint {
+                gradient: 2.0,
+                factor: 1.0,
+            },
+        ])
+        .expect("curve"),
+        ..plain.clone()
+    };
+    let cases = [
+        ("fixed", plain),
+        ("iso layer", layered),
+        ("refined", refined),
+        ("gradient opacity", gradient_opacity),
+    ];
+    let render = |scene: &mut VolumeScene, s: &RenderSettings| {
+        let options = MethodOptions {
+            skip: true,
+            ..common::plain(false)
+        };
+        common::render_with(scene, Method::Raycast, options, s, &cam, (64, 64))
+    };
+    let mut with = common::scene(&v);
+    let mut alone = common::scene(&v);
+    alone.set_gradient_values(false);
+    for (name, s) in &cases {
+        let a = render(&mut with, s);
+        assert!(
+            with.gradient_volume().is_some_and(|g| g.values),
+            "{name}: this CPU adapter's gradient volume holds the values"
+        );
+        let b = render(&mut alone, s);
+        assert!(alone.gradient_volume().is_some_and(|g| !g.values), "{name}");
+        let m =
+            voxview::metrics::compare_rgba8(64, 64, &a.to_rgba8(), &b.to_rgba8()).expect("compare");
+        let exact = (a.pixels.iter().zip(&b.pixels))
+            .flat_map(|(x, y)| (0..4).map(move |k| f64::from((x[k] - y[k]).abs())))
+            .fold(0.0, f64::max);
+        assert!(
+            m.rmse <= 0.05 && exact <= 2.0 / 255.0,
+            "{name}: {m}, largest difference {exact}"
+        );
+        assert!(
+            exact > 0.0,
+            "{name}: f32 and f16 gradients differ somewhere"
+        );
+    }
+}
+
 /// An 18³ Marschner–Lobb volume, a camera that sees every slice, and deterministic settings
 /// that shade it with precomputed gradients.
 fn shaded_ml18() -> (Volume, OrbitCamera, RenderSettings) {

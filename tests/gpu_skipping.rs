@@ -181,6 +181,7 @@ fn skipping_takes_effect() {
         class: &class,
         occupancy: &empty,
         gradients: &voxview::gpu::gradients::placeholder(ctx),
+        gradient_values: false,
         options: &MethodOptions::default(),
         bricks: None,
         transient: false,

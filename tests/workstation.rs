@@ -1135,9 +1135,18 @@ fn a_slicing_method_is_refined_in_bands_into_its_one_shot_image() {
     let r = h.state().view3d_rect().expect("3D view");
     let full = (r.width().round() as u32, r.height().round() as u32);
     h.state_mut().document_mut().camera.azimuth_deg += 15.0;
-    h.step();
-    let _ = h.render().expect("render");
-    let first = h.state().render_stats();
+    // The first frames show the preview while the warmer draws the new view's first row on its
+    // own device (its code compiled there; on a loaded machine that can outlast a frame).
+    let mut first = h.state().render_stats();
+    for _ in 0..4000 {
+        h.step();
+        let _ = h.render().expect("render");
+        first = h.state().render_stats();
+        if first.refining.is_some() || !first.compiling {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     let Some((done, rows)) = first.refining else {
         panic!("a changed view at full quality is refined in bands: {first:?}");
     };

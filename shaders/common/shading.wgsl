@@ -35,6 +35,29 @@ fn sample_gradient(p: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(0.0);
 }
 
+// The gradient volume holds each voxel's value in w (src/gpu/gradients.rs `holds_values`; set by
+// the ray caster): a sample's value and gradient come from one fetch.
+override VALUES: bool = false;
+
+// The value at p in w and, with VALUES, its gradient (what `sample_gradient` gives) in xyz, from
+// one fetch of the gradient volume (its w filters as the volume does: the same value); else the
+// value alone, xyz zero (`gradient_or` then fetches the gradient).
+fn sample_value_gradient(p: vec3<f32>) -> vec4<f32> {
+    if (VALUES) {
+        let s = textureSampleLevel(gradient_tex, volume_sampler, texcoord_from_render(p), 0.0);
+        return vec4<f32>(s.xyz / params.spacing, s.w);
+    }
+    return vec4<f32>(vec3<f32>(0.0), sample_volume(p));
+}
+
+// The gradient at p, given what `sample_value_gradient` returned there.
+fn gradient_or(p: vec3<f32>, vg: vec4<f32>) -> vec3<f32> {
+    if (VALUES) {
+        return vg.xyz;
+    }
+    return sample_gradient(p);
+}
+
 // `shade` with the gradient g at the sample given.
 fn shade_with(color: vec3<f32>, g: vec3<f32>, view_dir: vec3<f32>) -> vec3<f32> {
     if (!SHADING) {

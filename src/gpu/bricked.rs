@@ -964,6 +964,7 @@ impl BrickedScene {
                 _ => &self.occupancy,
             },
             gradients: &self.no_gradients,
+            gradient_values: false,
             options: &req.options,
             bricks: Some(BrickBuffers {
                 pages: &self.pages_buf,

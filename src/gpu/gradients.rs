@@ -1,7 +1,9 @@
 //! The gradient volume ([`Gradients::Precomputed`](crate::render::Gradients)): central
 //! differences at every voxel centre, computed once on the GPU (`shaders/gradients.wgsl`) into
 //! an `Rgba16Float` 3D texture that shading samples once instead of sampling the volume six
-//! times. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
+//! times — or, where [`holds_values`] says, an `Rgba32Float` one that holds each voxel's value
+//! beside its gradient, so that the ray caster takes a shaded sample's value and gradient in one
+//! fetch. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
 //! gradient step stays the same, and frees it when a rendering does not need it.
 
 use super::params::Params;
@@ -10,8 +12,36 @@ use super::{GpuContext, Pacing};
 use crate::camera::OrbitCamera;
 use crate::render::{BoxGeometry, Gradients, RenderSettings};
 
-/// The texture format: 8 bytes a voxel, filterable everywhere.
+/// The texture format of gradients alone: 8 bytes a voxel, filterable everywhere.
 pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// The texture format of gradients with the values (the value in w): 16 bytes a voxel,
+/// filterable with `FLOAT32_FILTERABLE`. The value is the volume's texel as an f32, which
+/// filters as the volume's own samples do (the same images bit for bit where only the value
+/// is read).
+pub const VALUES_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+/// The largest gradient volume with values (bytes): past it, gradients alone, half the size
+/// (512 × 512 × 128 voxels take 512 MiB; a 512³ volume 2 GiB, against 1 GiB without values).
+pub const VALUES_MAX_BYTES: u64 = 512 << 20;
+
+/// Whether a gradient volume of `dims` on this device holds the values too: on a CPU adapter
+/// (lavapipe, where a filtered fetch costs its own instructions whatever it reads, and one
+/// fetch of four floats in place of the value's and the gradient's takes a shaded sample a
+/// fifth to a quarter closer to an unshaded one: docs/PERFORMANCE.md "Precomputed
+/// gradients"), with `FLOAT32_FILTERABLE`, up to [`VALUES_MAX_BYTES`]. Not on a GPU, where
+/// nothing here has measured it (and f32 filtering is often slower than f16).
+#[must_use]
+pub fn holds_values(ctx: &GpuContext, dims: [u32; 3]) -> bool {
+    values_rule(
+        ctx.adapter_info.device_type == wgpu::DeviceType::Cpu,
+        ctx.features.contains(wgpu::Features::FLOAT32_FILTERABLE),
+        dims,
+    )
+}
+
+fn values_rule(cpu: bool, f32_filterable: bool, dims: [u32; 3]) -> bool {
+    let bytes = dims.iter().map(|&d| u64::from(d)).product::<u64>() * 16;
+    cpu && f32_filterable && bytes <= VALUES_MAX_BYTES
+}
 
 /// Whether these settings sample the gradient volume (shading or gradient opacity, with
 /// precomputed gradients).
@@ -31,22 +61,49 @@ pub struct GradientVolume {
     pub view: wgpu::TextureView,
     /// The central-difference step (voxels, f64 bits) it was built with.
     pub step_bits: u64,
+    /// It holds each voxel's value in w ([`VALUES_FORMAT`]; else [`FORMAT`], w zero).
+    pub values: bool,
     /// The submissions it was built in.
     pub submissions: u32,
 }
 
-/// The pipeline that builds gradient volumes.
+/// The pipelines that build gradient volumes (gradients alone, and with the values), each
+/// made on first use.
 pub struct GradientBuilder {
+    module: wgpu::ShaderModule,
+    stages: [std::sync::OnceLock<Stage>; 2],
+    sampler: wgpu::Sampler,
+}
+
+/// One of the builder's pipelines and its layout.
+struct Stage {
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
 }
 
 impl GradientBuilder {
     #[must_use]
     pub fn new(ctx: &GpuContext) -> Self {
+        Self {
+            module: super::shaders::module(ctx, "gradients.wgsl"),
+            stages: Default::default(),
+            sampler: super::volume_sampler(ctx, "gradients"),
+        }
+    }
+
+    /// The pipeline writing gradients alone or with the values (binding 4 or 6 of
+    /// shaders/gradients.wgsl, entry `cs_main` or `cs_values`).
+    fn stage(&self, ctx: &GpuContext, values: bool) -> &Stage {
+        self.stages[usize::from(values)].get_or_init(|| Self::make_stage(ctx, &self.module, values))
+    }
+
+    fn make_stage(ctx: &GpuContext, module: &wgpu::ShaderModule, values: bool) -> Stage {
         let device = &ctx.device;
-        let module = super::shaders::module(ctx, "gradients.wgsl");
+        let (binding, format, entry) = if values {
+            (6, VALUES_FORMAT, "cs_values")
+        } else {
+            (4, FORMAT, "cs_main")
+        };
         let [e0, e1, e2] = super::common_layout_entries(wgpu::ShaderStages::COMPUTE);
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("gradients"),
@@ -66,11 +123,11 @@ impl GradientBuilder {
                     count: None,
                 },
                 wgpu::BindGroupLayoutEntry {
-                    binding: 4,
+                    binding,
                     visibility: wgpu::ShaderStages::COMPUTE,
                     ty: wgpu::BindingType::StorageTexture {
                         access: wgpu::StorageTextureAccess::WriteOnly,
-                        format: FORMAT,
+                        format,
                         view_dimension: wgpu::TextureViewDimension::D3,
                     },
                     count: None,
@@ -85,22 +142,19 @@ impl GradientBuilder {
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("gradients"),
             layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("cs_main"),
+            module,
+            entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions::default(),
             cache: None,
         });
-        Self {
-            pipeline,
-            layout,
-            sampler: super::volume_sampler(ctx, "gradients"),
-        }
+        Stage { pipeline, layout }
     }
 
     /// Build the gradient volume of a volume texture for central differences of
-    /// `gradient_step` voxels, onto the queue as `pacing` says, telling `go(done, total)` after
-    /// each submission; it stops, with no volume, when `go` answers `false` before the last.
-    /// The texels do not depend on the pacing.
+    /// `gradient_step` voxels, with the values where `values` ([`holds_values`]), onto the
+    /// queue as `pacing` says, telling `go(done, total)` after each submission; it stops, with
+    /// no volume, when `go` answers `false` before the last. The texels do not depend on the
+    /// pacing.
     #[must_use]
     #[allow(clippy::too_many_arguments)]
     pub fn build(
@@ -110,11 +164,13 @@ impl GradientBuilder {
         geometry: &BoxGeometry,
         range: [f64; 2],
         gradient_step: f64,
+        values: bool,
         pacing: Pacing,
         go: &mut dyn FnMut(u32, u32) -> bool,
     ) -> Option<GradientVolume> {
         let device = &ctx.device;
-        let texture = volume_texture(ctx, "gradient volume", volume.dims);
+        let stage = self.stage(ctx, values);
+        let texture = volume_texture(ctx, "gradient volume", volume.dims, values);
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         // Only the box and the central-difference step of the parameter block are read.
         let mut settings = RenderSettings::new(crate::transfer::Classification::ThesisGraph);
@@ -160,13 +216,13 @@ impl GradientBuilder {
         let [a, b, c] = super::common_entries(&buffer, &volume.view, &self.sampler);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("gradients"),
-            layout: &self.layout,
+            layout: &stage.layout,
             entries: &[
                 a,
                 b,
                 c,
                 wgpu::BindGroupEntry {
-                    binding: 4,
+                    binding: if values { 6 } else { 4 },
                     resource: wgpu::BindingResource::TextureView(&view),
                 },
                 wgpu::BindGroupEntry {
@@ -188,7 +244,7 @@ impl GradientBuilder {
                     label: Some("gradients"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(&stage.pipeline);
                 pass.set_bind_group(0, &bind, &[i * align]);
                 let (y0, z0) = ((i % bands) * rows, (i / bands) * slices);
                 let (height, depth) = (rows.min(y - y0), slices.min(z - z0));
@@ -203,6 +259,7 @@ impl GradientBuilder {
             texture,
             view,
             step_bits: gradient_step.to_bits(),
+            values,
             submissions: slabs,
         })
     }
@@ -213,25 +270,27 @@ impl GradientVolume {
     /// renders only so that the driver compiles its pipelines binds (src/gpu/warm.rs), in
     /// place of a build; images shaded from it are wrong.
     #[must_use]
-    pub fn unbuilt(ctx: &GpuContext, dims: [u32; 3], gradient_step: f64) -> Self {
-        let texture = volume_texture(ctx, "unbuilt gradient volume", dims);
+    pub fn unbuilt(ctx: &GpuContext, dims: [u32; 3], gradient_step: f64, values: bool) -> Self {
+        let texture = volume_texture(ctx, "unbuilt gradient volume", dims, values);
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         Self {
             texture,
             view,
             step_bits: gradient_step.to_bits(),
+            values,
             submissions: 0,
         }
     }
 }
 
-/// A gradient-format 3D texture of `dims` that shaders sample and the builder writes.
-fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Texture {
+/// A gradient-format 3D texture of `dims` (with the values: [`VALUES_FORMAT`]) that shaders
+/// sample and the builder writes.
+fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3], values: bool) -> wgpu::Texture {
     super::image::texture_3d(
         ctx,
         label,
         dims,
-        FORMAT,
+        if values { VALUES_FORMAT } else { FORMAT },
         wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
     )
 }
@@ -239,7 +298,7 @@ fn volume_texture(ctx: &GpuContext, label: &str, dims: [u32; 3]) -> wgpu::Textur
 /// A 1×1×1 stand-in bound where no gradient volume is needed (the binding always exists).
 #[must_use]
 pub fn placeholder(ctx: &GpuContext) -> wgpu::TextureView {
-    volume_texture(ctx, "no gradient volume", [1, 1, 1])
+    volume_texture(ctx, "no gradient volume", [1, 1, 1], false)
         .create_view(&wgpu::TextureViewDescriptor::default())
 }
 
@@ -255,5 +314,24 @@ pub fn layout_entry(visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntr
             multisampled: false,
         },
         count: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values beside the gradients on a CPU adapter with f32 filtering, up to the size limit.
+    #[test]
+    fn gradient_volumes_hold_values_on_a_cpu_adapter_up_to_their_size_limit() {
+        assert!(values_rule(true, true, [256, 256, 108]));
+        assert!(values_rule(true, true, [512, 512, 128]), "512 MiB exactly");
+        assert!(!values_rule(true, true, [512, 512, 129]));
+        assert!(!values_rule(true, true, [512, 512, 512]));
+        assert!(!values_rule(false, true, [64, 64, 64]), "not on a GPU");
+        assert!(
+            !values_rule(true, false, [64, 64, 64]),
+            "not without f32 filtering"
+        );
     }
 }

@@ -140,6 +140,7 @@ impl Raycaster {
             ("ADAPTIVE", f64::from(u8::from(v.adaptive))),
             ("REFINE", f64::from(u8::from(v.refine))),
             ("ISO_SPLIT", f64::from(u8::from(v.iso_split))),
+            ("VALUES", f64::from(u8::from(v.values))),
         ]);
         if let Some(c) = self.skip_cell {
             constants.push(("SKIP_CELL", c));
@@ -155,6 +156,7 @@ impl Raycaster {
             adaptive: f.occupancy.adaptive,
             refine: f.settings.refined(),
             iso_split: f.options.iso_split && variant.layers > 0,
+            values: f.gradient_values,
             ..variant
         }
     }

@@ -27,6 +27,8 @@ pub struct Frame<'a> {
     pub occupancy: &'a Occupancy,
     /// The gradient volume, or a placeholder where the settings do not shade with it.
     pub gradients: &'a wgpu::TextureView,
+    /// The gradient volume holds the values too (`super::gradients::holds_values`).
+    pub gradient_values: bool,
     pub options: &'a MethodOptions,
     /// A brick pool's page tables, when `volume` is a pool (src/gpu/bricked.rs).
     pub bricks: Option<BrickBuffers<'a>>,
@@ -105,6 +107,9 @@ pub struct Variant {
     /// Ray casting with iso layers marches to the first crossing without the iso code
     /// ([`crate::method::MethodOptions::iso_split`]; set by the ray caster).
     pub iso_split: bool,
+    /// The gradient volume holds the values: a shaded sample's value and gradient in one
+    /// fetch ([`Frame::gradient_values`]; set by the ray caster).
+    pub values: bool,
 }
 
 impl Variant {
@@ -124,6 +129,7 @@ impl Variant {
             adaptive: false,
             refine: false,
             iso_split: false,
+            values: false,
         }
     }
 

@@ -123,6 +123,7 @@ pub struct GradientJob {
     geometry: BoxGeometry,
     range: [f64; 2],
     step: f64,
+    values: bool,
     token: u64,
 }
 
@@ -147,6 +148,7 @@ impl GradientJob {
             &self.geometry,
             self.range,
             self.step,
+            self.values,
             pacing,
             go,
         )?;
@@ -176,6 +178,8 @@ pub struct VolumeScene {
     /// Whether a rendering that needs no gradient volume keeps it
     /// ([`Self::keep_resources`]).
     keep: bool,
+    /// Whether its gradient volumes hold the values ([`Self::set_gradient_values`]).
+    gradient_values: bool,
     /// The gradient volume, while renderings shade with precomputed gradients.
     gradients: Option<GradientVolume>,
     gradient_builder: Option<GradientBuilder>,
@@ -221,8 +225,10 @@ impl VolumeScene {
         precision: Precision,
         pacing: Pacing,
     ) -> Result<Self, String> {
+        let texture = VolumeTexture::upload_paced(ctx, volume, precision, pacing)?;
         Ok(Self {
-            texture: VolumeTexture::upload_paced(ctx, volume, precision, pacing)?,
+            gradient_values: super::gradients::holds_values(ctx, texture.dims),
+            texture,
             grid: MinMaxGrid::build(volume),
             range: volume.range(),
             geometry: BoxGeometry::of(volume),
@@ -279,7 +285,7 @@ impl VolumeScene {
         if self
             .gradients
             .as_ref()
-            .is_none_or(|g| g.step_bits != step.to_bits())
+            .is_none_or(|g| g.step_bits != step.to_bits() || g.values != self.gradient_values)
         {
             let builder = self
                 .gradient_builder
@@ -290,6 +296,7 @@ impl VolumeScene {
                 &self.geometry,
                 self.range,
                 step,
+                self.gradient_values,
                 pacing,
                 &mut |_, _| true,
             );
@@ -303,7 +310,12 @@ impl VolumeScene {
     /// from it are wrong.
     pub fn unbuilt_gradients(&mut self, step: f64) {
         if !self.has_gradients_for(step) {
-            self.gradients = Some(GradientVolume::unbuilt(&self.ctx, self.texture.dims, step));
+            self.gradients = Some(GradientVolume::unbuilt(
+                &self.ctx,
+                self.texture.dims,
+                step,
+                self.gradient_values,
+            ));
         }
     }
 
@@ -324,8 +336,18 @@ impl VolumeScene {
             geometry: self.geometry,
             range: self.range,
             step,
+            values: self.gradient_values,
             token,
         }
+    }
+
+    /// Whether the gradient volumes this scene builds from now on hold each voxel's value
+    /// beside its gradient, so that the ray caster takes both in one fetch (the default:
+    /// [`super::gradients::holds_values`]). A gradient volume of the other kind is built again
+    /// when a rendering next needs one. The images differ only by the gradients' precision
+    /// (f32 against f16).
+    pub fn set_gradient_values(&mut self, values: bool) {
+        self.gradient_values = values;
     }
 
     /// Whether a gradient volume is being built elsewhere for this scene.
@@ -339,7 +361,9 @@ impl VolumeScene {
     #[must_use]
     pub fn has_gradients_for(&self, step: f64) -> bool {
         let bits = step.to_bits();
-        self.gradients.as_ref().is_some_and(|g| g.step_bits == bits)
+        self.gradients
+            .as_ref()
+            .is_some_and(|g| g.step_bits == bits && g.values == self.gradient_values)
             || self.gradients_coming.is_some_and(|(_, s)| s == bits)
     }
 
@@ -588,6 +612,10 @@ impl VolumeScene {
                 .as_ref()
                 .filter(|_| super::gradients::needed(&settings))
                 .map_or(&self.no_gradients, |g| &g.view),
+            gradient_values: self
+                .gradients
+                .as_ref()
+                .is_some_and(|g| g.values && super::gradients::needed(&settings)),
             options: &req.options,
             bricks: None,
             transient: matches!(req.quality, Quality::Coarse { .. }),
