@@ -156,7 +156,9 @@ impl Raycaster {
             adaptive: f.occupancy.adaptive,
             refine: f.settings.refined(),
             iso_split: f.options.iso_split && variant.layers > 0,
-            values: f.gradient_values,
+            // Where samples are classified: with iso layers alone no sample between the hits
+            // is composited, and a sample's fetch of four floats would buy nothing.
+            values: f.gradient_values && variant.classify,
             ..variant
         }
     }
