@@ -252,7 +252,7 @@ impl VolumeScene {
     /// Keep every classification table, occupancy and gradient volume a rendering made, so that
     /// renderings that take turns between settings (a benchmark's configurations, round after
     /// round) find them made and measure only their rendering. Off by default: a scene holds
-    /// what its last rendering used (a gradient volume is 8 bytes a voxel).
+    /// what its last rendering used (a gradient volume is 8 or 16 bytes a voxel).
     pub fn keep_resources(&mut self) {
         self.keep = true;
     }
@@ -421,71 +421,44 @@ impl VolumeScene {
         if super::gradients::needed(settings) {
             self.build_gradients(settings.shading.gradient_step, Pacing::Whole);
         } else if !self.keep {
-            // Freed when a rendering does not need it: 8 bytes a voxel.
+            // Freed when a rendering does not need it: 8 or 16 bytes a voxel.
             self.gradients = None;
         }
         // Keys are compared against the settings in place: a frame that changes nothing clones
         // nothing.
-        if self
-            .class
-            .as_ref()
-            .is_none_or(|c| !c.key.matches(settings, &self.geometry))
-        {
-            let kept = self
-                .spare_class
-                .iter()
-                .position(|c| c.key.matches(settings, &self.geometry));
-            let table = match kept {
-                Some(i) => self.spare_class.swap_remove(i),
-                None => {
-                    self.stats.class_uploads += 1;
-                    self.classifier.table(
-                        &self.ctx,
-                        settings,
-                        &self.texture,
-                        self.range,
-                        &self.geometry,
-                        self.pre_size,
-                    )
-                }
-            };
-            if let Some(old) = self.class.replace(table)
-                && self.keep
-            {
-                self.spare_class.push(old);
-            }
-        }
-        if self
-            .occupancy
-            .as_ref()
-            .is_none_or(|o| !o.key.matches(settings, skip))
-        {
-            let kept = self
-                .spare_occupancy
-                .iter()
-                .position(|o| o.key.matches(settings, skip));
-            let occupancy = match kept {
-                Some(i) => self.spare_occupancy.swap_remove(i),
-                None => {
-                    self.stats.occupancy_builds += 1;
-                    Occupancy::build(
-                        &self.ctx,
-                        settings,
-                        skip,
-                        &self.texture,
-                        self.range,
-                        self.geometry.spacing,
-                        &self.grid,
-                        self.class.as_ref(),
-                    )
-                }
-            };
-            if let Some(old) = self.occupancy.replace(occupancy)
-                && self.keep
-            {
-                self.spare_occupancy.push(old);
-            }
-        }
+        let geometry = self.geometry;
+        let (ctx, texture, range, pre_size) = (&self.ctx, &self.texture, self.range, self.pre_size);
+        let (classifier, stats) = (&self.classifier, &mut self.stats);
+        make_current(
+            &mut self.class,
+            &mut self.spare_class,
+            self.keep,
+            |c| c.key.matches(settings, &geometry),
+            || {
+                stats.class_uploads += 1;
+                classifier.table(ctx, settings, texture, range, &geometry, pre_size)
+            },
+        );
+        let (class, grid) = (self.class.as_ref(), &self.grid);
+        make_current(
+            &mut self.occupancy,
+            &mut self.spare_occupancy,
+            self.keep,
+            |o| o.key.matches(settings, skip),
+            || {
+                stats.occupancy_builds += 1;
+                Occupancy::build(
+                    ctx,
+                    settings,
+                    skip,
+                    texture,
+                    range,
+                    geometry.spacing,
+                    grid,
+                    class,
+                )
+            },
+        );
     }
 
     /// Render into a new texture (submitted, not waited for) and the size it has. Errors for
@@ -641,6 +614,30 @@ impl VolumeScene {
     pub fn render_image(&mut self, req: &RenderRequest) -> Result<GpuImage, String> {
         let (tex, size) = self.render(req)?;
         Ok(GpuImage::read(&self.ctx, &tex, size))
+    }
+}
+
+/// Make `current` a resource that `serves`: it as it is, else a kept one that does (taken from
+/// `spare`), else a new one from `make`; the one it replaces goes to `spare` where the scene
+/// keeps its resources, else is dropped.
+fn make_current<T>(
+    current: &mut Option<T>,
+    spare: &mut Vec<T>,
+    keep: bool,
+    serves: impl Fn(&T) -> bool,
+    make: impl FnOnce() -> T,
+) {
+    if current.as_ref().is_some_and(&serves) {
+        return;
+    }
+    let next = match spare.iter().position(&serves) {
+        Some(i) => spare.swap_remove(i),
+        None => make(),
+    };
+    if let Some(old) = current.replace(next)
+        && keep
+    {
+        spare.push(old);
     }
 }
 
