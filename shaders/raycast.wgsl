@@ -162,7 +162,8 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
     var c0 = vec4<f32>(0.0);
     var c1 = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
-    // Their gradients, where a sample's value and gradient come in one fetch (VALUES).
+    // Their gradients, where a sample's value and gradient come in one fetch (VALUES) or a 2D
+    // transfer function classifies with them.
     var g0 = vec3<f32>(0.0);
     var g1 = vec3<f32>(0.0);
     var g2 = vec3<f32>(0.0);
@@ -264,8 +265,15 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 } else if (sub) {
                     tp = a0 + (f32(q) + u) * (seg / f32(REFINE_STEPS));
                 }
-                let vgp = sample_value_gradient(position(r, tp));
-                let cp = classify(vgp.w);
+                let pp = position(r, tp);
+                let vgp = sample_value_gradient(pp);
+                // The sample's gradient where it comes with the value (VALUES) or the 2D
+                // transfer function classifies with it; else taken where composited, below.
+                var gp = vgp.xyz;
+                if (TF2D && !VALUES) {
+                    gp = sample_gradient(pp);
+                }
+                let cp = classify_with(vgp.w, gp);
                 // What this iteration composites: a sub-segment, or segment i from its sample.
                 var cc = cp;
                 var tc = tp;
@@ -278,29 +286,30 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                     len = seg;
                 }
                 if (ready && cc.a > 0.0) {
-                    var g = vgp.xyz;
+                    var g = gp;
                     if (own) {
                         g = g0;
                     }
-                    if (!VALUES) {
+                    if (!VALUES && !TF2D) {
                         g = sample_gradient(position(r, tc));
                     }
-                    composite(&acc, shade_with(cc.rgb, g, r.dir), correct_opacity(cc.a, len));
+                    let a = correct_opacity(cc.a, len) * gradient_factor_with(g);
+                    composite(&acc, shade_with(cc.rgb, g, r.dir), a);
                 }
                 if (prime0) {
                     k0 = i;
                     c0 = cp;
-                    g0 = vgp.xyz;
+                    g0 = gp;
                     n1 = false;
                 }
                 if (prime1) {
                     c1 = cp;
-                    g1 = vgp.xyz;
+                    g1 = gp;
                     n1 = true;
                 }
                 if (own) {
                     c2 = cp;
-                    g2 = vgp.xyz;
+                    g2 = gp;
                 }
                 var advance = whole;
                 if (sub) {

@@ -600,8 +600,8 @@ struct BenchArgs {
     #[arg(long, default_value = "post")]
     classification: String,
     /// Comma-separated segment lengths: fixed, adaptive, refined (each where it applies: ray
-    /// casting, midpoint samples, post-classified with the 1D classification, refined with no
-    /// iso layers; other combinations are not run)
+    /// casting, midpoint samples, post-classified compositing, adaptive with the 1D
+    /// classification, refined with no iso layers; other combinations are not run)
     #[arg(long, default_value = "fixed")]
     sampling: String,
     /// Comma-separated gradient sources (shaded presets): on-the-fly, precomputed (default: the

@@ -186,8 +186,10 @@ pub enum Sampling {
     /// below [`REFINE_BELOW_ALPHA`]: each sub-segment sampled at its middle (with jitter, at the
     /// place in it that puts the segment's own sample in its sub-segment) and shaded there, so
     /// the colour of a surface is taken near where its light comes from, not up to a step
-    /// behind it. Ray casting of post-classified compositing
-    /// with the 1D classification and no iso layers; elsewhere it is fixed
+    /// behind it. A 2D transfer function classifies each sub-segment with its own gradient, and
+    /// gradient opacity scales each by its own gradient's factor (whether a segment is refined
+    /// is decided before that factor: it can only lower the opacity). Ray casting of
+    /// post-classified compositing with no iso layers; elsewhere it is fixed
     /// ([`RenderSettings::refined`]).
     Refined,
 }
@@ -579,23 +581,25 @@ impl RenderSettings {
     }
 
     /// Whether segments are refined ([`Sampling::Refined`]): asked for, with midpoint samples,
-    /// post-classified compositing with the 1D classification, and no iso layers (whose
-    /// crossings are bracketed by one-step sample pairs).
+    /// post-classified compositing, and no iso layers (whose crossings are bracketed by
+    /// one-step sample pairs); a 2D transfer function and gradient opacity apply per
+    /// sub-segment.
     #[must_use]
     pub fn refined(&self) -> bool {
-        self.sampling == Sampling::Refined
-            && self.midpoint_1d_compositing()
-            && self.layers.is_empty()
+        self.sampling == Sampling::Refined && self.midpoint_compositing() && self.layers.is_empty()
     }
 
     /// Midpoint samples and post-classified compositing with the 1D classification: where
-    /// segments other than fixed ones apply.
+    /// adaptive segments apply.
     fn midpoint_1d_compositing(&self) -> bool {
+        self.midpoint_compositing() && !self.tf2d_on() && !self.gradient_opacity_on()
+    }
+
+    /// Midpoint samples and post-classified compositing.
+    fn midpoint_compositing(&self) -> bool {
         self.sample_at == SampleAt::Mid
             && self.blend == BlendMode::Composite
             && self.integration == Integration::Post
-            && !self.tf2d_on()
-            && !self.gradient_opacity_on()
     }
 
     /// Whether segments are pre-integrated: asked for, and compositing, without a 2D transfer

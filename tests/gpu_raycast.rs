@@ -703,7 +703,7 @@ fn a_scene_that_keeps_resources_makes_each_once_and_draws_the_same_images() {
 /// A gradient volume that holds the values (lavapipe's default: one fetch for a shaded sample's
 /// value and gradient) draws what one of gradients alone does, up to the gradients' precision
 /// (f32 against f16): fixed and refined segments, iso layers (whose crossings read the value
-/// from the one fetch and from the volume alike), gradient opacity; 0.0007 and 0.0005 LSB on
+/// from the one fetch and from the volume alike), gradient opacity (refined too); 0.0007 and 0.0005 LSB on
 /// CT bone at 256² (`voxview compare`).
 #[test]
 fn gradient_volumes_with_values_draw_what_gradients_alone_do() {
@@ -748,11 +748,17 @@ fn gradient_volumes_with_values_draw_what_gradients_alone_do() {
         .expect("curve"),
         ..plain.clone()
     };
+    let refined_gradient_opacity = RenderSettings {
+        sampling: Sampling::Refined,
+        step: 1.0,
+        ..gradient_opacity.clone()
+    };
     let cases = [
         ("fixed", plain),
         ("iso layer", layered),
         ("refined", refined),
         ("gradient opacity", gradient_opacity),
+        ("refined, gradient opacity", refined_gradient_opacity),
     ];
     let render = |scene: &mut VolumeScene, s: &RenderSettings| {
         let options = MethodOptions {
@@ -1885,8 +1891,37 @@ fn refined_sampling_follows_the_reference_and_comes_closer_to_the_integral() {
     let ml = phantom::from_spec("marschner-lobb:41").expect("phantom");
     let mut steep = RenderSettings::new(Classification::Lut(TransferFunction::ramp(0.5, 0.6, 0.9)));
     steep.shading.enabled = true;
-    let mut cases: Vec<Named> = vec![("ml steep shaded".into(), ml, steep)];
+    // Gradient opacity scales each sub-segment by its own gradient's factor.
+    let faded = RenderSettings {
+        gradient_opacity: voxview::transfer::GradientOpacity::new(vec![
+            voxview::transfer::GradientPoint {
+                gradient: 0.0,
+                factor: 0.1,
+            },
+            voxview::transfer::GradientPoint {
+                gradient: 1.5,
+                factor: 1.0,
+            },
+        ])
+        .expect("curve"),
+        ..steep.clone()
+    };
+    let mut cases: Vec<Named> = vec![
+        ("ml steep shaded".into(), ml.clone(), steep),
+        ("ml steep shaded, gradient opacity".into(), ml, faded),
+    ];
     cases.extend(ct_presets(&["cranium/ct-bone.toml"]));
+    // A 2D transfer function classifies each sub-segment with its own gradient: from the
+    // gradient volume's one fetch, or on the fly.
+    if std::path::Path::new(&common::data("ch2.nii.gz")).exists() {
+        for (v, s, _, name) in common::preset_cases(&["ch2/boundaries-2d.toml"]) {
+            for gradients in [Gradients::Precomputed, Gradients::OnTheFly] {
+                let mut s = s.clone();
+                s.shading.gradients = gradients;
+                cases.push((format!("{name}, {gradients:?}"), v.clone(), s));
+            }
+        }
+    }
     let cam = tilted();
     let size = (64, 64);
     let mut failures = Vec::new();
@@ -1921,17 +1956,27 @@ fn refined_sampling_follows_the_reference_and_comes_closer_to_the_integral() {
         let (e_refined, _) = common::lsb(&truth.pixels, &as_f32(&r_refined));
         let gpu = render_gpu(&v, &refined, &cam, size);
         let (agree, agree_max) = common::lsb(&r_refined.pixels, &gpu.pixels);
+        // What the GPU's classification alone costs against the reference's, one step: the
+        // 2D transfer function's table filters across its widgets' edges, which the
+        // reference evaluates exactly (0.3–0.5 LSB on the MRI preset); elsewhere ~0.001.
+        let (own, _) = common::lsb(&r_fixed.pixels, &render_gpu(&v, &fixed, &cam, size).pixels);
         eprintln!(
             "{name}: against the integral, one step {e_fixed:.3} LSB, refined {e_refined:.3}; \
-             GPU against the refined reference {agree:.4} LSB (max {agree_max:.2})"
+             GPU against the refined reference {agree:.4} LSB (max {agree_max:.2}), \
+             against the fixed one {own:.4}"
         );
-        if e_refined > 0.5 * e_fixed {
+        // Refined segments halve the error of one step; with the 2D transfer function, whose
+        // widgets' gradient edges lie inside a voxel as a surface's do, by 0.62 (MRI preset).
+        let gain = if refined.tf2d_on() { 0.7 } else { 0.5 };
+        if e_refined > gain * e_fixed {
             failures.push(format!(
                 "{name}: refined {e_refined} LSB against one step's {e_fixed}"
             ));
         }
-        if agree > 0.1 {
-            failures.push(format!("{name}: GPU off the reference by {agree} LSB"));
+        if agree > 0.1 + own {
+            failures.push(format!(
+                "{name}: GPU off the reference by {agree} LSB ({own} at one step)"
+            ));
         }
         // Jittered: each sub-segment at the offset's place in it, the one holding the
         // segment's sample at that sample (taken once on the GPU, before the segment).
@@ -1943,8 +1988,18 @@ fn refined_sampling_follows_the_reference_and_comes_closer_to_the_integral() {
             &common::reference(&v, &jittered, &cam, size).pixels,
             &render_gpu(&v, &jittered, &cam, size).pixels,
         );
-        eprintln!("{name}: jittered, GPU against the reference {agree_j:.4} LSB");
-        if agree_j > 0.1 {
+        let fixed_j = RenderSettings {
+            jitter: true,
+            ..fixed.clone()
+        };
+        let (own_j, _) = common::lsb(
+            &common::reference(&v, &fixed_j, &cam, size).pixels,
+            &render_gpu(&v, &fixed_j, &cam, size).pixels,
+        );
+        eprintln!(
+            "{name}: jittered, GPU against the reference {agree_j:.4} LSB (fixed {own_j:.4})"
+        );
+        if agree_j > 0.1 + own_j {
             failures.push(format!(
                 "{name}: jittered, GPU off the reference by {agree_j} LSB"
             ));

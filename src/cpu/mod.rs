@@ -579,12 +579,13 @@ fn trace_ray(
         let c = classify(v, p);
         if s.refined() {
             // Refined (src/render.rs `Sampling::Refined`): sub-segments where this segment's
-            // or the next one's sample has an opacity over one step above the threshold, until
-            // the ray is nearly opaque.
+            // or the next one's sample has an opacity over one step above the threshold (the
+            // classification's, before any gradient-opacity factor), until the ray is nearly
+            // opaque.
             let here = segment_opacity(c[3], s.step);
             let next = if i + 1 < n {
-                let tn = sample_t(i + 1);
-                let cn = s.classification.eval(sampler.value(at(tn)), range);
+                let pn = at(sample_t(i + 1));
+                let cn = classify(sampler.value(pn), pn);
                 segment_opacity(cn[3], s.step)
             } else {
                 0.0
@@ -603,15 +604,11 @@ fn trace_ray(
                     } else {
                         at(a0 + (f64::from(q) + u) * sub)
                     };
-                    let cq = s.classification.eval(sampler.value(pq), range);
+                    let cq = classify(sampler.value(pq), pq);
                     if cq[3] > 0.0 {
                         let rgb = shade([cq[0], cq[1], cq[2]], pq);
-                        add(
-                            rgb,
-                            segment_opacity(cq[3], sub / voxel),
-                            &mut col,
-                            &mut alpha,
-                        );
+                        let a = segment_opacity(cq[3], sub / voxel) * gradient_factor(pq);
+                        add(rgb, a, &mut col, &mut alpha);
                     }
                     if s.early_termination && alpha >= TERMINATION_ALPHA {
                         terminated = true;
