@@ -84,7 +84,9 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         ps = position(r, ts);
         len = b - a;
     }
-    let v = sample_volume(ps);
+    // The value, and with VALUES its gradient from the same fetch (composited slabs).
+    let vg = sample_value_gradient(ps);
+    let v = vg.w;
     // MIP / MinIP / average: the raw value goes to the blend unit (max, min or add; alpha marks
     // coverage), and shaders/slice_resolve.wgsl classifies the result.
     if (BLEND == BLEND_AVERAGE) {
@@ -140,7 +142,7 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     var c = vec4<f32>(0.0);
     var g = vec3<f32>(0.0);
     if (TF2D) {
-        g = sample_gradient(ps);
+        g = gradient_or(ps, vg);
         c = classify_with(v, g);
     } else if (CLASSIFY) {
         c = classify(v);
@@ -151,7 +153,7 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
             a = correct_opacity(c.a, len);
         }
         if (!TF2D) {
-            g = sample_gradient(ps);
+            g = gradient_or(ps, vg);
         }
         composite(&acc, shade_with(c.rgb, g, r.dir), a * gradient_factor_with(g));
     }

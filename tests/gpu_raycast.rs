@@ -753,24 +753,43 @@ fn gradient_volumes_with_values_draw_what_gradients_alone_do() {
         step: 1.0,
         ..gradient_opacity.clone()
     };
+    // A 2D transfer function classifies with the gradient of the same fetch.
+    let tf2d = RenderSettings {
+        tf2d: voxview::transfer::Tf2d {
+            gradient_max: 8.0,
+            widgets: vec![voxview::transfer::tf2d::Widget {
+                shape: voxview::transfer::tf2d::WidgetShape::Trapezoid,
+                value: [0.2, 0.35, 0.65, 0.8],
+                gradient: [0.5, 6.0],
+                color: [0.3, 0.6, 0.9],
+                alpha: 0.3,
+            }],
+        },
+        ..plain.clone()
+    };
     let cases = [
         ("fixed", plain),
         ("iso layer", layered),
         ("refined", refined),
         ("gradient opacity", gradient_opacity),
         ("refined, gradient opacity", refined_gradient_opacity),
+        ("2D transfer function", tf2d),
     ];
-    let render = |scene: &mut VolumeScene, s: &RenderSettings| {
-        let options = MethodOptions {
-            skip: true,
-            ..common::plain(false)
-        };
-        common::render_with(scene, Method::Raycast, options, s, &cam, (64, 64))
-    };
     let mut with = common::scene(&v);
     let mut alone = common::scene(&v);
     alone.set_gradient_values(false);
-    for (name, s) in &cases {
+    // The slicing methods' composited fragments take value and gradient from the one fetch
+    // too (refined segments are the ray caster's: fixed there).
+    let methods = [Method::Raycast, Method::SliceView, Method::SliceObject];
+    for ((name, s), method) in cases.iter().flat_map(|c| methods.map(|m| (c, m))) {
+        let name = format!("{name}, {method:?}");
+        let render = |scene: &mut VolumeScene, s: &RenderSettings| {
+            let options = MethodOptions {
+                skip: true,
+                ..common::plain(false)
+            };
+            common::render_with(scene, method, options, s, &cam, (64, 64))
+        };
         let a = render(&mut with, s);
         assert!(
             with.gradient_volume().is_some_and(|g| g.values),
@@ -778,14 +797,19 @@ fn gradient_volumes_with_values_draw_what_gradients_alone_do() {
         );
         let b = render(&mut alone, s);
         assert!(alone.gradient_volume().is_some_and(|g| !g.values), "{name}");
-        let m =
-            voxview::metrics::compare_rgba8(64, 64, &a.to_rgba8(), &b.to_rgba8()).expect("compare");
+        // In float, not 8-bit: a difference far below a step flips the rounding of a few
+        // pixels, more of them in the slicing methods' images than in the ray caster's.
+        // Measured 0.003–0.012 LSB (refined gradient opacity the most: seven factors from
+        // f16 gradient lengths where a fixed segment takes one).
+        let a64: Vec<[f64; 4]> = a.pixels.iter().map(|p| p.map(f64::from)).collect();
+        let (rmse, _) = common::lsb(&a64, &b.pixels);
         let exact = (a.pixels.iter().zip(&b.pixels))
             .flat_map(|(x, y)| (0..4).map(move |k| f64::from((x[k] - y[k]).abs())))
             .fold(0.0, f64::max);
+        eprintln!("{name}: RMSE {rmse:.5} LSB, largest difference {exact:.6}");
         assert!(
-            m.rmse <= 0.05 && exact <= 2.0 / 255.0,
-            "{name}: {m}, largest difference {exact}"
+            rmse <= 0.05 && exact <= 2.0 / 255.0,
+            "{name}: RMSE {rmse} LSB, largest difference {exact}"
         );
         assert!(
             exact > 0.0,

@@ -108,7 +108,7 @@ pub struct Variant {
     /// ([`crate::method::MethodOptions::iso_split`]; set by the ray caster).
     pub iso_split: bool,
     /// The gradient volume holds the values: a shaded sample's value and gradient in one
-    /// fetch ([`Frame::gradient_values`]; set by the ray caster).
+    /// fetch ([`Frame::gradient_values`]; set by the ray caster and the slicing methods).
     pub values: bool,
 }
 

@@ -212,7 +212,14 @@ impl Slicer {
         } else {
             variant.blend
         };
-        Variant { blend, ..variant }
+        Variant {
+            blend,
+            // A composited fragment's value and gradient in one fetch, where it classifies its
+            // slab's sample (pre-integrated slabs sample their faces; the other blends the
+            // value alone).
+            values: f.gradient_values && variant.classify && !variant.pre && blend == 0,
+            ..variant
+        }
     }
 
     /// The pipelines a frame's image and its coarse images draw with: its variant's slices (or
@@ -409,6 +416,7 @@ fn make_pipeline(
 ) -> wgpu::RenderPipeline {
     let mut constants = v.constants();
     constants.push(("SINGLE", f64::from(u8::from(draw == Draw::Single))));
+    constants.push(("VALUES", f64::from(u8::from(v.values))));
     let (dst_factor, operation) = match v.blend {
         0 => (
             wgpu::BlendFactor::OneMinusSrcAlpha,
