@@ -163,10 +163,14 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
     var c1 = vec4<f32>(0.0);
     var c2 = vec4<f32>(0.0);
     // Their gradients, where a sample's value and gradient come in one fetch (VALUES) or a 2D
-    // transfer function classifies with them.
+    // transfer function or gradient opacity takes them at the sample; and their
+    // gradient-opacity factors (1 without it).
     var g0 = vec3<f32>(0.0);
     var g1 = vec3<f32>(0.0);
     var g2 = vec3<f32>(0.0);
+    var f0 = 1.0;
+    var f1 = 1.0;
+    var f2 = 1.0;
     var q = REFINE_STEPS;
     let s_m = min(u32(floor(j * f32(REFINE_STEPS))), REFINE_STEPS - 1u);
     let u = j * f32(REFINE_STEPS) - f32(s_m);
@@ -248,9 +252,10 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 let prime0 = !ready && k0 != i;
                 let prime1 = !ready && k0 == i;
                 if (ready && q == REFINE_STEPS) {
-                    // Opacities over one step (the table's), the next one's where there is one.
-                    let a_next = select(0.0, c1.a, i + 1u < n);
-                    if (max(c0.a, a_next) > REFINE_OPACITY && acc.alpha < REFINE_BELOW_ALPHA) {
+                    // Opacities over one step (the table's, times the gradient-opacity factor:
+                    // what is composited), the next one's where there is one.
+                    let a_next = select(0.0, c1.a * f1, i + 1u < n);
+                    if (max(c0.a * f0, a_next) > REFINE_OPACITY && acc.alpha < REFINE_BELOW_ALPHA) {
                         q = 0u;
                     }
                 }
@@ -267,13 +272,16 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 }
                 let pp = position(r, tp);
                 let vgp = sample_value_gradient(pp);
-                // The sample's gradient where it comes with the value (VALUES) or the 2D
-                // transfer function classifies with it; else taken where composited, below.
+                // The sample's gradient where it comes with the value (VALUES), or the 2D
+                // transfer function or gradient opacity needs it at the sample (the decision
+                // to refine takes the factor); else taken where composited, below.
+                let at_sample = VALUES || TF2D || GRAD_OPACITY;
                 var gp = vgp.xyz;
-                if (TF2D && !VALUES) {
+                if (at_sample && !VALUES) {
                     gp = sample_gradient(pp);
                 }
                 let cp = classify_with(vgp.w, gp);
+                let fp = gradient_factor_with(gp);
                 // What this iteration composites: a sub-segment, or segment i from its sample.
                 var cc = cp;
                 var tc = tp;
@@ -287,29 +295,33 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 }
                 if (ready && cc.a > 0.0) {
                     var g = gp;
+                    var f = fp;
                     if (own) {
                         g = g0;
+                        f = f0;
                     }
-                    if (!VALUES && !TF2D) {
+                    if (!at_sample) {
                         g = sample_gradient(position(r, tc));
                     }
-                    let a = correct_opacity(cc.a, len) * gradient_factor_with(g);
-                    composite(&acc, shade_with(cc.rgb, g, r.dir), a);
+                    composite(&acc, shade_with(cc.rgb, g, r.dir), correct_opacity(cc.a, len) * f);
                 }
                 if (prime0) {
                     k0 = i;
                     c0 = cp;
                     g0 = gp;
+                    f0 = fp;
                     n1 = false;
                 }
                 if (prime1) {
                     c1 = cp;
                     g1 = gp;
+                    f1 = fp;
                     n1 = true;
                 }
                 if (own) {
                     c2 = cp;
                     g2 = gp;
+                    f2 = fp;
                 }
                 var advance = whole;
                 if (sub) {
@@ -321,6 +333,8 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                     c1 = c2;
                     g0 = g1;
                     g1 = g2;
+                    f0 = f1;
+                    f1 = f2;
                     k0 = i + 1u;
                     i += 1u;
                 }

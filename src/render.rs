@@ -187,8 +187,8 @@ pub enum Sampling {
     /// place in it that puts the segment's own sample in its sub-segment) and shaded there, so
     /// the colour of a surface is taken near where its light comes from, not up to a step
     /// behind it. A 2D transfer function classifies each sub-segment with its own gradient, and
-    /// gradient opacity scales each by its own gradient's factor (whether a segment is refined
-    /// is decided before that factor: it can only lower the opacity). Ray casting of
+    /// gradient opacity scales each by its own gradient's factor (the opacity that decides
+    /// whether a segment is refined is the composited one, the factor's included). Ray casting of
     /// post-classified compositing with no iso layers; elsewhere it is fixed
     /// ([`RenderSettings::refined`]).
     Refined,

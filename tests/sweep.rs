@@ -301,3 +301,39 @@ fn long_rays_with_gradient_opacity_agree_with_the_reference() {
         assert!(rmse <= RAYCAST_RMSE, "step {step}: {rmse} LSB");
     }
 }
+
+#[test]
+fn long_rays_refined_with_gradient_opacity_agree_with_the_reference() {
+    // Refined segments on rays of up to 16384 samples: a TF opaque over any step, faded by
+    // gradient opacity to little composited opacity (which decides whether a segment is
+    // refined; seven iterations where one is).
+    use voxview::transfer::{GradientOpacity, GradientPoint};
+    let mut rays = LongRays::new();
+    let faded = GradientOpacity::new(vec![
+        GradientPoint {
+            gradient: 0.0,
+            factor: 1e-4,
+        },
+        GradientPoint {
+            gradient: 1000.0,
+            factor: 1e-4,
+        },
+    ])
+    .expect("curve");
+    for step in [0.003, 0.001] {
+        let s = RenderSettings {
+            step,
+            jitter: false,
+            sample_at: SampleAt::Mid,
+            sampling: Sampling::Refined,
+            gradient_opacity: faded.clone(),
+            ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(5.0, 40.0, 1.0)))
+        };
+        assert!(s.refined());
+        let (rmse, max) = rays.error(&s);
+        eprintln!(
+            "refined, faded by gradient opacity, step {step}: RMSE {rmse:.3} LSB, max {max:.1}"
+        );
+        assert!(rmse <= RAYCAST_RMSE, "step {step}: {rmse} LSB");
+    }
+}

@@ -579,14 +579,14 @@ fn trace_ray(
         let c = classify(v, p);
         if s.refined() {
             // Refined (src/render.rs `Sampling::Refined`): sub-segments where this segment's
-            // or the next one's sample has an opacity over one step above the threshold (the
-            // classification's, before any gradient-opacity factor), until the ray is nearly
-            // opaque.
-            let here = segment_opacity(c[3], s.step);
+            // or the next one's sample has an opacity over one step above the threshold (what
+            // is composited: the classification's times any gradient-opacity factor), until
+            // the ray is nearly opaque.
+            let here = segment_opacity(c[3], s.step) * gradient_factor(p);
             let next = if i + 1 < n {
                 let pn = at(sample_t(i + 1));
                 let cn = classify(sampler.value(pn), pn);
-                segment_opacity(cn[3], s.step)
+                segment_opacity(cn[3], s.step) * gradient_factor(pn)
             } else {
                 0.0
             };
