@@ -4,7 +4,8 @@
 //! (every fourth case), adaptive and refined segments (every eighth case each), each GPU
 //! rendering against the f64 CPU reference at the same settings:
 //! 1000 ray-casting cases, each within 2 LSB RMSE, and 300 slicing cases, checked for finite
-//! pixels and reported against a bound.
+//! pixels and reported against a bound; and 160 cases of gradient opacity and 2D transfer
+//! functions, fixed and refined.
 
 mod common;
 
@@ -336,4 +337,183 @@ fn long_rays_refined_with_gradient_opacity_agree_with_the_reference() {
         );
         assert!(rmse <= RAYCAST_RMSE, "step {step}: {rmse} LSB");
     }
+}
+
+/// Gradient-dependent classification cases: ray-casting cases, each asserted.
+const GRADIENT_CASES: usize = 160;
+
+/// The sweep above for what depends on the gradient: gradient opacity (a random curve of two
+/// or three points; half the cases), a 2D transfer function (one or two random widgets over
+/// value and gradient; a quarter), or both (a quarter), with fixed or refined segments (half
+/// each), either gradient source, shading on and off. Gradient opacity alone: each ray-cast
+/// image within the sweep's 2 LSB of the reference. With a 2D transfer function: finite,
+/// reported against the same bound, not asserted: the GPU classifies from a table of the
+/// widgets, filtered linearly across their hard edges, where the reference evaluates them
+/// exactly (docs/PERFORMANCE.md "The GPU against the CPU reference, per shipped preset"):
+/// 3 of these 83 cases over 2 LSB, up to 5.6.
+#[test]
+fn random_gradient_cases_agree_with_the_reference() {
+    use voxview::render::Gradients;
+    use voxview::transfer::tf2d::{Widget, WidgetShape};
+    use voxview::transfer::{GradientOpacity, GradientPoint, Tf2d};
+    let volumes: Vec<Volume> = vec![
+        phantom::from_spec("marschner-lobb:20:u8").expect("phantom"),
+        phantom::from_spec("shepp-logan:18").expect("phantom"),
+        phantom::from_spec("sphere:12:u16").expect("phantom"),
+        common::load_data("brainsmall.den"),
+    ];
+    let mut scenes: Vec<_> = volumes.iter().map(common::scene).collect();
+    let size = (40, 32);
+    let mut rng = Rng(0x6ead_2026);
+    let mut failures = Vec::new();
+    let mut worst: Vec<(f64, String)> = Vec::new();
+    let mut refined_cases = 0;
+    let mut tf2d_cases = 0;
+    let mut tf2d_over = Vec::new();
+    // Gradient-opacity cases whose image shows something (a faded volume can show nothing).
+    let mut visible = 0;
+    for case in 0..GRADIENT_CASES {
+        let k = (rng.f() * volumes.len() as f64) as usize % volumes.len();
+        let v = &volumes[k];
+        let range = v.range();
+        let span = (range[1] - range[0]).max(1e-9);
+        let at = |u: f64| range[0] + u * span;
+        // A gradient scale: the range across a tenth of the volume's smallest extent.
+        let geometry = BoxGeometry::of(v);
+        let g_unit = span / (0.2 * geometry.half.min_element());
+        let cam = OrbitCamera {
+            azimuth_deg: 360.0 * rng.f() - 180.0,
+            elevation_deg: 180.0 * rng.f() - 90.0,
+            distance: 10f64.powf(-1.0 + 1.6 * rng.f()),
+            orthographic: rng.f() < 0.3,
+            ..OrbitCamera::default()
+        };
+        let step = 10f64.powf(-1.0 + 1.6 * rng.f()); // 0.1 … 4 voxels
+        let mut s = RenderSettings {
+            step,
+            jitter: false,
+            sample_at: SampleAt::Mid,
+            early_termination: rng.f() < 0.7,
+            ..RenderSettings::new(Classification::Lut(TransferFunction::ramp(
+                at(0.2),
+                at(0.9),
+                0.05 + 0.55 * rng.f(),
+            )))
+        };
+        s.shading.enabled = rng.f() < 0.5;
+        s.shading.gradients = if rng.f() < 0.5 {
+            Gradients::Precomputed
+        } else {
+            Gradients::OnTheFly
+        };
+        // 0, 1: gradient opacity alone; 2: a 2D TF alone; 3: both.
+        let kind = (rng.f() * 4.0) as usize % 4;
+        if kind >= 2 {
+            let widgets = (0..1 + (rng.f() * 2.0) as usize)
+                .map(|_| {
+                    let mut corners = [rng.f(), rng.f(), rng.f(), rng.f()].map(at);
+                    corners.sort_by(f64::total_cmp);
+                    let g0 = rng.f() * g_unit;
+                    Widget {
+                        shape: if rng.f() < 0.5 {
+                            WidgetShape::Trapezoid
+                        } else {
+                            WidgetShape::Triangle
+                        },
+                        value: corners,
+                        gradient: [g0, g0 + (0.1 + rng.f()) * g_unit],
+                        color: [rng.f(), rng.f(), rng.f()],
+                        alpha: 0.8 * rng.f(),
+                    }
+                })
+                .collect();
+            s.tf2d = Tf2d {
+                gradient_max: 2.0 * g_unit,
+                widgets,
+            };
+        }
+        if kind != 2 {
+            let points = (0..2 + (rng.f() * 2.0) as usize)
+                .map(|_| GradientPoint {
+                    gradient: rng.f() * 2.0 * g_unit,
+                    factor: rng.f(),
+                })
+                .collect();
+            s.gradient_opacity = GradientOpacity::new(points).expect("curve");
+        }
+        if rng.f() < 0.5 {
+            s.sampling = Sampling::Refined;
+            refined_cases += usize::from(s.refined());
+        }
+        let label = format!(
+            "case {case}: {} step {step:.4} shade {} {:?} 2D TF {} gradient opacity {} {:?} \
+             az {:.1} el {:.1} dist {:.4} ortho {}",
+            v.name,
+            s.shading.enabled,
+            s.shading.gradients,
+            s.tf2d_on(),
+            s.gradient_opacity_on(),
+            s.sampling,
+            cam.azimuth_deg,
+            cam.elevation_deg,
+            cam.distance,
+            cam.orthographic
+        );
+        let truth = common::reference(v, &s, &cam, size);
+        let gpu = common::render_with(
+            &mut scenes[k],
+            Method::Raycast,
+            common::plain(true),
+            &s,
+            &cam,
+            size,
+        );
+        assert!(
+            gpu.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
+            "non-finite pixel: {label}"
+        );
+        let (rmse, max) = lsb(&truth, gpu_pixels(&gpu));
+        let line = format!("{label}: RMSE {rmse:.3} LSB, max {max:.1}");
+        if s.tf2d_on() {
+            tf2d_cases += 1;
+            if rmse > RAYCAST_RMSE {
+                tf2d_over.push(line);
+            }
+        } else {
+            if rmse > RAYCAST_RMSE {
+                failures.push(line.clone());
+            }
+            visible += usize::from(truth.pixels.iter().any(|p| p[3] > 0.01));
+            worst.push((rmse, line));
+        }
+    }
+    eprintln!(
+        "with a 2D TF: {} of {tf2d_cases} cases over {RAYCAST_RMSE} LSB:\n{}",
+        tf2d_over.len(),
+        tf2d_over.join("\n")
+    );
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (_, w) in worst.iter().take(5) {
+        eprintln!("gradient opacity alone, largest: {w}");
+    }
+    eprintln!("{refined_cases} of {GRADIENT_CASES} cases refined");
+    assert!(
+        refined_cases >= GRADIENT_CASES / 4,
+        "{refined_cases} refined"
+    );
+    eprintln!(
+        "{visible} of {} gradient-opacity images show something",
+        worst.len()
+    );
+    assert!(
+        worst.len() >= GRADIENT_CASES / 3 && visible * 4 >= worst.len() * 3,
+        "{} gradient-opacity cases, {visible} showing something",
+        worst.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{} gradient-opacity cases off the reference:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
