@@ -273,14 +273,18 @@ fn march(st: ptr<function, March>, r: Ray, t0: f32, t1: f32, n: u32, dt: f32, j:
                 let pp = position(r, tp);
                 let vgp = sample_value_gradient(pp);
                 // The sample's gradient where it comes with the value (VALUES), or the 2D
-                // transfer function or gradient opacity needs it at the sample (the decision
-                // to refine takes the factor); else taken where composited, below.
+                // transfer function classifies with it, or gradient opacity's factor needs it
+                // (the decision to refine takes the factor; a transparent sample's is never
+                // used); else taken where composited, below.
                 let at_sample = VALUES || TF2D || GRAD_OPACITY;
                 var gp = vgp.xyz;
-                if (at_sample && !VALUES) {
+                if (TF2D && !VALUES) {
                     gp = sample_gradient(pp);
                 }
                 let cp = classify_with(vgp.w, gp);
+                if (GRAD_OPACITY && !TF2D && !VALUES && cp.a > 0.0) {
+                    gp = sample_gradient(pp);
+                }
                 let fp = gradient_factor_with(gp);
                 // What this iteration composites: a sub-segment, or segment i from its sample.
                 var cc = cp;
