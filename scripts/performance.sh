@@ -21,6 +21,16 @@ cargo run --release --quiet -- bench --volume data/cranium.nhdr --preset presets
     --methods raycast --sample-at start,mid --gradients on-the-fly,precomputed --sampling fixed,refined \
     --shading on,off --steps 1,0.5,0.25 --size 512x512 --runs 5 --out "$out/refined" 2>/dev/null \
     | grep -A40 '^| volume | RMSE'
+echo "== the slicing methods' shading cost (CT bone 512²)"
+cargo run --release --quiet -- bench --volume data/cranium.nhdr --preset presets/cranium/ct-bone.toml \
+    --methods slice-view,slice-object --sample-at mid --gradients precomputed --shading on,off \
+    --steps 1,0.5 --size 512x512 --runs 5 --out "$out/slicing-shading" >/dev/null 2>&1
+cat "$out/slicing-shading/shading.md"
+echo "== refined segments with the 2D transfer function (MRI boundaries preset, 512²)"
+cargo run --release --quiet -- bench --volume data/ch2.nii.gz --preset presets/ch2/boundaries-2d.toml \
+    --methods raycast --sample-at start,mid --gradients on-the-fly,precomputed --sampling fixed,refined \
+    --steps 1,0.5,0.25 --size 512x512 --runs 3 --out "$out/refined-2d" 2>/dev/null \
+    | grep -A10 '^| volume | RMSE'
 echo "== the workstation's frame time (real window under Xvfb, every tab visible, 3D image 512²)"
 source scripts/lib.sh
 ensure_packages "${WINDOW_PACKAGES[@]}" xvfb xauth
