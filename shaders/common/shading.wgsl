@@ -36,7 +36,7 @@ fn sample_gradient(p: vec3<f32>) -> vec3<f32> {
 }
 
 // The gradient volume holds each voxel's value in w (src/gpu/gradients.rs `holds_values`; set by
-// the ray caster): a sample's value and gradient come from one fetch.
+// the ray caster and the slicing methods): a sample's value and gradient come from one fetch.
 override VALUES: bool = false;
 
 // The value at p in w and, with VALUES, its gradient (what `sample_gradient` gives) in xyz, from

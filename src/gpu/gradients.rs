@@ -2,8 +2,8 @@
 //! differences at every voxel centre, computed once on the GPU (`shaders/gradients.wgsl`) into
 //! an `Rgba16Float` 3D texture that shading samples once instead of sampling the volume six
 //! times — or, where [`holds_values`] says, an `Rgba32Float` one that holds each voxel's value
-//! beside its gradient, so that the ray caster takes a shaded sample's value and gradient in one
-//! fetch. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
+//! beside its gradient, so that the ray caster (and a slicing method's composited fragment)
+//! takes a shaded sample's value and gradient in one fetch. [`super::scene::VolumeScene`] builds it when a rendering needs it, keeps it while the
 //! gradient step stays the same, and frees it when a rendering does not need it.
 
 use super::params::Params;
